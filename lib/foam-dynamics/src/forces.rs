@@ -1,0 +1,169 @@
+//! The position-only forces of MODEL.md §2–3 and the object terms of the velocity solve.
+//!
+//! Two passes over the candidate lists. The first finds each bubble's overlapping
+//! neighbours `NB_i` and object contacts `NO_i`; the second needs `|NB_j|` of every
+//! neighbour (for `c_nb`) and sums the pair forces. Both are per-bubble maps, so the
+//! result does not depend on the thread count.
+
+use crate::par::Csr;
+use foam_core::{Shape, Vec3};
+use rayon::prelude::*;
+
+/// One scene object as the dynamics sees it at one instant.
+#[derive(Clone, Debug)]
+pub struct ObjectState {
+    pub shape: Shape,
+    pub velocity: Vec3,
+    pub k_r: f64,
+    pub k_a: f64,
+    pub k_of: f64,
+}
+
+/// Bubble–bubble coefficients.
+#[derive(Clone, Copy, Debug)]
+pub struct PairCoefficients {
+    pub k_r: f64,
+    pub k_a: f64,
+}
+
+/// What one bubble touches, from the first pass.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ObjectTerms {
+    /// `|NO_i|`.
+    pub contacts: u32,
+    /// Object repulsion + attraction (needs only `|NB_i|`, known in the first pass).
+    pub force: Vec3,
+    /// `kof_i = (1/|NO_i|) sum_k k_of,k`.
+    pub kof: f64,
+    /// `f_i = (1/|NO_i|) sum_k k_of,k v^o_k`.
+    pub friction_target: Vec3,
+}
+
+/// The force on a bubble of radius `ri` from one overlapping neighbour at distance `d`
+/// along the unit direction `u` (towards the neighbour): repulsion plus attraction,
+/// MODEL.md §2. Positive along `u` attracts.
+#[inline]
+pub fn pair_force_along(c: PairCoefficients, ri: f64, rj: f64, d: f64, c_nb: f64) -> f64 {
+    let repulsion = c.k_r * (1.0 - d / (ri + rj));
+    let c_dist = (d - ri.max(rj)) / ri.min(rj);
+    c.k_a * c_nb * c_dist - repulsion
+}
+
+/// The object contact forces on one bubble (MODEL.md §3) given `|NB_i|`.
+pub fn object_terms(p: &Vec3, r: f64, neighbours: u32, objects: &[ObjectState]) -> ObjectTerms {
+    // Attraction carries c^o_nb = 1 / (|NB_i| + |NO_i|), known only once every contact is
+    // counted: sum repulsion and (attraction / c^o_nb) apart, then combine.
+    let mut t = ObjectTerms::default();
+    let mut repulsion = Vec3::zeros();
+    let mut attraction = Vec3::zeros();
+    for o in objects {
+        o.shape.for_each_contact(p, r, |c| {
+            let (s, n) = (c.distance, c.plane.normal);
+            repulsion += n * (o.k_r * (r - s) / r);
+            attraction -= n * (o.k_a * (2.0 * s - r) / r);
+            t.contacts += 1;
+            t.kof += o.k_of;
+            t.friction_target += o.velocity * o.k_of;
+        });
+    }
+    if t.contacts > 0 {
+        let no = t.contacts as f64;
+        t.force = repulsion + attraction / (neighbours as f64 + no);
+        t.kof /= no;
+        t.friction_target /= no;
+    }
+    t
+}
+
+/// Output of the contact passes for the whole foam.
+#[derive(Default)]
+pub struct Contacts {
+    /// `NB_i` as rows of bubble indices.
+    pub neighbours: Csr,
+    pub objects: Vec<ObjectTerms>,
+    /// `F^ra_i`: pair forces plus object repulsion and attraction.
+    pub force: Vec<Vec3>,
+}
+
+impl Contacts {
+    pub fn neighbour_count(&self, i: usize) -> u32 {
+        self.neighbours.len(i) as u32
+    }
+
+    /// Recomputes everything for positions `pos` from the candidate pairs.
+    pub fn update(
+        &mut self,
+        pos: &[Vec3],
+        radius: &[f64],
+        candidates: &Csr,
+        objects: &[ObjectState],
+        coeff: PairCoefficients,
+    ) {
+        let n = pos.len();
+        // Pass 1: overlapping neighbours, then object terms with |NB_i| known.
+        self.objects = self.neighbours.build_with(n, |i, out| {
+            let p = pos[i];
+            let ri = radius[i];
+            let first = out.len();
+            for &j in candidates.row(i) {
+                let rr = ri + radius[j as usize];
+                if (pos[j as usize] - p).norm_squared() < rr * rr {
+                    out.push(j);
+                }
+            }
+            object_terms(&p, ri, (out.len() - first) as u32, objects)
+        });
+        // Pass 2: pair forces, needing every neighbour's count.
+        let nb = &self.neighbours;
+        let obj = &self.objects;
+        self.force.resize(n, Vec3::zeros());
+        self.force.par_iter_mut().enumerate().with_min_len(crate::par::BLOCK).for_each(|(i, f)| {
+            let p = pos[i];
+            let ri = radius[i];
+            let inv_i = 1.0 / nb.len(i) as f64;
+            let mut acc = obj[i].force;
+            for &j in nb.row(i) {
+                let j = j as usize;
+                let off = pos[j] - p;
+                let d = off.norm();
+                if d == 0.0 {
+                    continue; // coincident centres: no direction to push along
+                }
+                let c_nb = 0.5 * (inv_i + 1.0 / nb.len(j) as f64);
+                acc += off * (pair_force_along(coeff, ri, radius[j], d, c_nb) / d);
+            }
+            *f = acc;
+        });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn equal_pair_force_vanishes_at_the_predicted_distance() {
+        // MODEL.md §2: d*/r = (k_r + k_a) / (k_a + k_r/2) for c_nb = 1.
+        let c = PairCoefficients { k_r: 1.0, k_a: 0.3 };
+        let r = 0.5;
+        let d_star = r * (c.k_r + c.k_a) / (c.k_a + c.k_r / 2.0);
+        assert!(pair_force_along(c, r, r, d_star, 1.0).abs() < 1e-14);
+        assert!(pair_force_along(c, r, r, d_star * 0.99, 1.0) < 0.0, "closer: pushes apart");
+        assert!(pair_force_along(c, r, r, d_star * 1.01, 1.0) > 0.0, "farther: pulls together");
+    }
+
+    #[test]
+    fn object_contact_mirrors_a_pair() {
+        // A bubble at distance s from a plane feels what it would feel from its mirror image
+        // at distance 2s (with the object's coefficients and c^o_nb for c_nb).
+        let plane = Shape::Plane(foam_core::Plane { point: Vec3::zeros(), normal: Vec3::y() });
+        let o = ObjectState { shape: plane, velocity: Vec3::zeros(), k_r: 2.0, k_a: 0.4, k_of: 0.0 };
+        let r = 1.0;
+        let s = 0.8;
+        let t = object_terms(&Vec3::new(0.0, s, 0.0), r, 0, &[o]);
+        let mirror = pair_force_along(PairCoefficients { k_r: 2.0, k_a: 0.4 }, r, r, 2.0 * s, 1.0);
+        // repulsion: k_r * delta / r = k_r * (1 - 2s/2r): the same as the mirror pair.
+        assert!((t.force.y + mirror).abs() < 1e-12, "{} vs {}", t.force.y, -mirror);
+        assert_eq!(t.contacts, 1);
+    }
+}

@@ -1,0 +1,423 @@
+use crate::forces::{Contacts, ObjectState, PairCoefficients};
+use crate::grid::{cell_order, CandidateList};
+use crate::par::{self, BLOCK};
+use crate::solver::{SolveStats, Solver, SolverParams, System};
+use crate::sources::{sample_radius, sample_region, EventKind, Schedule};
+use foam_core::{BubbleFrame, Rng, Vec3};
+use foam_scene::{Integrator, Scene, SourceKind};
+use rayon::prelude::*;
+use std::collections::BTreeMap;
+
+/// A bubble given from outside (a file source).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Seeded {
+    pub pos: Vec3,
+    pub radius: f64,
+    pub vel: Vec3,
+}
+
+/// The foam: one row per living bubble, in an internal order (cell order after each
+/// neighbour rebuild). Ids are stable and never reused.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Bubbles {
+    pub id: Vec<u64>,
+    pub pos: Vec<Vec3>,
+    pub radius: Vec<f64>,
+    pub vel: Vec<Vec3>,
+}
+
+impl Bubbles {
+    pub fn len(&self) -> usize {
+        self.id.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.id.is_empty()
+    }
+    fn push(&mut self, id: u64, pos: Vec3, radius: f64, vel: Vec3) {
+        self.id.push(id);
+        self.pos.push(pos);
+        self.radius.push(radius);
+        self.vel.push(vel);
+    }
+    fn swap_remove(&mut self, i: usize) {
+        self.id.swap_remove(i);
+        self.pos.swap_remove(i);
+        self.radius.swap_remove(i);
+        self.vel.swap_remove(i);
+    }
+    fn permute(&mut self, order: &[u32]) {
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+            let new: Vec<T> = order.iter().map(|&i| v[i as usize]).collect();
+            *v = new;
+        }
+        apply(&mut self.id, order);
+        apply(&mut self.pos, order);
+        apply(&mut self.radius, order);
+        apply(&mut self.vel, order);
+    }
+}
+
+/// Counters over a run (or since the last [`Simulation::take_stats`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RunStats {
+    pub substeps: u64,
+    pub solves: u64,
+    pub cg_iterations: u64,
+    pub neighbour_builds: u64,
+    pub worst_relative_residual: f64,
+    pub unconverged_solves: u64,
+    pub bubble_steps: u64,
+    pub created: u64,
+    pub ruptured: u64,
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum SimError {
+    #[error("the simulation went numerically wrong at frame {frame} (t = {time_s:.6} s): {what}; likely cause: {cause}")]
+    Diverged { frame: u32, time_s: f64, what: String, cause: String },
+    #[error("a file source gave bad bubbles: {0}")]
+    BadSeed(String),
+}
+
+/// Substeps allowed between two frames before the run is called runaway.
+pub const MAX_SUBSTEPS_PER_FRAME: u64 = 200_000;
+
+/// The skin of the Verlet candidate lists, as a fraction of the smallest radius.
+pub const SKIN_FRACTION: f64 = 0.4;
+
+pub struct Simulation {
+    scene: Scene,
+    pub bubbles: Bubbles,
+    t: f64,
+    next_frame: u32,
+    rng: Rng,
+    next_id: u64,
+    schedule: Schedule,
+    seeds: BTreeMap<usize, Vec<Seeded>>,
+    // Scratch, rebuilt as needed.
+    candidates: CandidateList,
+    candidates_valid: bool,
+    velocities_valid: bool,
+    contacts: Contacts,
+    solver: Solver,
+    diag: Vec<f64>,
+    rhs: Vec<Vec3>,
+    stats: RunStats,
+    last_solve: SolveStats,
+}
+
+impl Simulation {
+    /// A simulation at `t = 0`, with every source that starts at 0 already placed.
+    /// `seeds` holds the bubbles of each file source, by source index.
+    pub fn new(scene: &Scene, seeds: BTreeMap<usize, Vec<Seeded>>) -> Result<Simulation, SimError> {
+        for (k, s) in &seeds {
+            for (i, b) in s.iter().enumerate() {
+                if !(b.pos.iter().all(|x| x.is_finite()) && b.radius.is_finite() && b.radius > 0.0) {
+                    return Err(SimError::BadSeed(format!(
+                        "source \"{}\" row {i}: position must be finite and radius > 0, found ({}, {}, {}) radius {}",
+                        scene.sources[*k].name, b.pos.x, b.pos.y, b.pos.z, b.radius
+                    )));
+                }
+            }
+        }
+        let mut rng = Rng::seed_from_u64(scene.seed);
+        let end = scene.time.end_time();
+        let place: Vec<f64> = scene
+            .sources
+            .iter()
+            .map(|s| match s.kind {
+                SourceKind::Random { count: 0, .. } => f64::INFINITY,
+                _ => s.start_s,
+            })
+            .collect();
+        let emit: Vec<f64> = scene
+            .sources
+            .iter()
+            .map(|s| match s.kind {
+                SourceKind::Random { rate, .. } if rate > 0.0 => {
+                    let t = s.start_s + rng.exponential(rate);
+                    if t < s.stop_s.unwrap_or(f64::INFINITY) {
+                        t
+                    } else {
+                        f64::INFINITY
+                    }
+                }
+                _ => f64::INFINITY,
+            })
+            .collect();
+        let rupture = if scene.rupture_rate > 0.0 { rng.exponential(scene.rupture_rate) } else { f64::INFINITY };
+        let _ = end;
+        let mut sim = Simulation {
+            scene: scene.clone(),
+            bubbles: Bubbles::default(),
+            t: 0.0,
+            next_frame: 0,
+            rng,
+            next_id: 0,
+            schedule: Schedule { place, emit, rupture },
+            seeds,
+            candidates: CandidateList::default(),
+            candidates_valid: false,
+            velocities_valid: false,
+            contacts: Contacts::default(),
+            solver: Solver::default(),
+            diag: vec![],
+            rhs: vec![],
+            stats: RunStats::default(),
+            last_solve: SolveStats::default(),
+        };
+        sim.run_events(0.0);
+        Ok(sim)
+    }
+
+    pub fn scene(&self) -> &Scene {
+        &self.scene
+    }
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+    pub fn stats(&self) -> RunStats {
+        self.stats
+    }
+    pub fn last_solve(&self) -> SolveStats {
+        self.last_solve
+    }
+    /// The frame the next [`Simulation::next_frame`] returns.
+    pub fn frame_index(&self) -> u32 {
+        self.next_frame
+    }
+    pub fn is_done(&self) -> bool {
+        self.next_frame >= self.scene.time.frames
+    }
+
+    /// Applies every scheduled event at or before `t`, in time order.
+    fn run_events(&mut self, t: f64) {
+        while let Some((when, kind)) = self.schedule.next_until(t) {
+            match kind {
+                EventKind::Place(k) => {
+                    self.schedule.place[k] = f64::INFINITY;
+                    match &self.scene.sources[k].kind {
+                        SourceKind::Random { count, region, radius, velocity, .. } => {
+                            let (count, region, radius, velocity) = (*count, *region, *radius, *velocity);
+                            for _ in 0..count {
+                                self.create(&region, &radius, velocity);
+                            }
+                        }
+                        SourceKind::File { .. } => {
+                            for b in self.seeds.get(&k).cloned().unwrap_or_default() {
+                                let id = self.take_id();
+                                self.bubbles.push(id, b.pos, b.radius, b.vel);
+                                self.stats.created += 1;
+                            }
+                        }
+                    }
+                }
+                EventKind::Emit(k) => {
+                    let src = &self.scene.sources[k];
+                    if let SourceKind::Random { rate, region, radius, velocity, .. } = src.kind {
+                        let stop = src.stop_s.unwrap_or(f64::INFINITY);
+                        self.create(&region, &radius, velocity);
+                        let next = when + self.rng.exponential(rate);
+                        self.schedule.emit[k] = if next < stop { next } else { f64::INFINITY };
+                    }
+                }
+                EventKind::Rupture => {
+                    if !self.bubbles.is_empty() {
+                        let victim = self.rng.below(self.bubbles.len() as u64) as usize;
+                        self.bubbles.swap_remove(victim);
+                        self.stats.ruptured += 1;
+                    }
+                    self.schedule.rupture = when + self.rng.exponential(self.scene.rupture_rate);
+                }
+            }
+            self.candidates_valid = false;
+            self.velocities_valid = false;
+        }
+    }
+
+    fn take_id(&mut self) -> u64 {
+        let id = self.next_id;
+        self.next_id += 1;
+        id
+    }
+
+    fn create(&mut self, region: &foam_scene::Region, radius: &foam_scene::RadiusDist, velocity: Vec3) {
+        let pos = sample_region(&mut self.rng, region);
+        let r = sample_radius(&mut self.rng, radius);
+        let id = self.take_id();
+        self.bubbles.push(id, pos, r, velocity);
+        self.stats.created += 1;
+    }
+
+    fn objects_at(&self, t: f64) -> Vec<ObjectState> {
+        self.scene
+            .objects
+            .iter()
+            .map(|o| ObjectState {
+                shape: o.shape_at(t),
+                velocity: o.motion.velocity_at(t),
+                k_r: o.coefficients.k_r,
+                k_a: o.coefficients.k_a,
+                k_of: o.coefficients.k_of,
+            })
+            .collect()
+    }
+
+    fn r_min(&self) -> f64 {
+        self.bubbles.radius.iter().cloned().fold(f64::INFINITY, f64::min)
+    }
+
+    /// Neighbour search: rebuilds the candidate lists if any bubble moved more than half
+    /// the skin, reordering the bubbles by cell when `reorder` is allowed.
+    fn refresh_candidates(&mut self, reorder: bool) {
+        if self.candidates_valid && !self.candidates.is_stale(&self.bubbles.pos) {
+            return;
+        }
+        let skin = SKIN_FRACTION * self.r_min();
+        if reorder && !self.bubbles.is_empty() {
+            let r_max = self.bubbles.radius.iter().cloned().fold(0.0, f64::max);
+            let order = cell_order(&self.bubbles.pos, 2.0 * r_max + skin);
+            self.bubbles.permute(&order);
+        }
+        self.candidates.build(&self.bubbles.pos, &self.bubbles.radius, skin);
+        self.candidates_valid = true;
+        self.stats.neighbour_builds += 1;
+    }
+
+    /// Forces and the velocity solve at the current positions and time `t`; leaves the
+    /// velocities in `bubbles.vel` and returns the largest speed.
+    fn evaluate(&mut self, t: f64, reorder: bool) -> f64 {
+        self.refresh_candidates(reorder);
+        let objects = self.objects_at(t);
+        let f = &self.scene.foam;
+        let b = &self.bubbles;
+        self.contacts.update(&b.pos, &b.radius, &self.candidates.pairs, &objects, PairCoefficients { k_r: f.k_r, k_a: f.k_a });
+        let n = b.len();
+        self.diag.resize(n, 0.0);
+        self.rhs.resize(n, Vec3::zeros());
+        let (k_v, k_air, g) = (f.k_v, f.k_air, f.gravity);
+        let c = &self.contacts;
+        self.diag
+            .par_iter_mut()
+            .zip(self.rhs.par_iter_mut())
+            .enumerate()
+            .with_min_len(BLOCK)
+            .for_each(|(i, (d, r))| {
+                let nb = c.neighbours.len(i);
+                let o = &c.objects[i];
+                let (w, kv) = if nb > 0 { (nb as f64, k_v) } else { (1.0, 0.0) };
+                *d = w * (kv + o.kof + k_air);
+                *r = (c.force[i] + g + o.friction_target) * w;
+            });
+        let sys = System { neighbours: &self.contacts.neighbours, diag: &self.diag, k_v };
+        let params = SolverParams { tolerance: self.scene.solver.tolerance, max_iterations: self.scene.solver.max_iterations };
+        let st = self.solver.solve(&sys, &self.rhs, &mut self.bubbles.vel, params);
+        self.stats.solves += 1;
+        self.stats.cg_iterations += st.iterations as u64;
+        self.stats.worst_relative_residual = self.stats.worst_relative_residual.max(st.relative_residual);
+        if !st.converged {
+            self.stats.unconverged_solves += 1;
+        }
+        self.last_solve = st;
+        self.velocities_valid = true;
+        let vel = &self.bubbles.vel;
+        par::max(n, |i| vel[i].norm_squared()).sqrt()
+    }
+
+    fn diverged(&self, what: String, cause: &str) -> SimError {
+        SimError::Diverged { frame: self.next_frame, time_s: self.t, what, cause: cause.to_string() }
+    }
+
+    /// One step of at most `dt_max`: neighbour search → forces → velocity solve →
+    /// integrate → rupture and creation. Returns the step taken.
+    pub fn step(&mut self, dt_max: f64) -> Result<f64, SimError> {
+        let vmax = self.evaluate(self.t, true);
+        if !vmax.is_finite() {
+            return Err(self.diverged(
+                format!("non-finite velocity (solver residual {:.3e})", self.last_solve.relative_residual),
+                "a coefficient far out of scale (k_air too small next to k_r, k_a or gravity)",
+            ));
+        }
+        let tm = &self.scene.time;
+        let mut dt = dt_max.min(tm.max_step_s);
+        if vmax > 0.0 && !self.bubbles.is_empty() {
+            dt = dt.min(tm.cfl * self.r_min() / vmax);
+        }
+        let n = self.bubbles.len();
+        match tm.integrator {
+            Integrator::Euler => {
+                let vel = &self.bubbles.vel;
+                self.bubbles.pos.par_iter_mut().enumerate().with_min_len(BLOCK).for_each(|(i, p)| *p += vel[i] * dt);
+            }
+            Integrator::Midpoint => {
+                let start = self.bubbles.pos.clone();
+                let vel = &self.bubbles.vel;
+                self.bubbles.pos.par_iter_mut().enumerate().with_min_len(BLOCK).for_each(|(i, p)| *p += vel[i] * (0.5 * dt));
+                let v_half = self.evaluate(self.t + 0.5 * dt, false);
+                if !v_half.is_finite() {
+                    return Err(self.diverged("non-finite velocity at a half step".into(), "k_air too small"));
+                }
+                let vel = &self.bubbles.vel;
+                self.bubbles.pos.par_iter_mut().enumerate().with_min_len(BLOCK).for_each(|(i, p)| *p = start[i] + vel[i] * dt);
+            }
+        }
+        self.velocities_valid = false;
+        self.t += dt;
+        self.stats.substeps += 1;
+        self.stats.bubble_steps += n as u64;
+        self.run_events(self.t);
+        Ok(dt)
+    }
+
+    /// Advances to the next frame's time and returns that frame (rows sorted by id).
+    /// Frame 0 is the state at `t = 0`.
+    pub fn next_frame(&mut self) -> Result<BubbleFrame, SimError> {
+        let index = self.next_frame;
+        let target = self.scene.time.frame_time(index);
+        let mut substeps = 0u64;
+        while self.t < target {
+            let remaining = target - self.t;
+            let dt = self.step(remaining)?;
+            if remaining - dt <= remaining * 1e-12 {
+                self.t = target; // land exactly on the frame time
+            }
+            substeps += 1;
+            if substeps > MAX_SUBSTEPS_PER_FRAME {
+                let vmax = self.bubbles.vel.iter().map(|v| v.norm()).fold(0.0, f64::max);
+                return Err(self.diverged(
+                    format!("more than {MAX_SUBSTEPS_PER_FRAME} substeps in one frame (fastest bubble {vmax:.3e} units/s)"),
+                    "the step is limited by a runaway velocity: k_air too small, or k_r / gravity too large for the bubble size",
+                ));
+            }
+        }
+        // The velocities belonging to the frame's positions.
+        if !self.velocities_valid {
+            let vmax = self.evaluate(self.t, true);
+            if !vmax.is_finite() {
+                return Err(self.diverged("non-finite velocity".into(), "k_air too small next to the other coefficients"));
+            }
+        }
+        if let Some(i) = self.bubbles.pos.iter().position(|p| !p.iter().all(|x| x.is_finite())) {
+            return Err(self.diverged(format!("bubble {} has a non-finite position", self.bubbles.id[i]), "a step too large (lower time.cfl or time.max_step_s)"));
+        }
+        self.next_frame += 1;
+        Ok(self.frame_table(index))
+    }
+
+    /// The current state as a frame table, rows sorted by id.
+    fn frame_table(&self, index: u32) -> BubbleFrame {
+        let b = &self.bubbles;
+        let mut order: Vec<usize> = (0..b.len()).collect();
+        order.sort_unstable_by_key(|&i| b.id[i]);
+        BubbleFrame {
+            frame: index,
+            time_s: self.t,
+            id: order.iter().map(|&i| b.id[i]).collect(),
+            pos: order.iter().map(|&i| b.pos[i]).collect(),
+            radius: order.iter().map(|&i| b.radius[i]).collect(),
+            vel: order.iter().map(|&i| b.vel[i]).collect(),
+            neighbours: order.iter().map(|&i| self.contacts.neighbour_count(i)).collect(),
+            contacts: order.iter().map(|&i| self.contacts.objects[i].contacts).collect(),
+        }
+    }
+}

@@ -1,0 +1,371 @@
+//! A small validating reader over TOML with spans, shared by the three input files.
+//!
+//! Every value is read through a [`Table`] that knows the file, the key path and the line,
+//! so each error names all three and what was expected. Keys a table does not ask for are
+//! reported as unknown when the table is [`Table::finish`]ed.
+
+use crate::{InputError, InputErrorKind};
+use foam_core::Vec3;
+use std::cell::RefCell;
+use std::ops::Range;
+use toml::de::{DeTable, DeValue};
+use toml::Spanned;
+
+/// One input file's text, with what is needed to turn byte offsets into lines.
+pub struct Doc<'s> {
+    pub file: String,
+    pub src: &'s str,
+}
+
+impl<'s> Doc<'s> {
+    pub fn new(file: impl Into<String>, src: &'s str) -> Self {
+        Doc { file: file.into(), src }
+    }
+
+    /// The 1-based line of a byte offset.
+    pub fn line_of(&self, offset: usize) -> usize {
+        self.src.as_bytes()[..offset.min(self.src.len())].iter().filter(|&&b| b == b'\n').count() + 1
+    }
+
+    pub fn error(&self, span: Option<Range<usize>>, key: &str, message: impl Into<String>) -> InputError {
+        InputError {
+            kind: InputErrorKind::Invalid,
+            file: self.file.clone(),
+            line: span.map(|s| self.line_of(s.start)),
+            key: key.to_string(),
+            message: message.into(),
+        }
+    }
+
+    /// Parses the text and returns the root table; a syntax error names its line.
+    pub fn parse(&self) -> Result<Spanned<DeTable<'s>>, InputError> {
+        DeTable::parse(self.src).map_err(|e| {
+            let msg = e.message().trim().to_string();
+            self.error(e.span(), "", format!("TOML syntax error: {msg}"))
+        })
+    }
+}
+
+/// A TOML table being read: tracks which keys were used.
+pub struct Table<'d, 's> {
+    doc: &'d Doc<'s>,
+    path: String,
+    table: &'d DeTable<'s>,
+    span: Range<usize>,
+    used: RefCell<Vec<String>>,
+}
+
+/// One value with its key path and span.
+#[derive(Clone)]
+pub struct Value<'d, 's> {
+    pub doc: &'d Doc<'s>,
+    pub path: String,
+    pub value: &'d DeValue<'s>,
+    pub span: Range<usize>,
+}
+
+fn join(path: &str, key: &str) -> String {
+    if path.is_empty() {
+        key.to_string()
+    } else {
+        format!("{path}.{key}")
+    }
+}
+
+fn type_name(v: &DeValue<'_>) -> &'static str {
+    match v {
+        DeValue::String(_) => "a string",
+        DeValue::Integer(_) => "an integer",
+        DeValue::Float(_) => "a float",
+        DeValue::Boolean(_) => "a boolean",
+        DeValue::Datetime(_) => "a datetime",
+        DeValue::Array(_) => "an array",
+        DeValue::Table(_) => "a table",
+    }
+}
+
+impl<'d, 's> Table<'d, 's> {
+    pub fn root(doc: &'d Doc<'s>, root: &'d Spanned<DeTable<'s>>) -> Self {
+        Table { doc, path: String::new(), table: root.get_ref(), span: root.span(), used: RefCell::new(vec![]) }
+    }
+
+    pub fn path(&self) -> &str {
+        &self.path
+    }
+
+    /// The line of this table itself, for errors about the table as a whole.
+    pub fn error(&self, message: impl Into<String>) -> InputError {
+        self.doc.error(Some(self.span.clone()), &self.path, message)
+    }
+
+    pub fn error_at(&self, key: &str, message: impl Into<String>) -> InputError {
+        let span = self.table.iter().find(|(k, _)| k.get_ref() == key).map(|(k, _)| k.span());
+        self.doc.error(span.or(Some(self.span.clone())), &join(&self.path, key), message)
+    }
+
+    /// The raw value at `key`, if present (marks it used).
+    pub fn get(&self, key: &str) -> Option<Value<'d, 's>> {
+        let (k, v) = self.table.iter().find(|(k, _)| k.get_ref() == key)?;
+        self.used.borrow_mut().push(key.to_string());
+        let _ = k;
+        Some(Value { doc: self.doc, path: join(&self.path, key), value: v.get_ref(), span: v.span() })
+    }
+
+    pub fn has(&self, key: &str) -> bool {
+        self.table.iter().any(|(k, _)| k.get_ref() == key)
+    }
+
+    fn required(&self, key: &str, what: &str) -> Result<Value<'d, 's>, InputError> {
+        self.get(key).ok_or_else(|| self.error(format!("missing required key `{key}` ({what})")))
+    }
+
+    /// An optional value read with `f`.
+    pub fn opt<T>(
+        &self,
+        key: &str,
+        f: impl FnOnce(&Value<'d, 's>) -> Result<T, InputError>,
+    ) -> Result<Option<T>, InputError> {
+        self.get(key).map(|v| f(&v)).transpose()
+    }
+
+    /// A required value read with `f`; `what` describes it for the missing-key error.
+    pub fn req<T>(
+        &self,
+        key: &str,
+        what: &str,
+        f: impl FnOnce(&Value<'d, 's>) -> Result<T, InputError>,
+    ) -> Result<T, InputError> {
+        f(&self.required(key, what)?)
+    }
+
+    /// A sub-table (`[a.b]` or an inline table); `None` when absent.
+    pub fn table(&self, key: &str) -> Result<Option<Table<'d, 's>>, InputError> {
+        self.opt(key, |v| v.table())
+    }
+
+    /// An array of tables (`[[key]]`), empty when absent.
+    pub fn tables(&self, key: &str) -> Result<Vec<Table<'d, 's>>, InputError> {
+        match self.get(key) {
+            None => Ok(vec![]),
+            Some(v) => v.array()?.iter().map(|e| e.table()).collect(),
+        }
+    }
+
+    /// Every key of this table that is also a table (for `[material.NAME]`).
+    pub fn entries(&self) -> Vec<(String, Value<'d, 's>)> {
+        let mut out: Vec<_> = self
+            .table
+            .iter()
+            .map(|(k, v)| {
+                (
+                    k.get_ref().to_string(),
+                    Value { doc: self.doc, path: join(&self.path, k.get_ref()), value: v.get_ref(), span: v.span() },
+                )
+            })
+            .collect();
+        out.sort_by_key(|(_, v)| v.span.start);
+        self.used.borrow_mut().extend(out.iter().map(|(k, _)| k.clone()));
+        out
+    }
+
+    /// Fails on the first key (in file order) that was never asked for.
+    pub fn finish(&self) -> Result<(), InputError> {
+        let used = self.used.borrow();
+        let mut unknown: Vec<_> =
+            self.table.iter().filter(|(k, _)| !used.iter().any(|u| u == k.get_ref().as_ref())).collect();
+        unknown.sort_by_key(|(k, _)| k.span().start);
+        if let Some((k, _)) = unknown.first() {
+            let key = join(&self.path, k.get_ref());
+            return Err(self.doc.error(Some(k.span()), &key, format!("unknown key `{}`", k.get_ref())));
+        }
+        Ok(())
+    }
+}
+
+impl<'d, 's> Value<'d, 's> {
+    pub fn error(&self, message: impl Into<String>) -> InputError {
+        self.doc.error(Some(self.span.clone()), &self.path, message)
+    }
+
+    fn expected(&self, what: &str) -> InputError {
+        let found = match self.value {
+            DeValue::Float(f) => format!("{} ({})", type_name(self.value), f.as_str()),
+            DeValue::Integer(i) => format!("{} ({})", type_name(self.value), i.as_str()),
+            DeValue::String(s) => format!("the string {s:?}"),
+            DeValue::Boolean(b) => format!("the boolean {b}"),
+            v => type_name(v).to_string(),
+        };
+        self.error(format!("expected {what}, found {found}"))
+    }
+
+    pub fn table(&self) -> Result<Table<'d, 's>, InputError> {
+        match self.value {
+            DeValue::Table(t) => {
+                Ok(Table { doc: self.doc, path: self.path.clone(), table: t, span: self.span.clone(), used: RefCell::new(vec![]) })
+            }
+            _ => Err(self.expected("a table")),
+        }
+    }
+
+    pub fn array(&self) -> Result<Vec<Value<'d, 's>>, InputError> {
+        match self.value {
+            DeValue::Array(a) => Ok(a
+                .iter()
+                .enumerate()
+                .map(|(i, e)| Value {
+                    doc: self.doc,
+                    path: format!("{}[{i}]", self.path),
+                    value: e.get_ref(),
+                    span: e.span(),
+                })
+                .collect()),
+            _ => Err(self.expected("an array")),
+        }
+    }
+
+    pub fn str(&self) -> Result<&'d str, InputError> {
+        match self.value {
+            DeValue::String(s) => Ok(s.as_ref()),
+            _ => Err(self.expected("a string")),
+        }
+    }
+
+    pub fn bool(&self) -> Result<bool, InputError> {
+        match self.value {
+            DeValue::Boolean(b) => Ok(*b),
+            _ => Err(self.expected("true or false")),
+        }
+    }
+
+    /// Any number (integer or float), which must be finite.
+    pub fn f64(&self) -> Result<f64, InputError> {
+        let x = match self.value {
+            DeValue::Float(f) => parse_float(f.as_str()),
+            DeValue::Integer(i) => parse_int(i.as_str(), i.radix()).map(|i| i as f64),
+            _ => None,
+        };
+        match x {
+            Some(x) if x.is_finite() => Ok(x),
+            Some(x) => Err(self.error(format!("expected a finite number, found {x}"))),
+            None => Err(self.expected("a number")),
+        }
+    }
+
+    /// A non-negative integer that fits `u64`.
+    pub fn u64(&self) -> Result<u64, InputError> {
+        match self.value {
+            DeValue::Integer(i) => parse_int(i.as_str(), i.radix())
+                .and_then(|i| u64::try_from(i).ok())
+                .ok_or_else(|| self.error(format!("expected a non-negative integer, found {}", i.as_str()))),
+            _ => Err(self.expected("a non-negative integer")),
+        }
+    }
+
+    pub fn u32(&self) -> Result<u32, InputError> {
+        let x = self.u64()?;
+        u32::try_from(x).map_err(|_| self.error(format!("expected an integer up to {}, found {x}", u32::MAX)))
+    }
+
+    pub fn positive(&self) -> Result<f64, InputError> {
+        let x = self.f64()?;
+        if x > 0.0 {
+            Ok(x)
+        } else {
+            Err(self.error(format!("expected a number > 0, found {x}")))
+        }
+    }
+
+    pub fn non_negative(&self) -> Result<f64, InputError> {
+        let x = self.f64()?;
+        if x >= 0.0 {
+            Ok(x)
+        } else {
+            Err(self.error(format!("expected a number >= 0, found {x}")))
+        }
+    }
+
+    /// A number in `[lo, hi]`.
+    pub fn in_range(&self, lo: f64, hi: f64) -> Result<f64, InputError> {
+        let x = self.f64()?;
+        if (lo..=hi).contains(&x) {
+            Ok(x)
+        } else {
+            Err(self.error(format!("expected a number from {lo} to {hi}, found {x}")))
+        }
+    }
+
+    /// Three finite numbers.
+    pub fn vec3(&self) -> Result<Vec3, InputError> {
+        let a = self.array().map_err(|_| self.expected("an array of three numbers [x, y, z]"))?;
+        if a.len() != 3 {
+            return Err(self.error(format!("expected an array of three numbers [x, y, z], found {} elements", a.len())));
+        }
+        Ok(Vec3::new(a[0].f64()?, a[1].f64()?, a[2].f64()?))
+    }
+
+    /// A non-zero vector, normalised.
+    pub fn direction(&self) -> Result<Vec3, InputError> {
+        let v = self.vec3()?;
+        foam_core::try_normalize(v).ok_or_else(|| self.error("expected a non-zero direction, found [0, 0, 0]"))
+    }
+
+    /// Three numbers, each >= 0 (colours and intensities, linear RGB).
+    pub fn rgb(&self) -> Result<[f64; 3], InputError> {
+        let v = self.vec3()?;
+        if v.iter().any(|&c| c < 0.0) {
+            return Err(self.error(format!("expected three numbers >= 0 (linear RGB), found [{}, {}, {}]", v.x, v.y, v.z)));
+        }
+        Ok([v.x, v.y, v.z])
+    }
+
+    /// One of a fixed set of strings.
+    pub fn choice<T: Copy>(&self, options: &[(&str, T)]) -> Result<T, InputError> {
+        let names: Vec<_> = options.iter().map(|(n, _)| format!("\"{n}\"")).collect();
+        let s = self.str().map_err(|_| self.expected(&format!("one of {}", names.join(", "))))?;
+        options
+            .iter()
+            .find(|(n, _)| *n == s)
+            .map(|(_, t)| *t)
+            .ok_or_else(|| self.error(format!("expected one of {}, found \"{s}\"", names.join(", "))))
+    }
+}
+
+fn parse_float(s: &str) -> Option<f64> {
+    let t: String = s.chars().filter(|&c| c != '_').collect();
+    match t.trim_start_matches('+') {
+        "inf" => Some(f64::INFINITY),
+        "-inf" => Some(f64::NEG_INFINITY),
+        "nan" | "-nan" => Some(f64::NAN),
+        other => other.parse().ok(),
+    }
+}
+
+fn parse_int(s: &str, radix: u32) -> Option<i64> {
+    let t: String = s.chars().filter(|&c| c != '_').collect();
+    let (neg, body) = match t.strip_prefix('-') {
+        Some(b) => (true, b),
+        None => (false, t.trim_start_matches('+')),
+    };
+    let body = body.trim_start_matches("0x").trim_start_matches("0o").trim_start_matches("0b");
+    let v = i64::from_str_radix(body, radix).ok()?;
+    Some(if neg { -v } else { v })
+}
+
+/// Checks the `format` key: missing or malformed is invalid input; a known family with
+/// another major version is [`InputErrorKind::UnsupportedVersion`].
+pub fn check_format(root: &Table<'_, '_>, expected: &str) -> Result<(), InputError> {
+    let family = expected.rsplit_once('/').map(|(f, _)| f).unwrap_or(expected);
+    let v = root.required("format", &format!("format = \"{expected}\""))?;
+    let s = v.str()?;
+    if s == expected {
+        return Ok(());
+    }
+    let mut e = v.error(format!("expected format \"{expected}\", found \"{s}\""));
+    if let Some((fam, ver)) = s.rsplit_once('/') {
+        if fam == family && ver.parse::<u32>().is_ok() {
+            e.kind = InputErrorKind::UnsupportedVersion;
+            e.message = format!("unsupported version \"{s}\": this build reads \"{expected}\"");
+        }
+    }
+    Err(e)
+}

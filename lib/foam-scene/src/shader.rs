@@ -1,0 +1,144 @@
+//! `shader.toml` (`foam.shader/1`): the shading model, its parameters and the objects'
+//! materials. Nothing here touches the simulation: changing it only re-renders.
+
+use crate::reader::{check_format, Doc, Table};
+use crate::{defaults as d, InputError};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+pub const FORMAT: &str = "foam.shader/1";
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ShaderModel {
+    /// The paper's foam shader (§5, MODEL.md §9).
+    Kueck2002,
+    /// Debug: per pixel, red/green/blue = the primary ray met a Plateau border / film /
+    /// separating film.
+    Classify,
+    /// Debug: the first shaded event's normal as colour.
+    Normals,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShadingParams {
+    pub ior: f64,
+    pub plateau_width: f64,
+    pub plateau_exponent: f64,
+    pub diffusion: f64,
+    pub plateau_opacity: f64,
+    pub plateau_color: [f64; 3],
+    pub film_tint: [f64; 3],
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Material {
+    pub color: [f64; 3],
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Shader {
+    pub model: ShaderModel,
+    pub foam: ShadingParams,
+    /// By object name.
+    pub materials: BTreeMap<String, Material>,
+    file: String,
+    material_lines: BTreeMap<String, usize>,
+}
+
+impl Shader {
+    pub fn from_file(path: &Path) -> Result<Shader, InputError> {
+        let text = crate::read_text(path)?;
+        Shader::parse(&text, &path.display().to_string())
+    }
+
+    pub fn parse(text: &str, file: &str) -> Result<Shader, InputError> {
+        let doc = Doc::new(file, text);
+        let root_span = doc.parse()?;
+        let root = Table::root(&doc, &root_span);
+        check_format(&root, FORMAT)?;
+        let model = root
+            .opt("model", |v| {
+                v.choice(&[("kueck2002", ShaderModel::Kueck2002), ("classify", ShaderModel::Classify), ("normals", ShaderModel::Normals)])
+            })?
+            .unwrap_or(ShaderModel::Kueck2002);
+        let mut foam = ShadingParams {
+            ior: d::IOR,
+            plateau_width: d::PLATEAU_WIDTH,
+            plateau_exponent: d::PLATEAU_EXPONENT,
+            diffusion: d::DIFFUSION,
+            plateau_opacity: d::PLATEAU_OPACITY,
+            plateau_color: d::PLATEAU_COLOR,
+            film_tint: d::FILM_TINT,
+        };
+        if let Some(t) = root.table("foam")? {
+            foam.ior = t
+                .opt("ior", |v| {
+                    let x = v.f64()?;
+                    if (1.0..=4.0).contains(&x) {
+                        Ok(x)
+                    } else {
+                        Err(v.error(format!("expected an index of refraction from 1 to 4, found {x}")))
+                    }
+                })?
+                .unwrap_or(foam.ior);
+            foam.plateau_width = t.opt("plateau_width", |v| v.non_negative())?.unwrap_or(foam.plateau_width);
+            foam.plateau_exponent = t.opt("plateau_exponent", |v| v.non_negative())?.unwrap_or(foam.plateau_exponent);
+            foam.diffusion = t.opt("diffusion", |v| v.non_negative())?.unwrap_or(foam.diffusion);
+            foam.plateau_opacity = t.opt("plateau_opacity", |v| v.in_range(0.0, 1.0))?.unwrap_or(foam.plateau_opacity);
+            foam.plateau_color = t.opt("plateau_color", |v| v.rgb())?.unwrap_or(foam.plateau_color);
+            foam.film_tint = t.opt("film_tint", |v| v.rgb())?.unwrap_or(foam.film_tint);
+            t.finish()?;
+        }
+        let mut materials = BTreeMap::new();
+        let mut material_lines = BTreeMap::new();
+        if let Some(m) = root.table("material")? {
+            for (name, v) in m.entries() {
+                let t = v.table()?;
+                let color = t.opt("color", |v| v.rgb())?.unwrap_or(d::MATERIAL_COLOR);
+                t.finish()?;
+                material_lines.insert(name.clone(), doc.line_of(v.span.start));
+                materials.insert(name, Material { color });
+            }
+        }
+        root.finish()?;
+        Ok(Shader { model, foam, materials, file: file.to_string(), material_lines })
+    }
+
+    /// Every material must name an object of the scene; objects without one get the
+    /// default material.
+    pub fn check_materials<'a>(&self, object_names: impl IntoIterator<Item = &'a str> + Clone) -> Result<(), InputError> {
+        for name in self.materials.keys() {
+            if !object_names.clone().into_iter().any(|o| o == name) {
+                let known: Vec<_> = object_names.clone().into_iter().collect();
+                return Err(InputError {
+                    kind: crate::InputErrorKind::Invalid,
+                    file: self.file.clone(),
+                    line: self.material_lines.get(name).copied(),
+                    key: format!("material.{name}"),
+                    message: format!("no object is named \"{name}\" in the scene (objects: {})", known.join(", ")),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    pub fn material(&self, object: &str) -> Material {
+        self.materials.get(object).cloned().unwrap_or(Material { color: d::MATERIAL_COLOR })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_spec_example_reads_and_materials_are_checked() {
+        let s = Shader::parse(include_str!("../../../pipelines/examples/example-shader.toml"), "sh.toml").unwrap();
+        assert_eq!(s.model, ShaderModel::Kueck2002);
+        assert_eq!(s.materials.len(), 2);
+        assert!(s.check_materials(["slope", "glass", "rock"]).is_ok());
+        let e = s.check_materials(["glass"]).unwrap_err();
+        assert_eq!(e.key, "material.slope");
+        assert!(e.line.is_some());
+    }
+}

@@ -1,0 +1,159 @@
+//! `view.toml` (`foam.view/1`): camera, image, lights and environment. Read by both the
+//! geometry stage (for culling) and the renderer, through this one parser.
+
+use crate::reader::{check_format, Doc, Table};
+use crate::{defaults as d, InputError};
+use foam_core::Vec3;
+use std::path::Path;
+
+pub const FORMAT: &str = "foam.view/1";
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct View {
+    pub camera: Camera,
+    pub width: u32,
+    pub height: u32,
+    /// Samples per pixel.
+    pub samples: u32,
+    pub lights: Vec<Light>,
+    /// Linear RGB seen where rays leave the scene.
+    pub environment: [f64; 3],
+}
+
+/// A pinhole camera.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    pub position: Vec3,
+    pub look_at: Vec3,
+    pub up: Vec3,
+    /// Vertical field of view, degrees.
+    pub fov_y_deg: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Light {
+    Point { position: Vec3, intensity: [f64; 3] },
+    /// `direction` is the way the light travels (unit).
+    Directional { direction: Vec3, intensity: [f64; 3] },
+}
+
+impl Light {
+    pub fn intensity(&self) -> [f64; 3] {
+        match self {
+            Light::Point { intensity, .. } | Light::Directional { intensity, .. } => *intensity,
+        }
+    }
+}
+
+impl View {
+    pub fn from_file(path: &Path) -> Result<View, InputError> {
+        let text = crate::read_text(path)?;
+        View::parse(&text, &path.display().to_string())
+    }
+
+    pub fn parse(text: &str, file: &str) -> Result<View, InputError> {
+        let doc = Doc::new(file, text);
+        let root_span = doc.parse()?;
+        let root = Table::root(&doc, &root_span);
+        check_format(&root, FORMAT)?;
+        let cam = root.table("camera")?.ok_or_else(|| root.error("missing required table [camera] (position, look_at)"))?;
+        let u = d::UP;
+        let camera = Camera {
+            position: cam.req("position", "the camera position [x, y, z]", |v| v.vec3())?,
+            look_at: cam.req("look_at", "the point the camera looks at [x, y, z]", |v| v.vec3())?,
+            up: cam.opt("up", |v| v.direction())?.unwrap_or(Vec3::new(u[0], u[1], u[2])),
+            fov_y_deg: cam
+                .opt("fov_y_deg", |v| {
+                    let f = v.f64()?;
+                    if f > 0.0 && f < 180.0 {
+                        Ok(f)
+                    } else {
+                        Err(v.error(format!("expected a field of view in (0, 180) degrees, found {f}")))
+                    }
+                })?
+                .unwrap_or(d::FOV_Y_DEG),
+        };
+        let dir = camera.look_at - camera.position;
+        if dir.norm() == 0.0 {
+            return Err(cam.error_at("look_at", "look_at equals position: the camera has no direction"));
+        }
+        if dir.normalize().cross(&camera.up).norm() < 1e-9 {
+            return Err(cam.error_at("up", "up is parallel to the viewing direction"));
+        }
+        cam.finish()?;
+        let (mut width, mut height, mut samples) = (d::WIDTH, d::HEIGHT, d::SAMPLES);
+        if let Some(img) = root.table("image")? {
+            let dim = |key: &str, dflt: u32| {
+                img.opt(key, |v| {
+                    let n = v.u32()?;
+                    if (1..=65_536).contains(&n) {
+                        Ok(n)
+                    } else {
+                        Err(v.error(format!("expected 1 to 65536 pixels, found {n}")))
+                    }
+                })
+                .map(|o| o.unwrap_or(dflt))
+            };
+            width = dim("width", width)?;
+            height = dim("height", height)?;
+            samples = img
+                .opt("samples", |v| {
+                    let n = v.u32()?;
+                    if (1..=4096).contains(&n) {
+                        Ok(n)
+                    } else {
+                        Err(v.error(format!("expected 1 to 4096 samples per pixel, found {n}")))
+                    }
+                })?
+                .unwrap_or(samples);
+            img.finish()?;
+        }
+        let mut lights = vec![];
+        for t in root.tables("light")? {
+            #[derive(Clone, Copy)]
+            enum K {
+                Point,
+                Directional,
+            }
+            let kind = t.req("kind", "\"point\" or \"directional\"", |v| v.choice(&[("point", K::Point), ("directional", K::Directional)]))?;
+            let intensity = t.req("intensity", "the light's RGB intensity", |v| v.rgb())?;
+            lights.push(match kind {
+                K::Point => Light::Point { position: t.req("position", "the light's position [x, y, z]", |v| v.vec3())?, intensity },
+                K::Directional => {
+                    Light::Directional { direction: t.req("direction", "the direction the light travels [x, y, z]", |v| v.direction())?, intensity }
+                }
+            });
+            t.finish()?;
+        }
+        let environment = match root.table("environment")? {
+            Some(t) => {
+                let c = t.opt("color", |v| v.rgb())?.unwrap_or(d::ENVIRONMENT);
+                t.finish()?;
+                c
+            }
+            None => d::ENVIRONMENT,
+        };
+        root.finish()?;
+        Ok(View { camera, width, height, samples, lights, environment })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_spec_example_reads() {
+        let v = View::parse(include_str!("../../../pipelines/examples/example-view.toml"), "v.toml").unwrap();
+        assert_eq!((v.width, v.height, v.samples), (800, 630, 4));
+        assert_eq!(v.lights.len(), 2);
+    }
+
+    #[test]
+    fn bad_views_are_named() {
+        let e = View::parse("format = \"foam.view/1\"\n[camera]\nposition = [0,0,1]\nlook_at = [0,0,1]\n", "v.toml").unwrap_err();
+        assert!(e.message.contains("no direction"), "{e}");
+        let e = View::parse("format = \"foam.view/1\"\n", "v.toml").unwrap_err();
+        assert!(e.message.contains("[camera]"), "{e}");
+    }
+}
