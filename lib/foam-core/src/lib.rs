@@ -53,3 +53,67 @@ pub fn try_normalize(v: Vec3) -> Option<Vec3> {
     let n = v.norm();
     (n.is_finite() && n > 0.0).then(|| v / n)
 }
+
+/// Where a ray crosses the surface of a convex body.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfaceHit {
+    pub t: f64,
+    /// Outward unit normal of the body at the hit.
+    pub normal: Vec3,
+    /// `Some(k)` when the hit is on clipping plane `k` (a flat cut face), `None` on the
+    /// sphere.
+    pub plane: Option<usize>,
+}
+
+/// The interval where the ray's line is inside a sphere clipped by half-spaces (each plane
+/// keeps the side its normal points to), as entry and exit hits, `entry.t <= exit.t`;
+/// `None` when the line misses the body. Parameters may be negative (behind the origin):
+/// callers keep what they need.
+pub fn ray_clipped_sphere(ray: &Ray, center: &Vec3, radius: f64, planes: &[Plane]) -> Option<(SurfaceHit, SurfaceHit)> {
+    let (t0, t1) = ray_sphere(ray, center, radius)?;
+    let mut entry = SurfaceHit { t: t0, normal: (ray.at(t0) - center) / radius, plane: None };
+    let mut exit = SurfaceHit { t: t1, normal: (ray.at(t1) - center) / radius, plane: None };
+    for (k, pl) in planes.iter().enumerate() {
+        // Inside the kept half-space: (x - point)·n >= 0.
+        let denom = ray.dir.dot(&pl.normal);
+        let dist = (ray.origin - pl.point).dot(&pl.normal);
+        if denom == 0.0 {
+            if dist < 0.0 {
+                return None;
+            }
+            continue;
+        }
+        let t = -dist / denom;
+        if denom > 0.0 {
+            // Entering the kept side at t.
+            if t > entry.t {
+                entry = SurfaceHit { t, normal: -pl.normal, plane: Some(k) };
+            }
+        } else if t < exit.t {
+            exit = SurfaceHit { t, normal: -pl.normal, plane: Some(k) };
+        }
+        if entry.t >= exit.t {
+            return None;
+        }
+    }
+    Some((entry, exit))
+}
+
+#[cfg(test)]
+mod clipped_tests {
+    use super::*;
+
+    #[test]
+    fn a_half_sunk_sphere_is_cut_flat() {
+        // Unit sphere at the origin, kept above y = 0.
+        let cut = [Plane { point: Vec3::zeros(), normal: Vec3::y() }];
+        let down = Ray::new(Vec3::new(0.0, 5.0, 0.0), -Vec3::y());
+        let (a, b) = ray_clipped_sphere(&down, &Vec3::zeros(), 1.0, &cut).unwrap();
+        assert!((a.t - 4.0).abs() < 1e-12 && a.plane.is_none());
+        assert!((b.t - 5.0).abs() < 1e-12 && b.plane == Some(0));
+        assert_eq!(b.normal, -Vec3::y());
+        // A ray that passes only through the removed half misses.
+        let low = Ray::new(Vec3::new(-5.0, -0.5, 0.0), Vec3::x());
+        assert!(ray_clipped_sphere(&low, &Vec3::zeros(), 1.0, &cut).is_none());
+    }
+}

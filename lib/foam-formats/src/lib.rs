@@ -1,1 +1,61 @@
+//! The versioned files between the stages. The only crate that knows arrow, parquet and
+//! mcap. See `schemas/` for the schemas in readable form and the versioning policy.
+//!
+//! - [`bubbles`]: `foam.bubbles/1`, the simulation's frames, as Parquet and as MCAP.
+//! - [`geometry`]: `foam.geometry/1`, one frame of flattened, culled render geometry.
+//! - [`atomic`]: temp file → sync → rename, so no final-named file is ever partial.
 
+pub mod atomic;
+pub mod bubbles;
+pub mod geometry;
+pub mod meta;
+
+use std::path::{Path, PathBuf};
+
+pub use atomic::AtomicFile;
+
+/// Everything that can go wrong reading or writing a stage file. Each variant names the
+/// file; [`FormatError::exit_code`] maps it to the pipeline's exit codes.
+#[derive(Debug, thiserror::Error)]
+pub enum FormatError {
+    #[error("{what}: {source}: {}", path.display())]
+    Io { what: &'static str, path: PathBuf, source: std::io::Error },
+    #[error("unsupported file version \"{found}\" (this build reads \"{supported}\"): {}", path.display())]
+    UnsupportedVersion { path: PathBuf, found: String, supported: String },
+    #[error("{what}: {}", path.display())]
+    Invalid { path: PathBuf, what: String },
+}
+
+impl FormatError {
+    /// 3 for an unsupported version, else 1 (PIPELINE.md).
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            FormatError::UnsupportedVersion { .. } => 3,
+            _ => 1,
+        }
+    }
+    pub fn invalid(path: &Path, what: impl Into<String>) -> Self {
+        FormatError::Invalid { path: path.to_path_buf(), what: what.into() }
+    }
+    pub fn io(what: &'static str, path: &Path, source: std::io::Error) -> Self {
+        FormatError::Io { what, path: path.to_path_buf(), source }
+    }
+}
+
+/// Checks a schema id found in a file against the one this build reads: the same id is
+/// fine; the same family with another major version is [`FormatError::UnsupportedVersion`];
+/// anything else is not a file of this kind.
+pub fn check_schema(path: &Path, found: &str, supported: &str) -> Result<(), FormatError> {
+    if found == supported {
+        return Ok(());
+    }
+    let family = |s: &str| s.rsplit_once('/').map(|(f, v)| (f.to_string(), v.parse::<u32>().is_ok()));
+    match (family(found), family(supported)) {
+        (Some((f, true)), Some((g, _))) if f == g => Err(FormatError::UnsupportedVersion {
+            path: path.to_path_buf(),
+            found: found.to_string(),
+            supported: supported.to_string(),
+        }),
+        _ => Err(FormatError::invalid(path, format!("not a {supported} file (its schema is \"{found}\")"))),
+    }
+}

@@ -1,0 +1,1 @@
+//! `foam.bubbles/1` in Parquet and MCAP.
