@@ -35,4 +35,6 @@ pub const DIFFUSION: f64 = 0.3;
 pub const PLATEAU_OPACITY: f64 = 0.3;
 pub const PLATEAU_COLOR: [f64; 3] = [1.0, 1.0, 1.0];
 pub const FILM_TINT: [f64; 3] = [1.0, 1.0, 1.0];
+pub const INTERFERENCE: bool = false;
+pub const FILM_THICKNESS_NM: f64 = 500.0;
 pub const MATERIAL_COLOR: [f64; 3] = [0.7, 0.7, 0.7];

@@ -28,6 +28,11 @@ pub struct ShadingParams {
     pub plateau_opacity: f64,
     pub plateau_color: [f64; 3],
     pub film_tint: [f64; 3],
+    /// Thin-film interference colours (dry foams): the film's reflectance is computed per
+    /// colour channel from `film_thickness_nm` instead of the incoherent two-face sum.
+    pub interference: bool,
+    /// Film thickness for `interference`, nanometres.
+    pub film_thickness_nm: f64,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -69,6 +74,8 @@ impl Shader {
             plateau_opacity: d::PLATEAU_OPACITY,
             plateau_color: d::PLATEAU_COLOR,
             film_tint: d::FILM_TINT,
+            interference: d::INTERFERENCE,
+            film_thickness_nm: d::FILM_THICKNESS_NM,
         };
         if let Some(t) = root.table("foam")? {
             foam.ior = t
@@ -87,6 +94,8 @@ impl Shader {
             foam.plateau_opacity = t.opt("plateau_opacity", |v| v.in_range(0.0, 1.0))?.unwrap_or(foam.plateau_opacity);
             foam.plateau_color = t.opt("plateau_color", |v| v.rgb())?.unwrap_or(foam.plateau_color);
             foam.film_tint = t.opt("film_tint", |v| v.rgb())?.unwrap_or(foam.film_tint);
+            foam.interference = t.opt("interference", |v| v.bool())?.unwrap_or(foam.interference);
+            foam.film_thickness_nm = t.opt("film_thickness_nm", |v| v.non_negative())?.unwrap_or(foam.film_thickness_nm);
             t.finish()?;
         }
         let mut materials = BTreeMap::new();
@@ -140,5 +149,17 @@ mod tests {
         let e = s.check_materials(["glass"]).unwrap_err();
         assert_eq!(e.key, "material.slope");
         assert!(e.line.is_some());
+    }
+
+    #[test]
+    fn interference_keys_read_with_defaults() {
+        let s = Shader::parse("format = \"foam.shader/1\"\n", "sh.toml").unwrap();
+        assert!(!s.foam.interference);
+        assert_eq!(s.foam.film_thickness_nm, d::FILM_THICKNESS_NM);
+        let s = Shader::parse("format = \"foam.shader/1\"\n[foam]\ninterference = true\nfilm_thickness_nm = 320.0\n", "sh.toml").unwrap();
+        assert!(s.foam.interference);
+        assert_eq!(s.foam.film_thickness_nm, 320.0);
+        let e = Shader::parse("format = \"foam.shader/1\"\n[foam]\nfilm_thickness_nm = -1.0\n", "sh.toml").unwrap_err();
+        assert!(e.key.contains("film_thickness_nm"), "{e}");
     }
 }
