@@ -1,1 +1,6 @@
-fn main() {}
+use clap::Parser;
+
+fn main() {
+    let args = foam_sim::Args::parse();
+    foam_cli::main_with("foam-sim", || foam_sim::run(&args));
+}

@@ -1,1 +1,178 @@
-//! `foam.bubbles/1` in Parquet and MCAP.
+//! `foam.bubbles/1`: every frame of a simulation, as one logical table in two encodings.
+//!
+//! - Parquet ([`ParquetFrameWriter`]): one row group per non-empty frame, zstd, a `foam`
+//!   key-value entry holding [`BubblesMeta`] as JSON.
+//! - MCAP ([`McapFrameWriter`]): per frame a `foam.BubbleFrame` protobuf message on
+//!   `/bubbles` and a `foxglove.SceneUpdate` of spheres on `/foam/scene`, log time =
+//!   simulation time; the same JSON as a `foam` metadata record.
+//!
+//! [`BubblesReader`] reads either, one frame at a time, touching only that frame's row
+//! group or chunk. `schemas/foam.bubbles.md` is the readable schema.
+
+mod mcap_io;
+mod parquet_io;
+pub mod proto;
+mod seed;
+
+pub use mcap_io::McapFrameWriter;
+pub use parquet_io::ParquetFrameWriter;
+pub use seed::{read_seed_table, SeedTable};
+
+use crate::{check_schema, FormatError};
+use foam_core::BubbleFrame;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+pub const SCHEMA: &str = "foam.bubbles/1";
+
+/// The column names, in file order (the contract of PIPELINE.md and the issue).
+pub const COLUMNS: [&str; 12] =
+    ["frame", "time_s", "id", "x", "y", "z", "radius", "vx", "vy", "vz", "neighbours", "contacts"];
+
+/// Frames a reader accepts in one file, and rows in one frame: a header claiming more is
+/// refused before anything is allocated.
+pub const MAX_FRAMES: usize = 10_000_000;
+pub const MAX_ROWS_PER_FRAME: u64 = 100_000_000;
+
+/// One frame's place in the file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FrameInfo {
+    pub frame: u32,
+    pub time_s: f64,
+    pub rows: u64,
+}
+
+/// The `foam` entry: schema version and provenance.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BubblesMeta {
+    pub schema: String,
+    pub producer: String,
+    /// Content hash of the scene text (and of any file sources, in source order).
+    pub input_hash: String,
+    /// Integrator steps taken over the whole run.
+    pub substeps: u64,
+    /// False for a `.partial` file of a run that stopped early.
+    pub complete: bool,
+    /// Why the run stopped early, for partial files.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+    /// The scene file's name as given, and its whole text: the next stage needs nothing else.
+    pub scene_file: String,
+    pub scene: String,
+    pub frames: Vec<FrameInfo>,
+    /// Run counters (solver iterations, neighbour rebuilds, ...), informational.
+    #[serde(default)]
+    pub stats: serde_json::Value,
+}
+
+impl BubblesMeta {
+    fn from_json(path: &Path, json: &str) -> Result<BubblesMeta, FormatError> {
+        let v: serde_json::Value = serde_json::from_str(json)
+            .map_err(|e| FormatError::invalid(path, format!("the `foam` metadata is not valid JSON ({e})")))?;
+        let schema = v.get("schema").and_then(|s| s.as_str()).unwrap_or("");
+        check_schema(path, schema, SCHEMA)?;
+        let meta: BubblesMeta = serde_json::from_value(v)
+            .map_err(|e| FormatError::invalid(path, format!("the `foam` metadata does not match {SCHEMA} ({e})")))?;
+        if meta.frames.len() > MAX_FRAMES || meta.frames.iter().any(|f| f.rows > MAX_ROWS_PER_FRAME) {
+            return Err(FormatError::invalid(path, "the `foam` metadata claims more frames or rows than a reader accepts"));
+        }
+        Ok(meta)
+    }
+}
+
+/// Which encoding a file is, by its first bytes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Encoding {
+    Parquet,
+    Mcap,
+}
+
+pub fn sniff(path: &Path) -> Result<Encoding, FormatError> {
+    use std::io::Read;
+    if path.is_dir() {
+        return Err(FormatError::invalid(path, "is a directory, expected a bubbles.parquet or bubbles.mcap file"));
+    }
+    let mut f = std::fs::File::open(path).map_err(|e| FormatError::io("cannot open", path, e))?;
+    let mut head = [0u8; 8];
+    let n = f.read(&mut head).map_err(|e| FormatError::io("cannot read", path, e))?;
+    if n >= 4 && &head[..4] == b"PAR1" {
+        Ok(Encoding::Parquet)
+    } else if n >= 8 && head == *b"\x89MCAP0\r\n" {
+        Ok(Encoding::Mcap)
+    } else if n == 0 {
+        Err(FormatError::invalid(path, "empty file, expected foam.bubbles/1 (Parquet or MCAP)"))
+    } else {
+        Err(FormatError::invalid(path, "neither Parquet nor MCAP, expected foam.bubbles/1"))
+    }
+}
+
+/// Resolves `--sim DIR|FILE`: a folder means its `bubbles.parquet`, else `bubbles.mcap`.
+pub fn resolve_sim_path(p: &Path) -> Result<PathBuf, FormatError> {
+    if p.is_dir() {
+        for name in ["bubbles.parquet", "bubbles.mcap"] {
+            let f = p.join(name);
+            if f.is_file() {
+                return Ok(f);
+            }
+        }
+        return Err(FormatError::invalid(p, "folder holds neither bubbles.parquet nor bubbles.mcap"));
+    }
+    if !p.exists() {
+        return Err(FormatError::io("cannot open", p, std::io::Error::from(std::io::ErrorKind::NotFound)));
+    }
+    Ok(p.to_path_buf())
+}
+
+/// A `foam.bubbles/1` file open for reading frames.
+pub struct BubblesReader {
+    path: PathBuf,
+    meta: BubblesMeta,
+    inner: Inner,
+}
+
+enum Inner {
+    Parquet(parquet_io::Reader),
+    Mcap(mcap_io::Reader),
+}
+
+impl BubblesReader {
+    /// Opens a file of either encoding; reads only its metadata.
+    pub fn open(path: &Path) -> Result<BubblesReader, FormatError> {
+        let (meta, inner) = match sniff(path)? {
+            Encoding::Parquet => {
+                let (m, r) = parquet_io::Reader::open(path)?;
+                (m, Inner::Parquet(r))
+            }
+            Encoding::Mcap => {
+                let (m, r) = mcap_io::Reader::open(path)?;
+                (m, Inner::Mcap(r))
+            }
+        };
+        Ok(BubblesReader { path: path.to_path_buf(), meta, inner })
+    }
+
+    pub fn meta(&self) -> &BubblesMeta {
+        &self.meta
+    }
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+    pub fn frame_count(&self) -> u32 {
+        self.meta.frames.len() as u32
+    }
+
+    /// Reads one frame.
+    pub fn read_frame(&self, frame: u32) -> Result<BubbleFrame, FormatError> {
+        let info = self.meta.frames.get(frame as usize).filter(|f| f.frame == frame).ok_or_else(|| {
+            FormatError::invalid(&self.path, format!("has no frame {frame} (frames 0..{})", self.meta.frames.len()))
+        })?;
+        let f = match &self.inner {
+            Inner::Parquet(r) => r.read_frame(&self.path, &self.meta, info)?,
+            Inner::Mcap(r) => r.read_frame(&self.path, info)?,
+        };
+        if f.len() as u64 != info.rows {
+            return Err(FormatError::invalid(&self.path, format!("frame {frame} has {} rows, its index says {}", f.len(), info.rows)));
+        }
+        Ok(f)
+    }
+}

@@ -1,0 +1,187 @@
+//! `foam-sim`: reads `scene.toml`, simulates, and writes every frame as `foam.bubbles/1`.
+
+use anyhow::{Context, Result};
+use clap::{Parser, ValueEnum};
+use foam_core::{BubbleFrame, GeomObject};
+use foam_dynamics::{Seeded, SimError, Simulation};
+use foam_formats::bubbles::{read_seed_table, BubblesMeta, FrameInfo, McapFrameWriter, ParquetFrameWriter, SCHEMA};
+use foam_formats::meta::{content_hash, producer};
+use foam_scene::{Scene, SourceKind};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Format {
+    Parquet,
+    Mcap,
+    Both,
+}
+
+/// Simulate a liquid foam (Kück et al. 2002, §4) and write every frame.
+///
+/// Writes DIR/bubbles.parquet and/or DIR/bubbles.mcap (schema foam.bubbles/1; see
+/// schemas/foam.bubbles.md). Files appear under their final names only when the run
+/// completes; a run that fails keeps the frames done so far in
+/// DIR/bubbles.partial.parquet / .partial.mcap and exits 1.
+///
+/// Exit codes: 0 ok, 1 failure, 2 usage, 3 unsupported file version.
+#[derive(Debug, Parser)]
+#[command(name = "foam-sim", version)]
+pub struct Args {
+    /// The scene (TOML, format = "foam.scene/1"); see docs/inputs.md for every key.
+    #[arg(long, value_name = "FILE")]
+    pub scene: PathBuf,
+    /// Output folder (created if missing).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Which encodings to write.
+    #[arg(long, value_enum, default_value_t = Format::Both)]
+    pub format: Format,
+    /// Worker threads (default: all cores, or RAYON_NUM_THREADS). Output bytes do not
+    /// depend on it.
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+    /// No progress and no summary line.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// The final and partial names of an output.
+fn names(out: &Path, ext: &str) -> (PathBuf, PathBuf) {
+    (out.join(format!("bubbles.{ext}")), out.join(format!("bubbles.partial.{ext}")))
+}
+
+/// Loads each file source's table, by source index.
+fn load_seeds(scene: &Scene) -> Result<(BTreeMap<usize, Vec<Seeded>>, Vec<String>)> {
+    let mut seeds = BTreeMap::new();
+    let mut hashes = vec![];
+    for (k, s) in scene.sources.iter().enumerate() {
+        if let SourceKind::File { path, frame } = &s.kind {
+            let t = read_seed_table(path, *frame).with_context(|| format!("source \"{}\"", s.name))?;
+            let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+            hashes.push(content_hash(&bytes));
+            let rows = (0..t.pos.len()).map(|i| Seeded { pos: t.pos[i], radius: t.radius[i], vel: t.vel[i] }).collect();
+            seeds.insert(k, rows);
+        }
+    }
+    Ok((seeds, hashes))
+}
+
+enum Writer {
+    Parquet(ParquetFrameWriter),
+    Mcap(McapFrameWriter),
+}
+
+pub fn run(args: &Args) -> Result<()> {
+    foam_cli::init_threads(args.threads)?;
+    let scene_text = foam_scene::read_text(&args.scene)?;
+    let scene = Scene::from_file(&args.scene)?;
+    let (seeds, seed_hashes) = load_seeds(&scene)?;
+    let mut hash_input = scene_text.clone().into_bytes();
+    for h in &seed_hashes {
+        hash_input.extend_from_slice(h.as_bytes());
+    }
+    let input_hash = content_hash(&hash_input);
+    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create the output folder {}", args.out.display()))?;
+
+    let exts: &[&str] = match args.format {
+        Format::Parquet => &["parquet"],
+        Format::Mcap => &["mcap"],
+        Format::Both => &["parquet", "mcap"],
+    };
+    let mut writers = vec![];
+    for ext in exts {
+        let (final_path, _) = names(&args.out, ext);
+        writers.push(match *ext {
+            "parquet" => Writer::Parquet(ParquetFrameWriter::create(&final_path)?),
+            _ => Writer::Mcap(McapFrameWriter::create(&final_path)?),
+        });
+    }
+
+    let mut sim = Simulation::new(&scene, seeds).map_err(anyhow::Error::new)?;
+    let total = scene.time.frames;
+    let mut progress = foam_cli::Progress::new("foam-sim", total as u64, "frames", args.quiet);
+    let mut frames: Vec<FrameInfo> = Vec::with_capacity(total as usize);
+    let mut failure: Option<SimError> = None;
+    let mut bubbles_last = 0;
+    while !sim.is_done() {
+        let frame = match sim.next_frame() {
+            Ok(f) => f,
+            Err(e) => {
+                failure = Some(e);
+                break;
+            }
+        };
+        write_frame(&mut writers, &frame, &scene)?;
+        frames.push(FrameInfo { frame: frame.frame, time_s: frame.time_s, rows: frame.len() as u64 });
+        bubbles_last = frame.len();
+        progress.set(frames.len() as u64, &format!("t = {:.3} s, {} bubbles", frame.time_s, frame.len()));
+    }
+    let st = sim.stats();
+    let meta = BubblesMeta {
+        schema: SCHEMA.to_string(),
+        producer: producer("foam-sim"),
+        input_hash,
+        substeps: st.substeps,
+        complete: failure.is_none(),
+        error: failure.as_ref().map(|e| e.to_string()),
+        scene_file: args.scene.display().to_string(),
+        scene: scene_text,
+        frames,
+        stats: serde_json::json!({
+            "solves": st.solves,
+            "cg_iterations": st.cg_iterations,
+            "worst_relative_residual": st.worst_relative_residual,
+            "unconverged_solves": st.unconverged_solves,
+            "neighbour_builds": st.neighbour_builds,
+            "bubble_steps": st.bubble_steps,
+            "created": st.created,
+            "ruptured": st.ruptured,
+        }),
+    };
+    let mut written = vec![];
+    for (w, ext) in writers.into_iter().zip(exts) {
+        let (final_path, partial_path) = names(&args.out, ext);
+        let dest = if failure.is_none() { &final_path } else { &partial_path };
+        match w {
+            Writer::Parquet(w) => w.finish(&meta, dest)?,
+            Writer::Mcap(w) => w.finish(&meta, dest)?,
+        }
+        if failure.is_some() && final_path.exists() {
+            // A final-named file of an earlier run would now describe another scene.
+            std::fs::remove_file(&final_path).with_context(|| format!("cannot remove the stale {}", final_path.display()))?;
+        }
+        written.push(dest.display().to_string());
+    }
+    if let Some(e) = failure {
+        return Err(anyhow::Error::new(e).context(format!("{} frames kept in {}", meta.frames.len(), written.join(", "))));
+    }
+    let secs = progress.started.elapsed().as_secs_f64();
+    progress.finish(&format!(
+        "{} frames, {} bubbles at the end, {} substeps, {:.0} bubble-steps/s, {:.2} s -> {}",
+        meta.frames.len(),
+        bubbles_last,
+        st.substeps,
+        st.bubble_steps as f64 / secs.max(1e-9),
+        secs,
+        written.join(", ")
+    ));
+    Ok(())
+}
+
+fn write_frame(writers: &mut [Writer], frame: &BubbleFrame, scene: &Scene) -> Result<()> {
+    for w in writers {
+        match w {
+            Writer::Parquet(w) => w.write_frame(frame)?,
+            Writer::Mcap(w) => {
+                let objects: Vec<GeomObject> = scene
+                    .objects
+                    .iter()
+                    .map(|o| GeomObject { name: o.name.clone(), shape: o.shape_at(frame.time_s), visible: o.visible })
+                    .collect();
+                w.write_frame(frame, &objects)?
+            }
+        }
+    }
+    Ok(())
+}

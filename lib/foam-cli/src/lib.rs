@@ -1,0 +1,105 @@
+//! What the stage programs share: one place that turns an outcome into an exit code, the
+//! thread pool, and progress reporting (a bar on a terminal, plain lines in logs).
+
+use std::io::IsTerminal;
+use std::time::Instant;
+
+/// Exit codes of every stage (PIPELINE.md).
+pub mod exit {
+    pub const OK: i32 = 0;
+    pub const FAILURE: i32 = 1;
+    pub const USAGE: i32 = 2;
+    pub const UNSUPPORTED_VERSION: i32 = 3;
+}
+
+/// The exit code for an error: 3 when any cause is an unsupported file version, else 1.
+pub fn exit_code(e: &anyhow::Error) -> i32 {
+    for cause in e.chain() {
+        if let Some(fe) = cause.downcast_ref::<foam_formats::FormatError>() {
+            return fe.exit_code();
+        }
+        if let Some(ie) = cause.downcast_ref::<foam_scene::InputError>() {
+            if ie.kind == foam_scene::InputErrorKind::UnsupportedVersion {
+                return exit::UNSUPPORTED_VERSION;
+            }
+            return exit::FAILURE;
+        }
+    }
+    exit::FAILURE
+}
+
+/// Runs a stage's `run`, prints its error chain once and exits with the right code.
+pub fn main_with(tool: &str, run: impl FnOnce() -> anyhow::Result<()>) -> ! {
+    match run() {
+        Ok(()) => std::process::exit(exit::OK),
+        Err(e) => {
+            eprintln!("{tool}: error: {e:#}");
+            std::process::exit(exit_code(&e))
+        }
+    }
+}
+
+/// Sets the global thread pool: `threads` if given, else rayon's default (all cores, or
+/// `RAYON_NUM_THREADS`).
+pub fn init_threads(threads: Option<usize>) -> anyhow::Result<()> {
+    if let Some(n) = threads {
+        if n == 0 {
+            anyhow::bail!("--threads must be at least 1");
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .map_err(|e| anyhow::anyhow!("cannot start {n} threads: {e}"))?;
+    }
+    Ok(())
+}
+
+/// Progress of a stage: an indicatif bar when stderr is a terminal, else a plain line at
+/// every tenth of the work (under `make -j` stderr is a pipe); nothing when quiet.
+pub struct Progress {
+    tool: String,
+    total: u64,
+    bar: Option<indicatif::ProgressBar>,
+    quiet: bool,
+    last_tenth: u64,
+    pub started: Instant,
+}
+
+impl Progress {
+    pub fn new(tool: &str, total: u64, unit: &str, quiet: bool) -> Progress {
+        let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
+            let b = indicatif::ProgressBar::new(total);
+            b.set_style(
+                indicatif::ProgressStyle::with_template(&format!("{tool} [{{bar:40}}] {{pos}}/{{len}} {unit} {{msg}} ({{eta}} left)"))
+                    .expect("valid template")
+                    .progress_chars("=> "),
+            );
+            b
+        });
+        Progress { tool: tool.to_string(), total, bar, quiet, last_tenth: 0, started: Instant::now() }
+    }
+
+    /// Reports `done` units out of the total, with a short status message.
+    pub fn set(&mut self, done: u64, msg: &str) {
+        if let Some(b) = &self.bar {
+            b.set_position(done);
+            b.set_message(msg.to_string());
+        } else if !self.quiet && self.total > 0 {
+            let tenth = done * 10 / self.total;
+            if tenth > self.last_tenth || done == self.total {
+                self.last_tenth = tenth;
+                eprintln!("{}: {done}/{} {msg}", self.tool, self.total);
+            }
+        }
+    }
+
+    /// Clears the bar; prints the closing summary line unless quiet.
+    pub fn finish(self, summary: &str) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+        if !self.quiet {
+            eprintln!("{}: {summary}", self.tool);
+        }
+    }
+}

@@ -1,0 +1,112 @@
+#!/usr/bin/env python3
+"""Reads foam.bubbles/1 files with independent readers (pyarrow, mcap + protobuf) and
+checks them against the schema and against each other.
+
+Usage: check_bubbles.py FOAM_SIM_BINARY SCENE.toml
+Runs the simulation into a temporary folder, then checks. Prints 'N passed, N failed'.
+"""
+import json
+import math
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+from mcap.reader import make_reader
+from mcap_protobuf.decoder import DecoderFactory
+
+COLUMNS = ["frame", "time_s", "id", "x", "y", "z", "radius", "vx", "vy", "vz", "neighbours", "contacts"]
+TYPES = {"frame": pa.uint32(), "id": pa.uint64(), "neighbours": pa.uint32(), "contacts": pa.uint32()}
+
+results = []
+
+
+def check(name, fn):
+    try:
+        fn()
+        results.append((name, None))
+        print(f"ok   {name}")
+    except Exception as e:  # noqa: BLE001 - a check runner reports everything
+        results.append((name, e))
+        print(f"FAIL {name}: {e!r}")
+
+
+def main():
+    foam_sim, scene = sys.argv[1], sys.argv[2]
+    out = Path(tempfile.mkdtemp(prefix="foam-check-"))
+    subprocess.run([foam_sim, "--scene", scene, "--out", str(out), "--quiet"], check=True)
+    pf = pq.ParquetFile(out / "bubbles.parquet")
+    meta = json.loads(pf.metadata.metadata[b"foam"])
+    table = pf.read()
+
+    def parquet_schema():
+        assert table.column_names == COLUMNS, table.column_names
+        for c in COLUMNS:
+            assert table.schema.field(c).type == TYPES.get(c, pa.float64()), (c, table.schema.field(c).type)
+        assert meta["schema"] == "foam.bubbles/1"
+        assert meta["producer"].startswith("foam-sim ")
+        assert meta["input_hash"].startswith("sha256:")
+        assert meta["complete"] is True
+        assert meta["substeps"] > 0
+        assert "format = \"foam.scene/1\"" in meta["scene"]
+        assert pf.metadata.row_group(0).column(0).compression == "ZSTD"
+
+    def one_row_group_per_frame():
+        nonempty = [f for f in meta["frames"] if f["rows"] > 0]
+        assert pf.metadata.num_row_groups == len(nonempty)
+        for k, f in enumerate(nonempty):
+            rg = pf.read_row_group(k)
+            assert rg.num_rows == f["rows"]
+            frames = set(rg.column("frame").to_pylist())
+            assert frames == {f["frame"]}, frames
+            assert set(rg.column("time_s").to_pylist()) == {f["time_s"]}
+            ids = rg.column("id").to_pylist()
+            assert ids == sorted(ids) and len(set(ids)) == len(ids)
+
+    def frame_times_are_frame_over_fps():
+        for f in meta["frames"]:
+            assert abs(f["time_s"] - f["frame"] / 25.0) < 1e-12, f
+
+    def mcap_matches_parquet():
+        with open(out / "bubbles.mcap", "rb") as fh:
+            reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+            summary = reader.get_summary()
+            schemas = {s.name for s in summary.schemas.values()}
+            assert schemas == {"foam.BubbleFrame", "foxglove.SceneUpdate"}, schemas
+            assert all(s.encoding == "protobuf" for s in summary.schemas.values())
+            md = {m.name: m.metadata for m in reader.iter_metadata()}
+            assert md["scene"]["text"] == meta["scene"]
+            assert json.loads(md["foam"]["json"]) == meta
+            n_tables = n_scenes = 0
+            for schema, channel, message, decoded in reader.iter_decoded_messages():
+                f = message.sequence
+                assert message.log_time == round(meta["frames"][f]["time_s"] * 1e9)
+                rows = table.filter(pc.equal(table.column("frame"), f))
+                if channel.topic == "/bubbles":
+                    n_tables += 1
+                    assert decoded.frame == f
+                    for c in COLUMNS[2:]:
+                        assert list(getattr(decoded, c)) == rows.column(c).to_pylist(), c
+                elif channel.topic == "/foam/scene":
+                    n_scenes += 1
+                    ent = {e.id: e for e in decoded.entities}
+                    spheres = ent["bubbles"].spheres
+                    assert len(spheres) == rows.num_rows
+                    for s, r, x in zip(spheres, rows.column("radius").to_pylist(), rows.column("x").to_pylist()):
+                        assert math.isclose(s.size.x, 2 * r) and s.pose.position.x == x
+            assert n_tables == n_scenes == len(meta["frames"])
+
+    check("parquet schema and foam metadata", parquet_schema)
+    check("one row group per frame, rows sorted by id", one_row_group_per_frame)
+    check("frame times are frame / fps", frame_times_are_frame_over_fps)
+    check("mcap decodes (protobuf) and matches the parquet table", mcap_matches_parquet)
+    failed = sum(1 for _, e in results if e is not None)
+    print(f"{len(results) - failed} passed, {failed} failed")
+    sys.exit(1 if failed else 0)
+
+
+if __name__ == "__main__":
+    main()
