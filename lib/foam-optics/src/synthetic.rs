@@ -1,0 +1,101 @@
+//! Synthetic test scenes for benchmarks and tests: a jammed foam on a floor, and a view of
+//! it. Not a simulation: bubbles sit on a jittered lattice with radii large enough that
+//! neighbours overlap, as in a foam pressed together, which gives rays the same mix of
+//! films, separating films and borders at a known cost.
+
+use foam_core::{Clip, GeomObject, GeometryFrame, Plane, Rng, Shape, Vec3};
+use foam_scene::{Camera, Light, View};
+
+/// `count` bubbles filling about `[-0.5, 0.5] × [0, 1] × [-0.5, 0.5]`, lattice spacing
+/// `s = count^(-1/3)`, radii uniform in `[0.55 s, 0.7 s)`, centres jittered by up to
+/// `0.1 s`; bubbles that reach below `y = 0` are cut flat by the visible floor plane
+/// (object 0, named `"floor"`).
+pub fn jammed_foam(count: usize, seed: u64) -> GeometryFrame {
+    let mut rng = Rng::seed_from_u64(seed);
+    let side = (count as f64).cbrt().ceil().max(1.0) as usize;
+    let s = 1.0 / side as f64;
+    let floor = Plane {
+        point: Vec3::zeros(),
+        normal: Vec3::y(),
+    };
+    let mut g = GeometryFrame {
+        clip_offsets: vec![0],
+        objects: vec![GeomObject {
+            name: "floor".into(),
+            shape: Shape::Plane(floor),
+            visible: true,
+        }],
+        ..Default::default()
+    };
+    'fill: for j in 0..side {
+        for i in 0..side {
+            for k in 0..side {
+                if g.len() == count {
+                    break 'fill;
+                }
+                let jitter = |rng: &mut Rng| rng.uniform(-0.1, 0.1) * s;
+                let c = Vec3::new(
+                    -0.5 + (i as f64 + 0.5) * s + jitter(&mut rng),
+                    (j as f64 + 0.5) * s + jitter(&mut rng),
+                    -0.5 + (k as f64 + 0.5) * s + jitter(&mut rng),
+                );
+                let r = rng.uniform(0.55, 0.7) * s;
+                g.id.push(g.len() as u64);
+                g.center.push(c);
+                g.radius.push(r);
+                if c.y - r < 0.0 {
+                    g.clip.push(Clip {
+                        plane: floor,
+                        object: 0,
+                    });
+                }
+                g.clip_offsets.push(g.clip.len() as u32);
+            }
+        }
+    }
+    g
+}
+
+/// A view of [`jammed_foam`]: the camera in front and above, a point light and a
+/// directional light as in the example `view.toml`.
+pub fn foam_view(width: u32, height: u32, samples: u32) -> View {
+    View {
+        camera: Camera {
+            position: Vec3::new(0.0, 1.1, 2.2),
+            look_at: Vec3::new(0.0, 0.45, 0.0),
+            up: Vec3::y(),
+            fov_y_deg: 35.0,
+        },
+        width,
+        height,
+        samples,
+        lights: vec![
+            Light::Point {
+                position: Vec3::new(2.0, 3.0, 2.0),
+                intensity: [1.0, 1.0, 1.0],
+            },
+            Light::Directional {
+                direction: Vec3::new(-0.3, -1.0, -0.2).normalize(),
+                intensity: [0.4, 0.4, 0.45],
+            },
+        ],
+        environment: [0.05, 0.06, 0.08],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_foam_is_jammed_and_cut_by_the_floor() {
+        let g = jammed_foam(700, 1);
+        assert_eq!(g.len(), 700);
+        assert_eq!(g.clip_offsets.len(), 701);
+        assert!(!g.clip.is_empty());
+        // Lattice neighbours overlap.
+        let d = (g.center[0] - g.center[1]).norm();
+        assert!(d < g.radius[0] + g.radius[1]);
+        assert_eq!(jammed_foam(700, 1), g, "deterministic");
+    }
+}
