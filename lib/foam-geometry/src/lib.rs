@@ -1,0 +1,357 @@
+//! The geometry stage (MODEL.md §8): per frame, each bubble becomes a sphere plus the
+//! clipping half-spaces that flatten it against the objects it penetrates ([`flatten`]),
+//! and spheres no camera ray can reach are culled ([`Frustum`], and empty flattened
+//! bodies).
+//!
+//! Culling is conservative: a culled bubble is either outside the camera's view pyramid or
+//! has nothing left after its cuts, so every camera ray hits the same clipped spheres, in
+//! the same order, with or without the culled ones (the property test
+//! `tests/conservative.rs` checks it with random rays).
+//!
+//! Deterministic: bubbles are processed in fixed blocks of [`BLOCK`] in parallel, and the
+//! blocks' results are joined in block order, so the output does not depend on the thread
+//! count.
+
+pub mod flatten;
+pub mod frustum;
+
+pub use flatten::{Cutter, Fate};
+pub use frustum::Frustum;
+
+use foam_core::{BubbleFrame, Clip, GeomObject, GeometryFrame, Vec3};
+use foam_scene::{Scene, View};
+use rayon::prelude::*;
+
+/// Bubbles per parallel block. Fixed, never derived from the thread count.
+pub const BLOCK: usize = 2048;
+
+/// What happened to a frame's bubbles. `input` is the sum of the others.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct GeomStats {
+    pub input: usize,
+    pub kept: usize,
+    /// Entirely outside the view pyramid, or entirely behind the camera.
+    pub culled_frustum: usize,
+    /// Entirely inside a sphere obstacle, or entirely below a plane object.
+    pub culled_swallowed: usize,
+    /// Entirely outside one face plane of a container.
+    pub culled_outside_container: usize,
+    /// Cut to nothing by several planes together.
+    pub culled_empty: usize,
+    /// Clipping planes of the kept bubbles.
+    pub clips: usize,
+}
+
+impl GeomStats {
+    pub fn culled(&self) -> usize {
+        self.culled_frustum
+            + self.culled_swallowed
+            + self.culled_outside_container
+            + self.culled_empty
+    }
+
+    /// The counters by name, for provenance metadata.
+    pub fn named(&self) -> [(&'static str, usize); 7] {
+        [
+            ("input", self.input),
+            ("kept", self.kept),
+            ("culled_frustum", self.culled_frustum),
+            ("culled_swallowed", self.culled_swallowed),
+            ("culled_outside_container", self.culled_outside_container),
+            ("culled_empty", self.culled_empty),
+            ("clips", self.clips),
+        ]
+    }
+
+    fn add(&mut self, o: &GeomStats) {
+        self.input += o.input;
+        self.kept += o.kept;
+        self.culled_frustum += o.culled_frustum;
+        self.culled_swallowed += o.culled_swallowed;
+        self.culled_outside_container += o.culled_outside_container;
+        self.culled_empty += o.culled_empty;
+        self.clips += o.clips;
+    }
+}
+
+/// The render geometry of one frame: the objects placed at the frame's time (all of them,
+/// with their visibility; clip `object` indices refer to this list, which is the scene's
+/// object order), and the bubbles that survive culling, in input (id) order, each with its
+/// cuts.
+pub fn build_geometry(
+    frame: &BubbleFrame,
+    scene: &Scene,
+    view: &View,
+) -> (GeometryFrame, GeomStats) {
+    build(frame, scene, Some(&Frustum::from_view(view)))
+}
+
+/// Every bubble of the frame flattened, nothing culled, not even bubbles whose cuts leave
+/// nothing: the reference [`build_geometry`]'s culling must agree with.
+pub fn flatten_all(frame: &BubbleFrame, scene: &Scene) -> GeometryFrame {
+    build(frame, scene, None).0
+}
+
+/// One block's rows.
+#[derive(Default)]
+struct Part {
+    id: Vec<u64>,
+    center: Vec<Vec3>,
+    radius: Vec<f64>,
+    /// Clips per kept row.
+    count: Vec<u32>,
+    clip: Vec<Clip>,
+    stats: GeomStats,
+}
+
+fn build(
+    frame: &BubbleFrame,
+    scene: &Scene,
+    frustum: Option<&Frustum>,
+) -> (GeometryFrame, GeomStats) {
+    let n = frame.len();
+    assert!(
+        frame.pos.len() == n && frame.radius.len() == n,
+        "BubbleFrame columns of unequal length"
+    );
+    let t = frame.time_s;
+    let objects: Vec<GeomObject> = scene
+        .objects
+        .iter()
+        .map(|o| GeomObject {
+            name: o.name.clone(),
+            shape: o.shape_at(t),
+            visible: o.visible,
+        })
+        .collect();
+    let cutters: Vec<Cutter> = objects.iter().map(|o| Cutter::new(&o.shape)).collect();
+    let cull = frustum.is_some();
+    let parts: Vec<Part> = (0..n.div_ceil(BLOCK))
+        .into_par_iter()
+        .map(|b| {
+            let mut p = Part::default();
+            for i in b * BLOCK..((b + 1) * BLOCK).min(n) {
+                let (c, r) = (frame.pos[i], frame.radius[i]);
+                p.stats.input += 1;
+                let start = p.clip.len();
+                let fate = flatten::flatten_bubble(&c, r, &cutters, &mut p.clip);
+                if cull {
+                    let gone = match fate {
+                        Fate::Kept => false,
+                        Fate::Swallowed => {
+                            p.stats.culled_swallowed += 1;
+                            true
+                        }
+                        Fate::OutsideContainer => {
+                            p.stats.culled_outside_container += 1;
+                            true
+                        }
+                        Fate::Empty => {
+                            p.stats.culled_empty += 1;
+                            true
+                        }
+                    };
+                    let gone = gone
+                        || match frustum {
+                            Some(f) if !f.may_see_sphere(&c, r) => {
+                                p.stats.culled_frustum += 1;
+                                true
+                            }
+                            _ => false,
+                        };
+                    if gone {
+                        p.clip.truncate(start);
+                        continue;
+                    }
+                }
+                p.stats.kept += 1;
+                p.stats.clips += p.clip.len() - start;
+                p.id.push(frame.id[i]);
+                p.center.push(c);
+                p.radius.push(r);
+                p.count.push((p.clip.len() - start) as u32);
+            }
+            p
+        })
+        .collect();
+    let mut stats = GeomStats::default();
+    let kept: usize = parts.iter().map(|p| p.id.len()).sum();
+    let clips: usize = parts.iter().map(|p| p.clip.len()).sum();
+    assert!(
+        clips <= u32::MAX as usize,
+        "more than 2^32 clipping planes in one frame"
+    );
+    let mut g = GeometryFrame {
+        frame: frame.frame,
+        time_s: t,
+        id: Vec::with_capacity(kept),
+        center: Vec::with_capacity(kept),
+        radius: Vec::with_capacity(kept),
+        clip_offsets: Vec::with_capacity(kept + 1),
+        clip: Vec::with_capacity(clips),
+        objects,
+    };
+    g.clip_offsets.push(0);
+    for p in parts {
+        stats.add(&p.stats);
+        g.id.extend_from_slice(&p.id);
+        g.center.extend_from_slice(&p.center);
+        g.radius.extend_from_slice(&p.radius);
+        let mut off = g.clip.len() as u32;
+        for k in &p.count {
+            off += k;
+            g.clip_offsets.push(off);
+        }
+        g.clip.extend_from_slice(&p.clip);
+    }
+    (g, stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use foam_core::{Motion, Plane, Shape};
+    use foam_scene::{ObjectCoefficients, SceneObject};
+
+    pub(crate) fn scene(objects: Vec<(&str, Shape, Vec3)>) -> Scene {
+        let mut s = Scene::parse("format = \"foam.scene/1\"\n", "t.toml", None).unwrap();
+        s.objects = objects
+            .into_iter()
+            .map(|(name, shape, velocity)| SceneObject {
+                name: name.into(),
+                shape,
+                motion: Motion::Constant { velocity },
+                coefficients: ObjectCoefficients {
+                    k_r: 1.0,
+                    k_a: 0.0,
+                    k_of: 0.0,
+                },
+                visible: true,
+            })
+            .collect();
+        s
+    }
+
+    fn view() -> View {
+        View::parse("format = \"foam.view/1\"\n[camera]\nposition = [0, 1, 5]\nlook_at = [0, 1, 0]\nfov_y_deg = 40\n[image]\nwidth = 320\nheight = 240\n", "v.toml")
+            .unwrap()
+    }
+
+    #[test]
+    fn objects_move_to_the_frame_time_and_rows_keep_id_order() {
+        let floor = Plane {
+            point: Vec3::zeros(),
+            normal: Vec3::y(),
+        };
+        let sc = scene(vec![
+            ("floor", Shape::Plane(floor), Vec3::zeros()),
+            (
+                "rock",
+                Shape::Sphere {
+                    center: Vec3::new(-1.0, 0.0, 0.0),
+                    radius: 0.5,
+                },
+                Vec3::new(1.0, 0.0, 0.0),
+            ),
+        ]);
+        let frame = BubbleFrame {
+            frame: 2,
+            time_s: 1.0,
+            id: vec![3, 5, 8, 9, 12],
+            pos: vec![
+                Vec3::new(0.0, 0.6, 0.0),  // on the rock (now at the origin): cut
+                Vec3::new(2.0, 0.05, 0.0), // half on the floor: cut
+                Vec3::new(0.0, 0.1, 0.0),  // inside the rock: swallowed
+                Vec3::new(0.0, 1.0, 20.0), // behind the camera
+                Vec3::new(1.0, 1.0, 0.0),  // free
+            ],
+            radius: vec![0.2, 0.1, 0.2, 0.3, 0.2],
+            ..Default::default()
+        };
+        let (g, st) = build_geometry(&frame, &sc, &view());
+        assert_eq!(
+            g.objects[1].shape,
+            Shape::Sphere {
+                center: Vec3::zeros(),
+                radius: 0.5
+            }
+        );
+        assert_eq!((g.frame, g.time_s), (2, 1.0));
+        assert_eq!(g.id, vec![3, 5, 12]);
+        assert_eq!(g.clip_offsets, vec![0, 1, 2, 2]);
+        assert_eq!(g.clips(0)[0].object, 1);
+        assert_eq!(
+            g.clips(1)[0],
+            Clip {
+                plane: floor,
+                object: 0
+            }
+        );
+        let want = GeomStats {
+            input: 5,
+            kept: 3,
+            culled_frustum: 1,
+            culled_swallowed: 1,
+            clips: 2,
+            ..Default::default()
+        };
+        assert_eq!(st, want);
+        assert_eq!(st.kept + st.culled(), st.input);
+        // Unculled: everything, with the swallowed bubble's clip that leaves nothing.
+        let all = flatten_all(&frame, &sc);
+        assert_eq!(all.id, frame.id);
+        assert_eq!(all.clip_offsets, vec![0, 1, 2, 4, 4, 4]);
+    }
+
+    #[test]
+    fn output_does_not_depend_on_the_thread_count() {
+        let sc = scene(vec![
+            (
+                "floor",
+                Shape::Plane(Plane {
+                    point: Vec3::zeros(),
+                    normal: Vec3::y(),
+                }),
+                Vec3::zeros(),
+            ),
+            (
+                "rock",
+                Shape::Sphere {
+                    center: Vec3::new(0.0, 0.2, 0.0),
+                    radius: 0.4,
+                },
+                Vec3::zeros(),
+            ),
+        ]);
+        let mut rng = foam_core::Rng::seed_from_u64(11);
+        let n = 3 * BLOCK + 17;
+        let frame = BubbleFrame {
+            frame: 0,
+            time_s: 0.0,
+            id: (0..n as u64).collect(),
+            pos: (0..n)
+                .map(|_| {
+                    Vec3::new(
+                        rng.uniform(-3.0, 3.0),
+                        rng.uniform(-0.2, 2.0),
+                        rng.uniform(-3.0, 3.0),
+                    )
+                })
+                .collect(),
+            radius: (0..n).map(|_| rng.uniform(0.02, 0.2)).collect(),
+            ..Default::default()
+        };
+        let run = |threads| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| build_geometry(&frame, &sc, &view()))
+        };
+        let one = run(1);
+        assert_eq!(one, run(3));
+        assert_eq!(one.1.input, n);
+        assert_eq!(one.1.kept + one.1.culled(), n);
+        assert!(one.1.culled_frustum > 0 && one.1.culled_swallowed > 0 && one.1.kept > 0);
+    }
+}
