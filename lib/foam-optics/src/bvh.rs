@@ -299,16 +299,13 @@ pub fn brute_force_events(geom: &GeometryFrame, ray: &Ray, t_max: f64, out: &mut
 
 /// Slab test against `[0, t_max)`. A zero direction component gives an infinite inverse;
 /// `f64::min`/`max` drop the NaN of `0 * inf` (a ray lying in a slab's boundary plane).
-#[inline]
+#[inline(always)]
 fn hit_box(min: &Vec3, max: &Vec3, o: &Vec3, inv: &Vec3, t_max: f64) -> bool {
-    let mut t0 = f64::NEG_INFINITY;
-    let mut t1 = t_max;
-    for a in 0..3 {
-        let ta = (min[a] - o[a]) * inv[a];
-        let tb = (max[a] - o[a]) * inv[a];
-        t0 = t0.max(ta.min(tb));
-        t1 = t1.min(ta.max(tb));
-    }
+    let (ax, bx) = ((min.x - o.x) * inv.x, (max.x - o.x) * inv.x);
+    let (ay, by) = ((min.y - o.y) * inv.y, (max.y - o.y) * inv.y);
+    let (az, bz) = ((min.z - o.z) * inv.z, (max.z - o.z) * inv.z);
+    let t0 = ax.min(bx).max(ay.min(by)).max(az.min(bz));
+    let t1 = ax.max(bx).min(ay.max(by)).min(az.max(bz)).min(t_max);
     t0 <= t1 && t1 >= 0.0
 }
 

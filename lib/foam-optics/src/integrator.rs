@@ -126,7 +126,8 @@ pub struct Scene<'a> {
     pub geom: &'a GeometryFrame,
     pub bvh: Bvh,
     pub objects: Vec<Opaque>,
-    pub lights: &'a [Light],
+    /// The view's lights, directional ones with unit directions.
+    pub lights: Vec<Light>,
     pub environment: [f64; 3],
     pub model: ShaderModel,
     pub params: &'a ShadingParams,
@@ -155,7 +156,20 @@ impl<'a> Scene<'a> {
             geom,
             bvh,
             objects: opaque_objects(&geom.objects, shader),
-            lights: &view.lights,
+            lights: view
+                .lights
+                .iter()
+                .map(|l| match *l {
+                    Light::Directional {
+                        direction,
+                        intensity,
+                    } => Light::Directional {
+                        direction: direction.normalize(),
+                        intensity,
+                    },
+                    other => other,
+                })
+                .collect(),
             environment: view.environment,
             model: shader.model,
             params: &shader.foam,
@@ -304,7 +318,7 @@ impl<'a> Scene<'a> {
         let mut seen = self.environment;
         if !self.lights.is_empty() {
             let mirror = reflect(&ray.dir, n);
-            for l in self.lights {
+            for l in &self.lights {
                 let la = light_at(l, point);
                 let lobe = highlight_lobe(mirror.dot(&la.to_light));
                 if lobe > 0.0 {
@@ -334,7 +348,7 @@ impl<'a> Scene<'a> {
         let p = self.params;
         let mut light = [0.0; 3];
         if let Some(d) = principal_direction(normals) {
-            for l in self.lights {
+            for l in &self.lights {
                 let la = light_at(l, point);
                 // The lobe is written for the direction the light travels.
                 let lobe = border_lobe(&-la.to_light, &ray.dir, &d, p.plateau_exponent);
@@ -361,7 +375,7 @@ impl<'a> Scene<'a> {
         let point = ray.at(h.t);
         let mut e = self.environment;
         let origin = point + h.normal * self.eps * (1.0 + h.t);
-        for l in self.lights {
+        for l in &self.lights {
             let la = light_at(l, &point);
             let cos = h.normal.dot(&la.to_light);
             if cos <= 0.0 {
