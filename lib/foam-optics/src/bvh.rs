@@ -10,11 +10,15 @@ use crate::event::{Event, EventKind};
 use foam_core::{ray_clipped_sphere, Aabb, GeometryFrame, Plane, Ray, SurfaceHit, Vec3};
 
 /// Primitives per leaf at most.
-const MAX_LEAF: usize = 4;
+const MAX_LEAF: usize = 8;
 /// SAH bins along the split axis.
 const BINS: usize = 12;
-/// Cost of visiting a node relative to intersecting one clipped sphere.
-const TRAVERSAL_COST: f64 = 0.5;
+/// Cost of visiting a node relative to intersecting one clipped sphere. A ray-sphere test
+/// that misses is about as cheap as a slab test and rays here visit every node along
+/// them (all events are wanted), so shallow trees with fat leaves win: leaves of 8 and
+/// cost 2 gave 45 node visits per ray instead of 77 (leaves of 4, cost 0.5) on the
+/// 3000-bubble benchmark, and about 1.5× the speed.
+const TRAVERSAL_COST: f64 = 2.0;
 /// Below this depth the SAH chooses freely; deeper, splits are at the object median, which
 /// bounds the depth by `MEDIAN_DEPTH + log2(n)` and so the traversal stack.
 const MEDIAN_DEPTH: usize = 40;
