@@ -176,3 +176,104 @@ impl BubblesReader {
         Ok(f)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use foam_core::Vec3;
+
+    fn frame(n: usize, k: u32) -> BubbleFrame {
+        BubbleFrame {
+            frame: k,
+            time_s: k as f64 / 25.0,
+            id: (0..n as u64).collect(),
+            pos: (0..n).map(|i| Vec3::new(i as f64, 0.5 * k as f64, -1.0)).collect(),
+            radius: vec![0.03; n],
+            vel: vec![Vec3::new(0.0, -1.0, 0.0); n],
+            neighbours: vec![3; n],
+            contacts: vec![1; n],
+        }
+    }
+
+    fn meta(frames: &[BubbleFrame]) -> BubblesMeta {
+        BubblesMeta {
+            schema: SCHEMA.into(),
+            producer: "test".into(),
+            input_hash: "sha256:0".into(),
+            substeps: 7,
+            complete: true,
+            error: None,
+            scene_file: "s.toml".into(),
+            scene: "format = \"foam.scene/1\"".into(),
+            frames: frames.iter().map(|f| FrameInfo { frame: f.frame, time_s: f.time_s, rows: f.len() as u64 }).collect(),
+            stats: serde_json::Value::Null,
+        }
+    }
+
+    #[test]
+    fn both_encodings_round_trip_frame_by_frame_with_empty_frames() {
+        let dir = tempfile::tempdir().unwrap();
+        let frames = vec![frame(5, 0), frame(0, 1), frame(3, 2)];
+        let m = meta(&frames);
+        let pq = dir.path().join("b.parquet");
+        let mc = dir.path().join("b.mcap");
+        let mut w = ParquetFrameWriter::create(&pq).unwrap();
+        let mut w2 = McapFrameWriter::create(&mc).unwrap();
+        for f in &frames {
+            w.write_frame(f).unwrap();
+            w2.write_frame(f, &[]).unwrap();
+        }
+        w.finish(&m, &pq).unwrap();
+        w2.finish(&m, &mc).unwrap();
+        for p in [&pq, &mc] {
+            let r = BubblesReader::open(p).unwrap();
+            assert_eq!(r.meta(), &m);
+            for f in &frames {
+                assert_eq!(&r.read_frame(f.frame).unwrap(), f, "{}", p.display());
+            }
+            assert!(r.read_frame(3).is_err());
+        }
+    }
+
+    #[test]
+    fn other_versions_and_other_files_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("b.parquet");
+        let frames = vec![frame(2, 0)];
+        let mut m = meta(&frames);
+        m.schema = "foam.bubbles/2".into();
+        let mut w = ParquetFrameWriter::create(&p).unwrap();
+        w.write_frame(&frames[0]).unwrap();
+        w.finish(&m, &p).unwrap();
+        let e = BubblesReader::open(&p).err().unwrap();
+        assert_eq!(e.exit_code(), 3);
+        assert!(e.to_string().contains("foam.bubbles/2") && e.to_string().contains("foam.bubbles/1"), "{e}");
+        let junk = dir.path().join("junk.parquet");
+        std::fs::write(&junk, b"\x89PNG\r\n\x1a\n not parquet").unwrap();
+        assert!(BubblesReader::open(&junk).err().unwrap().to_string().contains("neither Parquet nor MCAP"));
+        std::fs::write(&junk, b"").unwrap();
+        assert!(BubblesReader::open(&junk).err().unwrap().to_string().contains("empty file"));
+        let bytes = std::fs::read(&p).unwrap();
+        std::fs::write(&junk, &bytes[..bytes.len() / 2]).unwrap();
+        assert_eq!(BubblesReader::open(&junk).err().unwrap().exit_code(), 1);
+        assert!(BubblesReader::open(dir.path()).is_err());
+    }
+
+    /// schemas/foam.bubbles.md lists the columns the writer writes, with their types.
+    #[test]
+    fn the_schema_page_matches_the_writer() {
+        let doc = include_str!("../../../schemas/foam.bubbles.md");
+        let rows: Vec<(String, String)> = doc
+            .lines()
+            .filter(|l| l.starts_with("| `"))
+            .map(|l| {
+                let c: Vec<_> = l.split('|').map(str::trim).collect();
+                (c[1].trim_matches('`').to_string(), c[2].to_string())
+            })
+            .collect();
+        let schema = parquet_io::schema();
+        let written: Vec<(String, String)> =
+            schema.fields().iter().map(|f| (f.name().clone(), format!("{}", f.data_type()).to_lowercase())).collect();
+        assert_eq!(rows, written);
+    }
+}

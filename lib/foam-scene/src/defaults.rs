@@ -38,3 +38,58 @@ pub const FILM_TINT: [f64; 3] = [1.0, 1.0, 1.0];
 pub const INTERFERENCE: bool = false;
 pub const FILM_THICKNESS_NM: f64 = 500.0;
 pub const MATERIAL_COLOR: [f64; 3] = [0.7, 0.7, 0.7];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fmt3(v: [f64; 3]) -> String {
+        format!("[{}, {}, {}]", v[0], v[1], v[2])
+    }
+
+    /// docs/inputs.md states every default: each row's default column must match.
+    #[test]
+    fn the_reference_page_lists_these_defaults() {
+        let doc = include_str!("../../../docs/inputs.md");
+        let rows: &[(&str, String)] = &[
+            ("seed", SEED.to_string()),
+            ("time.fps", FPS.to_string()),
+            ("time.frames", FRAMES.to_string()),
+            ("time.max_step_s", MAX_STEP_S.to_string()),
+            ("time.cfl", CFL.to_string()),
+            ("foam.k_r", K_R.to_string()),
+            ("foam.k_a", K_A.to_string()),
+            ("foam.k_v", K_V.to_string()),
+            ("foam.k_air", K_AIR.to_string()),
+            ("foam.gravity", fmt3(GRAVITY)),
+            ("solver.tolerance", format!("{SOLVER_TOLERANCE:e}")),
+            ("solver.max_iterations", SOLVER_MAX_ITERATIONS.to_string()),
+            ("rupture.rate", RUPTURE_RATE.to_string()),
+            ("object[i].k_r", OBJECT_K_R.to_string()),
+            ("object[i].k_a", OBJECT_K_A.to_string()),
+            ("object[i].k_of", OBJECT_K_OF.to_string()),
+            ("camera.fov_y_deg", FOV_Y_DEG.to_string()),
+            ("camera.up", fmt3(UP)),
+            ("image.width", WIDTH.to_string()),
+            ("image.height", HEIGHT.to_string()),
+            ("image.samples", SAMPLES.to_string()),
+            ("environment.color", fmt3(ENVIRONMENT)),
+            ("foam.ior", IOR.to_string()),
+            ("foam.plateau_width", PLATEAU_WIDTH.to_string()),
+            ("foam.plateau_exponent", PLATEAU_EXPONENT.to_string()),
+            ("foam.diffusion", DIFFUSION.to_string()),
+            ("foam.plateau_opacity", PLATEAU_OPACITY.to_string()),
+            ("foam.plateau_color", fmt3(PLATEAU_COLOR)),
+            ("foam.film_tint", fmt3(FILM_TINT)),
+            ("material.NAME.color", fmt3(MATERIAL_COLOR)),
+        ];
+        for (key, want) in rows {
+            let row = doc
+                .lines()
+                .find(|l| l.starts_with(&format!("| `{key}` |")))
+                .unwrap_or_else(|| panic!("docs/inputs.md has no row for `{key}`"));
+            let default = row.split('|').nth(3).unwrap().trim();
+            assert_eq!(default, want, "default of `{key}`");
+        }
+    }
+}

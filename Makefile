@@ -1,0 +1,51 @@
+# foam: top-level tasks. `make demo` runs the paper's example shot end to end; `make test`
+# runs every test; `make check` is what CI runs.
+
+CARGO ?= cargo
+VENV := .venv
+PYTHON := $(VENV)/bin/python
+BIN := target/release
+
+.PHONY: all build test test-rust test-python check fmt clippy demo bench venv clean
+
+all: build
+
+build:
+	$(CARGO) build --release --bins
+
+## Every test: the Rust suites, then the checks with independent readers (Python).
+test: build test-rust test-python
+
+test-rust:
+	$(CARGO) test --release --workspace
+
+test-python: build $(VENV)/ok
+	$(PYTHON) tests/python/check_bubbles.py $(BIN)/foam-sim tests/scenes/small.toml
+
+## What CI runs: formatting, lints with warnings denied, all tests.
+check: fmt clippy test
+
+fmt:
+	$(CARGO) fmt --all -- --check
+
+clippy:
+	$(CARGO) clippy --release --workspace --all-targets -- -D warnings
+
+## The Python packages the checks read files with (pyarrow, mcap), in .venv.
+venv: $(VENV)/ok
+
+$(VENV)/ok: tests/python/requirements.txt
+	python3 -m venv $(VENV)
+	$(VENV)/bin/pip install --quiet --disable-pip-version-check -r tests/python/requirements.txt
+	touch $@
+
+## The paper's example shot (pipelines/slant), into out/slant.
+demo: build
+	$(MAKE) -C pipelines/slant OUT=$(CURDIR)/out/slant
+
+## Benchmark tables (see BENCHMARKS.md).
+bench: build
+	$(CARGO) run --release -p foam-dynamics --example bench_table
+
+clean:
+	rm -rf out

@@ -1,0 +1,117 @@
+//! Prints the simulation benchmark table of BENCHMARKS.md:
+//! `cargo run --release -p foam-dynamics --example bench_table [-- --quick]`.
+//!
+//! Dense foams (jittered lattices of overlapping bubbles on a floor, under gravity) of
+//! 3 000, 30 000 and 300 000 bubbles, and the paper's two scene sizes (700 and 3 000
+//! bubbles at 25 fps). Reports bubble-steps per second and time per output frame, after
+//! one warm-up frame.
+
+use foam_core::{Rng, Vec3};
+use foam_dynamics::{Seeded, Simulation};
+use foam_scene::Scene;
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+/// `n` bubbles of radius ~`r` on a jittered cubic lattice with spacing 1.7 r: each
+/// overlaps its six face neighbours, as in a wet, jammed foam.
+fn lattice(n: usize, r: f64, seed: u64) -> Vec<Seeded> {
+    let side = (n as f64).cbrt().ceil() as usize;
+    let h = 1.7 * r;
+    let mut rng = Rng::seed_from_u64(seed);
+    (0..n)
+        .map(|k| {
+            let (i, j, l) = (k % side, (k / side) % side, k / (side * side));
+            let jitter = Vec3::new(rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1)) * r;
+            Seeded {
+                pos: Vec3::new(i as f64 * h, r + l as f64 * h, j as f64 * h) + jitter,
+                radius: r * rng.uniform(0.85, 1.15),
+                vel: Vec3::zeros(),
+            }
+        })
+        .collect()
+}
+
+fn dense_scene(frames: u32) -> Scene {
+    let text = format!(
+        "format = \"foam.scene/1\"\n[time]\nfps = 25\nframes = {frames}\nmax_step_s = 0.01\ncfl = 0.2\n\
+         [foam]\nk_r = 1.0\nk_a = 0.3\nk_v = 0.5\nk_air = 0.5\ngravity = [0, -0.05, 0]\n\
+         [[source]]\nname = \"packing\"\nfile = \"generated\"\n\
+         [[object]]\nname = \"floor\"\nkind = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 1, 0]\nk_r = 2.0\nk_of = 0.5\n"
+    );
+    Scene::parse(&text, "dense", None).expect("valid scene")
+}
+
+struct Row {
+    name: String,
+    bubbles: usize,
+    frames: u32,
+    substeps: u64,
+    cg_per_solve: f64,
+    secs: f64,
+    bubble_steps: u64,
+}
+
+fn measure(name: &str, scene: &Scene, seeds: BTreeMap<usize, Vec<Seeded>>) -> Row {
+    let mut sim = Simulation::new(scene, seeds).expect("valid");
+    sim.next_frame().expect("frame 0");
+    sim.next_frame().expect("warm-up frame");
+    let before = sim.stats();
+    let t0 = Instant::now();
+    let mut frames = 0;
+    while !sim.is_done() {
+        sim.next_frame().expect("frame");
+        frames += 1;
+    }
+    let secs = t0.elapsed().as_secs_f64();
+    let st = sim.stats();
+    let solves = (st.solves - before.solves).max(1);
+    Row {
+        name: name.to_string(),
+        bubbles: sim.bubbles.len(),
+        frames,
+        substeps: st.substeps - before.substeps,
+        cg_per_solve: (st.cg_iterations - before.cg_iterations) as f64 / solves as f64,
+        secs,
+        bubble_steps: st.bubble_steps - before.bubble_steps,
+    }
+}
+
+fn main() {
+    let quick = std::env::args().any(|a| a == "--quick");
+    let threads = rayon::current_num_threads();
+    let mut rows = vec![];
+    for (n, frames) in [(3_000usize, 8u32), (30_000, 5), (300_000, 3)] {
+        if quick && n > 30_000 {
+            continue;
+        }
+        let seeds = BTreeMap::from([(0, lattice(n, 0.03, 1))]);
+        rows.push(measure(&format!("dense {n}"), &dense_scene(frames), seeds));
+    }
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../pipelines");
+    for (name, file) in [("paper 700 (slant)", "slant/scene.toml"), ("paper 3000 (glass)", "glass/scene.toml")] {
+        let path = std::path::Path::new(root).join(file);
+        match Scene::from_file(&path) {
+            Ok(mut scene) => {
+                scene.time.frames = scene.time.frames.min(if quick { 6 } else { 27 });
+                rows.push(measure(name, &scene, BTreeMap::new()));
+            }
+            Err(e) => eprintln!("skipping {name}: {e}"),
+        }
+    }
+    println!("foam-dynamics simulation benchmark, {threads} threads");
+    println!("| scene | bubbles | frames | substeps/frame | CG it/solve | ms/frame | bubble-steps/s |");
+    println!("|---|---:|---:|---:|---:|---:|---:|");
+    for r in rows {
+        let f = r.frames.max(1) as f64;
+        println!(
+            "| {} | {} | {} | {:.1} | {:.1} | {:.1} | {:.2e} |",
+            r.name,
+            r.bubbles,
+            r.frames,
+            r.substeps as f64 / f,
+            r.cg_per_solve,
+            1e3 * r.secs / f,
+            r.bubble_steps as f64 / r.secs
+        );
+    }
+}
