@@ -4,7 +4,9 @@ use anyhow::{Context, Result};
 use clap::{Parser, ValueEnum};
 use foam_core::{BubbleFrame, GeomObject};
 use foam_dynamics::{Seeded, SimError, Simulation};
-use foam_formats::bubbles::{read_seed_table, BubblesMeta, FrameInfo, McapFrameWriter, ParquetFrameWriter, SCHEMA};
+use foam_formats::bubbles::{
+    read_seed_table, BubblesMeta, FrameInfo, McapFrameWriter, ParquetFrameWriter, SCHEMA,
+};
 use foam_formats::meta::{content_hash, producer};
 use foam_scene::{Scene, SourceKind};
 use std::collections::BTreeMap;
@@ -48,7 +50,10 @@ pub struct Args {
 
 /// The final and partial names of an output.
 fn names(out: &Path, ext: &str) -> (PathBuf, PathBuf) {
-    (out.join(format!("bubbles.{ext}")), out.join(format!("bubbles.partial.{ext}")))
+    (
+        out.join(format!("bubbles.{ext}")),
+        out.join(format!("bubbles.partial.{ext}")),
+    )
 }
 
 /// Loads each file source's table, by source index.
@@ -57,10 +62,18 @@ fn load_seeds(scene: &Scene) -> Result<(BTreeMap<usize, Vec<Seeded>>, Vec<String
     let mut hashes = vec![];
     for (k, s) in scene.sources.iter().enumerate() {
         if let SourceKind::File { path, frame } = &s.kind {
-            let t = read_seed_table(path, *frame).with_context(|| format!("source \"{}\"", s.name))?;
-            let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+            let t =
+                read_seed_table(path, *frame).with_context(|| format!("source \"{}\"", s.name))?;
+            let bytes =
+                std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
             hashes.push(content_hash(&bytes));
-            let rows = (0..t.pos.len()).map(|i| Seeded { pos: t.pos[i], radius: t.radius[i], vel: t.vel[i] }).collect();
+            let rows = (0..t.pos.len())
+                .map(|i| Seeded {
+                    pos: t.pos[i],
+                    radius: t.radius[i],
+                    vel: t.vel[i],
+                })
+                .collect();
             seeds.insert(k, rows);
         }
     }
@@ -82,7 +95,8 @@ pub fn run(args: &Args) -> Result<()> {
         hash_input.extend_from_slice(h.as_bytes());
     }
     let input_hash = content_hash(&hash_input);
-    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create the output folder {}", args.out.display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create the output folder {}", args.out.display()))?;
 
     let exts: &[&str] = match args.format {
         Format::Parquet => &["parquet"],
@@ -113,9 +127,16 @@ pub fn run(args: &Args) -> Result<()> {
             }
         };
         write_frame(&mut writers, &frame, &scene)?;
-        frames.push(FrameInfo { frame: frame.frame, time_s: frame.time_s, rows: frame.len() as u64 });
+        frames.push(FrameInfo {
+            frame: frame.frame,
+            time_s: frame.time_s,
+            rows: frame.len() as u64,
+        });
         bubbles_last = frame.len();
-        progress.set(frames.len() as u64, &format!("t = {:.3} s, {} bubbles", frame.time_s, frame.len()));
+        progress.set(
+            frames.len() as u64,
+            &format!("t = {:.3} s, {} bubbles", frame.time_s, frame.len()),
+        );
     }
     let st = sim.stats();
     let meta = BubblesMeta {
@@ -142,19 +163,28 @@ pub fn run(args: &Args) -> Result<()> {
     let mut written = vec![];
     for (w, ext) in writers.into_iter().zip(exts) {
         let (final_path, partial_path) = names(&args.out, ext);
-        let dest = if failure.is_none() { &final_path } else { &partial_path };
+        let dest = if failure.is_none() {
+            &final_path
+        } else {
+            &partial_path
+        };
         match w {
             Writer::Parquet(w) => w.finish(&meta, dest)?,
             Writer::Mcap(w) => w.finish(&meta, dest)?,
         }
         if failure.is_some() && final_path.exists() {
             // A final-named file of an earlier run would now describe another scene.
-            std::fs::remove_file(&final_path).with_context(|| format!("cannot remove the stale {}", final_path.display()))?;
+            std::fs::remove_file(&final_path)
+                .with_context(|| format!("cannot remove the stale {}", final_path.display()))?;
         }
         written.push(dest.display().to_string());
     }
     if let Some(e) = failure {
-        return Err(anyhow::Error::new(e).context(format!("{} frames kept in {}", meta.frames.len(), written.join(", "))));
+        return Err(anyhow::Error::new(e).context(format!(
+            "{} frames kept in {}",
+            meta.frames.len(),
+            written.join(", ")
+        )));
     }
     let secs = progress.started.elapsed().as_secs_f64();
     progress.finish(&format!(
@@ -177,7 +207,11 @@ fn write_frame(writers: &mut [Writer], frame: &BubbleFrame, scene: &Scene) -> Re
                 let objects: Vec<GeomObject> = scene
                     .objects
                     .iter()
-                    .map(|o| GeomObject { name: o.name.clone(), shape: o.shape_at(frame.time_s), visible: o.visible })
+                    .map(|o| GeomObject {
+                        name: o.name.clone(),
+                        shape: o.shape_at(frame.time_s),
+                        visible: o.visible,
+                    })
                     .collect();
                 w.write_frame(frame, &objects)?
             }

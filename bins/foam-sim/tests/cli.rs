@@ -8,7 +8,10 @@ fn root() -> PathBuf {
 }
 
 fn foam_sim(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_foam-sim")).args(args).output().expect("foam-sim runs")
+    Command::new(env!("CARGO_BIN_EXE_foam-sim"))
+        .args(args)
+        .output()
+        .expect("foam-sim runs")
 }
 
 fn small_scene() -> String {
@@ -20,17 +23,31 @@ fn output_bytes_do_not_depend_on_the_thread_count() {
     let dir = tempfile::tempdir().unwrap();
     let (a, b) = (dir.path().join("a"), dir.path().join("b"));
     for (out, threads) in [(&a, "1"), (&b, "2")] {
-        let o = foam_sim(&["--scene", &small_scene(), "--out", out.to_str().unwrap(), "--threads", threads, "--quiet"]);
+        let o = foam_sim(&[
+            "--scene",
+            &small_scene(),
+            "--out",
+            out.to_str().unwrap(),
+            "--threads",
+            threads,
+            "--quiet",
+        ]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         assert!(o.stderr.is_empty(), "--quiet prints nothing");
     }
     for name in ["bubbles.parquet", "bubbles.mcap"] {
-        let (x, y) = (std::fs::read(a.join(name)).unwrap(), std::fs::read(b.join(name)).unwrap());
+        let (x, y) = (
+            std::fs::read(a.join(name)).unwrap(),
+            std::fs::read(b.join(name)).unwrap(),
+        );
         assert!(x.len() > 10_000);
         assert!(x == y, "{name} differs between 1 and 2 threads");
     }
     // Nothing but the two outputs (no temp files left behind).
-    let mut names: Vec<_> = std::fs::read_dir(&a).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+    let mut names: Vec<_> = std::fs::read_dir(&a)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
     names.sort();
     assert_eq!(names, ["bubbles.mcap", "bubbles.parquet"]);
 }
@@ -38,13 +55,23 @@ fn output_bytes_do_not_depend_on_the_thread_count() {
 #[test]
 fn format_selects_the_encodings_and_a_summary_line_closes_the_run() {
     let dir = tempfile::tempdir().unwrap();
-    let o = foam_sim(&["--scene", &small_scene(), "--out", dir.path().to_str().unwrap(), "--format", "parquet"]);
+    let o = foam_sim(&[
+        "--scene",
+        &small_scene(),
+        "--out",
+        dir.path().to_str().unwrap(),
+        "--format",
+        "parquet",
+    ]);
     assert!(o.status.success());
     assert!(dir.path().join("bubbles.parquet").is_file());
     assert!(!dir.path().join("bubbles.mcap").exists());
     let err = String::from_utf8_lossy(&o.stderr);
     let last = err.lines().last().unwrap_or("");
-    assert!(last.starts_with("foam-sim: 12 frames,") && last.contains("bubble-steps/s"), "{err}");
+    assert!(
+        last.starts_with("foam-sim: 12 frames,") && last.contains("bubble-steps/s"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -55,9 +82,14 @@ fn a_run_that_goes_wrong_keeps_its_frames_in_a_partial_file() {
     let o = foam_sim(&["--scene", scene.to_str().unwrap(), "--out", out, "--quiet"]);
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("at frame 1 (t = 0.000000 s)") && err.contains("k_air"), "{err}");
+    assert!(
+        err.contains("at frame 1 (t = 0.000000 s)") && err.contains("k_air"),
+        "{err}"
+    );
     assert!(err.contains("1 frames kept in"), "{err}");
-    assert!(!dir.path().join("bubbles.parquet").exists() && !dir.path().join("bubbles.mcap").exists());
+    assert!(
+        !dir.path().join("bubbles.parquet").exists() && !dir.path().join("bubbles.mcap").exists()
+    );
     assert!(dir.path().join("bubbles.partial.parquet").is_file());
     assert!(dir.path().join("bubbles.partial.mcap").is_file());
 }
@@ -78,13 +110,24 @@ fn bad_scene_files_get_errors_that_name_file_key_and_line() {
     for (name, text, code, needle) in cases {
         let p = dir.path().join(format!("{name}.toml"));
         std::fs::write(&p, text).unwrap();
-        let o = foam_sim(&["--scene", p.to_str().unwrap(), "--out", dir.path().join("out").to_str().unwrap()]);
+        let o = foam_sim(&[
+            "--scene",
+            p.to_str().unwrap(),
+            "--out",
+            dir.path().join("out").to_str().unwrap(),
+        ]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(*code), "{name}: {err}");
-        assert!(err.contains(&format!("{}{needle}", p.display())), "{name}: {err}");
+        assert!(
+            err.contains(&format!("{}{needle}", p.display())),
+            "{name}: {err}"
+        );
         assert!(!err.contains("panicked"), "{name}: {err}");
     }
-    assert!(!dir.path().join("out").exists(), "nothing written for a bad scene");
+    assert!(
+        !dir.path().join("out").exists(),
+        "nothing written for a bad scene"
+    );
 }
 
 #[test]
@@ -93,7 +136,10 @@ fn usage_errors_exit_2_and_help_explains() {
     assert_eq!(o.status.code(), Some(2));
     let o = foam_sim(&["--help"]);
     let help = String::from_utf8_lossy(&o.stdout);
-    assert!(help.contains("--scene") && help.contains("bubbles.partial") && help.contains("Exit codes"), "{help}");
+    assert!(
+        help.contains("--scene") && help.contains("bubbles.partial") && help.contains("Exit codes"),
+        "{help}"
+    );
     let o = foam_sim(&["--scene", "/no/such/scene.toml", "--out", "x"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("/no/such/scene.toml"));

@@ -70,13 +70,22 @@ impl Progress {
         let bar = (!quiet && std::io::stderr().is_terminal()).then(|| {
             let b = indicatif::ProgressBar::new(total);
             b.set_style(
-                indicatif::ProgressStyle::with_template(&format!("{tool} [{{bar:40}}] {{pos}}/{{len}} {unit} {{msg}} ({{eta}} left)"))
-                    .expect("valid template")
-                    .progress_chars("=> "),
+                indicatif::ProgressStyle::with_template(&format!(
+                    "{tool} [{{bar:40}}] {{pos}}/{{len}} {unit} {{msg}} ({{eta}} left)"
+                ))
+                .expect("valid template")
+                .progress_chars("=> "),
             );
             b
         });
-        Progress { tool: tool.to_string(), total, bar, quiet, last_tenth: 0, started: Instant::now() }
+        Progress {
+            tool: tool.to_string(),
+            total,
+            bar,
+            quiet,
+            last_tenth: 0,
+            started: Instant::now(),
+        }
     }
 
     /// Reports `done` units out of the total, with a short status message.

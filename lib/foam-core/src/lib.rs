@@ -7,9 +7,9 @@ pub mod geometry;
 pub mod rng;
 pub mod shape;
 
-pub use nalgebra;
 pub use frame::BubbleFrame;
 pub use geometry::{Clip, GeomObject, GeometryFrame};
+pub use nalgebra;
 pub use rng::Rng;
 pub use shape::{Aabb, ContactPlane, Face, Motion, Plane, Shape};
 
@@ -26,7 +26,10 @@ pub struct Ray {
 
 impl Ray {
     pub fn new(origin: Vec3, dir: Vec3) -> Self {
-        Self { origin, dir: dir.normalize() }
+        Self {
+            origin,
+            dir: dir.normalize(),
+        }
     }
     pub fn at(&self, t: f64) -> Vec3 {
         self.origin + self.dir * t
@@ -69,10 +72,23 @@ pub struct SurfaceHit {
 /// keeps the side its normal points to), as entry and exit hits, `entry.t <= exit.t`;
 /// `None` when the line misses the body. Parameters may be negative (behind the origin):
 /// callers keep what they need.
-pub fn ray_clipped_sphere(ray: &Ray, center: &Vec3, radius: f64, planes: &[Plane]) -> Option<(SurfaceHit, SurfaceHit)> {
+pub fn ray_clipped_sphere(
+    ray: &Ray,
+    center: &Vec3,
+    radius: f64,
+    planes: &[Plane],
+) -> Option<(SurfaceHit, SurfaceHit)> {
     let (t0, t1) = ray_sphere(ray, center, radius)?;
-    let mut entry = SurfaceHit { t: t0, normal: (ray.at(t0) - center) / radius, plane: None };
-    let mut exit = SurfaceHit { t: t1, normal: (ray.at(t1) - center) / radius, plane: None };
+    let mut entry = SurfaceHit {
+        t: t0,
+        normal: (ray.at(t0) - center) / radius,
+        plane: None,
+    };
+    let mut exit = SurfaceHit {
+        t: t1,
+        normal: (ray.at(t1) - center) / radius,
+        plane: None,
+    };
     for (k, pl) in planes.iter().enumerate() {
         // Inside the kept half-space: (x - point)·n >= 0.
         let denom = ray.dir.dot(&pl.normal);
@@ -87,10 +103,18 @@ pub fn ray_clipped_sphere(ray: &Ray, center: &Vec3, radius: f64, planes: &[Plane
         if denom > 0.0 {
             // Entering the kept side at t.
             if t > entry.t {
-                entry = SurfaceHit { t, normal: -pl.normal, plane: Some(k) };
+                entry = SurfaceHit {
+                    t,
+                    normal: -pl.normal,
+                    plane: Some(k),
+                };
             }
         } else if t < exit.t {
-            exit = SurfaceHit { t, normal: -pl.normal, plane: Some(k) };
+            exit = SurfaceHit {
+                t,
+                normal: -pl.normal,
+                plane: Some(k),
+            };
         }
         if entry.t >= exit.t {
             return None;
@@ -106,7 +130,10 @@ mod clipped_tests {
     #[test]
     fn a_half_sunk_sphere_is_cut_flat() {
         // Unit sphere at the origin, kept above y = 0.
-        let cut = [Plane { point: Vec3::zeros(), normal: Vec3::y() }];
+        let cut = [Plane {
+            point: Vec3::zeros(),
+            normal: Vec3::y(),
+        }];
         let down = Ray::new(Vec3::new(0.0, 5.0, 0.0), -Vec3::y());
         let (a, b) = ray_clipped_sphere(&down, &Vec3::zeros(), 1.0, &cut).unwrap();
         assert!((a.t - 4.0).abs() < 1e-12 && a.plane.is_none());

@@ -42,11 +42,17 @@ impl Aabb {
         self.max = self.max.sup(p);
     }
     pub fn union(&self, o: &Aabb) -> Aabb {
-        Aabb { min: self.min.inf(&o.min), max: self.max.sup(&o.max) }
+        Aabb {
+            min: self.min.inf(&o.min),
+            max: self.max.sup(&o.max),
+        }
     }
     pub fn of_sphere(c: &Vec3, r: f64) -> Aabb {
         let e = Vec3::new(r, r, r);
-        Aabb { min: c - e, max: c + e }
+        Aabb {
+            min: c - e,
+            max: c + e,
+        }
     }
     pub fn center(&self) -> Vec3 {
         (self.min + self.max) * 0.5
@@ -84,7 +90,14 @@ pub enum Face {
 }
 
 impl Face {
-    pub const ALL: [Face; 6] = [Face::NegX, Face::PosX, Face::NegY, Face::PosY, Face::NegZ, Face::PosZ];
+    pub const ALL: [Face; 6] = [
+        Face::NegX,
+        Face::PosX,
+        Face::NegY,
+        Face::PosY,
+        Face::NegZ,
+        Face::PosZ,
+    ];
     pub fn axis(self) -> usize {
         self as usize / 2
     }
@@ -108,7 +121,11 @@ pub enum Shape {
     /// An obstacle: foam lives outside.
     Sphere { center: Vec3, radius: f64 },
     /// A container: foam lives inside. Open faces exert nothing.
-    Box { min: Vec3, max: Vec3, open: Vec<Face> },
+    Box {
+        min: Vec3,
+        max: Vec3,
+        open: Vec<Face>,
+    },
     /// A container: the intersection of the half-spaces of `planes` (normals inward).
     Convex { planes: Vec<Plane> },
 }
@@ -125,11 +142,27 @@ impl Shape {
     /// The same shape moved by `offset`.
     pub fn translated(&self, offset: &Vec3) -> Shape {
         match self {
-            Shape::Plane(p) => Shape::Plane(Plane { point: p.point + offset, normal: p.normal }),
-            Shape::Sphere { center, radius } => Shape::Sphere { center: center + offset, radius: *radius },
-            Shape::Box { min, max, open } => Shape::Box { min: min + offset, max: max + offset, open: open.clone() },
+            Shape::Plane(p) => Shape::Plane(Plane {
+                point: p.point + offset,
+                normal: p.normal,
+            }),
+            Shape::Sphere { center, radius } => Shape::Sphere {
+                center: center + offset,
+                radius: *radius,
+            },
+            Shape::Box { min, max, open } => Shape::Box {
+                min: min + offset,
+                max: max + offset,
+                open: open.clone(),
+            },
             Shape::Convex { planes } => Shape::Convex {
-                planes: planes.iter().map(|p| Plane { point: p.point + offset, normal: p.normal }).collect(),
+                planes: planes
+                    .iter()
+                    .map(|p| Plane {
+                        point: p.point + offset,
+                        normal: p.normal,
+                    })
+                    .collect(),
             },
         }
     }
@@ -150,7 +183,10 @@ impl Shape {
             Shape::Plane(pl) => {
                 let d = pl.signed_distance(p);
                 if d < reach {
-                    f(ContactPlane { plane: *pl, distance: d });
+                    f(ContactPlane {
+                        plane: *pl,
+                        distance: d,
+                    });
                 }
             }
             Shape::Sphere { center, radius } => {
@@ -160,7 +196,13 @@ impl Shape {
                 if d < reach {
                     // At the exact centre any direction is as good: pick +y deterministically.
                     let normal = if len > 0.0 { off / len } else { Vec3::y() };
-                    f(ContactPlane { plane: Plane { point: center + normal * *radius, normal }, distance: d });
+                    f(ContactPlane {
+                        plane: Plane {
+                            point: center + normal * *radius,
+                            normal,
+                        },
+                        distance: d,
+                    });
                 }
             }
             Shape::Box { min, max, open } => {
@@ -173,13 +215,20 @@ impl Shape {
                     if p[b] < min[b] || p[b] > max[b] || p[c] < min[c] || p[c] > max[c] {
                         continue;
                     }
-                    let (d, sign) = if face.is_max_side() { (max[a] - p[a], -1.0) } else { (p[a] - min[a], 1.0) };
+                    let (d, sign) = if face.is_max_side() {
+                        (max[a] - p[a], -1.0)
+                    } else {
+                        (p[a] - min[a], 1.0)
+                    };
                     if d < reach {
                         let mut normal = Vec3::zeros();
                         normal[a] = sign;
                         let mut point = *p;
                         point[a] = if face.is_max_side() { max[a] } else { min[a] };
-                        f(ContactPlane { plane: Plane { point, normal }, distance: d });
+                        f(ContactPlane {
+                            plane: Plane { point, normal },
+                            distance: d,
+                        });
                     }
                 }
             }
@@ -187,7 +236,10 @@ impl Shape {
                 for pl in planes {
                     let d = pl.signed_distance(p);
                     if d < reach {
-                        f(ContactPlane { plane: *pl, distance: d });
+                        f(ContactPlane {
+                            plane: *pl,
+                            distance: d,
+                        });
                     }
                 }
             }
@@ -208,7 +260,9 @@ pub enum Motion {
 }
 
 impl Motion {
-    pub const STILL: Motion = Motion::Constant { velocity: Vec3::new(0.0, 0.0, 0.0) };
+    pub const STILL: Motion = Motion::Constant {
+        velocity: Vec3::new(0.0, 0.0, 0.0),
+    };
 
     /// The object's displacement from its `t = 0` pose.
     pub fn offset_at(&self, t: f64) -> Vec3 {
@@ -245,7 +299,10 @@ mod tests {
 
     #[test]
     fn sphere_obstacle_distance_and_normal() {
-        let s = Shape::Sphere { center: Vec3::zeros(), radius: 1.0 };
+        let s = Shape::Sphere {
+            center: Vec3::zeros(),
+            radius: 1.0,
+        };
         let c = contacts(&s, Vec3::new(0.0, 1.2, 0.0), 0.5);
         assert_eq!(c.len(), 1);
         assert!((c[0].distance - 0.2).abs() < 1e-12);
@@ -255,7 +312,11 @@ mod tests {
 
     #[test]
     fn box_faces_point_inward_and_open_faces_are_skipped() {
-        let s = Shape::Box { min: Vec3::zeros(), max: Vec3::new(1.0, 1.0, 1.0), open: vec![Face::PosY] };
+        let s = Shape::Box {
+            min: Vec3::zeros(),
+            max: Vec3::new(1.0, 1.0, 1.0),
+            open: vec![Face::PosY],
+        };
         let c = contacts(&s, Vec3::new(0.05, 0.97, 0.5), 0.1);
         assert_eq!(c.len(), 1, "only -x: +y is open");
         assert_eq!(c[0].plane.normal, Vec3::x());
@@ -267,9 +328,20 @@ mod tests {
 
     #[test]
     fn motion_moves_shapes() {
-        let m = Motion::Constant { velocity: Vec3::new(1.0, 0.0, 0.0) };
-        let s = Shape::Sphere { center: Vec3::zeros(), radius: 1.0 };
-        assert_eq!(m.shape_at(&s, 2.0), Shape::Sphere { center: Vec3::new(2.0, 0.0, 0.0), radius: 1.0 });
+        let m = Motion::Constant {
+            velocity: Vec3::new(1.0, 0.0, 0.0),
+        };
+        let s = Shape::Sphere {
+            center: Vec3::zeros(),
+            radius: 1.0,
+        };
+        assert_eq!(
+            m.shape_at(&s, 2.0),
+            Shape::Sphere {
+                center: Vec3::new(2.0, 0.0, 0.0),
+                radius: 1.0
+            }
+        );
     }
 
     #[test]

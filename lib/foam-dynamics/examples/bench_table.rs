@@ -21,7 +21,11 @@ fn lattice(n: usize, r: f64, seed: u64) -> Vec<Seeded> {
     (0..n)
         .map(|k| {
             let (i, j, l) = (k % side, (k / side) % side, k / (side * side));
-            let jitter = Vec3::new(rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1)) * r;
+            let jitter = Vec3::new(
+                rng.uniform(-0.1, 0.1),
+                rng.uniform(-0.1, 0.1),
+                rng.uniform(-0.1, 0.1),
+            ) * r;
             Seeded {
                 pos: Vec3::new(i as f64 * h, r + l as f64 * h, j as f64 * h) + jitter,
                 radius: r * rng.uniform(0.85, 1.15),
@@ -88,7 +92,10 @@ fn main() {
         rows.push(measure(&format!("dense {n}"), &dense_scene(frames), seeds));
     }
     let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../pipelines");
-    for (name, file) in [("paper 700 (slant)", "slant/scene.toml"), ("paper 3000 (glass)", "glass/scene.toml")] {
+    for (name, file) in [
+        ("paper 700 (slant)", "slant/scene.toml"),
+        ("paper 3000 (glass)", "glass/scene.toml"),
+    ] {
         let path = std::path::Path::new(root).join(file);
         match Scene::from_file(&path) {
             Ok(mut scene) => {
@@ -99,7 +106,9 @@ fn main() {
         }
     }
     println!("foam-dynamics simulation benchmark, {threads} threads");
-    println!("| scene | bubbles | frames | substeps/frame | CG it/solve | ms/frame | bubble-steps/s |");
+    println!(
+        "| scene | bubbles | frames | substeps/frame | CG it/solve | ms/frame | bubble-steps/s |"
+    );
     println!("|---|---:|---:|---:|---:|---:|---:|");
     for r in rows {
         let f = r.frames.max(1) as f64;

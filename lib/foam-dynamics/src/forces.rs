@@ -117,23 +117,27 @@ impl Contacts {
         let nb = &self.neighbours;
         let obj = &self.objects;
         self.force.resize(n, Vec3::zeros());
-        self.force.par_iter_mut().enumerate().with_min_len(crate::par::BLOCK).for_each(|(i, f)| {
-            let p = pos[i];
-            let ri = radius[i];
-            let inv_i = 1.0 / nb.len(i) as f64;
-            let mut acc = obj[i].force;
-            for &j in nb.row(i) {
-                let j = j as usize;
-                let off = pos[j] - p;
-                let d = off.norm();
-                if d == 0.0 {
-                    continue; // coincident centres: no direction to push along
+        self.force
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(crate::par::BLOCK)
+            .for_each(|(i, f)| {
+                let p = pos[i];
+                let ri = radius[i];
+                let inv_i = 1.0 / nb.len(i) as f64;
+                let mut acc = obj[i].force;
+                for &j in nb.row(i) {
+                    let j = j as usize;
+                    let off = pos[j] - p;
+                    let d = off.norm();
+                    if d == 0.0 {
+                        continue; // coincident centres: no direction to push along
+                    }
+                    let c_nb = 0.5 * (inv_i + 1.0 / nb.len(j) as f64);
+                    acc += off * (pair_force_along(coeff, ri, radius[j], d, c_nb) / d);
                 }
-                let c_nb = 0.5 * (inv_i + 1.0 / nb.len(j) as f64);
-                acc += off * (pair_force_along(coeff, ri, radius[j], d, c_nb) / d);
-            }
-            *f = acc;
-        });
+                *f = acc;
+            });
     }
 }
 
@@ -148,22 +152,42 @@ mod tests {
         let r = 0.5;
         let d_star = r * (c.k_r + c.k_a) / (c.k_a + c.k_r / 2.0);
         assert!(pair_force_along(c, r, r, d_star, 1.0).abs() < 1e-14);
-        assert!(pair_force_along(c, r, r, d_star * 0.99, 1.0) < 0.0, "closer: pushes apart");
-        assert!(pair_force_along(c, r, r, d_star * 1.01, 1.0) > 0.0, "farther: pulls together");
+        assert!(
+            pair_force_along(c, r, r, d_star * 0.99, 1.0) < 0.0,
+            "closer: pushes apart"
+        );
+        assert!(
+            pair_force_along(c, r, r, d_star * 1.01, 1.0) > 0.0,
+            "farther: pulls together"
+        );
     }
 
     #[test]
     fn object_contact_mirrors_a_pair() {
         // A bubble at distance s from a plane feels what it would feel from its mirror image
         // at distance 2s (with the object's coefficients and c^o_nb for c_nb).
-        let plane = Shape::Plane(foam_core::Plane { point: Vec3::zeros(), normal: Vec3::y() });
-        let o = ObjectState { shape: plane, velocity: Vec3::zeros(), k_r: 2.0, k_a: 0.4, k_of: 0.0 };
+        let plane = Shape::Plane(foam_core::Plane {
+            point: Vec3::zeros(),
+            normal: Vec3::y(),
+        });
+        let o = ObjectState {
+            shape: plane,
+            velocity: Vec3::zeros(),
+            k_r: 2.0,
+            k_a: 0.4,
+            k_of: 0.0,
+        };
         let r = 1.0;
         let s = 0.8;
         let t = object_terms(&Vec3::new(0.0, s, 0.0), r, 0, &[o]);
         let mirror = pair_force_along(PairCoefficients { k_r: 2.0, k_a: 0.4 }, r, r, 2.0 * s, 1.0);
         // repulsion: k_r * delta / r = k_r * (1 - 2s/2r): the same as the mirror pair.
-        assert!((t.force.y + mirror).abs() < 1e-12, "{} vs {}", t.force.y, -mirror);
+        assert!(
+            (t.force.y + mirror).abs() < 1e-12,
+            "{} vs {}",
+            t.force.y,
+            -mirror
+        );
         assert_eq!(t.contacts, 1);
     }
 }

@@ -40,7 +40,11 @@ fn cell_layout(pos: &[Vec3], cell: f64) -> (Vec3, f64, [usize; 3]) {
 
 fn cell_of(p: &Vec3, lo: &Vec3, h: f64, d: &[usize; 3]) -> [usize; 3] {
     let c = (p - lo) / h;
-    [(c.x as usize).min(d[0] - 1), (c.y as usize).min(d[1] - 1), (c.z as usize).min(d[2] - 1)]
+    [
+        (c.x as usize).min(d[0] - 1),
+        (c.y as usize).min(d[1] - 1),
+        (c.z as usize).min(d[2] - 1),
+    ]
 }
 
 /// A permutation that sorts bubbles by grid cell (for memory locality).
@@ -127,7 +131,7 @@ impl CandidateList {
         }
         let lim = 0.25 * self.skin * self.skin;
         let moved = crate::par::max(pos.len(), |i| (pos[i] - self.ref_pos[i]).norm_squared());
-        !(moved <= lim)
+        moved.is_nan() || moved > lim
     }
 }
 
@@ -140,7 +144,9 @@ mod tests {
     fn candidates_match_brute_force_for_polydisperse_bubbles() {
         let mut rng = Rng::seed_from_u64(3);
         let n = 800;
-        let pos: Vec<Vec3> = (0..n).map(|_| Vec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64() * 0.3)).collect();
+        let pos: Vec<Vec3> = (0..n)
+            .map(|_| Vec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64() * 0.3))
+            .collect();
         let radius: Vec<f64> = (0..n).map(|_| rng.uniform(0.01, 0.06)).collect();
         let mut cl = CandidateList::default();
         cl.build(&pos, &radius, 0.01);

@@ -37,7 +37,9 @@ where
             s
         })
         .collect();
-    parts.into_iter().fold([0.0; 3], |a, p| [a[0] + p[0], a[1] + p[1], a[2] + p[2]])
+    parts
+        .into_iter()
+        .fold([0.0; 3], |a, p| [a[0] + p[0], a[1] + p[1], a[2] + p[2]])
 }
 
 /// Maximum of `f(i)` (order does not matter for max, but NaN is propagated).
@@ -47,7 +49,11 @@ where
 {
     (0..n.div_ceil(BLOCK))
         .into_par_iter()
-        .map(|b| (b * BLOCK..((b + 1) * BLOCK).min(n)).map(&f).fold(0.0, nan_max))
+        .map(|b| {
+            (b * BLOCK..((b + 1) * BLOCK).min(n))
+                .map(&f)
+                .fold(0.0, nan_max)
+        })
         .reduce(|| 0.0, nan_max)
 }
 

@@ -74,7 +74,12 @@ pub struct RunStats {
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum SimError {
     #[error("the simulation went numerically wrong at frame {frame} (t = {time_s:.6} s): {what}; likely cause: {cause}")]
-    Diverged { frame: u32, time_s: f64, what: String, cause: String },
+    Diverged {
+        frame: u32,
+        time_s: f64,
+        what: String,
+        cause: String,
+    },
     #[error("a file source gave bad bubbles: {0}")]
     BadSeed(String),
 }
@@ -112,7 +117,8 @@ impl Simulation {
     pub fn new(scene: &Scene, seeds: BTreeMap<usize, Vec<Seeded>>) -> Result<Simulation, SimError> {
         for (k, s) in &seeds {
             for (i, b) in s.iter().enumerate() {
-                if !(b.pos.iter().all(|x| x.is_finite()) && b.radius.is_finite() && b.radius > 0.0) {
+                if !(b.pos.iter().all(|x| x.is_finite()) && b.radius.is_finite() && b.radius > 0.0)
+                {
                     return Err(SimError::BadSeed(format!(
                         "source \"{}\" row {i}: position must be finite and radius > 0, found ({}, {}, {}) radius {}",
                         scene.sources[*k].name, b.pos.x, b.pos.y, b.pos.z, b.radius
@@ -145,7 +151,11 @@ impl Simulation {
                 _ => f64::INFINITY,
             })
             .collect();
-        let rupture = if scene.rupture_rate > 0.0 { rng.exponential(scene.rupture_rate) } else { f64::INFINITY };
+        let rupture = if scene.rupture_rate > 0.0 {
+            rng.exponential(scene.rupture_rate)
+        } else {
+            f64::INFINITY
+        };
         let _ = end;
         let mut sim = Simulation {
             scene: scene.clone(),
@@ -154,7 +164,11 @@ impl Simulation {
             next_frame: 0,
             rng,
             next_id: 0,
-            schedule: Schedule { place, emit, rupture },
+            schedule: Schedule {
+                place,
+                emit,
+                rupture,
+            },
             seeds,
             candidates: CandidateList::default(),
             candidates_valid: false,
@@ -197,8 +211,15 @@ impl Simulation {
                 EventKind::Place(k) => {
                     self.schedule.place[k] = f64::INFINITY;
                     match &self.scene.sources[k].kind {
-                        SourceKind::Random { count, region, radius, velocity, .. } => {
-                            let (count, region, radius, velocity) = (*count, *region, *radius, *velocity);
+                        SourceKind::Random {
+                            count,
+                            region,
+                            radius,
+                            velocity,
+                            ..
+                        } => {
+                            let (count, region, radius, velocity) =
+                                (*count, *region, *radius, *velocity);
                             for _ in 0..count {
                                 self.create(&region, &radius, velocity);
                             }
@@ -214,7 +235,14 @@ impl Simulation {
                 }
                 EventKind::Emit(k) => {
                     let src = &self.scene.sources[k];
-                    if let SourceKind::Random { rate, region, radius, velocity, .. } = src.kind {
+                    if let SourceKind::Random {
+                        rate,
+                        region,
+                        radius,
+                        velocity,
+                        ..
+                    } = src.kind
+                    {
                         let stop = src.stop_s.unwrap_or(f64::INFINITY);
                         self.create(&region, &radius, velocity);
                         let next = when + self.rng.exponential(rate);
@@ -241,7 +269,12 @@ impl Simulation {
         id
     }
 
-    fn create(&mut self, region: &foam_scene::Region, radius: &foam_scene::RadiusDist, velocity: Vec3) {
+    fn create(
+        &mut self,
+        region: &foam_scene::Region,
+        radius: &foam_scene::RadiusDist,
+        velocity: Vec3,
+    ) {
         let pos = sample_region(&mut self.rng, region);
         let r = sample_radius(&mut self.rng, radius);
         let id = self.take_id();
@@ -264,7 +297,11 @@ impl Simulation {
     }
 
     fn r_min(&self) -> f64 {
-        self.bubbles.radius.iter().cloned().fold(f64::INFINITY, f64::min)
+        self.bubbles
+            .radius
+            .iter()
+            .cloned()
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// Neighbour search: rebuilds the candidate lists if any bubble moved more than half
@@ -279,7 +316,8 @@ impl Simulation {
             let order = cell_order(&self.bubbles.pos, 2.0 * r_max + skin);
             self.bubbles.permute(&order);
         }
-        self.candidates.build(&self.bubbles.pos, &self.bubbles.radius, skin);
+        self.candidates
+            .build(&self.bubbles.pos, &self.bubbles.radius, skin);
         self.candidates_valid = true;
         self.stats.neighbour_builds += 1;
     }
@@ -291,7 +329,16 @@ impl Simulation {
         let objects = self.objects_at(t);
         let f = &self.scene.foam;
         let b = &self.bubbles;
-        self.contacts.update(&b.pos, &b.radius, &self.candidates.pairs, &objects, PairCoefficients { k_r: f.k_r, k_a: f.k_a });
+        self.contacts.update(
+            &b.pos,
+            &b.radius,
+            &self.candidates.pairs,
+            &objects,
+            PairCoefficients {
+                k_r: f.k_r,
+                k_a: f.k_a,
+            },
+        );
         let n = b.len();
         self.diag.resize(n, 0.0);
         self.rhs.resize(n, Vec3::zeros());
@@ -309,12 +356,22 @@ impl Simulation {
                 *d = w * (kv + o.kof + k_air);
                 *r = (c.force[i] + g + o.friction_target) * w;
             });
-        let sys = System { neighbours: &self.contacts.neighbours, diag: &self.diag, k_v };
-        let params = SolverParams { tolerance: self.scene.solver.tolerance, max_iterations: self.scene.solver.max_iterations };
-        let st = self.solver.solve(&sys, &self.rhs, &mut self.bubbles.vel, params);
+        let sys = System {
+            neighbours: &self.contacts.neighbours,
+            diag: &self.diag,
+            k_v,
+        };
+        let params = SolverParams {
+            tolerance: self.scene.solver.tolerance,
+            max_iterations: self.scene.solver.max_iterations,
+        };
+        let st = self
+            .solver
+            .solve(&sys, &self.rhs, &mut self.bubbles.vel, params);
         self.stats.solves += 1;
         self.stats.cg_iterations += st.iterations as u64;
-        self.stats.worst_relative_residual = self.stats.worst_relative_residual.max(st.relative_residual);
+        self.stats.worst_relative_residual =
+            self.stats.worst_relative_residual.max(st.relative_residual);
         if !st.converged {
             self.stats.unconverged_solves += 1;
         }
@@ -325,7 +382,12 @@ impl Simulation {
     }
 
     fn diverged(&self, what: String, cause: &str) -> SimError {
-        SimError::Diverged { frame: self.next_frame, time_s: self.t, what, cause: cause.to_string() }
+        SimError::Diverged {
+            frame: self.next_frame,
+            time_s: self.t,
+            what,
+            cause: cause.to_string(),
+        }
     }
 
     /// One step of at most `dt_max`: neighbour search → forces → velocity solve →
@@ -334,7 +396,10 @@ impl Simulation {
         let vmax = self.evaluate(self.t, true);
         if !vmax.is_finite() {
             return Err(self.diverged(
-                format!("non-finite velocity (solver residual {:.3e})", self.last_solve.relative_residual),
+                format!(
+                    "non-finite velocity (solver residual {:.3e})",
+                    self.last_solve.relative_residual
+                ),
                 "a coefficient far out of scale (k_air too small next to k_r, k_a or gravity)",
             ));
         }
@@ -347,18 +412,36 @@ impl Simulation {
         match tm.integrator {
             Integrator::Euler => {
                 let vel = &self.bubbles.vel;
-                self.bubbles.pos.par_iter_mut().enumerate().with_min_len(BLOCK).for_each(|(i, p)| *p += vel[i] * dt);
+                self.bubbles
+                    .pos
+                    .par_iter_mut()
+                    .enumerate()
+                    .with_min_len(BLOCK)
+                    .for_each(|(i, p)| *p += vel[i] * dt);
             }
             Integrator::Midpoint => {
                 let start = self.bubbles.pos.clone();
                 let vel = &self.bubbles.vel;
-                self.bubbles.pos.par_iter_mut().enumerate().with_min_len(BLOCK).for_each(|(i, p)| *p += vel[i] * (0.5 * dt));
+                self.bubbles
+                    .pos
+                    .par_iter_mut()
+                    .enumerate()
+                    .with_min_len(BLOCK)
+                    .for_each(|(i, p)| *p += vel[i] * (0.5 * dt));
                 let v_half = self.evaluate(self.t + 0.5 * dt, false);
                 if !v_half.is_finite() {
-                    return Err(self.diverged("non-finite velocity at a half step".into(), "k_air too small"));
+                    return Err(self.diverged(
+                        "non-finite velocity at a half step".into(),
+                        "k_air too small",
+                    ));
                 }
                 let vel = &self.bubbles.vel;
-                self.bubbles.pos.par_iter_mut().enumerate().with_min_len(BLOCK).for_each(|(i, p)| *p = start[i] + vel[i] * dt);
+                self.bubbles
+                    .pos
+                    .par_iter_mut()
+                    .enumerate()
+                    .with_min_len(BLOCK)
+                    .for_each(|(i, p)| *p = start[i] + vel[i] * dt);
             }
         }
         self.velocities_valid = false;
@@ -383,7 +466,12 @@ impl Simulation {
             }
             substeps += 1;
             if substeps > MAX_SUBSTEPS_PER_FRAME {
-                let vmax = self.bubbles.vel.iter().map(|v| v.norm()).fold(0.0, f64::max);
+                let vmax = self
+                    .bubbles
+                    .vel
+                    .iter()
+                    .map(|v| v.norm())
+                    .fold(0.0, f64::max);
                 return Err(self.diverged(
                     format!("more than {MAX_SUBSTEPS_PER_FRAME} substeps in one frame (fastest bubble {vmax:.3e} units/s)"),
                     "the step is limited by a runaway velocity: k_air too small, or k_r / gravity too large for the bubble size",
@@ -394,11 +482,22 @@ impl Simulation {
         if !self.velocities_valid {
             let vmax = self.evaluate(self.t, true);
             if !vmax.is_finite() {
-                return Err(self.diverged("non-finite velocity".into(), "k_air too small next to the other coefficients"));
+                return Err(self.diverged(
+                    "non-finite velocity".into(),
+                    "k_air too small next to the other coefficients",
+                ));
             }
         }
-        if let Some(i) = self.bubbles.pos.iter().position(|p| !p.iter().all(|x| x.is_finite())) {
-            return Err(self.diverged(format!("bubble {} has a non-finite position", self.bubbles.id[i]), "a step too large (lower time.cfl or time.max_step_s)"));
+        if let Some(i) = self
+            .bubbles
+            .pos
+            .iter()
+            .position(|p| !p.iter().all(|x| x.is_finite()))
+        {
+            return Err(self.diverged(
+                format!("bubble {} has a non-finite position", self.bubbles.id[i]),
+                "a step too large (lower time.cfl or time.max_step_s)",
+            ));
         }
         self.next_frame += 1;
         Ok(self.frame_table(index))
@@ -416,8 +515,14 @@ impl Simulation {
             pos: order.iter().map(|&i| b.pos[i]).collect(),
             radius: order.iter().map(|&i| b.radius[i]).collect(),
             vel: order.iter().map(|&i| b.vel[i]).collect(),
-            neighbours: order.iter().map(|&i| self.contacts.neighbour_count(i)).collect(),
-            contacts: order.iter().map(|&i| self.contacts.objects[i].contacts).collect(),
+            neighbours: order
+                .iter()
+                .map(|&i| self.contacts.neighbour_count(i))
+                .collect(),
+            contacts: order
+                .iter()
+                .map(|&i| self.contacts.objects[i].contacts)
+                .collect(),
         }
     }
 }

@@ -19,7 +19,10 @@ pub struct SolverParams {
 
 impl Default for SolverParams {
     fn default() -> Self {
-        SolverParams { tolerance: 1e-6, max_iterations: 1000 }
+        SolverParams {
+            tolerance: 1e-6,
+            max_iterations: 1000,
+        }
     }
 }
 
@@ -78,20 +81,33 @@ fn fold3(parts: Vec<[f64; 3]>) -> [f64; 3] {
 
 impl Solver {
     /// Solves `A x = b` in place, starting from the `x` given.
-    pub fn solve(&mut self, sys: &System<'_>, b: &[Vec3], x: &mut [Vec3], params: SolverParams) -> SolveStats {
+    pub fn solve(
+        &mut self,
+        sys: &System<'_>,
+        b: &[Vec3],
+        x: &mut [Vec3],
+        params: SolverParams,
+    ) -> SolveStats {
         let n = b.len();
         for v in [&mut self.r, &mut self.z, &mut self.p, &mut self.q] {
             v.resize(n, Vec3::zeros());
         }
         let b_norm2 = fold3(
             b.par_chunks(BLOCK)
-                .map(|c| c.iter().fold([0.0; 3], |a, v| add3(a, [v.x * v.x, v.y * v.y, v.z * v.z])))
+                .map(|c| {
+                    c.iter()
+                        .fold([0.0; 3], |a, v| add3(a, [v.x * v.x, v.y * v.y, v.z * v.z]))
+                })
                 .collect(),
         );
         let b_norm = (b_norm2[0] + b_norm2[1] + b_norm2[2]).sqrt();
         if b_norm == 0.0 {
             x.iter_mut().for_each(|v| *v = Vec3::zeros());
-            return SolveStats { iterations: 0, relative_residual: 0.0, converged: true };
+            return SolveStats {
+                iterations: 0,
+                relative_residual: 0.0,
+                converged: true,
+            };
         }
         let limit2 = (params.tolerance * b_norm).powi(2);
         let diag = sys.diag;
@@ -114,7 +130,14 @@ impl Solver {
                     p[k] = zi;
                     let rz = ri.component_mul(&zi);
                     let rr = ri.component_mul(&ri);
-                    acc = [acc[0] + rz.x, acc[1] + rz.y, acc[2] + rz.z, acc[3] + rr.x, acc[4] + rr.y, acc[5] + rr.z];
+                    acc = [
+                        acc[0] + rz.x,
+                        acc[1] + rz.y,
+                        acc[2] + rz.z,
+                        acc[3] + rr.x,
+                        acc[4] + rr.y,
+                        acc[5] + rr.z,
+                    ];
                 }
                 acc
             })
@@ -144,10 +167,10 @@ impl Solver {
                     .enumerate()
                     .map(|(blk, q)| {
                         let mut acc = [0.0; 3];
-                        for k in 0..q.len() {
+                        for (k, qk) in q.iter_mut().enumerate() {
                             let i = blk * BLOCK + k;
                             let qi = sys.apply_row(pr, i);
-                            q[k] = qi;
+                            *qk = qi;
                             let d = pr[i].component_mul(&qi);
                             acc = add3(acc, [d.x, d.y, d.z]);
                         }
@@ -155,7 +178,11 @@ impl Solver {
                     })
                     .collect(),
             );
-            let alpha = Vec3::new(ratio(rz[0], pq[0]), ratio(rz[1], pq[1]), ratio(rz[2], pq[2]));
+            let alpha = Vec3::new(
+                ratio(rz[0], pq[0]),
+                ratio(rz[1], pq[1]),
+                ratio(rz[2], pq[2]),
+            );
             // x += alpha p; r -= alpha q; z = r / diag; new rz, rr
             let q: &[Vec3] = &self.q;
             let parts: Vec<[f64; 6]> = x
@@ -172,7 +199,14 @@ impl Solver {
                         z[k] = r[k] / diag[i];
                         let a = r[k].component_mul(&z[k]);
                         let b = r[k].component_mul(&r[k]);
-                        acc = [acc[0] + a.x, acc[1] + a.y, acc[2] + a.z, acc[3] + b.x, acc[4] + b.y, acc[5] + b.z];
+                        acc = [
+                            acc[0] + a.x,
+                            acc[1] + a.y,
+                            acc[2] + a.z,
+                            acc[3] + b.x,
+                            acc[4] + b.y,
+                            acc[5] + b.z,
+                        ];
                     }
                     acc
                 })
@@ -183,15 +217,21 @@ impl Solver {
                 rz_new = add3(rz_new, [a[0], a[1], a[2]]);
                 rr = add3(rr, [a[3], a[4], a[5]]);
             }
-            let beta = Vec3::new(ratio(rz_new[0], rz[0]), ratio(rz_new[1], rz[1]), ratio(rz_new[2], rz[2]));
+            let beta = Vec3::new(
+                ratio(rz_new[0], rz[0]),
+                ratio(rz_new[1], rz[1]),
+                ratio(rz_new[2], rz[2]),
+            );
             rz = rz_new;
             let z: &[Vec3] = &self.z;
-            self.p.par_chunks_mut(BLOCK).enumerate().for_each(|(blk, p)| {
-                for k in 0..p.len() {
-                    let i = blk * BLOCK + k;
-                    p[k] = z[i] + beta.component_mul(&p[k]);
-                }
-            });
+            self.p
+                .par_chunks_mut(BLOCK)
+                .enumerate()
+                .for_each(|(blk, p)| {
+                    for (k, pk) in p.iter_mut().enumerate() {
+                        *pk = z[blk * BLOCK + k] + beta.component_mul(pk);
+                    }
+                });
         }
     }
 }

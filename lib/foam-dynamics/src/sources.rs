@@ -6,11 +6,17 @@ use foam_scene::{RadiusDist, Region};
 /// A uniformly random point of the region.
 pub fn sample_region(rng: &mut Rng, region: &Region) -> Vec3 {
     match *region {
-        Region::Box { min, max } => {
-            Vec3::new(rng.uniform(min.x, max.x), rng.uniform(min.y, max.y), rng.uniform(min.z, max.z))
-        }
+        Region::Box { min, max } => Vec3::new(
+            rng.uniform(min.x, max.x),
+            rng.uniform(min.y, max.y),
+            rng.uniform(min.z, max.z),
+        ),
         Region::Sphere { center, radius } => loop {
-            let v = Vec3::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0));
+            let v = Vec3::new(
+                rng.uniform(-1.0, 1.0),
+                rng.uniform(-1.0, 1.0),
+                rng.uniform(-1.0, 1.0),
+            );
             if v.norm_squared() <= 1.0 {
                 return center + v * radius;
             }

@@ -11,7 +11,17 @@ fn sim(toml: &str, bubbles: &[(Vec3, f64)]) -> Simulation {
     let mut seeds = BTreeMap::new();
     if !bubbles.is_empty() {
         text.push_str("[[source]]\nname = \"given\"\nfile = \"unused.parquet\"\n");
-        seeds.insert(0, bubbles.iter().map(|&(pos, radius)| Seeded { pos, radius, vel: Vec3::zeros() }).collect());
+        seeds.insert(
+            0,
+            bubbles
+                .iter()
+                .map(|&(pos, radius)| Seeded {
+                    pos,
+                    radius,
+                    vel: Vec3::zeros(),
+                })
+                .collect(),
+        );
     }
     let scene = Scene::parse(&text, "test.toml", None).unwrap_or_else(|e| panic!("{e}"));
     Simulation::new(&scene, seeds).unwrap()
@@ -36,7 +46,10 @@ fn two_equal_bubbles_settle_at_the_predicted_distance() {
         let f = last_frame(&mut s);
         let d = (f.pos[1] - f.pos[0]).norm();
         let want = r * (k_r + k_a) / (k_a + k_r / 2.0);
-        assert!((d - want).abs() < 1e-6 * want, "k_r {k_r} k_a {k_a}: d = {d}, expected {want}");
+        assert!(
+            (d - want).abs() < 1e-6 * want,
+            "k_r {k_r} k_a {k_a}: d = {d}, expected {want}"
+        );
         assert_eq!(f.neighbours, vec![1, 1]);
     }
 }
@@ -64,9 +77,17 @@ fn a_lone_bubble_moves_at_gravity_over_air_resistance() {
         );
         let f = last_frame(&mut s);
         let want = Vec3::new(0.1, -0.5, 0.2) / 0.25;
-        assert!((f.vel[0] - want).norm() < 1e-9, "{integrator}: {:?}", f.vel[0]);
+        assert!(
+            (f.vel[0] - want).norm() < 1e-9,
+            "{integrator}: {:?}",
+            f.vel[0]
+        );
         let t = f.time_s;
-        assert!((f.pos[0] - want * t).norm() < 1e-9, "{integrator}: drifted to {:?}", f.pos[0]);
+        assert!(
+            (f.pos[0] - want * t).norm() < 1e-9,
+            "{integrator}: drifted to {:?}",
+            f.pos[0]
+        );
     }
 }
 
@@ -98,7 +119,11 @@ fn a_bubble_rests_on_a_plane_where_contact_forces_balance_gravity() {
     let f = last_frame(&mut s);
     // k_r (r - s)/r - k_a (2s - r)/r = g  (one contact, no neighbours: c^o_nb = 1)
     let want = r * (k_r + k_a - g) / (k_r + 2.0 * k_a);
-    assert!((f.pos[0].y - want).abs() < 1e-6, "rests at {}, expected {want}", f.pos[0].y);
+    assert!(
+        (f.pos[0].y - want).abs() < 1e-6,
+        "rests at {}, expected {want}",
+        f.pos[0].y
+    );
     assert_eq!(f.contacts, vec![1]);
 }
 
@@ -118,7 +143,11 @@ fn friction_sets_the_sliding_speed_on_a_slope() {
     let f = last_frame(&mut s);
     let g_t = g - n * g.dot(&n);
     let want = g_t / (k_air + k_of);
-    assert!((f.vel[0] - want).norm() < 1e-6, "{:?} vs {want:?}", f.vel[0]);
+    assert!(
+        (f.vel[0] - want).norm() < 1e-6,
+        "{:?} vs {want:?}",
+        f.vel[0]
+    );
 }
 
 #[test]
@@ -134,7 +163,11 @@ fn a_moving_object_drags_a_touching_bubble_by_friction() {
         &[(Vec3::new(0.0, 0.18, 0.0), 0.2)],
     );
     let f = last_frame(&mut s);
-    assert!((f.vel[0].x - k_of * 0.5 / (k_of + k_air)).abs() < 1e-6, "{:?}", f.vel[0]);
+    assert!(
+        (f.vel[0].x - k_of * 0.5 / (k_of + k_air)).abs() < 1e-6,
+        "{:?}",
+        f.vel[0]
+    );
 }
 
 /// An independent evaluation of the velocity balance (MODEL.md §5) for a frame, brute
@@ -142,7 +175,11 @@ fn a_moving_object_drags_a_touching_bubble_by_friction() {
 fn balance_residual(f: &BubbleFrame, k_r: f64, k_a: f64, k_v: f64, k_air: f64, g: Vec3) -> f64 {
     let n = f.len();
     let nb: Vec<Vec<usize>> = (0..n)
-        .map(|i| (0..n).filter(|&j| j != i && (f.pos[i] - f.pos[j]).norm() < f.radius[i] + f.radius[j]).collect())
+        .map(|i| {
+            (0..n)
+                .filter(|&j| j != i && (f.pos[i] - f.pos[j]).norm() < f.radius[i] + f.radius[j])
+                .collect()
+        })
         .collect();
     let (mut res2, mut rhs2) = (0.0, 0.0);
     for i in 0..n {
@@ -163,7 +200,11 @@ fn balance_residual(f: &BubbleFrame, k_r: f64, k_a: f64, k_v: f64, k_air: f64, g
             let mean = nb[i].iter().map(|&j| f.vel[j]).sum::<Vec3>() / nb[i].len() as f64;
             f.vel[i] * (k_v + k_air) - mean * k_v
         };
-        assert_eq!(f.neighbours[i] as usize, nb[i].len(), "neighbour count of row {i}");
+        assert_eq!(
+            f.neighbours[i] as usize,
+            nb[i].len(),
+            "neighbour count of row {i}"
+        );
         res2 += (lhs - rhs).norm_squared() * (nb[i].len().max(1) as f64).powi(2);
         rhs2 += rhs.norm_squared() * (nb[i].len().max(1) as f64).powi(2);
     }
@@ -180,7 +221,14 @@ fn solved_velocities_satisfy_the_force_balance_to_the_solver_tolerance() {
     let mut worst: f64 = 0.0;
     while !s.is_done() {
         let f = s.next_frame().unwrap();
-        worst = worst.max(balance_residual(&f, 1.0, 0.4, 0.8, 0.05, Vec3::new(0.0, -0.2, 0.0)));
+        worst = worst.max(balance_residual(
+            &f,
+            1.0,
+            0.4,
+            0.8,
+            0.05,
+            Vec3::new(0.0, -0.2, 0.0),
+        ));
         assert!(s.last_solve().converged);
         assert!(s.last_solve().relative_residual <= 1e-9);
     }
@@ -202,7 +250,10 @@ fn rupture_and_creation_counts_match_their_rates() {
     let mut prev: Vec<u64> = vec![];
     while !s.is_done() {
         let f = s.next_frame().unwrap();
-        assert!(f.id.windows(2).all(|w| w[0] < w[1]), "rows sorted by unique id");
+        assert!(
+            f.id.windows(2).all(|w| w[0] < w[1]),
+            "rows sorted by unique id"
+        );
         for id in &prev {
             if f.id.binary_search(id).is_err() {
                 gone.insert(*id);
@@ -219,8 +270,16 @@ fn rupture_and_creation_counts_match_their_rates() {
     }
     let st = s.stats();
     let z = |count: u64, mean: f64| (count as f64 - mean) / mean.sqrt();
-    assert!(z(st.ruptured, 30.0 * 10.0).abs() < 4.0, "ruptured {}", st.ruptured);
-    assert!(z(st.created - 600, 20.0 * 6.0).abs() < 4.0, "created {}", st.created - 600);
+    assert!(
+        z(st.ruptured, 30.0 * 10.0).abs() < 4.0,
+        "ruptured {}",
+        st.ruptured
+    );
+    assert!(
+        z(st.created - 600, 20.0 * 6.0).abs() < 4.0,
+        "created {}",
+        st.created - 600
+    );
 }
 
 #[test]
@@ -243,7 +302,11 @@ fn no_bubble_leaves_a_closed_container() {
         while !s.is_done() {
             let f = s.next_frame().unwrap();
             for p in &f.pos {
-                assert!(shape.allows(p), "{kind}: a bubble centre left the container at {p:?} (t = {})", f.time_s);
+                assert!(
+                    shape.allows(p),
+                    "{kind}: a bubble centre left the container at {p:?} (t = {})",
+                    f.time_s
+                );
             }
         }
     }
@@ -256,15 +319,26 @@ fn the_same_scene_gives_the_same_bits_on_1_and_2_threads() {
          [[source]]\nrate = 50\nregion = { kind = \"sphere\", center = [0.5, 0.2, 0.5], radius = 0.2 }\nradius = { kind = \"uniform\", min = 0.02, max = 0.05 }\n\
          [[object]]\nname = \"floor\"\nkind = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 1, 0]";
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
         pool.install(|| {
             let mut s = sim(scene, &[]);
             let mut bits = vec![];
             while !s.is_done() {
                 let f = s.next_frame().unwrap();
                 bits.extend(f.id.iter().copied());
-                bits.extend(f.pos.iter().flat_map(|p| p.iter().map(|x| x.to_bits()).collect::<Vec<_>>()));
-                bits.extend(f.vel.iter().flat_map(|p| p.iter().map(|x| x.to_bits()).collect::<Vec<_>>()));
+                bits.extend(
+                    f.pos
+                        .iter()
+                        .flat_map(|p| p.iter().map(|x| x.to_bits()).collect::<Vec<_>>()),
+                );
+                bits.extend(
+                    f.vel
+                        .iter()
+                        .flat_map(|p| p.iter().map(|x| x.to_bits()).collect::<Vec<_>>()),
+                );
             }
             bits
         })

@@ -26,8 +26,20 @@ use std::path::{Path, PathBuf};
 pub const SCHEMA: &str = "foam.bubbles/1";
 
 /// The column names, in file order (the contract of PIPELINE.md and the issue).
-pub const COLUMNS: [&str; 12] =
-    ["frame", "time_s", "id", "x", "y", "z", "radius", "vx", "vy", "vz", "neighbours", "contacts"];
+pub const COLUMNS: [&str; 12] = [
+    "frame",
+    "time_s",
+    "id",
+    "x",
+    "y",
+    "z",
+    "radius",
+    "vx",
+    "vy",
+    "vz",
+    "neighbours",
+    "contacts",
+];
 
 /// Frames a reader accepts in one file, and rows in one frame: a header claiming more is
 /// refused before anything is allocated.
@@ -67,14 +79,23 @@ pub struct BubblesMeta {
 
 impl BubblesMeta {
     fn from_json(path: &Path, json: &str) -> Result<BubblesMeta, FormatError> {
-        let v: serde_json::Value = serde_json::from_str(json)
-            .map_err(|e| FormatError::invalid(path, format!("the `foam` metadata is not valid JSON ({e})")))?;
+        let v: serde_json::Value = serde_json::from_str(json).map_err(|e| {
+            FormatError::invalid(path, format!("the `foam` metadata is not valid JSON ({e})"))
+        })?;
         let schema = v.get("schema").and_then(|s| s.as_str()).unwrap_or("");
         check_schema(path, schema, SCHEMA)?;
-        let meta: BubblesMeta = serde_json::from_value(v)
-            .map_err(|e| FormatError::invalid(path, format!("the `foam` metadata does not match {SCHEMA} ({e})")))?;
-        if meta.frames.len() > MAX_FRAMES || meta.frames.iter().any(|f| f.rows > MAX_ROWS_PER_FRAME) {
-            return Err(FormatError::invalid(path, "the `foam` metadata claims more frames or rows than a reader accepts"));
+        let meta: BubblesMeta = serde_json::from_value(v).map_err(|e| {
+            FormatError::invalid(
+                path,
+                format!("the `foam` metadata does not match {SCHEMA} ({e})"),
+            )
+        })?;
+        if meta.frames.len() > MAX_FRAMES || meta.frames.iter().any(|f| f.rows > MAX_ROWS_PER_FRAME)
+        {
+            return Err(FormatError::invalid(
+                path,
+                "the `foam` metadata claims more frames or rows than a reader accepts",
+            ));
         }
         Ok(meta)
     }
@@ -90,19 +111,30 @@ pub enum Encoding {
 pub fn sniff(path: &Path) -> Result<Encoding, FormatError> {
     use std::io::Read;
     if path.is_dir() {
-        return Err(FormatError::invalid(path, "is a directory, expected a bubbles.parquet or bubbles.mcap file"));
+        return Err(FormatError::invalid(
+            path,
+            "is a directory, expected a bubbles.parquet or bubbles.mcap file",
+        ));
     }
     let mut f = std::fs::File::open(path).map_err(|e| FormatError::io("cannot open", path, e))?;
     let mut head = [0u8; 8];
-    let n = f.read(&mut head).map_err(|e| FormatError::io("cannot read", path, e))?;
+    let n = f
+        .read(&mut head)
+        .map_err(|e| FormatError::io("cannot read", path, e))?;
     if n >= 4 && &head[..4] == b"PAR1" {
         Ok(Encoding::Parquet)
     } else if n >= 8 && head == *b"\x89MCAP0\r\n" {
         Ok(Encoding::Mcap)
     } else if n == 0 {
-        Err(FormatError::invalid(path, "empty file, expected foam.bubbles/1 (Parquet or MCAP)"))
+        Err(FormatError::invalid(
+            path,
+            "empty file, expected foam.bubbles/1 (Parquet or MCAP)",
+        ))
     } else {
-        Err(FormatError::invalid(path, "neither Parquet nor MCAP, expected foam.bubbles/1"))
+        Err(FormatError::invalid(
+            path,
+            "neither Parquet nor MCAP, expected foam.bubbles/1",
+        ))
     }
 }
 
@@ -115,10 +147,17 @@ pub fn resolve_sim_path(p: &Path) -> Result<PathBuf, FormatError> {
                 return Ok(f);
             }
         }
-        return Err(FormatError::invalid(p, "folder holds neither bubbles.parquet nor bubbles.mcap"));
+        return Err(FormatError::invalid(
+            p,
+            "folder holds neither bubbles.parquet nor bubbles.mcap",
+        ));
     }
     if !p.exists() {
-        return Err(FormatError::io("cannot open", p, std::io::Error::from(std::io::ErrorKind::NotFound)));
+        return Err(FormatError::io(
+            "cannot open",
+            p,
+            std::io::Error::from(std::io::ErrorKind::NotFound),
+        ));
     }
     Ok(p.to_path_buf())
 }
@@ -132,7 +171,7 @@ pub struct BubblesReader {
 
 enum Inner {
     Parquet(parquet_io::Reader),
-    Mcap(mcap_io::Reader),
+    Mcap(Box<mcap_io::Reader>),
 }
 
 impl BubblesReader {
@@ -145,10 +184,14 @@ impl BubblesReader {
             }
             Encoding::Mcap => {
                 let (m, r) = mcap_io::Reader::open(path)?;
-                (m, Inner::Mcap(r))
+                (m, Inner::Mcap(Box::new(r)))
             }
         };
-        Ok(BubblesReader { path: path.to_path_buf(), meta, inner })
+        Ok(BubblesReader {
+            path: path.to_path_buf(),
+            meta,
+            inner,
+        })
     }
 
     pub fn meta(&self) -> &BubblesMeta {
@@ -163,15 +206,33 @@ impl BubblesReader {
 
     /// Reads one frame.
     pub fn read_frame(&self, frame: u32) -> Result<BubbleFrame, FormatError> {
-        let info = self.meta.frames.get(frame as usize).filter(|f| f.frame == frame).ok_or_else(|| {
-            FormatError::invalid(&self.path, format!("has no frame {frame} (frames 0..{})", self.meta.frames.len()))
-        })?;
+        let info = self
+            .meta
+            .frames
+            .get(frame as usize)
+            .filter(|f| f.frame == frame)
+            .ok_or_else(|| {
+                FormatError::invalid(
+                    &self.path,
+                    format!(
+                        "has no frame {frame} (frames 0..{})",
+                        self.meta.frames.len()
+                    ),
+                )
+            })?;
         let f = match &self.inner {
             Inner::Parquet(r) => r.read_frame(&self.path, &self.meta, info)?,
             Inner::Mcap(r) => r.read_frame(&self.path, info)?,
         };
         if f.len() as u64 != info.rows {
-            return Err(FormatError::invalid(&self.path, format!("frame {frame} has {} rows, its index says {}", f.len(), info.rows)));
+            return Err(FormatError::invalid(
+                &self.path,
+                format!(
+                    "frame {frame} has {} rows, its index says {}",
+                    f.len(),
+                    info.rows
+                ),
+            ));
         }
         Ok(f)
     }
@@ -187,7 +248,9 @@ mod tests {
             frame: k,
             time_s: k as f64 / 25.0,
             id: (0..n as u64).collect(),
-            pos: (0..n).map(|i| Vec3::new(i as f64, 0.5 * k as f64, -1.0)).collect(),
+            pos: (0..n)
+                .map(|i| Vec3::new(i as f64, 0.5 * k as f64, -1.0))
+                .collect(),
             radius: vec![0.03; n],
             vel: vec![Vec3::new(0.0, -1.0, 0.0); n],
             neighbours: vec![3; n],
@@ -205,7 +268,14 @@ mod tests {
             error: None,
             scene_file: "s.toml".into(),
             scene: "format = \"foam.scene/1\"".into(),
-            frames: frames.iter().map(|f| FrameInfo { frame: f.frame, time_s: f.time_s, rows: f.len() as u64 }).collect(),
+            frames: frames
+                .iter()
+                .map(|f| FrameInfo {
+                    frame: f.frame,
+                    time_s: f.time_s,
+                    rows: f.len() as u64,
+                })
+                .collect(),
             stats: serde_json::Value::Null,
         }
     }
@@ -247,12 +317,23 @@ mod tests {
         w.finish(&m, &p).unwrap();
         let e = BubblesReader::open(&p).err().unwrap();
         assert_eq!(e.exit_code(), 3);
-        assert!(e.to_string().contains("foam.bubbles/2") && e.to_string().contains("foam.bubbles/1"), "{e}");
+        assert!(
+            e.to_string().contains("foam.bubbles/2") && e.to_string().contains("foam.bubbles/1"),
+            "{e}"
+        );
         let junk = dir.path().join("junk.parquet");
         std::fs::write(&junk, b"\x89PNG\r\n\x1a\n not parquet").unwrap();
-        assert!(BubblesReader::open(&junk).err().unwrap().to_string().contains("neither Parquet nor MCAP"));
+        assert!(BubblesReader::open(&junk)
+            .err()
+            .unwrap()
+            .to_string()
+            .contains("neither Parquet nor MCAP"));
         std::fs::write(&junk, b"").unwrap();
-        assert!(BubblesReader::open(&junk).err().unwrap().to_string().contains("empty file"));
+        assert!(BubblesReader::open(&junk)
+            .err()
+            .unwrap()
+            .to_string()
+            .contains("empty file"));
         let bytes = std::fs::read(&p).unwrap();
         std::fs::write(&junk, &bytes[..bytes.len() / 2]).unwrap();
         assert_eq!(BubblesReader::open(&junk).err().unwrap().exit_code(), 1);
@@ -272,8 +353,16 @@ mod tests {
             })
             .collect();
         let schema = parquet_io::schema();
-        let written: Vec<(String, String)> =
-            schema.fields().iter().map(|f| (f.name().clone(), format!("{}", f.data_type()).to_lowercase())).collect();
+        let written: Vec<(String, String)> = schema
+            .fields()
+            .iter()
+            .map(|f| {
+                (
+                    f.name().clone(),
+                    format!("{}", f.data_type()).to_lowercase(),
+                )
+            })
+            .collect();
         assert_eq!(rows, written);
     }
 }

@@ -11,7 +11,10 @@ pub mod scene;
 pub mod shader;
 pub mod view;
 
-pub use scene::{FoamParams, SolverSettings, TimeParams, Integrator, ObjectCoefficients, RadiusDist, Region, Scene, SceneObject, Source, SourceKind};
+pub use scene::{
+    FoamParams, Integrator, ObjectCoefficients, RadiusDist, Region, Scene, SceneObject,
+    SolverSettings, Source, SourceKind, TimeParams,
+};
 pub use shader::{Material, Shader, ShaderModel, ShadingParams};
 pub use view::{Camera, Light, View};
 
@@ -69,5 +72,10 @@ pub fn read_text(path: &Path) -> Result<String, InputError> {
         return Err(io("is a directory, expected a TOML file".into()));
     }
     let bytes = std::fs::read(path).map_err(|e| io(format!("cannot read: {e}")))?;
-    String::from_utf8(bytes).map_err(|e| io(format!("not UTF-8 text (byte {}): not a TOML file", e.utf8_error().valid_up_to())))
+    String::from_utf8(bytes).map_err(|e| {
+        io(format!(
+            "not UTF-8 text (byte {}): not a TOML file",
+            e.utf8_error().valid_up_to()
+        ))
+    })
 }

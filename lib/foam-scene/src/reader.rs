@@ -19,15 +19,27 @@ pub struct Doc<'s> {
 
 impl<'s> Doc<'s> {
     pub fn new(file: impl Into<String>, src: &'s str) -> Self {
-        Doc { file: file.into(), src }
+        Doc {
+            file: file.into(),
+            src,
+        }
     }
 
     /// The 1-based line of a byte offset.
     pub fn line_of(&self, offset: usize) -> usize {
-        self.src.as_bytes()[..offset.min(self.src.len())].iter().filter(|&&b| b == b'\n').count() + 1
+        self.src.as_bytes()[..offset.min(self.src.len())]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count()
+            + 1
     }
 
-    pub fn error(&self, span: Option<Range<usize>>, key: &str, message: impl Into<String>) -> InputError {
+    pub fn error(
+        &self,
+        span: Option<Range<usize>>,
+        key: &str,
+        message: impl Into<String>,
+    ) -> InputError {
         InputError {
             kind: InputErrorKind::Invalid,
             file: self.file.clone(),
@@ -86,7 +98,13 @@ fn type_name(v: &DeValue<'_>) -> &'static str {
 
 impl<'d, 's> Table<'d, 's> {
     pub fn root(doc: &'d Doc<'s>, root: &'d Spanned<DeTable<'s>>) -> Self {
-        Table { doc, path: String::new(), table: root.get_ref(), span: root.span(), used: RefCell::new(vec![]) }
+        Table {
+            doc,
+            path: String::new(),
+            table: root.get_ref(),
+            span: root.span(),
+            used: RefCell::new(vec![]),
+        }
     }
 
     pub fn path(&self) -> &str {
@@ -99,8 +117,16 @@ impl<'d, 's> Table<'d, 's> {
     }
 
     pub fn error_at(&self, key: &str, message: impl Into<String>) -> InputError {
-        let span = self.table.iter().find(|(k, _)| k.get_ref() == key).map(|(k, _)| k.span());
-        self.doc.error(span.or(Some(self.span.clone())), &join(&self.path, key), message)
+        let span = self
+            .table
+            .iter()
+            .find(|(k, _)| k.get_ref() == key)
+            .map(|(k, _)| k.span());
+        self.doc.error(
+            span.or(Some(self.span.clone())),
+            &join(&self.path, key),
+            message,
+        )
     }
 
     /// The raw value at `key`, if present (marks it used).
@@ -108,7 +134,12 @@ impl<'d, 's> Table<'d, 's> {
         let (k, v) = self.table.iter().find(|(k, _)| k.get_ref() == key)?;
         self.used.borrow_mut().push(key.to_string());
         let _ = k;
-        Some(Value { doc: self.doc, path: join(&self.path, key), value: v.get_ref(), span: v.span() })
+        Some(Value {
+            doc: self.doc,
+            path: join(&self.path, key),
+            value: v.get_ref(),
+            span: v.span(),
+        })
     }
 
     pub fn has(&self, key: &str) -> bool {
@@ -116,7 +147,8 @@ impl<'d, 's> Table<'d, 's> {
     }
 
     fn required(&self, key: &str, what: &str) -> Result<Value<'d, 's>, InputError> {
-        self.get(key).ok_or_else(|| self.error(format!("missing required key `{key}` ({what})")))
+        self.get(key)
+            .ok_or_else(|| self.error(format!("missing required key `{key}` ({what})")))
     }
 
     /// An optional value read with `f`.
@@ -159,24 +191,38 @@ impl<'d, 's> Table<'d, 's> {
             .map(|(k, v)| {
                 (
                     k.get_ref().to_string(),
-                    Value { doc: self.doc, path: join(&self.path, k.get_ref()), value: v.get_ref(), span: v.span() },
+                    Value {
+                        doc: self.doc,
+                        path: join(&self.path, k.get_ref()),
+                        value: v.get_ref(),
+                        span: v.span(),
+                    },
                 )
             })
             .collect();
         out.sort_by_key(|(_, v)| v.span.start);
-        self.used.borrow_mut().extend(out.iter().map(|(k, _)| k.clone()));
+        self.used
+            .borrow_mut()
+            .extend(out.iter().map(|(k, _)| k.clone()));
         out
     }
 
     /// Fails on the first key (in file order) that was never asked for.
     pub fn finish(&self) -> Result<(), InputError> {
         let used = self.used.borrow();
-        let mut unknown: Vec<_> =
-            self.table.iter().filter(|(k, _)| !used.iter().any(|u| u == k.get_ref().as_ref())).collect();
+        let mut unknown: Vec<_> = self
+            .table
+            .iter()
+            .filter(|(k, _)| !used.iter().any(|u| u == k.get_ref().as_ref()))
+            .collect();
         unknown.sort_by_key(|(k, _)| k.span().start);
         if let Some((k, _)) = unknown.first() {
             let key = join(&self.path, k.get_ref());
-            return Err(self.doc.error(Some(k.span()), &key, format!("unknown key `{}`", k.get_ref())));
+            return Err(self.doc.error(
+                Some(k.span()),
+                &key,
+                format!("unknown key `{}`", k.get_ref()),
+            ));
         }
         Ok(())
     }
@@ -200,9 +246,13 @@ impl<'d, 's> Value<'d, 's> {
 
     pub fn table(&self) -> Result<Table<'d, 's>, InputError> {
         match self.value {
-            DeValue::Table(t) => {
-                Ok(Table { doc: self.doc, path: self.path.clone(), table: t, span: self.span.clone(), used: RefCell::new(vec![]) })
-            }
+            DeValue::Table(t) => Ok(Table {
+                doc: self.doc,
+                path: self.path.clone(),
+                table: t,
+                span: self.span.clone(),
+                used: RefCell::new(vec![]),
+            }),
             _ => Err(self.expected("a table")),
         }
     }
@@ -256,14 +306,20 @@ impl<'d, 's> Value<'d, 's> {
         match self.value {
             DeValue::Integer(i) => parse_int(i.as_str(), i.radix())
                 .and_then(|i| u64::try_from(i).ok())
-                .ok_or_else(|| self.error(format!("expected a non-negative integer, found {}", i.as_str()))),
+                .ok_or_else(|| {
+                    self.error(format!(
+                        "expected a non-negative integer, found {}",
+                        i.as_str()
+                    ))
+                }),
             _ => Err(self.expected("a non-negative integer")),
         }
     }
 
     pub fn u32(&self) -> Result<u32, InputError> {
         let x = self.u64()?;
-        u32::try_from(x).map_err(|_| self.error(format!("expected an integer up to {}, found {x}", u32::MAX)))
+        u32::try_from(x)
+            .map_err(|_| self.error(format!("expected an integer up to {}, found {x}", u32::MAX)))
     }
 
     pub fn positive(&self) -> Result<f64, InputError> {
@@ -296,9 +352,14 @@ impl<'d, 's> Value<'d, 's> {
 
     /// Three finite numbers.
     pub fn vec3(&self) -> Result<Vec3, InputError> {
-        let a = self.array().map_err(|_| self.expected("an array of three numbers [x, y, z]"))?;
+        let a = self
+            .array()
+            .map_err(|_| self.expected("an array of three numbers [x, y, z]"))?;
         if a.len() != 3 {
-            return Err(self.error(format!("expected an array of three numbers [x, y, z], found {} elements", a.len())));
+            return Err(self.error(format!(
+                "expected an array of three numbers [x, y, z], found {} elements",
+                a.len()
+            )));
         }
         Ok(Vec3::new(a[0].f64()?, a[1].f64()?, a[2].f64()?))
     }
@@ -306,14 +367,18 @@ impl<'d, 's> Value<'d, 's> {
     /// A non-zero vector, normalised.
     pub fn direction(&self) -> Result<Vec3, InputError> {
         let v = self.vec3()?;
-        foam_core::try_normalize(v).ok_or_else(|| self.error("expected a non-zero direction, found [0, 0, 0]"))
+        foam_core::try_normalize(v)
+            .ok_or_else(|| self.error("expected a non-zero direction, found [0, 0, 0]"))
     }
 
     /// Three numbers, each >= 0 (colours and intensities, linear RGB).
     pub fn rgb(&self) -> Result<[f64; 3], InputError> {
         let v = self.vec3()?;
         if v.iter().any(|&c| c < 0.0) {
-            return Err(self.error(format!("expected three numbers >= 0 (linear RGB), found [{}, {}, {}]", v.x, v.y, v.z)));
+            return Err(self.error(format!(
+                "expected three numbers >= 0 (linear RGB), found [{}, {}, {}]",
+                v.x, v.y, v.z
+            )));
         }
         Ok([v.x, v.y, v.z])
     }
@@ -321,12 +386,19 @@ impl<'d, 's> Value<'d, 's> {
     /// One of a fixed set of strings.
     pub fn choice<T: Copy>(&self, options: &[(&str, T)]) -> Result<T, InputError> {
         let names: Vec<_> = options.iter().map(|(n, _)| format!("\"{n}\"")).collect();
-        let s = self.str().map_err(|_| self.expected(&format!("one of {}", names.join(", "))))?;
+        let s = self
+            .str()
+            .map_err(|_| self.expected(&format!("one of {}", names.join(", "))))?;
         options
             .iter()
             .find(|(n, _)| *n == s)
             .map(|(_, t)| *t)
-            .ok_or_else(|| self.error(format!("expected one of {}, found \"{s}\"", names.join(", "))))
+            .ok_or_else(|| {
+                self.error(format!(
+                    "expected one of {}, found \"{s}\"",
+                    names.join(", ")
+                ))
+            })
     }
 }
 
@@ -346,7 +418,10 @@ fn parse_int(s: &str, radix: u32) -> Option<i64> {
         Some(b) => (true, b),
         None => (false, t.trim_start_matches('+')),
     };
-    let body = body.trim_start_matches("0x").trim_start_matches("0o").trim_start_matches("0b");
+    let body = body
+        .trim_start_matches("0x")
+        .trim_start_matches("0o")
+        .trim_start_matches("0b");
     let v = i64::from_str_radix(body, radix).ok()?;
     Some(if neg { -v } else { v })
 }
@@ -354,7 +429,10 @@ fn parse_int(s: &str, radix: u32) -> Option<i64> {
 /// Checks the `format` key: missing or malformed is invalid input; a known family with
 /// another major version is [`InputErrorKind::UnsupportedVersion`].
 pub fn check_format(root: &Table<'_, '_>, expected: &str) -> Result<(), InputError> {
-    let family = expected.rsplit_once('/').map(|(f, _)| f).unwrap_or(expected);
+    let family = expected
+        .rsplit_once('/')
+        .map(|(f, _)| f)
+        .unwrap_or(expected);
     let v = root.required("format", &format!("format = \"{expected}\""))?;
     let s = v.str()?;
     if s == expected {

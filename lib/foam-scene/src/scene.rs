@@ -78,7 +78,13 @@ pub struct Source {
 #[derive(Clone, Debug, PartialEq)]
 pub enum SourceKind {
     /// Bubbles drawn at random: `count` at `start_s`, then `rate` per second (Poisson).
-    Random { count: u32, rate: f64, region: Region, radius: RadiusDist, velocity: Vec3 },
+    Random {
+        count: u32,
+        rate: f64,
+        region: Region,
+        radius: RadiusDist,
+        velocity: Vec3,
+    },
     /// Bubbles read from a Parquet table with columns `x, y, z, radius` (and optionally
     /// `frame`, `vx, vy, vz`); `frame` picks one frame of a `frame` column (default: the
     /// last). A relative path is relative to the scene file's folder.
@@ -95,10 +101,16 @@ pub enum Region {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum RadiusDist {
     Fixed(f64),
-    Uniform { min: f64, max: f64 },
+    Uniform {
+        min: f64,
+        max: f64,
+    },
     /// `mean` is the arithmetic mean of the radius, `sigma` the standard deviation of
     /// `ln(radius)`.
-    Lognormal { mean: f64, sigma: f64 },
+    Lognormal {
+        mean: f64,
+        sigma: f64,
+    },
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -158,7 +170,9 @@ impl Scene {
         check_unique(&root, "source", sources.iter().map(|s| s.name.as_str()))?;
         let rupture_rate = match root.table("rupture")? {
             Some(t) => {
-                let r = t.opt("rate", |v| v.non_negative())?.unwrap_or(d::RUPTURE_RATE);
+                let r = t
+                    .opt("rate", |v| v.non_negative())?
+                    .unwrap_or(d::RUPTURE_RATE);
                 t.finish()?;
                 r
             }
@@ -169,7 +183,10 @@ impl Scene {
             objects.push(read_object(&t)?);
         }
         check_unique(&root, "object", objects.iter().map(|o| o.name.as_str()))?;
-        let mut solver = SolverSettings { tolerance: d::SOLVER_TOLERANCE, max_iterations: d::SOLVER_MAX_ITERATIONS };
+        let mut solver = SolverSettings {
+            tolerance: d::SOLVER_TOLERANCE,
+            max_iterations: d::SOLVER_MAX_ITERATIONS,
+        };
         if let Some(t) = root.table("solver")? {
             solver.tolerance = t
                 .opt("tolerance", |v| {
@@ -177,7 +194,9 @@ impl Scene {
                     if x > 0.0 && x < 1.0 {
                         Ok(x)
                     } else {
-                        Err(v.error(format!("expected a relative tolerance in (0, 1), found {x}")))
+                        Err(v.error(format!(
+                            "expected a relative tolerance in (0, 1), found {x}"
+                        )))
                     }
                 })?
                 .unwrap_or(solver.tolerance);
@@ -194,7 +213,15 @@ impl Scene {
             t.finish()?;
         }
         root.finish()?;
-        Ok(Scene { seed, time, foam, sources, rupture_rate, objects, solver })
+        Ok(Scene {
+            seed,
+            time,
+            foam,
+            sources,
+            rupture_rate,
+            objects,
+            solver,
+        })
     }
 
     /// The object with this name.
@@ -203,12 +230,19 @@ impl Scene {
     }
 }
 
-fn check_unique<'a>(root: &Table<'_, '_>, key: &str, names: impl Iterator<Item = &'a str>) -> Result<(), InputError> {
+fn check_unique<'a>(
+    root: &Table<'_, '_>,
+    key: &str,
+    names: impl Iterator<Item = &'a str>,
+) -> Result<(), InputError> {
     let names: Vec<_> = names.collect();
     for (i, n) in names.iter().enumerate() {
         if let Some(j) = names[..i].iter().position(|m| m == n) {
             let tables = root.tables(key)?;
-            let e = tables[i].error_at("name", format!("the name \"{n}\" is already used by {key}[{j}]: names must be unique"));
+            let e = tables[i].error_at(
+                "name",
+                format!("the name \"{n}\" is already used by {key}[{j}]: names must be unique"),
+            );
             return Err(e);
         }
     }
@@ -216,7 +250,13 @@ fn check_unique<'a>(root: &Table<'_, '_>, key: &str, names: impl Iterator<Item =
 }
 
 fn read_time(root: &Table<'_, '_>) -> Result<TimeParams, InputError> {
-    let mut p = TimeParams { fps: d::FPS, frames: d::FRAMES, max_step_s: d::MAX_STEP_S, cfl: d::CFL, integrator: Integrator::Euler };
+    let mut p = TimeParams {
+        fps: d::FPS,
+        frames: d::FRAMES,
+        max_step_s: d::MAX_STEP_S,
+        cfl: d::CFL,
+        integrator: Integrator::Euler,
+    };
     if let Some(t) = root.table("time")? {
         p.fps = t.opt("fps", |v| v.positive())?.unwrap_or(p.fps);
         if let Some(f) = t.opt("frames", |v| {
@@ -229,7 +269,9 @@ fn read_time(root: &Table<'_, '_>) -> Result<TimeParams, InputError> {
         })? {
             p.frames = f;
         }
-        p.max_step_s = t.opt("max_step_s", |v| v.positive())?.unwrap_or(p.max_step_s);
+        p.max_step_s = t
+            .opt("max_step_s", |v| v.positive())?
+            .unwrap_or(p.max_step_s);
         p.cfl = t
             .opt("cfl", |v| {
                 let c = v.positive()?;
@@ -241,7 +283,12 @@ fn read_time(root: &Table<'_, '_>) -> Result<TimeParams, InputError> {
             })?
             .unwrap_or(p.cfl);
         p.integrator = t
-            .opt("integrator", |v| v.choice(&[("euler", Integrator::Euler), ("midpoint", Integrator::Midpoint)]))?
+            .opt("integrator", |v| {
+                v.choice(&[
+                    ("euler", Integrator::Euler),
+                    ("midpoint", Integrator::Midpoint),
+                ])
+            })?
             .unwrap_or(p.integrator);
         t.finish()?;
     }
@@ -250,7 +297,13 @@ fn read_time(root: &Table<'_, '_>) -> Result<TimeParams, InputError> {
 
 fn read_foam(root: &Table<'_, '_>) -> Result<FoamParams, InputError> {
     let g = d::GRAVITY;
-    let mut p = FoamParams { k_r: d::K_R, k_a: d::K_A, k_v: d::K_V, k_air: d::K_AIR, gravity: Vec3::new(g[0], g[1], g[2]) };
+    let mut p = FoamParams {
+        k_r: d::K_R,
+        k_a: d::K_A,
+        k_v: d::K_V,
+        k_air: d::K_AIR,
+        gravity: Vec3::new(g[0], g[1], g[2]),
+    };
     if let Some(t) = root.table("foam")? {
         p.k_r = t.opt("k_r", |v| v.non_negative())?.unwrap_or(p.k_r);
         p.k_a = t.opt("k_a", |v| v.non_negative())?.unwrap_or(p.k_a);
@@ -280,7 +333,9 @@ fn read_region(v: &Value<'_, '_>) -> Result<Region, InputError> {
         Box,
         Sphere,
     }
-    let kind = t.req("kind", "\"box\" or \"sphere\"", |v| v.choice(&[("box", K::Box), ("sphere", K::Sphere)]))?;
+    let kind = t.req("kind", "\"box\" or \"sphere\"", |v| {
+        v.choice(&[("box", K::Box), ("sphere", K::Sphere)])
+    })?;
     let r = match kind {
         K::Box => {
             let min = t.req("min", "the box's lower corner [x, y, z]", |v| v.vec3())?;
@@ -296,7 +351,12 @@ fn read_region(v: &Value<'_, '_>) -> Result<Region, InputError> {
         K::Sphere => {
             let center = t.req("center", "the sphere's centre [x, y, z]", |v| v.vec3())?;
             let radius = t.req("radius", "the sphere's radius", |v| {
-                v.positive().map_err(|_| v.error(format!("empty region: expected a radius > 0, found {}", v.f64().unwrap_or(f64::NAN))))
+                v.positive().map_err(|_| {
+                    v.error(format!(
+                        "empty region: expected a radius > 0, found {}",
+                        v.f64().unwrap_or(f64::NAN)
+                    ))
+                })
             })?;
             Region::Sphere { center, radius }
         }
@@ -314,7 +374,11 @@ fn read_radius(v: &Value<'_, '_>) -> Result<RadiusDist, InputError> {
         Lognormal,
     }
     let kind = t.req("kind", "\"fixed\", \"uniform\" or \"lognormal\"", |v| {
-        v.choice(&[("fixed", K::Fixed), ("uniform", K::Uniform), ("lognormal", K::Lognormal)])
+        v.choice(&[
+            ("fixed", K::Fixed),
+            ("uniform", K::Uniform),
+            ("lognormal", K::Lognormal),
+        ])
     })?;
     let r = match kind {
         K::Fixed => RadiusDist::Fixed(t.req("value", "the radius", |v| v.positive())?),
@@ -328,7 +392,9 @@ fn read_radius(v: &Value<'_, '_>) -> Result<RadiusDist, InputError> {
         }
         K::Lognormal => RadiusDist::Lognormal {
             mean: t.req("mean", "the mean radius", |v| v.positive())?,
-            sigma: t.req("sigma", "the standard deviation of ln(radius)", |v| v.non_negative())?,
+            sigma: t.req("sigma", "the standard deviation of ln(radius)", |v| {
+                v.non_negative()
+            })?,
         },
     };
     t.finish()?;
@@ -336,12 +402,17 @@ fn read_radius(v: &Value<'_, '_>) -> Result<RadiusDist, InputError> {
 }
 
 fn read_source(t: &Table<'_, '_>, index: usize, base: Option<&Path>) -> Result<Source, InputError> {
-    let name = t.opt("name", |v| v.str().map(str::to_string))?.unwrap_or_else(|| format!("source{index}"));
+    let name = t
+        .opt("name", |v| v.str().map(str::to_string))?
+        .unwrap_or_else(|| format!("source{index}"));
     let start_s = t.opt("start_s", |v| v.non_negative())?.unwrap_or(0.0);
     let stop_s = t.opt("stop_s", |v| v.non_negative())?;
     if let Some(stop) = stop_s {
         if stop <= start_s {
-            return Err(t.error_at("stop_s", format!("expected stop_s > start_s ({start_s}), found {stop}")));
+            return Err(t.error_at(
+                "stop_s",
+                format!("expected stop_s > start_s ({start_s}), found {stop}"),
+            ));
         }
     }
     let kind = if let Some(file) = t.opt("file", |v| v.str().map(str::to_string))? {
@@ -366,13 +437,32 @@ fn read_source(t: &Table<'_, '_>, index: usize, base: Option<&Path>) -> Result<S
         if count == 0 && rate == 0.0 {
             return Err(t.error("this source adds no bubbles: set `count` (placed at start_s), `rate` (per second) or `file`"));
         }
-        let region = t.req("region", "where bubbles appear: { kind = \"box\", ... } or { kind = \"sphere\", ... }", read_region)?;
-        let radius = t.req("radius", "the radius distribution: { kind = \"fixed\" | \"uniform\" | \"lognormal\", ... }", read_radius)?;
+        let region = t.req(
+            "region",
+            "where bubbles appear: { kind = \"box\", ... } or { kind = \"sphere\", ... }",
+            read_region,
+        )?;
+        let radius = t.req(
+            "radius",
+            "the radius distribution: { kind = \"fixed\" | \"uniform\" | \"lognormal\", ... }",
+            read_radius,
+        )?;
         let velocity = t.opt("velocity", |v| v.vec3())?.unwrap_or_else(Vec3::zeros);
-        SourceKind::Random { count, rate, region, radius, velocity }
+        SourceKind::Random {
+            count,
+            rate,
+            region,
+            radius,
+            velocity,
+        }
     };
     t.finish()?;
-    Ok(Source { name, start_s, stop_s, kind })
+    Ok(Source {
+        name,
+        start_s,
+        stop_s,
+        kind,
+    })
 }
 
 fn read_plane(v: &Value<'_, '_>) -> Result<Plane, InputError> {
@@ -399,13 +489,26 @@ fn read_object(t: &Table<'_, '_>) -> Result<SceneObject, InputError> {
         Box,
         Convex,
     }
-    let kind = t.req("kind", "\"plane\", \"sphere\", \"box\" or \"convex\"", |v| {
-        v.choice(&[("plane", K::Plane), ("sphere", K::Sphere), ("box", K::Box), ("convex", K::Convex)])
-    })?;
+    let kind = t.req(
+        "kind",
+        "\"plane\", \"sphere\", \"box\" or \"convex\"",
+        |v| {
+            v.choice(&[
+                ("plane", K::Plane),
+                ("sphere", K::Sphere),
+                ("box", K::Box),
+                ("convex", K::Convex),
+            ])
+        },
+    )?;
     let shape = match kind {
         K::Plane => Shape::Plane(Plane {
             point: t.req("point", "a point on the plane [x, y, z]", |v| v.vec3())?,
-            normal: t.req("normal", "the normal [x, y, z], pointing to the foam's side", |v| v.direction())?,
+            normal: t.req(
+                "normal",
+                "the normal [x, y, z], pointing to the foam's side",
+                |v| v.direction(),
+            )?,
         }),
         K::Sphere => Shape::Sphere {
             center: t.req("center", "the sphere's centre [x, y, z]", |v| v.vec3())?,
@@ -432,22 +535,36 @@ fn read_object(t: &Table<'_, '_>) -> Result<SceneObject, InputError> {
             Shape::Box { min, max, open }
         }
         K::Convex => {
-            let v = t.req("planes", "the container's face planes, normals pointing inward", |v| v.array())?;
+            let v = t.req(
+                "planes",
+                "the container's face planes, normals pointing inward",
+                |v| v.array(),
+            )?;
             if v.is_empty() {
                 return Err(t.error_at("planes", "expected at least one plane"));
             }
-            Shape::Convex { planes: v.iter().map(read_plane).collect::<Result<_, _>>()? }
+            Shape::Convex {
+                planes: v.iter().map(read_plane).collect::<Result<_, _>>()?,
+            }
         }
     };
     let coefficients = ObjectCoefficients {
         k_r: t.opt("k_r", |v| v.non_negative())?.unwrap_or(d::OBJECT_K_R),
         k_a: t.opt("k_a", |v| v.non_negative())?.unwrap_or(d::OBJECT_K_A),
-        k_of: t.opt("k_of", |v| v.non_negative())?.unwrap_or(d::OBJECT_K_OF),
+        k_of: t
+            .opt("k_of", |v| v.non_negative())?
+            .unwrap_or(d::OBJECT_K_OF),
     };
     let velocity = t.opt("velocity", |v| v.vec3())?.unwrap_or_else(Vec3::zeros);
     let visible = t.opt("visible", |v| v.bool())?.unwrap_or(true);
     t.finish()?;
-    Ok(SceneObject { name, shape, motion: Motion::Constant { velocity }, coefficients, visible })
+    Ok(SceneObject {
+        name,
+        shape,
+        motion: Motion::Constant { velocity },
+        coefficients,
+        visible,
+    })
 }
 
 #[cfg(test)]
@@ -467,7 +584,9 @@ mod tests {
         assert_eq!(s.sources.len(), 3);
         assert_eq!(s.objects.len(), 4);
         assert_eq!(s.time.integrator, Integrator::Euler);
-        assert!(matches!(&s.sources[2].kind, SourceKind::File { path, frame: Some(99) } if path == Path::new("/x/start.parquet")));
+        assert!(
+            matches!(&s.sources[2].kind, SourceKind::File { path, frame: Some(99) } if path == Path::new("/x/start.parquet"))
+        );
         let n = match &s.objects[0].shape {
             Shape::Plane(p) => p.normal,
             _ => panic!(),
@@ -488,7 +607,10 @@ mod tests {
         let e = err("format = \"foam.scene/1\"\n[foam]\nk_r = nan\n");
         assert!(e.message.contains("finite"), "{e}");
         let e = err("format = \"foam.scene/1\"\n[foam]\nk_r = \"one\"\n");
-        assert!(e.message.contains("expected a number, found the string"), "{e}");
+        assert!(
+            e.message.contains("expected a number, found the string"),
+            "{e}"
+        );
         let e = err("format = \"foam.scene/2\"\n");
         assert_eq!(e.kind, crate::InputErrorKind::UnsupportedVersion);
         let e = err("format = \"foam.scene/1\"\n[[source]]\ncount = 3\nregion = { kind = \"box\", min = [0, 0, 0], max = [1, 0, 1] }\nradius = { kind = \"fixed\", value = 0.1 }\n");

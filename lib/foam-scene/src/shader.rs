@@ -63,7 +63,11 @@ impl Shader {
         check_format(&root, FORMAT)?;
         let model = root
             .opt("model", |v| {
-                v.choice(&[("kueck2002", ShaderModel::Kueck2002), ("classify", ShaderModel::Classify), ("normals", ShaderModel::Normals)])
+                v.choice(&[
+                    ("kueck2002", ShaderModel::Kueck2002),
+                    ("classify", ShaderModel::Classify),
+                    ("normals", ShaderModel::Normals),
+                ])
             })?
             .unwrap_or(ShaderModel::Kueck2002);
         let mut foam = ShadingParams {
@@ -84,18 +88,34 @@ impl Shader {
                     if (1.0..=4.0).contains(&x) {
                         Ok(x)
                     } else {
-                        Err(v.error(format!("expected an index of refraction from 1 to 4, found {x}")))
+                        Err(v.error(format!(
+                            "expected an index of refraction from 1 to 4, found {x}"
+                        )))
                     }
                 })?
                 .unwrap_or(foam.ior);
-            foam.plateau_width = t.opt("plateau_width", |v| v.non_negative())?.unwrap_or(foam.plateau_width);
-            foam.plateau_exponent = t.opt("plateau_exponent", |v| v.non_negative())?.unwrap_or(foam.plateau_exponent);
-            foam.diffusion = t.opt("diffusion", |v| v.non_negative())?.unwrap_or(foam.diffusion);
-            foam.plateau_opacity = t.opt("plateau_opacity", |v| v.in_range(0.0, 1.0))?.unwrap_or(foam.plateau_opacity);
-            foam.plateau_color = t.opt("plateau_color", |v| v.rgb())?.unwrap_or(foam.plateau_color);
+            foam.plateau_width = t
+                .opt("plateau_width", |v| v.non_negative())?
+                .unwrap_or(foam.plateau_width);
+            foam.plateau_exponent = t
+                .opt("plateau_exponent", |v| v.non_negative())?
+                .unwrap_or(foam.plateau_exponent);
+            foam.diffusion = t
+                .opt("diffusion", |v| v.non_negative())?
+                .unwrap_or(foam.diffusion);
+            foam.plateau_opacity = t
+                .opt("plateau_opacity", |v| v.in_range(0.0, 1.0))?
+                .unwrap_or(foam.plateau_opacity);
+            foam.plateau_color = t
+                .opt("plateau_color", |v| v.rgb())?
+                .unwrap_or(foam.plateau_color);
             foam.film_tint = t.opt("film_tint", |v| v.rgb())?.unwrap_or(foam.film_tint);
-            foam.interference = t.opt("interference", |v| v.bool())?.unwrap_or(foam.interference);
-            foam.film_thickness_nm = t.opt("film_thickness_nm", |v| v.non_negative())?.unwrap_or(foam.film_thickness_nm);
+            foam.interference = t
+                .opt("interference", |v| v.bool())?
+                .unwrap_or(foam.interference);
+            foam.film_thickness_nm = t
+                .opt("film_thickness_nm", |v| v.non_negative())?
+                .unwrap_or(foam.film_thickness_nm);
             t.finish()?;
         }
         let mut materials = BTreeMap::new();
@@ -110,12 +130,21 @@ impl Shader {
             }
         }
         root.finish()?;
-        Ok(Shader { model, foam, materials, file: file.to_string(), material_lines })
+        Ok(Shader {
+            model,
+            foam,
+            materials,
+            file: file.to_string(),
+            material_lines,
+        })
     }
 
     /// Every material must name an object of the scene; objects without one get the
     /// default material.
-    pub fn check_materials<'a>(&self, object_names: impl IntoIterator<Item = &'a str> + Clone) -> Result<(), InputError> {
+    pub fn check_materials<'a>(
+        &self,
+        object_names: impl IntoIterator<Item = &'a str> + Clone,
+    ) -> Result<(), InputError> {
         for name in self.materials.keys() {
             if !object_names.clone().into_iter().any(|o| o == name) {
                 let known: Vec<_> = object_names.clone().into_iter().collect();
@@ -124,7 +153,10 @@ impl Shader {
                     file: self.file.clone(),
                     line: self.material_lines.get(name).copied(),
                     key: format!("material.{name}"),
-                    message: format!("no object is named \"{name}\" in the scene (objects: {})", known.join(", ")),
+                    message: format!(
+                        "no object is named \"{name}\" in the scene (objects: {})",
+                        known.join(", ")
+                    ),
                 });
             }
         }
@@ -132,7 +164,9 @@ impl Shader {
     }
 
     pub fn material(&self, object: &str) -> Material {
-        self.materials.get(object).cloned().unwrap_or(Material { color: d::MATERIAL_COLOR })
+        self.materials.get(object).cloned().unwrap_or(Material {
+            color: d::MATERIAL_COLOR,
+        })
     }
 }
 
@@ -142,7 +176,11 @@ mod tests {
 
     #[test]
     fn the_spec_example_reads_and_materials_are_checked() {
-        let s = Shader::parse(include_str!("../../../pipelines/examples/example-shader.toml"), "sh.toml").unwrap();
+        let s = Shader::parse(
+            include_str!("../../../pipelines/examples/example-shader.toml"),
+            "sh.toml",
+        )
+        .unwrap();
         assert_eq!(s.model, ShaderModel::Kueck2002);
         assert_eq!(s.materials.len(), 2);
         assert!(s.check_materials(["slope", "glass", "rock"]).is_ok());
@@ -156,10 +194,18 @@ mod tests {
         let s = Shader::parse("format = \"foam.shader/1\"\n", "sh.toml").unwrap();
         assert!(!s.foam.interference);
         assert_eq!(s.foam.film_thickness_nm, d::FILM_THICKNESS_NM);
-        let s = Shader::parse("format = \"foam.shader/1\"\n[foam]\ninterference = true\nfilm_thickness_nm = 320.0\n", "sh.toml").unwrap();
+        let s = Shader::parse(
+            "format = \"foam.shader/1\"\n[foam]\ninterference = true\nfilm_thickness_nm = 320.0\n",
+            "sh.toml",
+        )
+        .unwrap();
         assert!(s.foam.interference);
         assert_eq!(s.foam.film_thickness_nm, 320.0);
-        let e = Shader::parse("format = \"foam.shader/1\"\n[foam]\nfilm_thickness_nm = -1.0\n", "sh.toml").unwrap_err();
+        let e = Shader::parse(
+            "format = \"foam.shader/1\"\n[foam]\nfilm_thickness_nm = -1.0\n",
+            "sh.toml",
+        )
+        .unwrap_err();
         assert!(e.key.contains("film_thickness_nm"), "{e}");
     }
 }

@@ -32,9 +32,15 @@ pub struct Camera {
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Light {
-    Point { position: Vec3, intensity: [f64; 3] },
+    Point {
+        position: Vec3,
+        intensity: [f64; 3],
+    },
     /// `direction` is the way the light travels (unit).
-    Directional { direction: Vec3, intensity: [f64; 3] },
+    Directional {
+        direction: Vec3,
+        intensity: [f64; 3],
+    },
 }
 
 impl Light {
@@ -56,26 +62,37 @@ impl View {
         let root_span = doc.parse()?;
         let root = Table::root(&doc, &root_span);
         check_format(&root, FORMAT)?;
-        let cam = root.table("camera")?.ok_or_else(|| root.error("missing required table [camera] (position, look_at)"))?;
+        let cam = root
+            .table("camera")?
+            .ok_or_else(|| root.error("missing required table [camera] (position, look_at)"))?;
         let u = d::UP;
         let camera = Camera {
             position: cam.req("position", "the camera position [x, y, z]", |v| v.vec3())?,
-            look_at: cam.req("look_at", "the point the camera looks at [x, y, z]", |v| v.vec3())?,
-            up: cam.opt("up", |v| v.direction())?.unwrap_or(Vec3::new(u[0], u[1], u[2])),
+            look_at: cam.req("look_at", "the point the camera looks at [x, y, z]", |v| {
+                v.vec3()
+            })?,
+            up: cam
+                .opt("up", |v| v.direction())?
+                .unwrap_or(Vec3::new(u[0], u[1], u[2])),
             fov_y_deg: cam
                 .opt("fov_y_deg", |v| {
                     let f = v.f64()?;
                     if f > 0.0 && f < 180.0 {
                         Ok(f)
                     } else {
-                        Err(v.error(format!("expected a field of view in (0, 180) degrees, found {f}")))
+                        Err(v.error(format!(
+                            "expected a field of view in (0, 180) degrees, found {f}"
+                        )))
                     }
                 })?
                 .unwrap_or(d::FOV_Y_DEG),
         };
         let dir = camera.look_at - camera.position;
         if dir.norm() == 0.0 {
-            return Err(cam.error_at("look_at", "look_at equals position: the camera has no direction"));
+            return Err(cam.error_at(
+                "look_at",
+                "look_at equals position: the camera has no direction",
+            ));
         }
         if dir.normalize().cross(&camera.up).norm() < 1e-9 {
             return Err(cam.error_at("up", "up is parallel to the viewing direction"));
@@ -115,13 +132,23 @@ impl View {
                 Point,
                 Directional,
             }
-            let kind = t.req("kind", "\"point\" or \"directional\"", |v| v.choice(&[("point", K::Point), ("directional", K::Directional)]))?;
+            let kind = t.req("kind", "\"point\" or \"directional\"", |v| {
+                v.choice(&[("point", K::Point), ("directional", K::Directional)])
+            })?;
             let intensity = t.req("intensity", "the light's RGB intensity", |v| v.rgb())?;
             lights.push(match kind {
-                K::Point => Light::Point { position: t.req("position", "the light's position [x, y, z]", |v| v.vec3())?, intensity },
-                K::Directional => {
-                    Light::Directional { direction: t.req("direction", "the direction the light travels [x, y, z]", |v| v.direction())?, intensity }
-                }
+                K::Point => Light::Point {
+                    position: t.req("position", "the light's position [x, y, z]", |v| v.vec3())?,
+                    intensity,
+                },
+                K::Directional => Light::Directional {
+                    direction: t.req(
+                        "direction",
+                        "the direction the light travels [x, y, z]",
+                        |v| v.direction(),
+                    )?,
+                    intensity,
+                },
             });
             t.finish()?;
         }
@@ -134,7 +161,14 @@ impl View {
             None => d::ENVIRONMENT,
         };
         root.finish()?;
-        Ok(View { camera, width, height, samples, lights, environment })
+        Ok(View {
+            camera,
+            width,
+            height,
+            samples,
+            lights,
+            environment,
+        })
     }
 }
 
@@ -144,14 +178,22 @@ mod tests {
 
     #[test]
     fn the_spec_example_reads() {
-        let v = View::parse(include_str!("../../../pipelines/examples/example-view.toml"), "v.toml").unwrap();
+        let v = View::parse(
+            include_str!("../../../pipelines/examples/example-view.toml"),
+            "v.toml",
+        )
+        .unwrap();
         assert_eq!((v.width, v.height, v.samples), (800, 630, 4));
         assert_eq!(v.lights.len(), 2);
     }
 
     #[test]
     fn bad_views_are_named() {
-        let e = View::parse("format = \"foam.view/1\"\n[camera]\nposition = [0,0,1]\nlook_at = [0,0,1]\n", "v.toml").unwrap_err();
+        let e = View::parse(
+            "format = \"foam.view/1\"\n[camera]\nposition = [0,0,1]\nlook_at = [0,0,1]\n",
+            "v.toml",
+        )
+        .unwrap_err();
         assert!(e.message.contains("no direction"), "{e}");
         let e = View::parse("format = \"foam.view/1\"\n", "v.toml").unwrap_err();
         assert!(e.message.contains("[camera]"), "{e}");
