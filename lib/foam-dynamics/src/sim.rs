@@ -88,7 +88,7 @@ pub enum SimError {
 pub const MAX_SUBSTEPS_PER_FRAME: u64 = 200_000;
 
 /// The skin of the Verlet candidate lists, as a fraction of the smallest radius.
-pub const SKIN_FRACTION: f64 = 0.4;
+pub const SKIN_FRACTION: f64 = 1.0;
 
 pub struct Simulation {
     scene: Scene,
@@ -109,6 +109,8 @@ pub struct Simulation {
     rhs: Vec<Vec3>,
     stats: RunStats,
     last_solve: SolveStats,
+    /// The largest speed of the last evaluation (valid with `velocities_valid`).
+    vmax: f64,
 }
 
 impl Simulation {
@@ -179,6 +181,7 @@ impl Simulation {
             rhs: vec![],
             stats: RunStats::default(),
             last_solve: SolveStats::default(),
+            vmax: 0.0,
         };
         sim.run_events(0.0);
         Ok(sim)
@@ -378,7 +381,8 @@ impl Simulation {
         self.last_solve = st;
         self.velocities_valid = true;
         let vel = &self.bubbles.vel;
-        par::max(n, |i| vel[i].norm_squared()).sqrt()
+        self.vmax = par::max(n, |i| vel[i].norm_squared()).sqrt();
+        self.vmax
     }
 
     fn diverged(&self, what: String, cause: &str) -> SimError {
@@ -393,7 +397,12 @@ impl Simulation {
     /// One step of at most `dt_max`: neighbour search → forces → velocity solve →
     /// integrate → rupture and creation. Returns the step taken.
     pub fn step(&mut self, dt_max: f64) -> Result<f64, SimError> {
-        let vmax = self.evaluate(self.t, true);
+        // The frame just written already solved for these positions: reuse it.
+        let vmax = if self.velocities_valid {
+            self.vmax
+        } else {
+            self.evaluate(self.t, true)
+        };
         if !vmax.is_finite() {
             return Err(self.diverged(
                 format!(

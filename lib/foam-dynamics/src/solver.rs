@@ -74,6 +74,24 @@ fn ratio(a: f64, b: f64) -> f64 {
     }
 }
 
+/// Adds r·z and r·r, per coordinate, into `acc`.
+#[inline]
+fn accumulate(acc: &mut [f64; 6], r: &Vec3, z: &Vec3) {
+    acc[0] += r.x * z.x;
+    acc[1] += r.y * z.y;
+    acc[2] += r.z * z.z;
+    acc[3] += r.x * r.x;
+    acc[4] += r.y * r.y;
+    acc[5] += r.z * r.z;
+}
+
+/// Ordered sum of per-block (r·z, r·r) partials.
+fn fold6(parts: Vec<[f64; 6]>) -> ([f64; 3], [f64; 3]) {
+    parts.into_iter().fold(([0.0; 3], [0.0; 3]), |(a, b), p| {
+        (add3(a, [p[0], p[1], p[2]]), add3(b, [p[3], p[4], p[5]]))
+    })
+}
+
 /// Ordered sum of per-block partials.
 fn fold3(parts: Vec<[f64; 3]>) -> [f64; 3] {
     parts.into_iter().fold([0.0; 3], add3)
@@ -111,43 +129,29 @@ impl Solver {
         }
         let limit2 = (params.tolerance * b_norm).powi(2);
         let diag = sys.diag;
-        // r = b - A x; z = r / diag; p = z; rz = r·z
+        // r = b - A x; z = r / diag; rz = r·z; rr = r·r. p and q start at zero so that
+        // the first iteration's beta = 0 gives p = z, q = A z.
         let xr: &[Vec3] = x;
-        let rz_parts: Vec<[f64; 6]> = self
+        let parts: Vec<[f64; 6]> = self
             .r
             .par_chunks_mut(BLOCK)
             .zip(self.z.par_chunks_mut(BLOCK))
-            .zip(self.p.par_chunks_mut(BLOCK))
             .enumerate()
-            .map(|(blk, ((r, z), p))| {
+            .map(|(blk, (r, z))| {
                 let mut acc = [0.0; 6];
-                for k in 0..r.len() {
+                for (k, (rk, zk)) in r.iter_mut().zip(z.iter_mut()).enumerate() {
                     let i = blk * BLOCK + k;
-                    let ri = b[i] - sys.apply_row(xr, i);
-                    let zi = ri / diag[i];
-                    r[k] = ri;
-                    z[k] = zi;
-                    p[k] = zi;
-                    let rz = ri.component_mul(&zi);
-                    let rr = ri.component_mul(&ri);
-                    acc = [
-                        acc[0] + rz.x,
-                        acc[1] + rz.y,
-                        acc[2] + rz.z,
-                        acc[3] + rr.x,
-                        acc[4] + rr.y,
-                        acc[5] + rr.z,
-                    ];
+                    *rk = b[i] - sys.apply_row(xr, i);
+                    *zk = *rk / diag[i];
+                    accumulate(&mut acc, rk, zk);
                 }
                 acc
             })
             .collect();
-        let mut rz = [0.0; 3];
-        let mut rr = [0.0; 3];
-        for a in rz_parts {
-            rz = add3(rz, [a[0], a[1], a[2]]);
-            rr = add3(rr, [a[3], a[4], a[5]]);
-        }
+        self.p.iter_mut().for_each(|v| *v = Vec3::zeros());
+        self.q.iter_mut().for_each(|v| *v = Vec3::zeros());
+        let (mut rz, mut rr) = fold6(parts);
+        let mut beta = Vec3::zeros();
         let mut it = 0;
         loop {
             let worst = rr.iter().cloned().fold(0.0, f64::max);
@@ -159,19 +163,21 @@ impl Solver {
                 };
             }
             it += 1;
-            // q = A p; pq = p·q
-            let pr: &[Vec3] = &self.p;
+            // Pass 1: p = z + beta p and q = A p = A z + beta q (one sweep, no separate
+            // p update), with p·q.
+            let z: &[Vec3] = &self.z;
             let pq = fold3(
-                self.q
+                self.p
                     .par_chunks_mut(BLOCK)
+                    .zip(self.q.par_chunks_mut(BLOCK))
                     .enumerate()
-                    .map(|(blk, q)| {
+                    .map(|(blk, (p, q))| {
                         let mut acc = [0.0; 3];
-                        for (k, qk) in q.iter_mut().enumerate() {
+                        for (k, (pk, qk)) in p.iter_mut().zip(q.iter_mut()).enumerate() {
                             let i = blk * BLOCK + k;
-                            let qi = sys.apply_row(pr, i);
-                            *qk = qi;
-                            let d = pr[i].component_mul(&qi);
+                            *pk = z[i] + beta.component_mul(pk);
+                            *qk = sys.apply_row(z, i) + beta.component_mul(qk);
+                            let d = pk.component_mul(qk);
                             acc = add3(acc, [d.x, d.y, d.z]);
                         }
                         acc
@@ -183,8 +189,8 @@ impl Solver {
                 ratio(rz[1], pq[1]),
                 ratio(rz[2], pq[2]),
             );
-            // x += alpha p; r -= alpha q; z = r / diag; new rz, rr
-            let q: &[Vec3] = &self.q;
+            // Pass 2: x += alpha p; r -= alpha q; z = r / diag; new r·z and r·r.
+            let (p, q): (&[Vec3], &[Vec3]) = (&self.p, &self.q);
             let parts: Vec<[f64; 6]> = x
                 .par_chunks_mut(BLOCK)
                 .zip(self.r.par_chunks_mut(BLOCK))
@@ -192,46 +198,26 @@ impl Solver {
                 .enumerate()
                 .map(|(blk, ((x, r), z))| {
                     let mut acc = [0.0; 6];
-                    for k in 0..x.len() {
+                    for (k, ((xk, rk), zk)) in
+                        x.iter_mut().zip(r.iter_mut()).zip(z.iter_mut()).enumerate()
+                    {
                         let i = blk * BLOCK + k;
-                        x[k] += alpha.component_mul(&pr[i]);
-                        r[k] -= alpha.component_mul(&q[i]);
-                        z[k] = r[k] / diag[i];
-                        let a = r[k].component_mul(&z[k]);
-                        let b = r[k].component_mul(&r[k]);
-                        acc = [
-                            acc[0] + a.x,
-                            acc[1] + a.y,
-                            acc[2] + a.z,
-                            acc[3] + b.x,
-                            acc[4] + b.y,
-                            acc[5] + b.z,
-                        ];
+                        *xk += alpha.component_mul(&p[i]);
+                        *rk -= alpha.component_mul(&q[i]);
+                        *zk = *rk / diag[i];
+                        accumulate(&mut acc, rk, zk);
                     }
                     acc
                 })
                 .collect();
-            let mut rz_new = [0.0; 3];
-            rr = [0.0; 3];
-            for a in parts {
-                rz_new = add3(rz_new, [a[0], a[1], a[2]]);
-                rr = add3(rr, [a[3], a[4], a[5]]);
-            }
-            let beta = Vec3::new(
+            let (rz_new, rr_new) = fold6(parts);
+            beta = Vec3::new(
                 ratio(rz_new[0], rz[0]),
                 ratio(rz_new[1], rz[1]),
                 ratio(rz_new[2], rz[2]),
             );
             rz = rz_new;
-            let z: &[Vec3] = &self.z;
-            self.p
-                .par_chunks_mut(BLOCK)
-                .enumerate()
-                .for_each(|(blk, p)| {
-                    for (k, pk) in p.iter_mut().enumerate() {
-                        *pk = z[blk * BLOCK + k] + beta.component_mul(pk);
-                    }
-                });
+            rr = rr_new;
         }
     }
 }
