@@ -149,7 +149,8 @@ pub fn schema() -> SchemaRef {
     ]))
 }
 
-/// Checks that a frame is internally consistent (what [`GeometryFrame::clips`] relies on).
+/// Checks that a frame is internally consistent (what [`GeometryFrame::clips`] relies on)
+/// and well-formed (finite values, positive radii, unit normals, clips naming objects).
 fn check_frame(g: &GeometryFrame) -> Result<(), String> {
     let n = g.id.len();
     if g.center.len() != n || g.radius.len() != n {
@@ -186,6 +187,25 @@ fn check_frame(g: &GeometryFrame) -> Result<(), String> {
             "a clip names object {}, there are {}",
             c.object,
             g.objects.len()
+        ));
+    }
+    let finite = |v: &Vec3| v.iter().all(|x| x.is_finite());
+    if let Some(i) =
+        (0..n).find(|&i| !(finite(&g.center[i]) && g.radius[i].is_finite() && g.radius[i] > 0.0))
+    {
+        return Err(format!(
+            "bubble {} has a non-finite centre or a radius that is not positive and finite",
+            g.id[i]
+        ));
+    }
+    let unit = |v: &Vec3| (v.norm() - 1.0).abs() < 1e-9;
+    if let Some(k) = g
+        .clip
+        .iter()
+        .position(|c| !finite(&c.plane.point) || !unit(&c.plane.normal))
+    {
+        return Err(format!(
+            "clipping plane {k} has a non-finite point or a normal that is not of unit length"
         ));
     }
     if let Some(w) = g.id.windows(2).find(|w| w[0] >= w[1]) {
@@ -593,24 +613,12 @@ fn append(g: &mut GeometryFrame, b: &RecordBatch, max_clips: u64) -> Result<(), 
         ));
     }
     for i in 0..rows {
-        let c = Vec3::new(x.value(i), y.value(i), z.value(i));
-        let radius = r.value(i);
-        if !(c.iter().all(|v| v.is_finite()) && radius.is_finite() && radius > 0.0) {
-            return Err(format!(
-                "bubble {} has a non-finite centre or a radius that is not positive and finite",
-                id.value(i)
-            ));
-        }
         g.id.push(id.value(i));
-        g.center.push(c);
-        g.radius.push(radius);
+        g.center.push(Vec3::new(x.value(i), y.value(i), z.value(i)));
+        g.radius.push(r.value(i));
         for k in offsets[i] as usize..offsets[i + 1] as usize {
             let point = Vec3::new(px.value(k), py.value(k), pz.value(k));
             let normal = Vec3::new(nx.value(k), ny.value(k), nz.value(k));
-            let unit = (normal.norm() - 1.0).abs() < 1e-9;
-            if !point.iter().all(|v| v.is_finite()) || !unit {
-                return Err(format!("bubble {}: a clipping plane with a non-finite point or a normal that is not of unit length", id.value(i)));
-            }
             g.clip.push(Clip {
                 plane: Plane { point, normal },
                 object: obj.value(k),
@@ -974,6 +982,16 @@ mod tests {
         let p = dir.path().join("x.parquet");
         let mut g = frame();
         g.clip_offsets[2] = 9;
+        assert!(write_geometry(&p, &g, &meta()).is_err());
+        let mut g = frame();
+        g.center[1].y = f64::NAN;
+        let e = write_geometry(&p, &g, &meta()).unwrap_err();
+        assert!(
+            e.to_string().contains("bubble 3 has a non-finite centre"),
+            "{e}"
+        );
+        let mut g = frame();
+        g.clip[1].plane.normal *= 2.0;
         assert!(write_geometry(&p, &g, &meta()).is_err());
         assert!(!p.exists());
     }
