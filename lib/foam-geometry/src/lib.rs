@@ -25,7 +25,9 @@ use rayon::prelude::*;
 /// Bubbles per parallel block. Fixed, never derived from the thread count.
 pub const BLOCK: usize = 2048;
 
-/// What happened to a frame's bubbles. `input` is the sum of the others.
+/// What happened to a frame's bubbles. `input` is `kept` plus the culled counts: a culled
+/// bubble counts once, under what its cuts did (first object in scene order) before the
+/// frustum, so those counts do not depend on the view.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct GeomStats {
     pub input: usize,
