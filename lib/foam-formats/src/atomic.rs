@@ -15,18 +15,29 @@ pub struct AtomicFile {
 
 /// The temporary name used for `path`: hidden, in the same folder, with the process id.
 pub fn temp_path_for(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
 }
 
 impl AtomicFile {
     pub fn create(path: &Path) -> Result<AtomicFile, FormatError> {
         if path.is_dir() {
-            return Err(FormatError::invalid(path, "output path is a directory, expected a file name"));
+            return Err(FormatError::invalid(
+                path,
+                "output path is a directory, expected a file name",
+            ));
         }
         let temp_path = temp_path_for(path);
-        let file = File::create(&temp_path).map_err(|e| FormatError::io("cannot create output file", path, e))?;
-        Ok(AtomicFile { final_path: path.to_path_buf(), temp_path, writer: Some(BufWriter::with_capacity(1 << 20, file)) })
+        let file = File::create(&temp_path)
+            .map_err(|e| FormatError::io("cannot create output file", path, e))?;
+        Ok(AtomicFile {
+            final_path: path.to_path_buf(),
+            temp_path,
+            writer: Some(BufWriter::with_capacity(1 << 20, file)),
+        })
     }
 
     pub fn path(&self) -> &Path {
@@ -46,13 +57,22 @@ impl AtomicFile {
     /// Like [`AtomicFile::commit`] but under another final name (a partial result).
     pub fn commit_as(mut self, dest: &Path) -> Result<(), FormatError> {
         let mut w = self.writer.take().expect("commit once");
-        w.flush().map_err(|e| FormatError::io("cannot write output file", dest, e))?;
-        let file = w.into_inner().map_err(|e| FormatError::io("cannot write output file", dest, e.into_error()))?;
-        file.sync_all().map_err(|e| FormatError::io("cannot sync output file", dest, e))?;
+        w.flush()
+            .map_err(|e| FormatError::io("cannot write output file", dest, e))?;
+        let file = w
+            .into_inner()
+            .map_err(|e| FormatError::io("cannot write output file", dest, e.into_error()))?;
+        file.sync_all()
+            .map_err(|e| FormatError::io("cannot sync output file", dest, e))?;
         drop(file);
-        std::fs::rename(&self.temp_path, dest).map_err(|e| FormatError::io("cannot rename output file into place", dest, e))?;
+        std::fs::rename(&self.temp_path, dest)
+            .map_err(|e| FormatError::io("cannot rename output file into place", dest, e))?;
         if let Some(dir) = dest.parent() {
-            let dir = if dir.as_os_str().is_empty() { Path::new(".") } else { dir };
+            let dir = if dir.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                dir
+            };
             if let Ok(d) = File::open(dir) {
                 let _ = d.sync_all();
             }
@@ -87,7 +107,8 @@ impl Drop for AtomicFile {
 /// Writes `bytes` to `path` atomically.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FormatError> {
     let mut f = AtomicFile::create(path)?;
-    f.write_all(bytes).map_err(|e| FormatError::io("cannot write output file", path, e))?;
+    f.write_all(bytes)
+        .map_err(|e| FormatError::io("cannot write output file", path, e))?;
     f.commit()
 }
 

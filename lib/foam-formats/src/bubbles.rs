@@ -204,6 +204,16 @@ impl BubblesReader {
         self.meta.frames.len() as u32
     }
 
+    /// Bytes of the file read so far (metadata, and the row groups or chunks of the frames
+    /// read): reading one frame of a long run reads a small part of the file.
+    pub fn bytes_read(&self) -> u64 {
+        use std::sync::atomic::Ordering::Relaxed;
+        match &self.inner {
+            Inner::Parquet(r) => r.bytes_read.load(Relaxed),
+            Inner::Mcap(r) => r.bytes_read.load(Relaxed),
+        }
+    }
+
     /// Reads one frame.
     pub fn read_frame(&self, frame: u32) -> Result<BubbleFrame, FormatError> {
         let info = self
@@ -302,6 +312,7 @@ mod tests {
                 assert_eq!(&r.read_frame(f.frame).unwrap(), f, "{}", p.display());
             }
             assert!(r.read_frame(3).is_err());
+            assert!(r.bytes_read() > 0);
         }
     }
 

@@ -19,9 +19,17 @@ pub use atomic::AtomicFile;
 #[derive(Debug, thiserror::Error)]
 pub enum FormatError {
     #[error("{what}: {source}: {}", path.display())]
-    Io { what: &'static str, path: PathBuf, source: std::io::Error },
+    Io {
+        what: &'static str,
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("unsupported file version \"{found}\" (this build reads \"{supported}\"): {}", path.display())]
-    UnsupportedVersion { path: PathBuf, found: String, supported: String },
+    UnsupportedVersion {
+        path: PathBuf,
+        found: String,
+        supported: String,
+    },
     #[error("{what}: {}", path.display())]
     Invalid { path: PathBuf, what: String },
 }
@@ -35,10 +43,17 @@ impl FormatError {
         }
     }
     pub fn invalid(path: &Path, what: impl Into<String>) -> Self {
-        FormatError::Invalid { path: path.to_path_buf(), what: what.into() }
+        FormatError::Invalid {
+            path: path.to_path_buf(),
+            what: what.into(),
+        }
     }
     pub fn io(what: &'static str, path: &Path, source: std::io::Error) -> Self {
-        FormatError::Io { what, path: path.to_path_buf(), source }
+        FormatError::Io {
+            what,
+            path: path.to_path_buf(),
+            source,
+        }
     }
 }
 
@@ -49,13 +64,19 @@ pub fn check_schema(path: &Path, found: &str, supported: &str) -> Result<(), For
     if found == supported {
         return Ok(());
     }
-    let family = |s: &str| s.rsplit_once('/').map(|(f, v)| (f.to_string(), v.parse::<u32>().is_ok()));
+    let family = |s: &str| {
+        s.rsplit_once('/')
+            .map(|(f, v)| (f.to_string(), v.parse::<u32>().is_ok()))
+    };
     match (family(found), family(supported)) {
         (Some((f, true)), Some((g, _))) if f == g => Err(FormatError::UnsupportedVersion {
             path: path.to_path_buf(),
             found: found.to_string(),
             supported: supported.to_string(),
         }),
-        _ => Err(FormatError::invalid(path, format!("not a {supported} file (its schema is \"{found}\")"))),
+        _ => Err(FormatError::invalid(
+            path,
+            format!("not a {supported} file (its schema is \"{found}\")"),
+        )),
     }
 }

@@ -7,7 +7,10 @@
 
 use prost::Message;
 use prost_types::field_descriptor_proto::{Label, Type};
-use prost_types::{DescriptorProto, EnumDescriptorProto, EnumValueDescriptorProto, FieldDescriptorProto, FileDescriptorProto, FileDescriptorSet};
+use prost_types::{
+    DescriptorProto, EnumDescriptorProto, EnumValueDescriptorProto, FieldDescriptorProto,
+    FileDescriptorProto, FileDescriptorSet,
+};
 
 #[derive(Clone, PartialEq, Message)]
 pub struct BubbleFrameMsg {
@@ -135,11 +138,21 @@ pub struct SceneUpdate {
     pub entities: Vec<SceneEntity>,
 }
 
-fn field(name: &str, number: i32, ty: Type, repeated: bool, type_name: Option<&str>) -> FieldDescriptorProto {
+fn field(
+    name: &str,
+    number: i32,
+    ty: Type,
+    repeated: bool,
+    type_name: Option<&str>,
+) -> FieldDescriptorProto {
     FieldDescriptorProto {
         name: Some(name.into()),
         number: Some(number),
-        label: Some(if repeated { Label::Repeated } else { Label::Optional } as i32),
+        label: Some(if repeated {
+            Label::Repeated
+        } else {
+            Label::Optional
+        } as i32),
         r#type: Some(ty as i32),
         type_name: type_name.map(Into::into),
         json_name: Some(name.into()),
@@ -148,10 +161,19 @@ fn field(name: &str, number: i32, ty: Type, repeated: bool, type_name: Option<&s
 }
 
 fn message(name: &str, fields: Vec<FieldDescriptorProto>) -> DescriptorProto {
-    DescriptorProto { name: Some(name.into()), field: fields, ..Default::default() }
+    DescriptorProto {
+        name: Some(name.into()),
+        field: fields,
+        ..Default::default()
+    }
 }
 
-fn file(name: &str, package: &str, deps: &[&str], messages: Vec<DescriptorProto>) -> FileDescriptorProto {
+fn file(
+    name: &str,
+    package: &str,
+    deps: &[&str],
+    messages: Vec<DescriptorProto>,
+) -> FileDescriptorProto {
     FileDescriptorProto {
         name: Some(name.into()),
         package: Some(package.into()),
@@ -179,17 +201,47 @@ pub fn bubble_frame_descriptor() -> Vec<u8> {
         field("neighbours", 11, Uint32, true, None),
         field("contacts", 12, Uint32, true, None),
     ];
-    FileDescriptorSet { file: vec![file("foam/BubbleFrame.proto", "foam", &[], vec![message("BubbleFrame", fields)])] }.encode_to_vec()
+    FileDescriptorSet {
+        file: vec![file(
+            "foam/BubbleFrame.proto",
+            "foam",
+            &[],
+            vec![message("BubbleFrame", fields)],
+        )],
+    }
+    .encode_to_vec()
 }
 
 /// The schema of `/foam/scene`: `foxglove.SceneUpdate` and what it uses.
 pub fn scene_update_descriptor() -> Vec<u8> {
     use Type::*;
-    let time = |name: &str| message(name, vec![field("seconds", 1, Int64, false, None), field("nanos", 2, Int32, false, None)]);
-    let google = file("google/protobuf/timestamp.proto", "google.protobuf", &[], vec![time("Timestamp")]);
-    let duration = file("google/protobuf/duration.proto", "google.protobuf", &[], vec![time("Duration")]);
+    let time = |name: &str| {
+        message(
+            name,
+            vec![
+                field("seconds", 1, Int64, false, None),
+                field("nanos", 2, Int32, false, None),
+            ],
+        )
+    };
+    let google = file(
+        "google/protobuf/timestamp.proto",
+        "google.protobuf",
+        &[],
+        vec![time("Timestamp")],
+    );
+    let duration = file(
+        "google/protobuf/duration.proto",
+        "google.protobuf",
+        &[],
+        vec![time("Duration")],
+    );
     let xyz = |name: &str, w: bool| {
-        let mut f = vec![field("x", 1, Double, false, None), field("y", 2, Double, false, None), field("z", 3, Double, false, None)];
+        let mut f = vec![
+            field("x", 1, Double, false, None),
+            field("y", 2, Double, false, None),
+            field("z", 3, Double, false, None),
+        ];
         if w {
             f.push(field("w", 4, Double, false, None));
         }
@@ -208,54 +260,121 @@ pub fn scene_update_descriptor() -> Vec<u8> {
     let mut deletion = message(
         "SceneEntityDeletion",
         vec![
-            field("timestamp", 1, Message, false, Some(".google.protobuf.Timestamp")),
-            field("type", 2, Enum, false, Some(".foxglove.SceneEntityDeletion.Type")),
+            field(
+                "timestamp",
+                1,
+                Message,
+                false,
+                Some(".google.protobuf.Timestamp"),
+            ),
+            field(
+                "type",
+                2,
+                Enum,
+                false,
+                Some(".foxglove.SceneEntityDeletion.Type"),
+            ),
             field("id", 3, String, false, None),
         ],
     );
     deletion.enum_type.push(EnumDescriptorProto {
         name: Some("Type".into()),
         value: vec![
-            EnumValueDescriptorProto { name: Some("MATCHING_ID".into()), number: Some(0), ..Default::default() },
-            EnumValueDescriptorProto { name: Some("ALL".into()), number: Some(1), ..Default::default() },
+            EnumValueDescriptorProto {
+                name: Some("MATCHING_ID".into()),
+                number: Some(0),
+                ..Default::default()
+            },
+            EnumValueDescriptorProto {
+                name: Some("ALL".into()),
+                number: Some(1),
+                ..Default::default()
+            },
         ],
         ..Default::default()
     });
     let foxglove = file(
         "foxglove/SceneUpdate.proto",
         "foxglove",
-        &["google/protobuf/timestamp.proto", "google/protobuf/duration.proto"],
+        &[
+            "google/protobuf/timestamp.proto",
+            "google/protobuf/duration.proto",
+        ],
         vec![
             xyz("Vector3", false),
             xyz("Quaternion", true),
-            message("Pose", vec![field("position", 1, Message, false, Some(".foxglove.Vector3")), field("orientation", 2, Message, false, Some(".foxglove.Quaternion"))]),
+            message(
+                "Pose",
+                vec![
+                    field("position", 1, Message, false, Some(".foxglove.Vector3")),
+                    field(
+                        "orientation",
+                        2,
+                        Message,
+                        false,
+                        Some(".foxglove.Quaternion"),
+                    ),
+                ],
+            ),
             message(
                 "Color",
-                vec![field("r", 1, Double, false, None), field("g", 2, Double, false, None), field("b", 3, Double, false, None), field("a", 4, Double, false, None)],
+                vec![
+                    field("r", 1, Double, false, None),
+                    field("g", 2, Double, false, None),
+                    field("b", 3, Double, false, None),
+                    field("a", 4, Double, false, None),
+                ],
             ),
             prim("SpherePrimitive"),
             prim("CubePrimitive"),
             message(
                 "SceneEntity",
                 vec![
-                    field("timestamp", 1, Message, false, Some(".google.protobuf.Timestamp")),
+                    field(
+                        "timestamp",
+                        1,
+                        Message,
+                        false,
+                        Some(".google.protobuf.Timestamp"),
+                    ),
                     field("frame_id", 2, String, false, None),
                     field("id", 3, String, false, None),
-                    field("lifetime", 4, Message, false, Some(".google.protobuf.Duration")),
+                    field(
+                        "lifetime",
+                        4,
+                        Message,
+                        false,
+                        Some(".google.protobuf.Duration"),
+                    ),
                     field("frame_locked", 5, Bool, false, None),
                     field("cubes", 8, Message, true, Some(".foxglove.CubePrimitive")),
-                    field("spheres", 9, Message, true, Some(".foxglove.SpherePrimitive")),
+                    field(
+                        "spheres",
+                        9,
+                        Message,
+                        true,
+                        Some(".foxglove.SpherePrimitive"),
+                    ),
                 ],
             ),
             deletion,
             message(
                 "SceneUpdate",
                 vec![
-                    field("deletions", 1, Message, true, Some(".foxglove.SceneEntityDeletion")),
+                    field(
+                        "deletions",
+                        1,
+                        Message,
+                        true,
+                        Some(".foxglove.SceneEntityDeletion"),
+                    ),
                     field("entities", 2, Message, true, Some(".foxglove.SceneEntity")),
                 ],
             ),
         ],
     );
-    FileDescriptorSet { file: vec![google, duration, foxglove] }.encode_to_vec()
+    FileDescriptorSet {
+        file: vec![google, duration, foxglove],
+    }
+    .encode_to_vec()
 }

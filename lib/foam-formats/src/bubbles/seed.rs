@@ -24,17 +24,49 @@ pub struct SeedTable {
 pub const MAX_SEED_ROWS: i64 = 50_000_000;
 
 fn numbers(b: &RecordBatch, name: &str) -> Result<Option<Vec<f64>>, String> {
-    let Some(c) = b.column_by_name(name) else { return Ok(None) };
+    let Some(c) = b.column_by_name(name) else {
+        return Ok(None);
+    };
     if c.null_count() > 0 {
         return Err(format!("column `{name}` has null values"));
     }
     let v: Vec<f64> = match c.data_type() {
-        DataType::Float64 => c.as_primitive::<Float64Type>().values().iter().copied().collect(),
-        DataType::Float32 => c.as_primitive::<Float32Type>().values().iter().map(|&x| x as f64).collect(),
-        DataType::Int64 => c.as_primitive::<Int64Type>().values().iter().map(|&x| x as f64).collect(),
-        DataType::Int32 => c.as_primitive::<Int32Type>().values().iter().map(|&x| x as f64).collect(),
-        DataType::UInt64 => c.as_primitive::<UInt64Type>().values().iter().map(|&x| x as f64).collect(),
-        DataType::UInt32 => c.as_primitive::<UInt32Type>().values().iter().map(|&x| x as f64).collect(),
+        DataType::Float64 => c
+            .as_primitive::<Float64Type>()
+            .values()
+            .iter()
+            .copied()
+            .collect(),
+        DataType::Float32 => c
+            .as_primitive::<Float32Type>()
+            .values()
+            .iter()
+            .map(|&x| x as f64)
+            .collect(),
+        DataType::Int64 => c
+            .as_primitive::<Int64Type>()
+            .values()
+            .iter()
+            .map(|&x| x as f64)
+            .collect(),
+        DataType::Int32 => c
+            .as_primitive::<Int32Type>()
+            .values()
+            .iter()
+            .map(|&x| x as f64)
+            .collect(),
+        DataType::UInt64 => c
+            .as_primitive::<UInt64Type>()
+            .values()
+            .iter()
+            .map(|&x| x as f64)
+            .collect(),
+        DataType::UInt32 => c
+            .as_primitive::<UInt32Type>()
+            .values()
+            .iter()
+            .map(|&x| x as f64)
+            .collect(),
         t => return Err(format!("column `{name}` is {t}, expected a number type")),
     };
     Ok(Some(v))
@@ -45,29 +77,48 @@ fn numbers(b: &RecordBatch, name: &str) -> Result<Option<Vec<f64>>, String> {
 pub fn read_seed_table(path: &Path, frame: Option<u64>) -> Result<SeedTable, FormatError> {
     let bad = |what: String| FormatError::invalid(path, what);
     if path.is_dir() {
-        return Err(bad("is a directory, expected a Parquet table of bubbles".into()));
+        return Err(bad(
+            "is a directory, expected a Parquet table of bubbles".into()
+        ));
     }
-    let file = std::fs::File::open(path).map_err(|e| FormatError::io("cannot open the source file", path, e))?;
-    let b = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| bad(format!("not a readable Parquet file ({e})")))?;
+    let file = std::fs::File::open(path)
+        .map_err(|e| FormatError::io("cannot open the source file", path, e))?;
+    let b = ParquetRecordBatchReaderBuilder::try_new(file)
+        .map_err(|e| bad(format!("not a readable Parquet file ({e})")))?;
     if b.metadata().file_metadata().num_rows() > MAX_SEED_ROWS {
         return Err(bad(format!("holds more than {MAX_SEED_ROWS} rows")));
     }
-    let names: Vec<String> = b.schema().fields().iter().map(|f| f.name().clone()).collect();
+    let names: Vec<String> = b
+        .schema()
+        .fields()
+        .iter()
+        .map(|f| f.name().clone())
+        .collect();
     for need in ["x", "y", "z", "radius"] {
         if !names.iter().any(|n| n == need) {
-            return Err(bad(format!("has no `{need}` column (columns: {}); a source table needs x, y, z, radius", names.join(", "))));
+            return Err(bad(format!(
+                "has no `{need}` column (columns: {}); a source table needs x, y, z, radius",
+                names.join(", ")
+            )));
         }
     }
     let has_frame = names.iter().any(|n| n == "frame");
     if frame.is_some() && !has_frame {
-        return Err(bad("the scene asks for a `frame` but the table has no `frame` column".into()));
+        return Err(bad(
+            "the scene asks for a `frame` but the table has no `frame` column".into(),
+        ));
     }
     let reader = b.build().map_err(|e| bad(e.to_string()))?;
     let mut rows: Vec<(u64, Vec3, f64, Vec3)> = vec![];
     for batch in reader {
         let batch = batch.map_err(|e| bad(format!("cannot decode ({e})")))?;
         let get = |n: &str| numbers(&batch, n).map_err(&bad);
-        let (x, y, z, r) = (get("x")?.unwrap_or_default(), get("y")?.unwrap_or_default(), get("z")?.unwrap_or_default(), get("radius")?.unwrap_or_default());
+        let (x, y, z, r) = (
+            get("x")?.unwrap_or_default(),
+            get("y")?.unwrap_or_default(),
+            get("z")?.unwrap_or_default(),
+            get("radius")?.unwrap_or_default(),
+        );
         let fr = get("frame")?;
         let (vx, vy, vz) = (get("vx")?, get("vy")?, get("vz")?);
         for i in 0..batch.num_rows() {
@@ -91,7 +142,10 @@ pub fn read_seed_table(path: &Path, frame: Option<u64>) -> Result<SeedTable, For
     } else {
         None
     };
-    let mut t = SeedTable { frame: chosen, ..Default::default() };
+    let mut t = SeedTable {
+        frame: chosen,
+        ..Default::default()
+    };
     for (f, p, r, v) in rows {
         if chosen.is_none_or(|c| c == f) {
             t.pos.push(p);

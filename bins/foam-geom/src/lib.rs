@@ -1,0 +1,189 @@
+//! `foam-geom`: one or more frames of a `foam.bubbles/1` file → `foam.geometry/1` files.
+
+use anyhow::{bail, Context, Result};
+use clap::Parser;
+use foam_formats::bubbles::{resolve_sim_path, BubblesReader, SCHEMA as SIM_SCHEMA};
+use foam_formats::geometry::{write_geometry, GeometryMeta};
+use foam_formats::meta::{content_hash, producer};
+use foam_geometry::{build_geometry, GeomStats};
+use foam_scene::{Scene, View};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Build render geometry for frames of a simulation: bubbles flattened where they meet
+/// objects (a clipping plane per contact), culled where no camera ray can reach them,
+/// and the scene's objects placed at the frame's time (MODEL.md §8).
+///
+/// Reads either encoding of foam.bubbles/1 (Parquet or MCAP), only the frames asked for,
+/// and takes the scene from the simulation file itself. With --frame, OUT is the file to
+/// write; with --frames, OUT is a folder that receives NNNN.parquet per frame
+/// (foam.geometry/1, see schemas/foam.geometry.md).
+///
+/// Exit codes: 0 ok, 1 failure, 2 usage, 3 unsupported file version.
+#[derive(Debug, Parser)]
+#[command(name = "foam-geom", version)]
+pub struct Args {
+    /// The simulation: a bubbles.parquet or bubbles.mcap file, or the folder holding one.
+    #[arg(long, value_name = "DIR|FILE")]
+    pub sim: PathBuf,
+    /// The view (TOML, format = "foam.view/1"): its camera decides what is culled.
+    #[arg(long, value_name = "FILE")]
+    pub view: PathBuf,
+    /// One frame; OUT is the output file.
+    #[arg(
+        long,
+        value_name = "N",
+        conflicts_with = "frames",
+        required_unless_present = "frames"
+    )]
+    pub frame: Option<u32>,
+    /// A range of frames A..B, both ends included (A..=B is accepted too); OUT is a folder.
+    #[arg(long, value_name = "A..B")]
+    pub frames: Option<String>,
+    /// Output file (--frame) or folder (--frames).
+    #[arg(long, value_name = "PATH")]
+    pub out: PathBuf,
+    /// Worker threads (default: all cores). Output bytes do not depend on it.
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+    /// No progress and no summary line.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+/// Parses `A..B` or `A..=B` (both inclusive).
+pub fn parse_range(s: &str) -> Result<(u32, u32)> {
+    let (a, b) = s
+        .split_once("..=")
+        .or_else(|| s.split_once(".."))
+        .with_context(|| format!("--frames {s:?}: expected A..B, e.g. 0..99"))?;
+    let a: u32 = a
+        .trim()
+        .parse()
+        .with_context(|| format!("--frames {s:?}: {a:?} is not a frame number"))?;
+    let b: u32 = b
+        .trim()
+        .parse()
+        .with_context(|| format!("--frames {s:?}: {b:?} is not a frame number"))?;
+    if b < a {
+        bail!("--frames {s:?}: the range is empty (B < A)");
+    }
+    Ok((a, b))
+}
+
+/// `NNNN.parquet`: four digits, more when needed.
+pub fn frame_file_name(frame: u32) -> String {
+    format!("{frame:04}.parquet")
+}
+
+pub fn run(args: &Args) -> Result<()> {
+    foam_cli::init_threads(args.threads)?;
+    let sim_path = resolve_sim_path(&args.sim)?;
+    let reader = BubblesReader::open(&sim_path)?;
+    let meta = reader.meta();
+    let scene = Scene::parse(
+        &meta.scene,
+        &format!(
+            "{} (the scene embedded in {})",
+            meta.scene_file,
+            sim_path.display()
+        ),
+        None,
+    )?;
+    let view_text = foam_scene::read_text(&args.view)?;
+    let view = View::from_file(&args.view)?;
+    let count = reader.frame_count();
+    let (first, last, folder) = match (&args.frame, &args.frames) {
+        (Some(f), _) => (*f, *f, false),
+        (None, Some(r)) => {
+            let (a, b) = parse_range(r)?;
+            (a, b, true)
+        }
+        (None, None) => bail!("give --frame N or --frames A..B"),
+    };
+    if last >= count {
+        bail!(
+            "{} holds frames 0..={} ({count} frames), not frame {last}",
+            sim_path.display(),
+            count.saturating_sub(1)
+        );
+    }
+    if folder {
+        std::fs::create_dir_all(&args.out)
+            .with_context(|| format!("cannot create the output folder {}", args.out.display()))?;
+    } else if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create the output folder {}", dir.display()))?;
+    }
+    let view_hash = content_hash(view_text.as_bytes());
+    let mut progress =
+        foam_cli::Progress::new("foam-geom", (last - first + 1) as u64, "frames", args.quiet);
+    let mut total = GeomStats::default();
+    for (done, f) in (first..=last).enumerate() {
+        let frame = reader.read_frame(f)?;
+        let (geom, stats) = build_geometry(&frame, &scene, &view);
+        let out: PathBuf = if folder {
+            args.out.join(frame_file_name(f))
+        } else {
+            args.out.clone()
+        };
+        let gm = GeometryMeta {
+            producer: producer("foam-geom"),
+            input_hash: meta.input_hash.clone(),
+            sim_schema: SIM_SCHEMA.to_string(),
+            view_hash: view_hash.clone(),
+            stats: stats_map(&stats),
+        };
+        write_geometry(&out, &geom, &gm)?;
+        add(&mut total, &stats);
+        progress.set(
+            done as u64 + 1,
+            &format!("frame {f}: kept {} of {}", stats.kept, stats.input),
+        );
+    }
+    let culled = total.input - total.kept;
+    let secs = progress.started.elapsed().as_secs_f64();
+    progress.finish(&format!(
+        "{} frames: kept {} of {} bubbles, culled {culled} (outside the view {}, swallowed by obstacles {}, outside containers {}, cut away {}), {} clipping planes, {:.2} s -> {}",
+        last - first + 1,
+        total.kept,
+        total.input,
+        total.culled_frustum,
+        total.culled_swallowed,
+        total.culled_outside_container,
+        total.culled_empty,
+        total.clips,
+        secs,
+        display(&args.out)
+    ));
+    Ok(())
+}
+
+fn display(p: &Path) -> String {
+    p.display().to_string()
+}
+
+fn stats_map(s: &GeomStats) -> BTreeMap<String, u64> {
+    BTreeMap::from([
+        ("input".to_string(), s.input as u64),
+        ("kept".to_string(), s.kept as u64),
+        ("culled_frustum".to_string(), s.culled_frustum as u64),
+        ("culled_swallowed".to_string(), s.culled_swallowed as u64),
+        (
+            "culled_outside_container".to_string(),
+            s.culled_outside_container as u64,
+        ),
+        ("culled_empty".to_string(), s.culled_empty as u64),
+        ("clips".to_string(), s.clips as u64),
+    ])
+}
+
+fn add(t: &mut GeomStats, s: &GeomStats) {
+    t.input += s.input;
+    t.kept += s.kept;
+    t.culled_frustum += s.culled_frustum;
+    t.culled_swallowed += s.culled_swallowed;
+    t.culled_outside_container += s.culled_outside_container;
+    t.culled_empty += s.culled_empty;
+    t.clips += s.clips;
+}
