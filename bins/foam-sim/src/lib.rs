@@ -56,8 +56,11 @@ fn names(out: &Path, ext: &str) -> (PathBuf, PathBuf) {
     )
 }
 
-/// Loads each file source's table, by source index.
-fn load_seeds(scene: &Scene) -> Result<(BTreeMap<usize, Vec<Seeded>>, Vec<String>)> {
+/// The bubbles of each file source by source index, and the sources' content hashes.
+type Seeds = (BTreeMap<usize, Vec<Seeded>>, Vec<String>);
+
+/// Loads each file source's table.
+fn load_seeds(scene: &Scene) -> Result<Seeds> {
     let mut seeds = BTreeMap::new();
     let mut hashes = vec![];
     for (k, s) in scene.sources.iter().enumerate() {
@@ -81,8 +84,8 @@ fn load_seeds(scene: &Scene) -> Result<(BTreeMap<usize, Vec<Seeded>>, Vec<String
 }
 
 enum Writer {
-    Parquet(ParquetFrameWriter),
-    Mcap(McapFrameWriter),
+    Parquet(Box<ParquetFrameWriter>),
+    Mcap(Box<McapFrameWriter>),
 }
 
 pub fn run(args: &Args) -> Result<()> {
@@ -107,8 +110,8 @@ pub fn run(args: &Args) -> Result<()> {
     for ext in exts {
         let (final_path, _) = names(&args.out, ext);
         writers.push(match *ext {
-            "parquet" => Writer::Parquet(ParquetFrameWriter::create(&final_path)?),
-            _ => Writer::Mcap(McapFrameWriter::create(&final_path)?),
+            "parquet" => Writer::Parquet(Box::new(ParquetFrameWriter::create(&final_path)?)),
+            _ => Writer::Mcap(Box::new(McapFrameWriter::create(&final_path)?)),
         });
     }
 
