@@ -1,0 +1,234 @@
+//! `foam-render`: reads one `foam.geometry/1` frame, `view.toml` and `shader.toml`, renders
+//! with [`foam_optics::render`] and writes an sRGB PNG and, optionally, a linear EXR with
+//! AOVs. The encoders are [`png_out`] and [`exr_out`]; [`run`] is read → render → write.
+
+pub mod exr_out;
+pub mod png_out;
+
+use anyhow::{bail, Context, Result};
+use clap::Parser;
+use foam_formats::geometry::{read_geometry, GeometryMeta, SCHEMA as GEOMETRY_SCHEMA};
+use foam_formats::meta::{content_hash, producer};
+use foam_optics::{RenderOutput, TILE};
+use foam_scene::{Shader, ShaderModel, View};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+pub use png_out::PngDepth;
+
+const TOOL: &str = "foam-render";
+
+/// Render one foam frame (Kück et al. 2002, §5) to an sRGB PNG, and optionally a linear
+/// EXR with AOVs.
+///
+/// Reads GEOM, a foam.geometry/1 file from foam-geom (the bubbles as clipped spheres and
+/// the frame's objects), VIEW (view.toml: camera, image size, samples per pixel, lights,
+/// environment) and SHADER (shader.toml: the shading model "kueck2002", "classify" or
+/// "normals", its parameters, and a material per object; every material must name an
+/// object of the geometry file). See docs/inputs.md for every key.
+///
+/// The shader is applied only here: to try another shader.toml, or other lights, run
+/// foam-render again on the same geometry file; nothing is re-simulated. (The geometry is
+/// culled for the camera of the view.toml foam-geom was given: a new camera position
+/// needs foam-geom again, not foam-sim.)
+///
+/// Outputs:
+///   IMG.png  RGB, sRGB transfer function, 8 bits (or 16 with --png-depth 16); pixels
+///            that meet nothing show the environment colour. Provenance in tEXt chunks:
+///            foam:producer, foam:geometry_hash, foam:view_hash, foam:shader_hash,
+///            foam:sim_hash, foam:frame, foam:time_s, foam:model, foam:samples, ...
+///   IMG.exr  (--exr) linear half floats R, G, B, A (coverage), N.X, N.Y, N.Z (normal),
+///            events (shaded events per sample), and Z (32-bit float distance from the
+///            camera; +inf where nothing was met); the same provenance as string
+///            attributes.
+/// Files appear under their final names only when complete (temporary file, then
+/// rename). The same inputs give the same bytes for any --threads. No timestamps.
+///
+/// Exit codes: 0 ok; 1 failure (an input that cannot be read or is invalid, named as
+/// file:line: `key`; an output that cannot be written); 2 usage; 3 unsupported file
+/// version (a geometry file or a TOML `format` of another major version).
+#[derive(Debug, Parser)]
+#[command(name = "foam-render", version)]
+pub struct Args {
+    /// The frame to draw: a foam.geometry/1 Parquet file (from foam-geom).
+    #[arg(long, value_name = "FILE")]
+    pub geom: PathBuf,
+    /// The view (TOML, format = "foam.view/1"): camera, image size, samples, lights,
+    /// environment.
+    #[arg(long, value_name = "FILE")]
+    pub view: PathBuf,
+    /// The shader (TOML, format = "foam.shader/1"): model, parameters, materials by object
+    /// name.
+    #[arg(long, value_name = "FILE")]
+    pub shader: PathBuf,
+    /// The PNG to write (its folder is created if missing).
+    #[arg(long, value_name = "IMG.png")]
+    pub out: PathBuf,
+    /// Also write a linear half-float EXR with the AOVs (alpha, depth, normal, events).
+    #[arg(long, value_name = "IMG.exr")]
+    pub exr: Option<PathBuf>,
+    /// Worker threads (default: all cores, or RAYON_NUM_THREADS). Output bytes do not
+    /// depend on it.
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+    /// No progress and no summary line (errors are still printed).
+    #[arg(long)]
+    pub quiet: bool,
+    /// Bits per channel of the PNG.
+    #[arg(long, value_enum, value_name = "BITS", default_value = "8")]
+    pub png_depth: PngDepth,
+}
+
+/// Reads a TOML input once: its text (for the provenance hash) and the parsed value.
+fn read_input<T>(
+    path: &Path,
+    parse: impl FnOnce(&str, &str) -> Result<T, foam_scene::InputError>,
+) -> Result<(T, String)> {
+    let text = foam_scene::read_text(path)?;
+    let value = parse(&text, &path.display().to_string())?;
+    Ok((value, content_hash(text.as_bytes())))
+}
+
+/// The model's name as written in shader.toml.
+fn model_name(m: ShaderModel) -> &'static str {
+    match m {
+        ShaderModel::Kueck2002 => "kueck2002",
+        ShaderModel::Classify => "classify",
+        ShaderModel::Normals => "normals",
+    }
+}
+
+/// What the inputs of one image were, for its metadata.
+pub struct Provenance<'a> {
+    pub geometry_hash: String,
+    pub geometry_meta: &'a GeometryMeta,
+    pub view_hash: String,
+    pub shader_hash: String,
+    pub frame: u32,
+    pub time_s: f64,
+    pub model: ShaderModel,
+    pub samples: u32,
+}
+
+impl Provenance<'_> {
+    /// The `(key, value)` pairs written to the PNG text chunks and the EXR attributes, in
+    /// this order. Numbers in Rust's shortest round-trip form.
+    pub fn entries(&self) -> Vec<(String, String)> {
+        [
+            ("foam:producer", producer(TOOL)),
+            ("foam:geometry_hash", self.geometry_hash.clone()),
+            ("foam:geometry_schema", GEOMETRY_SCHEMA.to_string()),
+            (
+                "foam:geometry_producer",
+                self.geometry_meta.producer.clone(),
+            ),
+            ("foam:sim_hash", self.geometry_meta.input_hash.clone()),
+            ("foam:view_hash", self.view_hash.clone()),
+            ("foam:shader_hash", self.shader_hash.clone()),
+            ("foam:frame", self.frame.to_string()),
+            ("foam:time_s", self.time_s.to_string()),
+            ("foam:model", model_name(self.model).to_string()),
+            ("foam:samples", self.samples.to_string()),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect()
+    }
+}
+
+/// Creates the folder of an output file if it is missing.
+fn create_parent(path: &Path) -> Result<()> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create the output folder {}", dir.display()))?;
+    }
+    Ok(())
+}
+
+pub fn run(args: &Args) -> Result<()> {
+    if args.exr.as_deref() == Some(args.out.as_path()) {
+        bail!("--out and --exr name the same file: {}", args.out.display());
+    }
+    foam_cli::init_threads(args.threads)?;
+    let (view, view_hash) = read_input(&args.view, View::parse)?;
+    let (shader, shader_hash) = read_input(&args.shader, Shader::parse)?;
+    let (geom, geom_meta) = read_geometry(&args.geom)?;
+    let geometry_hash = content_hash(
+        &std::fs::read(&args.geom)
+            .with_context(|| format!("cannot read {}", args.geom.display()))?,
+    );
+    shader.check_materials(geom.objects.iter().map(|o| o.name.as_str()))?;
+
+    let (w, h) = (view.width, view.height);
+    let tiles = (w.div_ceil(TILE) * h.div_ceil(TILE)) as u64;
+    let progress = Mutex::new((
+        foam_cli::Progress::new(TOOL, tiles, "tiles", args.quiet),
+        0usize,
+    ));
+    let img: RenderOutput = foam_optics::render(&geom, &view, &shader, &|done, total| {
+        if let Ok(mut p) = progress.lock() {
+            let (bar, shown) = &mut *p;
+            // Tiles finish on several threads: report only forward steps.
+            if done > *shown {
+                *shown = done;
+                bar.set(done as u64, &format!("{}%", done * 100 / total.max(1)));
+            }
+        }
+    });
+    let (progress, _) = progress
+        .into_inner()
+        .map_err(|_| anyhow::anyhow!("the progress report failed"))?;
+    let render_s = progress.started.elapsed().as_secs_f64();
+
+    let samples = if shader.model == ShaderModel::Classify {
+        1
+    } else {
+        view.samples.max(1)
+    };
+    let prov = Provenance {
+        geometry_hash,
+        geometry_meta: &geom_meta,
+        view_hash,
+        shader_hash,
+        frame: geom.frame,
+        time_s: geom.time_s,
+        model: shader.model,
+        samples,
+    };
+    let entries = prov.entries();
+    let png = png_out::encode_png(&img, args.png_depth, &entries)
+        .with_context(|| format!("cannot encode the PNG {}", args.out.display()))?;
+    let exr = match &args.exr {
+        Some(path) => Some(
+            exr_out::encode_exr(&img, &producer(TOOL), &entries)
+                .map_err(anyhow::Error::msg)
+                .with_context(|| format!("cannot encode the EXR {}", path.display()))?,
+        ),
+        None => None,
+    };
+    // The EXR first: the PNG is the file a Makefile rule names, so it appears last.
+    let mut written = vec![];
+    if let (Some(path), Some(bytes)) = (&args.exr, &exr) {
+        create_parent(path)?;
+        foam_formats::atomic::write_atomic(path, bytes)?;
+        written.push(path.display().to_string());
+    }
+    create_parent(&args.out)?;
+    foam_formats::atomic::write_atomic(&args.out, &png)?;
+    written.insert(0, args.out.display().to_string());
+
+    let st = &img.stats;
+    let secs = render_s.max(1e-9);
+    let all_s = progress.started.elapsed().as_secs_f64();
+    progress.finish(&format!(
+        "{w}x{h}, {samples} samples/px, {} bubbles, {:.2} s render ({:.2} s in all), \
+         {:.2} M camera rays/s, {:.1} M sphere events/s -> {}",
+        geom.len(),
+        render_s,
+        all_s,
+        st.primary_rays as f64 / secs / 1e6,
+        st.sphere_events as f64 / secs / 1e6,
+        written.join(", ")
+    ));
+    Ok(())
+}
