@@ -146,8 +146,18 @@ fn create_parent(path: &Path) -> Result<()> {
 }
 
 pub fn run(args: &Args) -> Result<()> {
+    let started = std::time::Instant::now();
     if args.exr.as_deref() == Some(args.out.as_path()) {
         bail!("--out and --exr name the same file: {}", args.out.display());
+    }
+    // Before the render: a bad output path should not cost a render.
+    for path in std::iter::once(&args.out).chain(&args.exr) {
+        if path.is_dir() {
+            bail!(
+                "output path is a directory, expected a file name: {}",
+                path.display()
+            );
+        }
     }
     foam_cli::init_threads(args.threads)?;
     let (view, view_hash) = read_input(&args.view, View::parse)?;
@@ -219,7 +229,7 @@ pub fn run(args: &Args) -> Result<()> {
 
     let st = &img.stats;
     let secs = render_s.max(1e-9);
-    let all_s = progress.started.elapsed().as_secs_f64();
+    let all_s = started.elapsed().as_secs_f64();
     progress.finish(&format!(
         "{w}x{h}, {samples} samples/px, {} bubbles, {:.2} s render ({:.2} s in all), \
          {:.2} M camera rays/s, {:.1} M sphere events/s -> {}",

@@ -484,6 +484,13 @@ fn usage_errors_exit_2() {
     let same = inp.path("out/x.png");
     let o = inp.render("x.png", &["--exr", &same]);
     refused(&inp, &o, 1, &["same file"]);
+    let o = inp.render("x.png", &["--exr", &inp.dir.path().display().to_string()]);
+    refused(&inp, &o, 1, &["is a directory"]);
+    assert!(
+        stderr(&o).lines().count() == 1,
+        "refused before rendering: {}",
+        stderr(&o)
+    );
 }
 
 #[test]
