@@ -1,19 +1,64 @@
-# Shared rules of every shot: include from a shot folder holding scene.toml.
-# The simulation is one target (it writes all frames at once).
+# Shared rules of every shot. A shot folder holds scene.toml, view.toml, shader.toml and a
+# Makefile that sets what it needs and includes this file:
+#
+#   OUT ?= out
+#   include ../common.mk
+#
+# Stages and what reruns them (Make compares file times):
+#   $(OUT)/sim/bubbles.parquet (+ .mcap)   scene.toml      one target: the sim writes every frame
+#   $(OUT)/geom/NNNN.parquet               + view.toml     per-frame pattern rule (cached: .SECONDARY)
+#   $(OUT)/frames/NNNN.png (+ .exr)        + shader.toml   per-frame pattern rule
+#   $(OUT)/contact-sheet.png, $(OUT)/shot.mp4 (when ffmpeg is installed)
+# So `touch shader.toml` re-renders only; editing view.toml redoes geometry and frames.
+#
+# `make -j N` is safe: every stage process gets THREADS worker threads (default 1 under
+# -j, else 2), so N processes never oversubscribe the cores.
+
 .DELETE_ON_ERROR:
 .SECONDARY:
 
 ROOT := $(abspath $(dir $(lastword $(MAKEFILE_LIST)))/..)
 BIN ?= $(ROOT)/target/release
-THREADS ?= 2
 OUT ?= out
-SIM := $(OUT)/sim/bubbles.parquet
+THREADS ?= $(if $(filter -j%,$(MAKEFLAGS)),1,2)
 
-.PHONY: all sim
-all: sim
-	@echo "shot done: $(abspath $(OUT))"
+# The shot's frame count and rate, read from scene.toml ([time] frames, fps).
+FRAMES := $(shell sed -n 's/^[[:space:]]*frames[[:space:]]*=[[:space:]]*\([0-9][0-9]*\).*/\1/p' scene.toml | head -n 1)
+FPS := $(shell sed -n 's/^[[:space:]]*fps[[:space:]]*=[[:space:]]*\([0-9.][0-9.]*\).*/\1/p' scene.toml | head -n 1)
+FRAMES := $(or $(FRAMES),50)
+FPS := $(or $(FPS),25)
+IDS := $(shell i=0; while [ $$i -lt $(FRAMES) ]; do printf '%04d ' $$i; i=$$((i+1)); done)
+
+SIM := $(OUT)/sim/bubbles.parquet
+GEOMS := $(IDS:%=$(OUT)/geom/%.parquet)
+PNGS := $(IDS:%=$(OUT)/frames/%.png)
+SHEET := $(OUT)/contact-sheet.png
+MP4 := $(if $(shell command -v ffmpeg 2>/dev/null),$(OUT)/shot.mp4)
+
+.PHONY: all sim geom frames sheet clean-shot
+all: $(SHEET) $(MP4)
+	@echo "shot done: frames in $(abspath $(OUT))/frames, contact sheet $(abspath $(SHEET))$(if $(MP4), and $(abspath $(MP4)))"
 
 sim: $(SIM)
+geom: $(GEOMS)
+frames: $(PNGS)
+sheet: $(SHEET)
 
 $(SIM): scene.toml $(BIN)/foam-sim
 	$(BIN)/foam-sim --scene scene.toml --out $(OUT)/sim --threads $(THREADS)
+
+$(OUT)/geom/%.parquet: $(SIM) view.toml $(BIN)/foam-geom
+	$(BIN)/foam-geom --sim $(SIM) --view view.toml --frame $$(expr $* + 0) --out $@ --threads $(THREADS) --quiet
+
+$(OUT)/frames/%.png: $(OUT)/geom/%.parquet view.toml shader.toml $(BIN)/foam-render
+	@mkdir -p $(OUT)/frames
+	$(BIN)/foam-render --geom $< --view view.toml --shader shader.toml --out $@ --exr $(OUT)/frames/$*.exr --threads $(THREADS) --quiet
+
+$(SHEET): $(PNGS) $(BIN)/foam-sheet
+	$(BIN)/foam-sheet --out $@ $(PNGS)
+
+$(OUT)/shot.mp4: $(PNGS)
+	ffmpeg -loglevel error -y -framerate $(FPS) -i $(OUT)/frames/%04d.png -pix_fmt yuv420p -vf "pad=ceil(iw/2)*2:ceil(ih/2)*2" $@
+
+clean-shot:
+	rm -rf $(OUT)

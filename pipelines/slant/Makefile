@@ -1,3 +1,3 @@
-# The paper's Figure 9 shot. `make` here (or `make demo` at the top) simulates it into $(OUT).
+# The paper's Figure 9 shot: `make` here, or `make demo` at the top level.
 OUT ?= out
 include ../common.mk

@@ -51,31 +51,6 @@ pub struct Args {
     pub quiet: bool,
 }
 
-/// Parses `A..B` or `A..=B` (both inclusive).
-pub fn parse_range(s: &str) -> Result<(u32, u32)> {
-    let (a, b) = s
-        .split_once("..=")
-        .or_else(|| s.split_once(".."))
-        .with_context(|| format!("--frames {s:?}: expected A..B, e.g. 0..99"))?;
-    let a: u32 = a
-        .trim()
-        .parse()
-        .with_context(|| format!("--frames {s:?}: {a:?} is not a frame number"))?;
-    let b: u32 = b
-        .trim()
-        .parse()
-        .with_context(|| format!("--frames {s:?}: {b:?} is not a frame number"))?;
-    if b < a {
-        bail!("--frames {s:?}: the range is empty (B < A)");
-    }
-    Ok((a, b))
-}
-
-/// `NNNN.parquet`: four digits, more when needed.
-pub fn frame_file_name(frame: u32) -> String {
-    format!("{frame:04}.parquet")
-}
-
 pub fn run(args: &Args) -> Result<()> {
     foam_cli::init_threads(args.threads)?;
     let sim_path = resolve_sim_path(&args.sim)?;
@@ -96,7 +71,7 @@ pub fn run(args: &Args) -> Result<()> {
     let (first, last, folder) = match (&args.frame, &args.frames) {
         (Some(f), _) => (*f, *f, false),
         (None, Some(r)) => {
-            let (a, b) = parse_range(r)?;
+            let (a, b) = foam_cli::parse_frame_range(r)?;
             (a, b, true)
         }
         (None, None) => bail!("give --frame N or --frames A..B"),
@@ -123,7 +98,7 @@ pub fn run(args: &Args) -> Result<()> {
         let frame = reader.read_frame(f)?;
         let (geom, stats) = build_geometry(&frame, &scene, &view);
         let out: PathBuf = if folder {
-            args.out.join(frame_file_name(f))
+            args.out.join(foam_cli::frame_file_name(f, "parquet"))
         } else {
             args.out.clone()
         };

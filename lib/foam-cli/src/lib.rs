@@ -39,6 +39,32 @@ pub fn main_with(tool: &str, run: impl FnOnce() -> anyhow::Result<()>) -> ! {
     }
 }
 
+/// Parses a frame range `A..B` or `A..=B`, both ends included.
+pub fn parse_frame_range(s: &str) -> anyhow::Result<(u32, u32)> {
+    use anyhow::Context;
+    let (a, b) = s
+        .split_once("..=")
+        .or_else(|| s.split_once(".."))
+        .with_context(|| format!("--frames {s:?}: expected A..B, e.g. 0..99"))?;
+    let a: u32 = a
+        .trim()
+        .parse()
+        .with_context(|| format!("--frames {s:?}: {a:?} is not a frame number"))?;
+    let b: u32 = b
+        .trim()
+        .parse()
+        .with_context(|| format!("--frames {s:?}: {b:?} is not a frame number"))?;
+    if b < a {
+        anyhow::bail!("--frames {s:?}: the range is empty (B < A)");
+    }
+    Ok((a, b))
+}
+
+/// `NNNN.ext`: the frame number in four digits (more when needed), for Make and globs.
+pub fn frame_file_name(frame: u32, ext: &str) -> String {
+    format!("{frame:04}.{ext}")
+}
+
 /// Sets the global thread pool: `threads` if given, else rayon's default (all cores, or
 /// `RAYON_NUM_THREADS`).
 pub fn init_threads(threads: Option<usize>) -> anyhow::Result<()> {
@@ -110,5 +136,18 @@ impl Progress {
         if !self.quiet {
             eprintln!("{}: {summary}", self.tool);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn frame_ranges_include_both_ends() {
+        assert_eq!(super::parse_frame_range("2..5").unwrap(), (2, 5));
+        assert_eq!(super::parse_frame_range("2..=5").unwrap(), (2, 5));
+        assert!(super::parse_frame_range("5..2").is_err());
+        assert!(super::parse_frame_range("x").is_err());
+        assert_eq!(super::frame_file_name(42, "png"), "0042.png");
+        assert_eq!(super::frame_file_name(12345, "png"), "12345.png");
     }
 }
