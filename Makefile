@@ -14,13 +14,18 @@ build:
 	$(CARGO) build --release --bins
 
 ## Every test: the Rust suites, then the checks with independent readers (Python).
-test: build test-rust test-python
+test: build test-rust test-python test-pipeline
 
 test-rust:
 	$(CARGO) test --release --workspace
 
 test-python: build $(VENV)/ok
 	$(PYTHON) tests/python/check_bubbles.py $(BIN)/foam-sim tests/scenes/small.toml
+
+## The Make caching promise of pipelines/common.mk, on a tiny copy of a shot.
+.PHONY: test-pipeline
+test-pipeline: build
+	tests/pipeline/test_make.sh $(BIN)
 
 ## What CI runs: formatting, lints with warnings denied, all tests.
 check: fmt clippy test

@@ -1,0 +1,151 @@
+#!/usr/bin/env bash
+# The Make caching promise of pipelines/common.mk, on a tiny copy of the slant shot (30
+# bubbles, 3 frames, 64x48 pixels) in a temp folder, with the real common.mk and the
+# repository's binaries:
+#   - a full `make` builds every frame and the contact sheet; right after it, `make -n`
+#     runs no stage;
+#   - `touch shader.toml`: only foam-render (no foam-sim, no foam-geom);
+#   - `touch view.toml`: foam-geom and foam-render, no foam-sim;
+#   - `touch scene.toml`: foam-sim, foam-geom and foam-render;
+#   - `make -j2` from scratch builds every frame, byte-identical to the plain `make`;
+#   - a failing stage (broken shader.toml, broken scene.toml) makes `make` fail and leaves
+#     no final-named file for what failed, and nothing Make takes as up to date.
+# Usage: tests/pipeline/test_make.sh [BIN]   (BIN defaults to target/release; build first)
+# COMMON_MK=path tests another copy of common.mk (to check that this test catches a bug).
+# Exits non-zero if any check fails; the last line is "N passed, N failed".
+set -u
+
+ROOT=$(cd "$(dirname "$0")/../.." && pwd)
+BIN=$(cd "${1:-$ROOT/target/release}" 2>/dev/null && pwd || echo "${1:-$ROOT/target/release}")
+MAKE=${MAKE:-make}
+COMMON_MK=$(cd "$(dirname "${COMMON_MK:-$ROOT/pipelines/common.mk}")" && pwd)/$(basename "${COMMON_MK:-common.mk}")
+FRAMES=3
+IDS="0000 0001 0002"
+
+passed=0
+failed=0
+ok() { passed=$((passed + 1)); echo "ok   $1"; }
+bad() { failed=$((failed + 1)); echo "FAIL $1"; [ -n "${2:-}" ] && sed 's/^/     | /' <<<"$2"; }
+check() { # check NAME COMMAND...: pass if the command succeeds
+    local name=$1; shift
+    if "$@"; then ok "$name"; else bad "$name"; fi
+}
+finish() {
+    echo "$passed passed, $failed failed"
+    [ "$failed" -eq 0 ]
+    exit
+}
+
+for b in foam-sim foam-geom foam-render foam-sheet; do
+    if [ ! -x "$BIN/$b" ]; then
+        bad "binary $BIN/$b exists (run: cargo build --release --bins)"
+        finish
+    fi
+done
+
+TMP=$(mktemp -d "${TMPDIR:-/tmp}/foam-make-test.XXXXXX")
+trap 'rm -rf "$TMP"' EXIT
+SHOT=$TMP/shot
+mkdir -p "$SHOT"
+cp "$ROOT/pipelines/slant/view.toml" "$ROOT/pipelines/slant/shader.toml" "$SHOT/"
+sed -e "s/^frames = .*/frames = $FRAMES/" -e 's/^count = .*/count = 30/' \
+    "$ROOT/pipelines/slant/scene.toml" >"$SHOT/scene.toml"
+sed -i -e 's/^width = .*/width = 64/' -e 's/^height = .*/height = 48/' "$SHOT/view.toml"
+cat >"$SHOT/Makefile" <<EOF
+OUT ?= out
+BIN = $BIN
+include $COMMON_MK
+EOF
+cd "$SHOT" || exit 1
+
+# The stage commands `make -n` would run: how many of each.
+dry_run() { $MAKE -n 2>&1; }
+count() { grep -c -- "$1" <<<"$2"; }
+expect_stages() { # expect_stages WHAT SIM GEOM RENDER: exact counts in `make -n`
+    local what=$1 out
+    out=$(dry_run)
+    local s g r
+    s=$(count "/foam-sim " "$out"); g=$(count "/foam-geom " "$out"); r=$(count "/foam-render " "$out")
+    if [ "$s" -eq "$2" ] && [ "$g" -eq "$3" ] && [ "$r" -eq "$4" ]; then
+        ok "$what: make -n runs foam-sim x$2, foam-geom x$3, foam-render x$4"
+    else
+        bad "$what: make -n should run foam-sim x$2, foam-geom x$3, foam-render x$4; runs x$s, x$g, x$r" "$out"
+    fi
+}
+build() { # build WHAT [make args]: a real build that must succeed
+    local what=$1 out; shift
+    if out=$($MAKE "$@" 2>&1); then ok "$what: make${*:+ $*} succeeds"; else bad "$what: make${*:+ $*} succeeds" "$out"; fi
+}
+all_frames() {
+    local i
+    for i in $IDS; do [ -s "out/frames/$i.png" ] && [ -s "out/geom/$i.parquet" ] || return 1; done
+    [ -s out/sim/bubbles.parquet ] && [ -s out/contact-sheet.png ]
+}
+no_temp_files() { [ -z "$(find out -name '*.tmp*' -o -name '*.partial.*' 2>/dev/null)" ]; }
+
+# 1. A full build, then nothing to do.
+build "full build"
+check "full build: every frame, geometry, sim and contact sheet present" all_frames
+check "full build: no temp files left" no_temp_files
+expect_stages "right after a full build" 0 0 0
+out=$(dry_run)
+check "right after a full build: make -n runs no foam-sheet" test "$(count '/foam-sheet ' "$out")" -eq 0
+mkdir -p "$TMP/serial" && cp out/frames/*.png "$TMP/serial/"
+
+# 2. touch shader.toml: only renders (and the sheet from them).
+touch shader.toml
+expect_stages "after touch shader.toml" 0 0 $FRAMES
+build "after touch shader.toml"
+expect_stages "after re-rendering" 0 0 0
+
+# 3. touch view.toml: geometry and renders, no sim.
+touch view.toml
+expect_stages "after touch view.toml" 0 $FRAMES $FRAMES
+build "after touch view.toml"
+expect_stages "after redoing geometry and frames" 0 0 0
+
+# 4. touch scene.toml: everything.
+touch scene.toml
+expect_stages "after touch scene.toml" 1 $FRAMES $FRAMES
+build "after touch scene.toml"
+expect_stages "after redoing everything" 0 0 0
+
+# 5. make -j2 from scratch: every frame, the same bytes as the plain build.
+rm -rf out
+build "from scratch" -j2
+check "make -j2 from scratch: every frame, geometry, sim and contact sheet present" all_frames
+same=1
+for i in $IDS; do cmp -s "out/frames/$i.png" "$TMP/serial/$i.png" || same=0; done
+check "make -j2 frames are byte-identical to the plain make's" test $same -eq 1
+expect_stages "right after make -j2" 0 0 0
+
+# 6. A failing render (unknown key in shader.toml), from scratch: make fails, no frame.
+cp shader.toml "$TMP/shader.good"
+printf '\n[foam.bogus]\nkey = 1\n' >>shader.toml
+rm -rf out
+if out=$($MAKE 2>&1); then bad "broken shader.toml: make fails" "$out"; else ok "broken shader.toml: make fails"; fi
+check "broken shader.toml: geometry of frame 0000 was made (the failure is the render's)" test -s out/geom/0000.parquet
+leftover=$(ls out/frames/*.png out/frames/*.exr 2>/dev/null)
+check "broken shader.toml: no out/frames/NNNN.png or .exr left" test -z "$leftover"
+check "broken shader.toml: no contact sheet" test ! -e out/contact-sheet.png
+check "broken shader.toml: no temp files left" no_temp_files
+
+# 6b. The same failure over a finished build: the old frame may stay, but Make must not
+# take it as up to date (the next make re-renders every frame).
+cp "$TMP/shader.good" shader.toml
+build "repaired shader.toml"
+printf '\n[foam.bogus]\nkey = 1\n' >>shader.toml
+if out=$($MAKE 2>&1); then bad "broken shader.toml over a build: make fails" "$out"; else ok "broken shader.toml over a build: make fails"; fi
+expect_stages "after the failed re-render" 0 0 $FRAMES
+cp "$TMP/shader.good" shader.toml
+build "repaired shader.toml again"
+check "repaired shader.toml: every frame present" all_frames
+
+# 7. A failing sim (unknown key in scene.toml): make fails, no bubbles file, no frames.
+printf '\n[foam_typo]\nk = 1\n' >>scene.toml
+rm -rf out
+if out=$($MAKE 2>&1); then bad "broken scene.toml: make fails" "$out"; else ok "broken scene.toml: make fails"; fi
+leftover=$(ls out/sim/bubbles.parquet out/sim/bubbles.mcap out/geom/*.parquet out/frames/*.png 2>/dev/null)
+check "broken scene.toml: no bubbles.parquet/.mcap, geometry or frames" test -z "$leftover"
+
+finish
