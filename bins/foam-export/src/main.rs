@@ -111,7 +111,7 @@ fn run(args: &Args) -> Result<()> {
 
 fn main() {
     let args = Args::parse();
-    foam_cli::main_with("foam-export", || run(&args));
+    foam_cli::main_with("foam-export", foam_cli::OnSignal::Exit, || run(&args));
 }
 
 #[cfg(test)]

@@ -32,6 +32,8 @@ fn simulate(dir: &Path, frames: u32) -> PathBuf {
         format: foam_sim::Format::Both,
         threads: None,
         quiet: true,
+        resume: false,
+        checkpoint_s: 10.0,
     };
     foam_sim::run(&args).unwrap();
     out

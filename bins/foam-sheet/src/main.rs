@@ -92,7 +92,7 @@ fn run(args: &Args) -> Result<()> {
 
 fn main() {
     let args = Args::parse();
-    foam_cli::main_with("foam-sheet", || run(&args));
+    foam_cli::main_with("foam-sheet", foam_cli::OnSignal::Exit, || run(&args));
 }
 
 #[cfg(test)]

@@ -10,6 +10,8 @@ use foam_formats::bubbles::{
 use foam_formats::meta::{content_hash, producer};
 use foam_scene::{Scene, SourceKind};
 use std::collections::BTreeMap;
+
+mod checkpoint;
 use std::path::{Path, PathBuf};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -46,6 +48,15 @@ pub struct Args {
     /// No progress and no summary line.
     #[arg(long)]
     pub quiet: bool,
+    /// Continue a run that was stopped (killed, interrupted, out of power) from its last
+    /// checkpoint in DIR/.resume; the result is byte-identical to an uninterrupted run.
+    /// Needs the same scene and source files.
+    #[arg(long)]
+    pub resume: bool,
+    /// Seconds of wall time between checkpoints (0: after every frame). A checkpoint
+    /// holds the frames done since the last one and the whole state.
+    #[arg(long, value_name = "SECONDS", default_value_t = 10.0)]
+    pub checkpoint_s: f64,
 }
 
 /// The final and partial names of an output.
@@ -90,6 +101,9 @@ enum Writer {
 
 pub fn run(args: &Args) -> Result<()> {
     foam_cli::init_threads(args.threads)?;
+    if args.checkpoint_s.is_nan() || args.checkpoint_s < 0.0 {
+        anyhow::bail!("--checkpoint-s must be a number of seconds >= 0");
+    }
     let scene_text = foam_scene::read_text(&args.scene)?;
     let scene = Scene::from_file(&args.scene)?;
     let (seeds, seed_hashes) = load_seeds(&scene)?;
@@ -100,6 +114,7 @@ pub fn run(args: &Args) -> Result<()> {
     let input_hash = content_hash(&hash_input);
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create the output folder {}", args.out.display()))?;
+    foam_formats::atomic::remove_stale_temps(&args.out);
 
     let exts: &[&str] = match args.format {
         Format::Parquet => &["parquet"],
@@ -115,11 +130,33 @@ pub fn run(args: &Args) -> Result<()> {
         });
     }
 
-    let mut sim = Simulation::new(&scene, seeds).map_err(anyhow::Error::new)?;
     let total = scene.time.frames;
     let mut progress = foam_cli::Progress::new("foam-sim", total as u64, "frames", args.quiet);
     let mut frames: Vec<FrameInfo> = Vec::with_capacity(total as usize);
+    let (mut sim, mut state) = if args.resume {
+        let (state, done) = checkpoint::load(&args.out, &input_hash)?;
+        for f in &done {
+            write_frame(&mut writers, f, &scene)?;
+            frames.push(FrameInfo {
+                frame: f.frame,
+                time_s: f.time_s,
+                rows: f.len() as u64,
+            });
+        }
+        let sim = Simulation::restore(&scene, seeds, state.snapshot.clone())
+            .map_err(anyhow::Error::new)?;
+        (sim, state)
+    } else {
+        checkpoint::clear(&args.out)?;
+        let sim = Simulation::new(&scene, seeds).map_err(anyhow::Error::new)?;
+        let state = checkpoint::state(&input_hash, 0, sim.snapshot(), vec![]);
+        (sim, state)
+    };
+    let steps_before = sim.stats().bubble_steps;
+    let mut pending: Vec<foam_core::BubbleFrame> = vec![];
+    let mut last_checkpoint = std::time::Instant::now();
     let mut failure: Option<SimError> = None;
+    let mut interrupted = false;
     let mut bubbles_last = 0;
     while !sim.is_done() {
         let frame = match sim.next_frame() {
@@ -140,6 +177,19 @@ pub fn run(args: &Args) -> Result<()> {
             frames.len() as u64,
             &format!("t = {:.3} s, {} bubbles", frame.time_s, frame.len()),
         );
+        pending.push(frame);
+        interrupted = foam_cli::interrupted();
+        let due = last_checkpoint.elapsed().as_secs_f64() >= args.checkpoint_s;
+        if (due || interrupted) && !sim.is_done() {
+            state.frames_done = frames.len() as u32;
+            state.snapshot = sim.snapshot();
+            checkpoint::save(&args.out, &mut state, &pending)?;
+            pending.clear();
+            last_checkpoint = std::time::Instant::now();
+        }
+        if interrupted {
+            break;
+        }
     }
     let st = sim.stats();
     let meta = BubblesMeta {
@@ -147,7 +197,7 @@ pub fn run(args: &Args) -> Result<()> {
         producer: producer("foam-sim"),
         input_hash,
         substeps: st.substeps,
-        complete: failure.is_none(),
+        complete: failure.is_none() && !interrupted,
         error: failure.as_ref().map(|e| e.to_string()),
         scene_file: args.scene.display().to_string(),
         scene: scene_text,
@@ -166,22 +216,30 @@ pub fn run(args: &Args) -> Result<()> {
     let mut written = vec![];
     for (w, ext) in writers.into_iter().zip(exts) {
         let (final_path, partial_path) = names(&args.out, ext);
-        let dest = if failure.is_none() {
-            &final_path
-        } else {
-            &partial_path
-        };
+        let stopped = failure.is_some() || interrupted;
+        let dest = if stopped { &partial_path } else { &final_path };
         match w {
             Writer::Parquet(w) => w.finish(&meta, dest)?,
             Writer::Mcap(w) => w.finish(&meta, dest)?,
         }
-        if failure.is_some() && final_path.exists() {
+        if stopped && final_path.exists() {
             // A final-named file of an earlier run would now describe another scene.
             std::fs::remove_file(&final_path)
                 .with_context(|| format!("cannot remove the stale {}", final_path.display()))?;
         }
         written.push(dest.display().to_string());
     }
+    if interrupted {
+        return Err(anyhow::Error::new(foam_cli::Interrupted(format!(
+            "stopped after frame {}: {} frames kept in {}; continue with --resume",
+            meta.frames.len().saturating_sub(1),
+            meta.frames.len(),
+            written.join(", ")
+        ))));
+    }
+    // A complete run, or one that failed numerically: its checkpoint would only lead back
+    // to the same place.
+    checkpoint::clear(&args.out)?;
     if let Some(e) = failure {
         return Err(anyhow::Error::new(e).context(format!(
             "{} frames kept in {}",
@@ -195,7 +253,7 @@ pub fn run(args: &Args) -> Result<()> {
         meta.frames.len(),
         bubbles_last,
         st.substeps,
-        st.bubble_steps as f64 / secs.max(1e-9),
+        (st.bubble_steps - steps_before) as f64 / secs.max(1e-9),
         secs,
         written.join(", ")
     ));

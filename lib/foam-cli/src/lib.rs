@@ -2,6 +2,7 @@
 //! thread pool, and progress reporting (a bar on a terminal, plain lines in logs).
 
 use std::io::IsTerminal;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// Exit codes of every stage (PIPELINE.md).
@@ -10,11 +11,59 @@ pub mod exit {
     pub const FAILURE: i32 = 1;
     pub const USAGE: i32 = 2;
     pub const UNSUPPORTED_VERSION: i32 = 3;
+    /// Stopped by SIGINT or SIGTERM (128 + SIGINT, as shells report it).
+    pub const INTERRUPTED: i32 = 130;
 }
+
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// How a stage wants SIGINT and SIGTERM handled.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OnSignal {
+    /// Remove the temporary files being written and exit at once (exit code 130).
+    Exit,
+    /// Note it ([`interrupted`] turns true) so the stage can stop at a safe point and keep
+    /// its work; a second signal exits at once.
+    Note,
+}
+
+/// Installs the SIGINT/SIGTERM handler. Either way no final-named file is left half
+/// written: temporary files are removed (foam_formats::atomic).
+pub fn handle_signals(mode: OnSignal) -> anyhow::Result<()> {
+    ctrlc::set_handler(move || {
+        if mode == OnSignal::Note && !INTERRUPTED.swap(true, Ordering::SeqCst) {
+            return;
+        }
+        foam_formats::atomic::remove_pending_temps();
+        eprintln!("interrupted: temporary files removed");
+        std::process::exit(exit::INTERRUPTED);
+    })
+    .map_err(|e| anyhow::anyhow!("cannot install the signal handler: {e}"))
+}
+
+/// True once SIGINT or SIGTERM arrived (with [`OnSignal::Note`]).
+pub fn interrupted() -> bool {
+    INTERRUPTED.load(Ordering::SeqCst)
+}
+
+/// The error a stage returns when it stopped for a signal (exit code 130).
+#[derive(Debug)]
+pub struct Interrupted(pub String);
+
+impl std::fmt::Display for Interrupted {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "interrupted: {}", self.0)
+    }
+}
+
+impl std::error::Error for Interrupted {}
 
 /// The exit code for an error: 3 when any cause is an unsupported file version, else 1.
 pub fn exit_code(e: &anyhow::Error) -> i32 {
     for cause in e.chain() {
+        if cause.downcast_ref::<Interrupted>().is_some() {
+            return exit::INTERRUPTED;
+        }
         if let Some(fe) = cause.downcast_ref::<foam_formats::FormatError>() {
             return fe.exit_code();
         }
@@ -28,8 +77,12 @@ pub fn exit_code(e: &anyhow::Error) -> i32 {
     exit::FAILURE
 }
 
-/// Runs a stage's `run`, prints its error chain once and exits with the right code.
-pub fn main_with(tool: &str, run: impl FnOnce() -> anyhow::Result<()>) -> ! {
+/// Runs a stage's `run` with SIGINT/SIGTERM handled as `on_signal` says, prints its
+/// error chain once and exits with the right code.
+pub fn main_with(tool: &str, on_signal: OnSignal, run: impl FnOnce() -> anyhow::Result<()>) -> ! {
+    if let Err(e) = handle_signals(on_signal) {
+        eprintln!("{tool}: warning: {e:#}");
+    }
     match run() {
         Ok(()) => std::process::exit(exit::OK),
         Err(e) => {

@@ -18,7 +18,7 @@ pub struct Seeded {
 
 /// The foam: one row per living bubble, in an internal order (cell order after each
 /// neighbour rebuild). Ids are stable and never reused.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Bubbles {
     pub id: Vec<u64>,
     pub pos: Vec<Vec3>,
@@ -57,8 +57,8 @@ impl Bubbles {
     }
 }
 
-/// Counters over a run (or since the last [`Simulation::take_stats`]).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+/// Counters over a run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RunStats {
     pub substeps: u64,
     pub solves: u64,
@@ -82,6 +82,33 @@ pub enum SimError {
     },
     #[error("a file source gave bad bubbles: {0}")]
     BadSeed(String),
+}
+
+/// Everything a simulation needs to go on bit for bit from a frame boundary: the foam in
+/// its internal order, the neighbour lists' reference positions (rebuild timing and the
+/// cell reordering it does change summation order), the cached velocities, the schedule
+/// and the generator. Scratch buffers are rebuilt from it.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Snapshot {
+    pub t: f64,
+    pub next_frame: u32,
+    pub rng: [u64; 4],
+    pub next_id: u64,
+    /// The schedule's next event times; `None` = never (JSON has no infinity).
+    pub next_place: Vec<Option<f64>>,
+    pub next_emit: Vec<Option<f64>>,
+    pub next_rupture: Option<f64>,
+    pub bubbles: Bubbles,
+    pub candidates_valid: bool,
+    pub ref_pos: Vec<Vec3>,
+    pub skin: f64,
+    pub velocities_valid: bool,
+    pub vmax: f64,
+    pub stats: RunStats,
+}
+
+fn finite(t: f64) -> Option<f64> {
+    t.is_finite().then_some(t)
 }
 
 /// Substeps allowed between two frames before the run is called runaway.
@@ -184,6 +211,70 @@ impl Simulation {
             vmax: 0.0,
         };
         sim.run_events(0.0);
+        Ok(sim)
+    }
+
+    /// The state at the last frame boundary, for saving (see [`Snapshot`]).
+    pub fn snapshot(&self) -> Snapshot {
+        Snapshot {
+            t: self.t,
+            next_frame: self.next_frame,
+            rng: self.rng.state(),
+            next_id: self.next_id,
+            next_place: self.schedule.place.iter().map(|&t| finite(t)).collect(),
+            next_emit: self.schedule.emit.iter().map(|&t| finite(t)).collect(),
+            next_rupture: finite(self.schedule.rupture),
+            bubbles: self.bubbles.clone(),
+            candidates_valid: self.candidates_valid,
+            ref_pos: self.candidates.ref_pos.clone(),
+            skin: self.candidates.skin,
+            velocities_valid: self.velocities_valid,
+            vmax: self.vmax,
+            stats: self.stats,
+        }
+    }
+
+    /// A simulation that goes on from `snap` exactly as the one that took it would have.
+    pub fn restore(
+        scene: &Scene,
+        seeds: BTreeMap<usize, Vec<Seeded>>,
+        snap: Snapshot,
+    ) -> Result<Simulation, SimError> {
+        let n = snap.bubbles.len();
+        let b = &snap.bubbles;
+        if [b.pos.len(), b.radius.len(), b.vel.len()]
+            .iter()
+            .any(|&l| l != n)
+            || (snap.candidates_valid && snap.ref_pos.len() != n)
+            || snap.next_place.len() != scene.sources.len()
+            || snap.next_emit.len() != scene.sources.len()
+        {
+            return Err(SimError::BadSeed(
+                "the saved state does not fit this scene".into(),
+            ));
+        }
+        let mut sim = Simulation::new(scene, seeds)?;
+        sim.t = snap.t;
+        sim.next_frame = snap.next_frame;
+        sim.rng = Rng::from_state(snap.rng);
+        sim.next_id = snap.next_id;
+        let never = |t: &Option<f64>| t.unwrap_or(f64::INFINITY);
+        sim.schedule = Schedule {
+            place: snap.next_place.iter().map(never).collect(),
+            emit: snap.next_emit.iter().map(never).collect(),
+            rupture: never(&snap.next_rupture),
+        };
+        sim.bubbles = snap.bubbles;
+        sim.candidates_valid = snap.candidates_valid;
+        if snap.candidates_valid {
+            // The lists were built at ref_pos in the current order: building them again
+            // there gives the same lists.
+            sim.candidates
+                .build(&snap.ref_pos, &sim.bubbles.radius, snap.skin);
+        }
+        sim.velocities_valid = snap.velocities_valid;
+        sim.vmax = snap.vmax;
+        sim.stats = snap.stats;
         Ok(sim)
     }
 

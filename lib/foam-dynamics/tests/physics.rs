@@ -347,3 +347,35 @@ fn the_same_scene_gives_the_same_bits_on_1_and_2_threads() {
     assert!(a.len() > 1000);
     assert!(a == b, "thread count changed the result");
 }
+
+#[test]
+fn a_run_restored_from_a_snapshot_goes_on_bit_for_bit() {
+    let scene = "seed = 8\n[time]\nframes = 16\n[rupture]\nrate = 20\n[foam]\ngravity = [0, -0.3, 0]\n\
+         [[source]]\ncount = 800\nregion = { kind = \"box\", min = [0, 0, 0], max = [1, 0.6, 1] }\nradius = { kind = \"lognormal\", mean = 0.04, sigma = 0.3 }\n\
+         [[source]]\nrate = 40\nstart_s = 0.2\nregion = { kind = \"sphere\", center = [0.5, 0.2, 0.5], radius = 0.2 }\nradius = { kind = \"uniform\", min = 0.02, max = 0.05 }\n\
+         [[object]]\nname = \"floor\"\nkind = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 1, 0]";
+    let mut a = sim(scene, &[]);
+    let mut all = vec![];
+    while !a.is_done() {
+        all.push(a.next_frame().unwrap());
+    }
+    let mut b = sim(scene, &[]);
+    for _ in 0..7 {
+        b.next_frame().unwrap();
+    }
+    let json = serde_json::to_string(&b.snapshot()).unwrap();
+    drop(b);
+    let snap: foam_dynamics::Snapshot = serde_json::from_str(&json).unwrap();
+    let parsed = Scene::parse(
+        &format!("format = \"foam.scene/1\"\n{scene}\n"),
+        "test.toml",
+        None,
+    )
+    .unwrap();
+    let mut c = Simulation::restore(&parsed, BTreeMap::new(), snap).unwrap();
+    for want in &all[7..] {
+        let got = c.next_frame().unwrap();
+        assert!(got == *want, "frame {} differs after restore", want.frame);
+    }
+    assert_eq!(c.stats(), a.stats());
+}

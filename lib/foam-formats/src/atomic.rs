@@ -6,6 +6,57 @@ use crate::FormatError;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// Temporary files being written by this process, so a signal handler can remove them
+/// before the process exits ([`remove_pending_temps`]).
+static PENDING: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+fn register(p: &Path) {
+    if let Ok(mut v) = PENDING.lock() {
+        v.push(p.to_path_buf());
+    }
+}
+
+fn unregister(p: &Path) {
+    if let Ok(mut v) = PENDING.lock() {
+        v.retain(|q| q != p);
+    }
+}
+
+/// Removes every temporary file this process is still writing (for signal handlers:
+/// the process is about to exit, and no final-named file is touched).
+pub fn remove_pending_temps() {
+    if let Ok(v) = PENDING.lock() {
+        for p in v.iter() {
+            let _ = std::fs::remove_file(p);
+        }
+    }
+}
+
+/// Removes temporary files in `dir` left by processes that no longer run (a stage killed
+/// with SIGKILL leaves its temp file; it never has a final name). Linux: checks /proc.
+pub fn remove_stale_temps(dir: &Path) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(pid) = name
+            .strip_prefix('.')
+            .and_then(|n| n.rsplit_once(".tmp-"))
+            .map(|(_, pid)| pid.to_string())
+        else {
+            continue;
+        };
+        if pid.parse::<u32>().is_ok()
+            && Path::new("/proc/self").exists()
+            && !Path::new("/proc").join(&pid).exists()
+        {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+}
 
 pub struct AtomicFile {
     final_path: PathBuf,
@@ -33,6 +84,7 @@ impl AtomicFile {
         let temp_path = temp_path_for(path);
         let file = File::create(&temp_path)
             .map_err(|e| FormatError::io("cannot create output file", path, e))?;
+        register(&temp_path);
         Ok(AtomicFile {
             final_path: path.to_path_buf(),
             temp_path,
@@ -67,6 +119,7 @@ impl AtomicFile {
         drop(file);
         std::fs::rename(&self.temp_path, dest)
             .map_err(|e| FormatError::io("cannot rename output file into place", dest, e))?;
+        unregister(&self.temp_path);
         if let Some(dir) = dest.parent() {
             let dir = if dir.as_os_str().is_empty() {
                 Path::new(".")
@@ -101,6 +154,7 @@ impl Drop for AtomicFile {
         if self.writer.take().is_some() {
             let _ = std::fs::remove_file(&self.temp_path);
         }
+        unregister(&self.temp_path);
     }
 }
 

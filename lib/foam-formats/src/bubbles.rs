@@ -214,24 +214,29 @@ impl BubblesReader {
         }
     }
 
-    /// Reads one frame.
+    /// The first frame the file holds (0 for a whole run; checkpoint segments start later).
+    pub fn first_frame(&self) -> u32 {
+        self.meta.frames.first().map_or(0, |f| f.frame)
+    }
+
+    /// Reads one frame (by frame number).
     pub fn read_frame(&self, frame: u32) -> Result<BubbleFrame, FormatError> {
-        let info = self
-            .meta
-            .frames
-            .get(frame as usize)
+        let first = self.first_frame();
+        let info = frame
+            .checked_sub(first)
+            .and_then(|k| self.meta.frames.get(k as usize))
             .filter(|f| f.frame == frame)
             .ok_or_else(|| {
                 FormatError::invalid(
                     &self.path,
                     format!(
-                        "has no frame {frame} (frames 0..{})",
-                        self.meta.frames.len()
+                        "has no frame {frame} (frames {first}..{})",
+                        first as usize + self.meta.frames.len()
                     ),
                 )
             })?;
         let f = match &self.inner {
-            Inner::Parquet(r) => r.read_frame(&self.path, &self.meta, info)?,
+            Inner::Parquet(r) => r.read_frame(&self.path, (frame - first) as usize, info)?,
             Inner::Mcap(r) => r.read_frame(&self.path, info)?,
         };
         if f.len() as u64 != info.rows {

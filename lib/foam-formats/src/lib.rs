@@ -57,6 +57,22 @@ impl FormatError {
     }
 }
 
+/// An error and all its causes, `: `-separated (so an OS error such as "No space left
+/// on device" is never hidden behind a library's summary).
+pub fn chain(e: &dyn std::error::Error) -> String {
+    let mut s = e.to_string();
+    let mut cur = e.source();
+    while let Some(c) = cur {
+        let t = c.to_string();
+        if !s.contains(&t) {
+            s.push_str(": ");
+            s.push_str(&t);
+        }
+        cur = c.source();
+    }
+    s
+}
+
 /// Checks a schema id found in a file against the one this build reads: the same id is
 /// fine; the same family with another major version is [`FormatError::UnsupportedVersion`];
 /// anything else is not a file of this kind.

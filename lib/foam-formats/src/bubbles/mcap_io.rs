@@ -16,7 +16,7 @@ pub const BUBBLES_TOPIC: &str = "/bubbles";
 pub const SCENE_TOPIC: &str = "/foam/scene";
 
 fn mcap_err(path: &Path, e: mcap::McapError) -> FormatError {
-    FormatError::invalid(path, format!("MCAP write failed ({e})"))
+    FormatError::invalid(path, format!("MCAP write failed ({})", crate::chain(&e)))
 }
 
 /// Simulation time to MCAP nanoseconds.

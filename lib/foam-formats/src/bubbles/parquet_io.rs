@@ -62,7 +62,7 @@ pub struct ParquetFrameWriter {
 }
 
 fn pq_err(path: &Path, e: parquet::errors::ParquetError) -> FormatError {
-    FormatError::invalid(path, format!("Parquet write failed ({e})"))
+    FormatError::invalid(path, format!("Parquet write failed ({})", crate::chain(&e)))
 }
 
 impl ParquetFrameWriter {
@@ -226,8 +226,9 @@ impl Reader {
         }
         let mut row_group = Vec::with_capacity(meta.frames.len());
         let mut next = 0usize;
+        let first = meta.frames.first().map_or(0, |f| f.frame as usize);
         for (k, f) in meta.frames.iter().enumerate() {
-            if f.frame as usize != k {
+            if f.frame as usize != first + k {
                 return Err(FormatError::invalid(
                     path,
                     format!("frame index out of order at entry {k}"),
@@ -266,10 +267,11 @@ impl Reader {
         ))
     }
 
+    /// Reads the frame at position `index` of the frame index.
     pub fn read_frame(
         &self,
         path: &Path,
-        _meta: &BubblesMeta,
+        index: usize,
         info: &FrameInfo,
     ) -> Result<BubbleFrame, FormatError> {
         let empty = BubbleFrame {
@@ -277,7 +279,7 @@ impl Reader {
             time_s: info.time_s,
             ..Default::default()
         };
-        let Some(rg) = self.row_group[info.frame as usize] else {
+        let Some(rg) = self.row_group[index] else {
             return Ok(empty);
         };
         let bad = |e: String| FormatError::invalid(path, format!("frame {}: {e}", info.frame));
