@@ -39,12 +39,14 @@ impl Frustum {
     /// The frustum of `camera` for an image of `width × height` pixels. The camera must be
     /// valid (`foam_scene::View` checks: a direction, and `up` not parallel to it).
     pub fn new(camera: &Camera, width: u32, height: u32) -> Frustum {
-        let eye = camera.position;
-        let forward = (camera.look_at - eye).normalize();
-        let right = forward.cross(&camera.up).normalize();
-        let up = right.cross(&forward);
-        let tan_half_y = (camera.fov_y_deg.to_radians() * 0.5).tan();
-        let tan_half_x = tan_half_y * width as f64 / height as f64;
+        let foam_scene::CameraFrame {
+            eye,
+            forward,
+            right,
+            up,
+            tan_half_x,
+            tan_half_y,
+        } = camera.frame(width, height);
         let side = |n: Vec3| Plane {
             point: eye,
             normal: n.normalize(),

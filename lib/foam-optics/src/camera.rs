@@ -20,17 +20,14 @@ impl PinholeCamera {
     /// The camera of `view`: looking from `position` to `look_at`, `up` projected to be
     /// perpendicular, `fov_y_deg` across the image height, square pixels.
     pub fn new(view: &View) -> Self {
-        let c = &view.camera;
-        let forward = (c.look_at - c.position).normalize();
-        let right = forward.cross(&c.up).normalize();
-        let up = right.cross(&forward);
-        let half_h = (c.fov_y_deg.to_radians() * 0.5).tan();
-        let half_w = half_h * view.width as f64 / view.height as f64;
+        let f = view.camera.frame(view.width, view.height);
+        let (forward, right, up) = (f.forward, f.right, f.up);
+        let (half_w, half_h) = (f.tan_half_x, f.tan_half_y);
         let right_per_px = right * (2.0 * half_w / view.width as f64);
         let down_per_px = -up * (2.0 * half_h / view.height as f64);
         let corner = forward - right * half_w + up * half_h;
         PinholeCamera {
-            origin: c.position,
+            origin: f.eye,
             forward,
             right_per_px,
             down_per_px,

@@ -30,6 +30,42 @@ pub struct Camera {
     pub fov_y_deg: f64,
 }
 
+/// The camera's orthonormal frame and the half extents of the image at unit distance:
+/// the one camera convention that culling (foam-geom) and rendering (foam-render) share,
+/// so what the renderer can see is exactly what culling keeps.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraFrame {
+    pub eye: Vec3,
+    /// Unit vector to `look_at`.
+    pub forward: Vec3,
+    /// Unit vectors of the image's x (right) and y (up) axes.
+    pub right: Vec3,
+    pub up: Vec3,
+    /// `tan` of half the horizontal and vertical field of view.
+    pub tan_half_x: f64,
+    pub tan_half_y: f64,
+}
+
+impl Camera {
+    /// The frame for an image of `width × height` pixels (square pixels). The camera must
+    /// be valid, as [`View::parse`] ensures: a direction, and `up` not parallel to it.
+    pub fn frame(&self, width: u32, height: u32) -> CameraFrame {
+        let forward = (self.look_at - self.position).normalize();
+        let right = forward.cross(&self.up).normalize();
+        let up = right.cross(&forward);
+        let tan_half_y = (self.fov_y_deg.to_radians() * 0.5).tan();
+        let tan_half_x = tan_half_y * width as f64 / height as f64;
+        CameraFrame {
+            eye: self.position,
+            forward,
+            right,
+            up,
+            tan_half_x,
+            tan_half_y,
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Light {
     Point {
