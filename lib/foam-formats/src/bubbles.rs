@@ -175,18 +175,23 @@ enum Inner {
 }
 
 impl BubblesReader {
-    /// Opens a file of either encoding; reads only its metadata.
+    /// Opens a file of either encoding; reads only its metadata. A damaged file is an
+    /// error naming it, never a panic (the decoders run under [`crate::guard::catch`]).
     pub fn open(path: &Path) -> Result<BubblesReader, FormatError> {
-        let (meta, inner) = match sniff(path)? {
-            Encoding::Parquet => {
-                let (m, r) = parquet_io::Reader::open(path)?;
-                (m, Inner::Parquet(r))
-            }
-            Encoding::Mcap => {
-                let (m, r) = mcap_io::Reader::open(path)?;
-                (m, Inner::Mcap(Box::new(r)))
-            }
-        };
+        let encoding = sniff(path)?;
+        let (meta, inner) =
+            crate::guard::catch(path, "not a readable foam.bubbles/1 file", || {
+                Ok(match encoding {
+                    Encoding::Parquet => {
+                        let (m, r) = parquet_io::Reader::open(path)?;
+                        (m, Inner::Parquet(r))
+                    }
+                    Encoding::Mcap => {
+                        let (m, r) = mcap_io::Reader::open(path)?;
+                        (m, Inner::Mcap(Box::new(r)))
+                    }
+                })
+            })?;
         Ok(BubblesReader {
             path: path.to_path_buf(),
             meta,
@@ -235,10 +240,15 @@ impl BubblesReader {
                     ),
                 )
             })?;
-        let f = match &self.inner {
-            Inner::Parquet(r) => r.read_frame(&self.path, (frame - first) as usize, info)?,
-            Inner::Mcap(r) => r.read_frame(&self.path, info)?,
-        };
+        let f =
+            crate::guard::catch(
+                &self.path,
+                &format!("frame {frame}: cannot decode"),
+                || match &self.inner {
+                    Inner::Parquet(r) => r.read_frame(&self.path, (frame - first) as usize, info),
+                    Inner::Mcap(r) => r.read_frame(&self.path, info),
+                },
+            )?;
         if f.len() as u64 != info.rows {
             return Err(FormatError::invalid(
                 &self.path,

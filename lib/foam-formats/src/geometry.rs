@@ -340,20 +340,17 @@ fn encode(
 }
 
 /// Runs a Parquet decoding step, turning a panic inside the decoder (parquet-rs panics on
-/// some malformed inputs) into an error. The checksum catches damage to the data before
+/// some malformed inputs) into an error ([`crate::guard::catch`], which also keeps the
+/// caught panic from being printed). The checksum catches damage to the data before
 /// decoding; this is the backstop for damage to the footer.
 fn guarded<T>(
     path: &Path,
     step: &str,
     f: impl FnOnce() -> Result<T, String>,
 ) -> Result<T, FormatError> {
-    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)) {
-        Ok(r) => r.map_err(|e| FormatError::invalid(path, format!("{step} ({e})"))),
-        Err(_) => Err(FormatError::invalid(
-            path,
-            format!("{step} (the Parquet decoder failed on malformed data)"),
-        )),
-    }
+    crate::guard::catch(path, step, || {
+        f().map_err(|e| FormatError::invalid(path, format!("{step} ({e})")))
+    })
 }
 
 /// Reads a `foam.geometry/1` file. Refuses, naming the file: another major version
@@ -880,7 +877,7 @@ mod tests {
         // Any flipped bit: refused, or (only past the checksummed data, in parts of the
         // footer the reader does not use: statistics, the embedded Arrow schema) read back
         // unchanged; never different data. (parquet-rs panics on some damaged footers: the
-        // reader turns that into an error, the panic hook still prints it.)
+        // reader turns that into an error, and the panic is not printed.)
         let data_bytes = {
             let b = ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(bytes.clone()))
                 .unwrap();

@@ -94,7 +94,11 @@ mod tests {
             "{msg}"
         );
         assert_eq!(e.exit_code(), 1);
-        assert_eq!(DEPTH.with(Cell::get), 0, "the quiet section ends after a panic");
+        assert_eq!(
+            DEPTH.with(Cell::get),
+            0,
+            "the quiet section ends after a panic"
+        );
         // Errors and values pass through unchanged.
         assert_eq!(catch(p, "x", || Ok(7)).unwrap(), 7);
         let e = catch::<()>(p, "x", || Err(FormatError::invalid(p, "plain"))).unwrap_err();

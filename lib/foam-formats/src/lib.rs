@@ -8,6 +8,7 @@
 pub mod atomic;
 pub mod bubbles;
 pub mod geometry;
+mod guard;
 pub mod meta;
 
 use std::path::{Path, PathBuf};

@@ -8,7 +8,6 @@ use super::{BubblesMeta, FrameInfo};
 use crate::{AtomicFile, FormatError};
 use foam_core::{BubbleFrame, GeomObject, Shape, Vec3};
 use prost::Message;
-use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -272,11 +271,114 @@ fn scene_update(f: &BubbleFrame, objects: &[GeomObject]) -> SceneUpdate {
 }
 
 /// Reads frames from a mapped MCAP file through its summary's chunk index.
+///
+/// A damaged file must not make the reader trust a size it reads: before the summary is
+/// parsed its CRC (in the footer) is checked, so chunk indexes are what the writer wrote;
+/// the `foam` metadata record is parsed here with every length checked against the bytes
+/// that are there; and chunks are decoded by mcap's indexed reader with a record length
+/// limit ([`Reader::chunk_limit`]), so no chunk or record size can ask for more memory than
+/// that.
 pub struct Reader {
     map: memmap2::Mmap,
     summary: mcap::Summary,
+    /// The largest chunk (compressed or not) and record the reader decodes.
+    chunk_limit: usize,
     /// Bytes of the file decoded so far: the summary section and the chunks streamed.
     pub bytes_read: std::sync::atomic::AtomicU64,
+}
+
+const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+/// A footer record: opcode, length, summary_start, summary_offset_start, summary_crc.
+const FOOTER_RECORD: usize = 1 + 8 + 20;
+
+fn le_u64(b: &[u8], at: usize) -> Option<u64> {
+    Some(u64::from_le_bytes(
+        b.get(at..at.checked_add(8)?)?.try_into().ok()?,
+    ))
+}
+
+fn le_u32(b: &[u8], at: usize) -> Option<u32> {
+    Some(u32::from_le_bytes(
+        b.get(at..at.checked_add(4)?)?.try_into().ok()?,
+    ))
+}
+
+/// Checks the end magic and the footer; returns where the summary starts after checking
+/// the summary section against the footer's CRC (when the writer computed one; ours does).
+fn check_footer(map: &[u8]) -> Result<u64, String> {
+    let n = map.len();
+    if n < 2 * MAGIC.len() + FOOTER_RECORD || !map.starts_with(MAGIC) || !map.ends_with(MAGIC) {
+        return Err("MCAP file without its closing magic: truncated or unfinished".into());
+    }
+    let at = n - MAGIC.len() - FOOTER_RECORD;
+    if map[at] != 0x02 || le_u64(map, at + 1) != Some(20) {
+        return Err("MCAP file without a footer record: truncated or damaged".into());
+    }
+    let summary_start = le_u64(map, at + 9).unwrap_or(0);
+    let crc = le_u32(map, at + 25).unwrap_or(0);
+    if summary_start == 0 {
+        return Err("MCAP file without a summary section (truncated or unfinished)".into());
+    }
+    if summary_start < MAGIC.len() as u64 || summary_start > at as u64 {
+        return Err(format!(
+            "the MCAP footer puts the summary at byte {summary_start}, outside the file: damaged"
+        ));
+    }
+    if crc != 0 {
+        let covered = &map[summary_start as usize..n - MAGIC.len() - 4];
+        if crc32fast::hash(covered) != crc {
+            return Err(
+                "the MCAP summary section does not match its CRC: the file is damaged".into(),
+            );
+        }
+    }
+    Ok(summary_start)
+}
+
+/// A length-prefixed string at `*at` inside `b`, moving `*at` past it.
+fn mcap_string<'a>(b: &'a [u8], at: &mut usize) -> Option<&'a str> {
+    let len = le_u32(b, *at)? as usize;
+    let start = at.checked_add(4)?;
+    let s = b.get(start..start.checked_add(len)?)?;
+    *at = start + len;
+    std::str::from_utf8(s).ok()
+}
+
+/// The `name` metadata record at `offset`, as `(key, value)` pairs; every length is checked
+/// against the record and the file before anything is read or allocated.
+fn metadata_record(
+    map: &[u8],
+    offset: u64,
+    name: &str,
+) -> Result<BTreeMap<String, String>, String> {
+    let damaged = || format!("the `{name}` metadata record is damaged");
+    let at = usize::try_from(offset).map_err(|_| damaged())?;
+    if map.get(at) != Some(&0x0C) {
+        return Err(damaged());
+    }
+    let len = le_u64(map, at + 1).ok_or_else(damaged)?;
+    let body_start = at + 9;
+    let body = usize::try_from(len)
+        .ok()
+        .and_then(|l| map.get(body_start..body_start.checked_add(l)?))
+        .ok_or_else(damaged)?;
+    let mut p = 0;
+    if mcap_string(body, &mut p) != Some(name) {
+        return Err(damaged());
+    }
+    let map_len = le_u32(body, p).ok_or_else(damaged)? as usize;
+    p += 4;
+    let entries = body
+        .get(p..p.checked_add(map_len).ok_or_else(damaged)?)
+        .ok_or_else(damaged)?;
+    let mut out = BTreeMap::new();
+    let mut q = 0;
+    while q < entries.len() {
+        let k = mcap_string(entries, &mut q).ok_or_else(damaged)?;
+        let v = mcap_string(entries, &mut q).ok_or_else(damaged)?;
+        out.insert(k.to_string(), v.to_string());
+    }
+    Ok(out)
 }
 
 impl Reader {
@@ -284,10 +386,12 @@ impl Reader {
         let file =
             std::fs::File::open(path).map_err(|e| FormatError::io("cannot open", path, e))?;
         // SAFETY: the file is only read; a concurrent writer would at worst give a decode
-        // error, which is reported.
+        // error, which is reported. (Truncating a file while it is mapped is the one thing
+        // that can still end the process: SIGBUS. The stages never do that to their inputs.)
         let map = unsafe { memmap2::Mmap::map(&file) }
             .map_err(|e| FormatError::io("cannot map", path, e))?;
         let bad = |what: String| FormatError::invalid(path, what);
+        let summary_start = check_footer(&map).map_err(bad)?;
         let summary = mcap::Summary::read(&map)
             .map_err(|e| bad(format!("not a readable MCAP file ({e})")))?
             .ok_or_else(|| {
@@ -303,10 +407,8 @@ impl Reader {
                         .into(),
                 )
             })?;
-        let md = mcap::read::metadata(&map, idx)
-            .map_err(|e| bad(format!("cannot read the `foam` metadata record ({e})")))?;
+        let md = metadata_record(&map, idx.offset, "foam").map_err(bad)?;
         let json = md
-            .metadata
             .get("json")
             .ok_or_else(|| bad("the `foam` metadata record has no `json` entry".into()))?;
         let meta = BubblesMeta::from_json(path, json)?;
@@ -315,41 +417,79 @@ impl Reader {
                 "MCAP file without the {BUBBLES_TOPIC} channel"
             )));
         }
-        let footer = mcap::read::footer(&map)
-            .map_err(|e| bad(format!("cannot read the MCAP footer ({e})")))?;
-        let summary_bytes = (map.len() as u64).saturating_sub(footer.summary_start);
+        let chunk_limit = Reader::chunk_limit(map.len());
+        for c in &summary.chunk_indexes {
+            let fits = c
+                .chunk_start_offset
+                .checked_add(c.chunk_length)
+                .is_some_and(|end| end <= summary_start)
+                && c.compressed_size <= c.chunk_length;
+            if !fits {
+                return Err(bad(format!(
+                    "an MCAP chunk index points outside the data section (chunk at {}, {} bytes)",
+                    c.chunk_start_offset, c.chunk_length
+                )));
+            }
+            if c.uncompressed_size > chunk_limit as u64 {
+                return Err(bad(format!(
+                    "an MCAP chunk claims {} bytes uncompressed, more than a reader accepts for a file of {} bytes",
+                    c.uncompressed_size,
+                    map.len()
+                )));
+            }
+        }
+        let summary_bytes = (map.len() as u64).saturating_sub(summary_start);
         Ok((
             meta,
             Reader {
                 map,
                 summary,
+                chunk_limit,
                 bytes_read: summary_bytes.into(),
             },
         ))
     }
 
+    /// The largest chunk a file of `file_len` bytes may hold uncompressed: 64 times its
+    /// size, at least 64 MiB. Frames are doubles that zstd compresses about 2:1, so a real
+    /// file stays far below; a damaged or crafted size above it is refused, not allocated.
+    pub fn chunk_limit(file_len: usize) -> usize {
+        file_len.saturating_mul(64).max(64 << 20)
+    }
+
     pub fn read_frame(&self, path: &Path, info: &FrameInfo) -> Result<BubbleFrame, FormatError> {
+        use mcap::sans_io::{IndexedReadEvent, IndexedReader, IndexedReaderOptions};
+        use std::sync::atomic::Ordering::Relaxed;
         let t = log_time_ns(info.time_s);
         let bad =
             |what: String| FormatError::invalid(path, format!("frame {}: {what}", info.frame));
-        for chunk in self
-            .summary
-            .chunk_indexes
-            .iter()
-            .filter(|c| c.message_start_time <= t && t <= c.message_end_time)
-        {
-            let messages = self
-                .summary
-                .stream_chunk(&self.map, chunk)
-                .map_err(|e| bad(format!("cannot read chunk ({e})")))?;
-            for m in messages {
-                let m = m.map_err(|e| bad(format!("cannot read message ({e})")))?;
-                if m.channel.topic != BUBBLES_TOPIC || m.sequence != info.frame {
-                    continue;
+        let options = IndexedReaderOptions::new()
+            .include_topics([BUBBLES_TOPIC])
+            .starting_at(t)
+            .ending_at(t)
+            .with_record_length_limit(self.chunk_limit);
+        let mut reader = IndexedReader::new_with_options(&self.summary, options)
+            .map_err(|e| bad(format!("cannot index the chunks ({e})")))?;
+        while let Some(event) = reader.next_event() {
+            match event.map_err(|e| bad(format!("cannot read chunk ({e})")))? {
+                IndexedReadEvent::ReadChunkRequest { offset, length } => {
+                    let data = usize::try_from(offset)
+                        .ok()
+                        .and_then(|o| self.map.get(o..o.checked_add(length)?))
+                        .ok_or_else(|| bad("a chunk lies outside the file".into()))?;
+                    self.bytes_read.fetch_add(length as u64, Relaxed);
+                    reader
+                        .insert_chunk_record_data(offset, data)
+                        .map_err(|e| bad(format!("cannot read chunk ({e})")))?;
                 }
-                let msg = BubbleFrameMsg::decode(Cow::as_ref(&m.data))
-                    .map_err(|e| bad(format!("cannot decode foam.BubbleFrame ({e})")))?;
-                return from_msg(msg).map_err(bad);
+                IndexedReadEvent::Message { header, data } => {
+                    if header.sequence != info.frame {
+                        continue;
+                    }
+                    let msg = BubbleFrameMsg::decode(data)
+                        .map_err(|e| bad(format!("cannot decode foam.BubbleFrame ({e})")))?;
+                    return from_msg(msg).map_err(bad);
+                }
             }
         }
         Err(bad("no /bubbles message for it".into()))

@@ -74,13 +74,23 @@ fn numbers(b: &RecordBatch, name: &str) -> Result<Option<Vec<f64>>, String> {
 
 /// Reads a seed table. With a `frame` column, takes the rows of `frame` (default: the
 /// largest frame present); without one, `frame` must be `None`.
+///
+/// A damaged file is an error naming it, never a panic (parquet-rs panics on some damaged
+/// footers and pages: the decoding runs under [`crate::guard::catch`]).
 pub fn read_seed_table(path: &Path, frame: Option<u64>) -> Result<SeedTable, FormatError> {
-    let bad = |what: String| FormatError::invalid(path, what);
     if path.is_dir() {
-        return Err(bad(
-            "is a directory, expected a Parquet table of bubbles".into()
+        return Err(FormatError::invalid(
+            path,
+            "is a directory, expected a Parquet table of bubbles",
         ));
     }
+    crate::guard::catch(path, "not a readable Parquet table", || {
+        read_seed_unguarded(path, frame)
+    })
+}
+
+fn read_seed_unguarded(path: &Path, frame: Option<u64>) -> Result<SeedTable, FormatError> {
+    let bad = |what: String| FormatError::invalid(path, what);
     let file = std::fs::File::open(path)
         .map_err(|e| FormatError::io("cannot open the source file", path, e))?;
     let b = ParquetRecordBatchReaderBuilder::try_new(file)
