@@ -51,6 +51,8 @@ demo: build
 ## Benchmark tables (see BENCHMARKS.md).
 bench: build
 	$(CARGO) run --release -p foam-dynamics --example bench_table
+	$(CARGO) run --release -p foam-optics --example bench_table
+	pipelines/paper-table.sh
 
 clean:
 	rm -rf out
