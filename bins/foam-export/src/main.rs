@@ -1,6 +1,6 @@
 //! `foam-export`: frames of a `foam.bubbles/1` file as binary PLY point clouds.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use clap::Parser;
 use foam_core::BubbleFrame;
 use foam_formats::bubbles::{resolve_sim_path, BubblesReader};
@@ -71,21 +71,13 @@ pub fn ply(frame: &BubbleFrame, source: &str) -> Result<Vec<u8>> {
 fn run(args: &Args) -> Result<()> {
     let path = resolve_sim_path(&args.sim)?;
     let reader = BubblesReader::open(&path)?;
-    let (first, last, folder) = match (&args.frame, &args.frames) {
-        (Some(f), _) => (*f, *f, false),
-        (None, Some(r)) => {
-            let (a, b) = foam_cli::parse_frame_range(r)?;
-            (a, b, true)
-        }
-        (None, None) => bail!("give --frame N or --frames A..B"),
-    };
-    if last >= reader.frame_count() {
-        bail!(
-            "{} holds {} frames, not frame {last}",
-            path.display(),
-            reader.frame_count()
-        );
-    }
+    let sel = foam_cli::FrameSelection::resolve(
+        args.frame,
+        args.frames.as_deref(),
+        reader.frame_count(),
+        &path,
+    )?;
+    let (first, last, folder) = (sel.first, sel.last, sel.folder);
     if folder {
         std::fs::create_dir_all(&args.out)
             .with_context(|| format!("cannot create {}", args.out.display()))?;

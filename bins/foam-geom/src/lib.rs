@@ -1,6 +1,6 @@
 //! `foam-geom`: one or more frames of a `foam.bubbles/1` file → `foam.geometry/1` files.
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use clap::Parser;
 use foam_formats::bubbles::{resolve_sim_path, BubblesReader, SCHEMA as SIM_SCHEMA};
 use foam_formats::geometry::{write_geometry, GeometryMeta};
@@ -67,22 +67,13 @@ pub fn run(args: &Args) -> Result<()> {
     )?;
     let view_text = foam_scene::read_text(&args.view)?;
     let view = View::from_file(&args.view)?;
-    let count = reader.frame_count();
-    let (first, last, folder) = match (&args.frame, &args.frames) {
-        (Some(f), _) => (*f, *f, false),
-        (None, Some(r)) => {
-            let (a, b) = foam_cli::parse_frame_range(r)?;
-            (a, b, true)
-        }
-        (None, None) => bail!("give --frame N or --frames A..B"),
-    };
-    if last >= count {
-        bail!(
-            "{} holds frames 0..={} ({count} frames), not frame {last}",
-            sim_path.display(),
-            count.saturating_sub(1)
-        );
-    }
+    let sel = foam_cli::FrameSelection::resolve(
+        args.frame,
+        args.frames.as_deref(),
+        reader.frame_count(),
+        &sim_path,
+    )?;
+    let (first, last, folder) = (sel.first, sel.last, sel.folder);
     if folder {
         std::fs::create_dir_all(&args.out)
             .with_context(|| format!("cannot create the output folder {}", args.out.display()))?;

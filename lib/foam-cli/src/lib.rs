@@ -113,6 +113,55 @@ pub fn parse_frame_range(s: &str) -> anyhow::Result<(u32, u32)> {
     Ok((a, b))
 }
 
+/// The frames a `--frame N` / `--frames A..B` pair of options asks for, checked against
+/// the `count` frames of `file`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FrameSelection {
+    pub first: u32,
+    pub last: u32,
+    /// True for `--frames`: the output is a folder of numbered files.
+    pub folder: bool,
+}
+
+impl FrameSelection {
+    pub fn resolve(
+        frame: Option<u32>,
+        frames: Option<&str>,
+        count: u32,
+        file: &std::path::Path,
+    ) -> anyhow::Result<FrameSelection> {
+        let sel = match (frame, frames) {
+            (Some(f), _) => FrameSelection {
+                first: f,
+                last: f,
+                folder: false,
+            },
+            (None, Some(r)) => {
+                let (first, last) = parse_frame_range(r)?;
+                FrameSelection {
+                    first,
+                    last,
+                    folder: true,
+                }
+            }
+            (None, None) => anyhow::bail!("give --frame N or --frames A..B"),
+        };
+        if sel.last >= count {
+            anyhow::bail!(
+                "{} holds frames 0..={} ({count} frames), not frame {}",
+                file.display(),
+                count.saturating_sub(1),
+                sel.last
+            );
+        }
+        Ok(sel)
+    }
+
+    pub fn frames(&self) -> std::ops::RangeInclusive<u32> {
+        self.first..=self.last
+    }
+}
+
 /// `NNNN.ext`: the frame number in four digits (more when needed), for Make and globs.
 pub fn frame_file_name(frame: u32, ext: &str) -> String {
     format!("{frame:04}.{ext}")

@@ -79,16 +79,29 @@ pub fn ray_clipped_sphere(
     planes: &[Plane],
 ) -> Option<(SurfaceHit, SurfaceHit)> {
     let (t0, t1) = ray_sphere(ray, center, radius)?;
-    let mut entry = SurfaceHit {
+    let entry = SurfaceHit {
         t: t0,
         normal: (ray.at(t0) - center) / radius,
         plane: None,
     };
-    let mut exit = SurfaceHit {
+    let exit = SurfaceHit {
         t: t1,
         normal: (ray.at(t1) - center) / radius,
         plane: None,
     };
+    clip_to_half_spaces(ray, planes, entry, exit)
+}
+
+/// Narrows the interval `entry..exit` of a ray's line to the intersection of half-spaces
+/// (each plane keeps the side its normal points to): the one clipping rule of bubbles
+/// (flattening cuts) and convex objects. A bound set by plane `k` gets that plane's
+/// outward normal (`-normal`) and `plane: Some(k)`. `None` when nothing is left.
+pub fn clip_to_half_spaces(
+    ray: &Ray,
+    planes: &[Plane],
+    mut entry: SurfaceHit,
+    mut exit: SurfaceHit,
+) -> Option<(SurfaceHit, SurfaceHit)> {
     for (k, pl) in planes.iter().enumerate() {
         // Inside the kept half-space: (x - point)·n >= 0.
         let denom = ray.dir.dot(&pl.normal);

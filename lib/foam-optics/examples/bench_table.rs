@@ -11,9 +11,15 @@ use foam_scene::Shader;
 use std::time::Instant;
 
 fn main() {
-    let shader = Shader::parse("format = \"foam.shader/1\"\n", "bench-shader.toml").expect("valid shader");
-    println!("foam-optics render benchmark, {} threads, 800x630", rayon::current_num_threads());
-    println!("| bubbles | samples/px | s/frame | camera rays/s | sphere events/ray | sphere events/s |");
+    let shader =
+        Shader::parse("format = \"foam.shader/1\"\n", "bench-shader.toml").expect("valid shader");
+    println!(
+        "foam-optics render benchmark, {} threads, 800x630",
+        rayon::current_num_threads()
+    );
+    println!(
+        "| bubbles | samples/px | s/frame | camera rays/s | sphere events/ray | sphere events/s |"
+    );
     println!("|---:|---:|---:|---:|---:|---:|");
     for bubbles in [700usize, 3_000, 30_000] {
         let geom = jammed_foam(bubbles, 7);

@@ -90,31 +90,18 @@ pub fn intersect_shape(shape: &Shape, ray: &Ray, t_min: f64, t_max: f64) -> Opti
         }
         Shape::Convex { planes } => {
             // The line's interval inside the intersection of the half-spaces.
-            let (mut t_in, mut t_out) = (f64::NEG_INFINITY, f64::INFINITY);
-            let (mut n_in, mut n_out) = (Vec3::zeros(), Vec3::zeros());
-            for pl in planes {
-                let denom = ray.dir.dot(&pl.normal);
-                let dist = (ray.origin - pl.point).dot(&pl.normal);
-                if denom == 0.0 {
-                    if dist < 0.0 {
-                        return None;
-                    }
-                    continue;
-                }
-                let t = -dist / denom;
-                if denom > 0.0 {
-                    if t > t_in {
-                        t_in = t;
-                        n_in = pl.normal;
-                    }
-                } else if t < t_out {
-                    t_out = t;
-                    n_out = pl.normal;
-                }
-            }
-            if t_in > t_out {
-                return None;
-            }
+            let open = |t| foam_core::SurfaceHit {
+                t,
+                normal: Vec3::zeros(),
+                plane: None,
+            };
+            let (a, b) = foam_core::clip_to_half_spaces(
+                ray,
+                planes,
+                open(f64::NEG_INFINITY),
+                open(f64::INFINITY),
+            )?;
+            let (t_in, n_in, t_out, n_out) = (a.t, -a.normal, b.t, -b.normal);
             if t_in.is_finite() && inside(t_in) {
                 Some((t_in, n_in))
             } else if t_out.is_finite() && inside(t_out) {
