@@ -1,5 +1,5 @@
 //! Prints the render benchmark table of BENCHMARKS.md:
-//! `cargo run --release -p foam-optics --example bench_table`.
+//! `cargo run --release -p foam-optics --example render_table`.
 //!
 //! The synthetic jammed foam (`foam_optics::synthetic`) of 700, 3 000 and 30 000 bubbles,
 //! 800×630, at 1 and 4 samples per pixel, fully shaded with the default kueck2002 shader;
