@@ -259,8 +259,38 @@ impl BubblesReader {
                 ),
             ));
         }
+        check_frame(&f).map_err(|e| {
+            FormatError::invalid(
+                &self.path,
+                format!("frame {frame} is damaged or not foam.bubbles/1: {e}"),
+            )
+        })?;
         Ok(f)
     }
+}
+
+/// What every frame of `foam.bubbles/1` is (schemas/foam.bubbles.md): rows sorted by
+/// strictly increasing id, finite centres and velocities, finite radii > 0. A file that
+/// is not is damaged (Parquet pages carry no checksum) and is refused here, naming it,
+/// instead of failing later in a stage that blames its own output.
+fn check_frame(f: &BubbleFrame) -> Result<(), String> {
+    for i in 0..f.len() {
+        if i > 0 && f.id[i] <= f.id[i - 1] {
+            return Err(format!(
+                "ids not strictly increasing at row {i} ({} then {})",
+                f.id[i - 1],
+                f.id[i]
+            ));
+        }
+        let (p, v, r) = (f.pos[i], f.vel[i], f.radius[i]);
+        if !(p.iter().all(|c| c.is_finite()) && v.iter().all(|c| c.is_finite())) {
+            return Err(format!("row {i} (id {}) is not finite", f.id[i]));
+        }
+        if !(r.is_finite() && r > 0.0) {
+            return Err(format!("row {i} (id {}) has radius {r}", f.id[i]));
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]

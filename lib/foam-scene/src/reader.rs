@@ -53,7 +53,22 @@ impl<'s> Doc<'s> {
     pub fn parse(&self) -> Result<Spanned<DeTable<'s>>, InputError> {
         DeTable::parse(self.src).map_err(|e| {
             let msg = e.message().trim().to_string();
-            self.error(e.span(), "", format!("TOML syntax error: {msg}"))
+            // The offending line as written, so the error reads on its own.
+            let text = e
+                .span()
+                .and_then(|s| {
+                    let line = self.line_of(s.start);
+                    self.src.lines().nth(line - 1)
+                })
+                .map(str::trim)
+                .filter(|t| !t.is_empty())
+                .map(|t| {
+                    let short: String = t.chars().take(60).collect();
+                    let cut = if short.len() < t.len() { "..." } else { "" };
+                    format!(" in `{short}{cut}`")
+                })
+                .unwrap_or_default();
+            self.error(e.span(), "", format!("TOML syntax error: {msg}{text}"))
         })
     }
 }
@@ -146,9 +161,21 @@ impl<'d, 's> Table<'d, 's> {
         self.table.iter().any(|(k, _)| k.get_ref() == key)
     }
 
+    /// The value at `key`; when it is missing, the error names the key's full path and
+    /// the line of the table that should hold it (line 1 for the file's top level).
     fn required(&self, key: &str, what: &str) -> Result<Value<'d, 's>, InputError> {
         self.get(key)
-            .ok_or_else(|| self.error(format!("missing required key `{key}` ({what})")))
+            .ok_or_else(|| self.missing(key, &format!("key `{key}` ({what})")))
+    }
+
+    /// A required key or table that is absent: `what` says which (`key `x` (...)`,
+    /// `table [x] (...)`).
+    pub fn missing(&self, key: &str, what: &str) -> InputError {
+        self.doc.error(
+            Some(self.span.clone()),
+            &join(&self.path, key),
+            format!("missing required {what}"),
+        )
     }
 
     /// An optional value read with `f`.

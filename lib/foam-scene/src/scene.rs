@@ -625,6 +625,10 @@ mod tests {
         assert!(e.message.contains("\"plane\""), "{e}");
         let e = err("format = \"foam.scene/1\"\n[time\n");
         assert!(e.message.contains("syntax"), "{e}");
+        // The offending line is quoted.
+        assert!(e.message.ends_with("in `[time`"), "{e}");
         assert_eq!(e.line, Some(2));
+        let e = err("seed = 1\n");
+        assert_eq!((e.line, e.key.as_str()), (Some(1), "format"));
     }
 }

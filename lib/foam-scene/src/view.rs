@@ -100,7 +100,7 @@ impl View {
         check_format(&root, FORMAT)?;
         let cam = root
             .table("camera")?
-            .ok_or_else(|| root.error("missing required table [camera] (position, look_at)"))?;
+            .ok_or_else(|| root.missing("camera", "table [camera] (position, look_at)"))?;
         let u = d::UP;
         let camera = Camera {
             position: cam.req("position", "the camera position [x, y, z]", |v| v.vec3())?,
@@ -233,5 +233,16 @@ mod tests {
         assert!(e.message.contains("no direction"), "{e}");
         let e = View::parse("format = \"foam.view/1\"\n", "v.toml").unwrap_err();
         assert!(e.message.contains("[camera]"), "{e}");
+        assert_eq!((e.key.as_str(), e.line), ("camera", Some(1)));
+        let e = View::parse(
+            "format = \"foam.view/1\"\n\n[camera]\nposition = [0, 0, 1]\n",
+            "v.toml",
+        )
+        .unwrap_err();
+        // A missing key names its full path and the line of its table.
+        assert_eq!(
+            e.to_string(),
+            "v.toml:3: `camera.look_at`: missing required key `look_at` (the point the camera looks at [x, y, z])"
+        );
     }
 }

@@ -1,0 +1,269 @@
+//! Fuzzing the stage-file readers: proptest mutates valid files (bit flips, truncations,
+//! inserted bytes, splices of the file into itself, overwritten integers) and every
+//! reader must return `Ok` or an error that names the file with exit code 1 or 3 (never a
+//! panic, never an allocation over `common::ALLOC_LIMIT`).
+//!
+//! CI runs 512 cases per target (well under a second); `FOAM_FUZZ_CASES=200000` runs a long campaign.
+//! `FOAM_FUZZ_SAVE=DIR` keeps inputs that made a decoder panic (caught by the reader) in
+//! DIR, to add to `tests/corpus/fuzz/` by hand. Every file in `tests/corpus/fuzz/<target>/`
+//! is replayed first.
+
+mod common;
+
+use common::*;
+use proptest::prelude::*;
+use proptest::test_runner::{Config, TestRunner};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+#[global_allocator]
+static ALLOC: Bounded = Bounded;
+
+fn cases() -> u32 {
+    std::env::var("FOAM_FUZZ_CASES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(512)
+}
+
+#[derive(Clone, Debug)]
+enum Mutation {
+    Flip {
+        at: usize,
+        bit: u8,
+    },
+    Truncate {
+        at: usize,
+    },
+    Insert {
+        at: usize,
+        bytes: Vec<u8>,
+    },
+    /// Copy `len` bytes from `from` over `to` (moves real structure around).
+    Splice {
+        from: usize,
+        to: usize,
+        len: usize,
+    },
+    /// Overwrite with an integer that headers like: 0, 1, -1, 2^31, 2^40, u64::MAX.
+    Integer {
+        at: usize,
+        which: u8,
+        width: u8,
+    },
+    Remove {
+        at: usize,
+        len: usize,
+    },
+}
+
+fn mutation() -> impl Strategy<Value = Mutation> {
+    prop_oneof![
+        4 => (any::<usize>(), 0u8..8).prop_map(|(at, bit)| Mutation::Flip { at, bit }),
+        1 => any::<usize>().prop_map(|at| Mutation::Truncate { at }),
+        2 => (any::<usize>(), prop::collection::vec(any::<u8>(), 1..16))
+            .prop_map(|(at, bytes)| Mutation::Insert { at, bytes }),
+        2 => (any::<usize>(), any::<usize>(), 1usize..64)
+            .prop_map(|(from, to, len)| Mutation::Splice { from, to, len }),
+        2 => (any::<usize>(), 0u8..6, 0u8..3)
+            .prop_map(|(at, which, width)| Mutation::Integer { at, which, width }),
+        1 => (any::<usize>(), 1usize..32).prop_map(|(at, len)| Mutation::Remove { at, len }),
+    ]
+}
+
+fn apply(base: &[u8], ms: &[Mutation]) -> Vec<u8> {
+    let mut b = base.to_vec();
+    for m in ms {
+        if b.is_empty() {
+            break;
+        }
+        let n = b.len();
+        match m {
+            Mutation::Flip { at, bit } => b[at % n] ^= 1 << bit,
+            Mutation::Truncate { at } => b.truncate(at % n),
+            Mutation::Insert { at, bytes } => {
+                let at = at % (n + 1);
+                b.splice(at..at, bytes.iter().copied());
+            }
+            Mutation::Splice { from, to, len } => {
+                let (from, to) = (from % n, to % n);
+                let len = (*len).min(n - from).min(n - to);
+                let piece = b[from..from + len].to_vec();
+                b[to..to + len].copy_from_slice(&piece);
+            }
+            Mutation::Integer { at, which, width } => {
+                let v: u64 = [0, 1, u64::MAX, 1 << 31, 1 << 40, u64::MAX >> 1][*which as usize];
+                let w = [2usize, 4, 8][*width as usize];
+                let at = at % n;
+                let w = w.min(n - at);
+                b[at..at + w].copy_from_slice(&v.to_le_bytes()[..w]);
+            }
+            Mutation::Remove { at, len } => {
+                let at = at % n;
+                let end = (at + len).min(n);
+                b.drain(at..end);
+            }
+        }
+    }
+    b
+}
+
+fn corpus_dir(target: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/corpus/fuzz")
+        .join(target)
+}
+
+static SAVED: AtomicUsize = AtomicUsize::new(0);
+
+/// Keeps an input whose error says a decoder panicked (when `FOAM_FUZZ_SAVE` is set).
+fn maybe_save(target: &str, bytes: &[u8], error: &str) {
+    let Some(dir) = std::env::var_os("FOAM_FUZZ_SAVE") else {
+        return;
+    };
+    if !error.contains("the decoder failed on malformed data") || bytes.len() > 16 << 10 {
+        return;
+    }
+    let k = SAVED.fetch_add(1, Ordering::Relaxed);
+    if k < 200 {
+        let dir = Path::new(&dir).join(target);
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join(format!("caught-{k:03}")), bytes).unwrap();
+        std::fs::write(dir.join(format!("caught-{k:03}.why")), error).unwrap();
+    }
+}
+
+/// Replays the corpus of `target`, then fuzzes `seed` with `cases()` cases; `read`
+/// returns the error text of a refusal (after checking it), or `None` for a file that
+/// read.
+fn fuzz(target: &str, seed: &[u8], ext: &str, read: &dyn Fn(&Path) -> Option<String>) {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join(format!("fuzzed.{ext}"));
+    let mut replayed = 0;
+    if let Ok(entries) = std::fs::read_dir(corpus_dir(target)) {
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.ends_with(".why") || name.ends_with(".md") {
+                continue;
+            }
+            std::fs::copy(e.path(), &p).unwrap();
+            no_panic(&format!("corpus file {name}"), || read(&p));
+            replayed += 1;
+        }
+    }
+    assert!(replayed > 0, "tests/corpus/fuzz/{target}/ is empty");
+    let mut runner = TestRunner::new(Config {
+        cases: cases(),
+        failure_persistence: None,
+        ..Config::default()
+    });
+    let started = std::time::Instant::now();
+    runner
+        .run(&prop::collection::vec(mutation(), 1..6), |ms| {
+            let b = apply(seed, &ms);
+            std::fs::write(&p, &b).unwrap();
+            if let Some(e) = read(&p) {
+                maybe_save(target, &b, &e);
+            }
+            Ok(())
+        })
+        .unwrap();
+    eprintln!(
+        "fuzz {target}: {} corpus files, {} cases in {:.1} s",
+        replayed,
+        cases(),
+        started.elapsed().as_secs_f64()
+    );
+}
+
+fn refusal(p: &Path, e: foam_formats::FormatError) -> Option<String> {
+    check_error(p, &e, "fuzzed");
+    Some(e.to_string())
+}
+
+fn read_bubbles(p: &Path) -> Option<String> {
+    let r = match foam_formats::bubbles::BubblesReader::open(p) {
+        Ok(r) => r,
+        Err(e) => return refusal(p, e),
+    };
+    let first = r.first_frame();
+    for k in first..first.saturating_add(r.frame_count().min(64)) {
+        if let Err(e) = r.read_frame(k) {
+            return refusal(p, e);
+        }
+    }
+    None
+}
+
+#[test]
+fn fuzz_bubbles_parquet() {
+    let dir = tempfile::tempdir().unwrap();
+    let (pq, _) = write_bubbles(dir.path());
+    fuzz(
+        "bubbles-parquet",
+        &std::fs::read(pq).unwrap(),
+        "parquet",
+        &read_bubbles,
+    );
+}
+
+#[test]
+fn fuzz_bubbles_mcap() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, mc) = write_bubbles(dir.path());
+    fuzz(
+        "bubbles-mcap",
+        &std::fs::read(mc).unwrap(),
+        "mcap",
+        &read_bubbles,
+    );
+}
+
+#[test]
+fn fuzz_geometry() {
+    let dir = tempfile::tempdir().unwrap();
+    let g = dir.path().join("g.parquet");
+    write_geometry_sample(&g);
+    fuzz("geometry", &std::fs::read(g).unwrap(), "parquet", &|p| {
+        foam_formats::geometry::read_geometry(p)
+            .err()
+            .and_then(|e| refusal(p, e))
+    });
+}
+
+#[test]
+fn fuzz_seed_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = dir.path().join("seed.parquet");
+    write_seed_sample(&s);
+    fuzz("seed-table", &std::fs::read(s).unwrap(), "parquet", &|p| {
+        foam_formats::bubbles::read_seed_table(p, None)
+            .err()
+            .and_then(|e| refusal(p, e))
+    });
+}
+
+/// Writes the valid sample files the fuzzer starts from into `tests/corpus/fuzz/`
+/// (`FOAM_FUZZ_WRITE_SEEDS=1`; they are committed, so the replay covers them).
+#[test]
+fn seeds_of_the_fuzz_corpus() {
+    let dir = tempfile::tempdir().unwrap();
+    let (pq, mc) = write_bubbles(dir.path());
+    let g = dir.path().join("g.parquet");
+    write_geometry_sample(&g);
+    let s = dir.path().join("seed.parquet");
+    write_seed_sample(&s);
+    for (target, file) in [
+        ("bubbles-parquet", &pq),
+        ("bubbles-mcap", &mc),
+        ("geometry", &g),
+        ("seed-table", &s),
+    ] {
+        let want = corpus_dir(target).join("seed-valid");
+        if std::env::var_os("FOAM_FUZZ_WRITE_SEEDS").is_some() {
+            std::fs::create_dir_all(corpus_dir(target)).unwrap();
+            std::fs::copy(file, &want).unwrap();
+        }
+        assert!(want.is_file(), "{} is missing", want.display());
+    }
+}
