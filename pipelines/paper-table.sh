@@ -22,7 +22,8 @@ row() { # name shot paper_sim paper_render
     sim_s=$(awk "BEGIN { print ($t1 - $t0) / $frames }")
     local bubbles=0
     for k in $(seq $((frames / 2)) $(( (frames + 9) / 10 )) $((frames - 1)) | head -n 5); do
-        "$BIN/foam-geom" --sim "$out/sim" --view "$shot/view.toml" --frame "$k" --out "$out/g.parquet" --threads "$THREADS" --quiet
+        "$BIN/foam-geom" --sim "$out/sim" --view "$shot/view.toml" --frame "$k" --out "$out/g.parquet" --threads "$THREADS" 2>"$out/geom.log"
+        bubbles=$((bubbles + $(sed -n 's/.* kept [0-9]* of \([0-9]*\) bubbles.*/\1/p' "$out/geom.log" | tail -n 1)))
         t0=$(now)
         "$BIN/foam-render" --geom "$out/g.parquet" --view "$shot/view.toml" --shader "$shot/shader.toml" --out "$out/f.png" --threads "$THREADS" --quiet
         t1=$(now)
@@ -30,11 +31,11 @@ row() { # name shot paper_sim paper_render
         n=$((n + 1))
     done
     render_s=$(awk "BEGIN { print $total / $n }")
-    bubbles=$(grep -m1 -E '^count' "$shot/scene.toml" | sed 's/[^0-9]//g')
+    bubbles=$((bubbles / n))
     printf '| %s | %s | %.3f | %.3f | %s | %s |\n' "$name" "$bubbles" "$sim_s" "$render_s" "$3" "$4"
 }
 
-echo "| scene | bubbles (initial) | sim s/frame | render s/frame (800×630, 1 spp) | paper sim | paper render |"
+echo "| scene | bubbles (mean of the rendered frames) | sim s/frame | render s/frame (800×630, 1 spp) | paper sim | paper render |"
 echo "|---|---:|---:|---:|---:|---:|"
 row "700 bubbles (slant, Fig. 9)" slant 4 40
 row "3 000 bubbles (glass)" glass 28 90

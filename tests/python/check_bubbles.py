@@ -99,7 +99,24 @@ def main():
                         assert math.isclose(s.size.x, 2 * r) and s.pose.position.x == x
             assert n_tables == n_scenes == len(meta["frames"])
 
+    def file_source_reads_a_pyarrow_table():
+        # A packing made elsewhere: pyarrow's defaults (snappy, int64 frame column).
+        seed_dir = Path(tempfile.mkdtemp(prefix="foam-seed-"))
+        last = table.filter(pc.equal(table.column("frame"), meta["frames"][-1]["frame"]))
+        pq.write_table(last.select(["x", "y", "z", "radius"]), seed_dir / "packing.parquet", compression="snappy")
+        scene = "\n".join([
+            'format = "foam.scene/1"',
+            "[time]", "frames = 2",
+            "[[source]]", 'name = "packing"', 'file = "packing.parquet"',
+        ]) + "\n"
+        (seed_dir / "scene.toml").write_text(scene)
+        subprocess.run([foam_sim, "--scene", str(seed_dir / "scene.toml"), "--out", str(seed_dir / "sim"), "--quiet"], check=True)
+        first = pq.ParquetFile(seed_dir / "sim" / "bubbles.parquet").read_row_group(0)
+        assert first.column("x").to_pylist() == last.column("x").to_pylist()
+        assert first.column("radius").to_pylist() == last.column("radius").to_pylist()
+
     check("parquet schema and foam metadata", parquet_schema)
+    check("a file source reads a table written by pyarrow (snappy)", file_source_reads_a_pyarrow_table)
     check("one row group per frame, rows sorted by id", one_row_group_per_frame)
     check("frame times are frame / fps", frame_times_are_frame_over_fps)
     check("mcap decodes (protobuf) and matches the parquet table", mcap_matches_parquet)
