@@ -238,5 +238,48 @@ fn damaged_foreign_future_and_lying_simulation_files_are_refused() {
         check!(f, &[1], "a frame index claiming 10^12 rows");
         assert!(t.elapsed() < Duration::from_secs(5), "{:?}", t.elapsed());
     }
+    // Inputs that make the Parquet decoder panic (kept by the fuzzer): the panic is caught
+    // and not printed; the error names the file.
+    let mut caught = 0;
+    for e in std::fs::read_dir(root().join("tests/corpus/fuzz/bubbles-parquet")).unwrap() {
+        let f = e.unwrap().path();
+        if f.file_name()
+            .unwrap()
+            .to_string_lossy()
+            .starts_with("caught-")
+        {
+            let p = d.join("caught.parquet");
+            std::fs::copy(&f, &p).unwrap();
+            // Every frame of it (frames before the damaged one are written, and correct).
+            let frames = d.join("caught-frames");
+            let o = Command::new(env!("CARGO_BIN_EXE_foam-geom"))
+                .args(["--sim", p.to_str().unwrap()])
+                .args([
+                    "--view",
+                    root()
+                        .join("tests/scenes/small-view.toml")
+                        .to_str()
+                        .unwrap(),
+                ])
+                .args([
+                    "--frames",
+                    "0..2",
+                    "--out",
+                    frames.to_str().unwrap(),
+                    "--quiet",
+                ])
+                .output()
+                .unwrap();
+            let err = String::from_utf8_lossy(&o.stderr);
+            if o.status.code() != Some(1)
+                || !err.contains(&p.display().to_string())
+                || err.contains("panicked")
+            {
+                failures.push(format!("{}: {:?} {err}", f.display(), o.status.code()));
+            }
+            caught += 1;
+        }
+    }
+    assert!(caught >= 2, "{caught} caught-panic inputs");
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }

@@ -186,6 +186,19 @@ fn damaged_foreign_future_and_lying_geometry_files_are_refused() {
     check(&p, 1, "a PNG");
     check(inp.dir.path(), 1, "a folder");
     check(&inp.p("missing.parquet"), 1, "a missing file");
+    // Inputs that make the Parquet decoder panic (kept by the fuzzer): the panic is caught
+    // and not printed; the error names the file.
+    let fuzz = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/corpus/fuzz/geometry");
+    let mut caught = 0;
+    for e in std::fs::read_dir(fuzz).unwrap() {
+        let f = e.unwrap().path();
+        if f.file_name().unwrap().to_string_lossy().starts_with("caught-") {
+            std::fs::copy(&f, &p).unwrap();
+            check(&p, 1, &format!("{}", f.display()));
+            caught += 1;
+        }
+    }
+    assert!(caught >= 2, "{caught} caught-panic inputs");
     // Renaming the `foam` key leaves a valid Parquet file without the entry.
     let mut b = bytes.clone();
     let key = b

@@ -158,6 +158,20 @@ fn a_file_source_that_is_damaged_or_foreign_is_refused_naming_the_table() {
     let t = std::time::Instant::now();
     refused("a footer claiming 10^12 rows", false);
     assert!(t.elapsed() < std::time::Duration::from_secs(5));
+    // Tables that make the Parquet decoder panic (kept by the fuzzer): the panic is caught
+    // and not printed; the error names the table.
+    let fuzz = crafted.parent().unwrap().to_path_buf();
+    let mut caught = 0;
+    for e in std::fs::read_dir(&fuzz).unwrap() {
+        let f = e.unwrap().path();
+        if f.file_name().unwrap().to_string_lossy().starts_with("caught-") {
+            std::fs::copy(&f, &seed).unwrap();
+            // One may simulate: its damage is in a column a source does not read.
+            refused(&format!("{}", f.display()), true);
+            caught += 1;
+        }
+    }
+    assert!(caught >= 2, "{caught} caught-panic inputs");
     std::fs::remove_file(&seed).unwrap();
     std::fs::create_dir(&seed).unwrap();
     refused("a directory", false);

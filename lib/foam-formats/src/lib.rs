@@ -10,6 +10,7 @@ pub mod bubbles;
 pub mod geometry;
 mod guard;
 pub mod meta;
+mod pages;
 
 use std::path::{Path, PathBuf};
 

@@ -496,3 +496,135 @@ fn regression_a_flipped_bit_in_the_data_is_refused_by_the_reader_not_by_the_next
     let e = BubblesReader::open(&p).unwrap().read_frame(2).unwrap_err();
     assert!(e.to_string().contains("radius -0.5"), "{e}");
 }
+
+#[test]
+fn regression_mcap_chunk_headers_in_the_data_section_are_not_trusted() {
+    // Found by the bit-flip test (before the fix it aborted the process): a flipped length
+    // in a chunk record's header made mcap reserve half a gigabyte for the compression
+    // name, and a damaged record length inside a decompressed chunk made it zero-fill
+    // 8 * 10^18 bytes ("memory allocation failed", an abort, not a panic). The reader now
+    // takes chunk sizes only from the CRC-checked summary and decodes with a record length
+    // limit. Here: the first chunk's compression-name length and uncompressed size set to
+    // absurd values, and a record length inside its data overwritten.
+    let dir = tempfile::tempdir().unwrap();
+    let (_, mc) = write_bubbles(dir.path());
+    let good = std::fs::read(&mc).unwrap();
+    let mut at = 8;
+    let chunk = loop {
+        let len = u64::from_le_bytes(good[at + 1..at + 9].try_into().unwrap()) as usize;
+        if good[at] == 0x06 {
+            break at;
+        }
+        at += 9 + len;
+    };
+    let body = chunk + 9;
+    let p = dir.path().join("chunk-header.mcap");
+    for (offset, value) in [
+        (body + 28, 0x7fff_ffffu64.to_le_bytes()[..4].to_vec()),
+        (body + 16, u64::MAX.to_le_bytes().to_vec()),
+        (body + 48, u64::MAX.to_le_bytes().to_vec()),
+    ] {
+        let mut b = good.clone();
+        b[offset..offset + value.len()].copy_from_slice(&value);
+        std::fs::write(&p, &b).unwrap();
+        no_panic("a lying chunk header", || {
+            read_bubbles_fully(&p, "a lying chunk header")
+        });
+    }
+    assert!(LARGEST.load(std::sync::atomic::Ordering::Relaxed) <= ALLOC_LIMIT);
+}
+
+#[test]
+fn regression_parquet_decoder_panics_are_errors_naming_the_file() {
+    // Found by the bit-flip test and kept by the fuzzer (tests/corpus/fuzz/*/caught-*):
+    // damaged footers and pages make parquet-rs panic ("column start and length should not
+    // be negative", "Decoder for dict should have been set", index out of bounds). The
+    // bubbles reader and read_seed_table let the panic escape; now every reader decodes
+    // under a guard that turns it into an error naming the file, without printing it.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/corpus/fuzz");
+    let mut replayed = 0;
+    for target in ["bubbles-parquet", "seed-table", "geometry"] {
+        let mut files: Vec<_> = std::fs::read_dir(root.join(target))
+            .unwrap()
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| {
+                p.file_name()
+                    .unwrap()
+                    .to_string_lossy()
+                    .starts_with("caught-")
+            })
+            .collect();
+        files.sort();
+        for f in files {
+            let what = f.display().to_string();
+            let e = no_panic(&what, || match target {
+                "bubbles-parquet" => open_and_read_all(&f).err(),
+                "seed-table" => read_seed_table(&f, None).err(),
+                _ => read_geometry(&f).err(),
+            });
+            match e {
+                Some(e) => check_error(&f, &e, &what),
+                // A seed table is read for its x, y, z, radius, frame, vx, vy, vz
+                // columns only: damage in another column does not matter.
+                None => assert_eq!(target, "seed-table", "{what} read as valid"),
+            }
+            replayed += 1;
+        }
+    }
+    assert!(
+        replayed >= 6,
+        "only {replayed} caught-panic inputs in tests/corpus/fuzz"
+    );
+}
+
+/// The first page header of the file's first column chunk claims `i32::MAX` bytes
+/// uncompressed (its varint rewritten; the page's data shifts, as after a damaged write).
+fn claim_huge_page(bytes: &[u8]) -> Vec<u8> {
+    let b = ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::copy_from_slice(bytes)).unwrap();
+    let (start, _) = b.metadata().row_group(0).column(0).byte_range();
+    let at = start as usize;
+    // PageHeader: field 1 (type, i32), field 2 (uncompressed_page_size, i32), ...
+    assert_eq!(
+        (bytes[at], bytes[at + 2]),
+        (0x15, 0x15),
+        "a compact PageHeader"
+    );
+    let mut end = at + 3;
+    while bytes[end] & 0x80 != 0 {
+        end += 1;
+    }
+    let mut out = bytes[..at + 3].to_vec();
+    out.extend_from_slice(&[0xfe, 0xff, 0xff, 0xff, 0x0f]);
+    out.extend_from_slice(&bytes[end + 1..]);
+    out
+}
+
+#[test]
+fn regression_a_page_header_claiming_2_gib_is_refused_before_the_decoder_reserves_it() {
+    // Found by the long fuzz campaign on a snappy seed table (it aborted the test binary:
+    // "memory allocation of 913103283 bytes failed" under the bounded allocator):
+    // parquet-rs reserves a page's uncompressed size, read from the page header (up to
+    // 2 GiB, no checksum), before decompressing it. The readers now check the page headers
+    // of what they decode (pages.rs) against the row group's row count.
+    let dir = tempfile::tempdir().unwrap();
+    let seed = dir.path().join("seed.parquet");
+    write_seed_sample(&seed);
+    let p = dir.path().join("huge-page.parquet");
+    std::fs::write(&p, claim_huge_page(&std::fs::read(&seed).unwrap())).unwrap();
+    let e = read_seed_table(&p, None).unwrap_err();
+    check_error(&p, &e, "seed table with a 2 GiB page");
+    assert!(
+        e.to_string()
+            .contains("a page header claims 2147483647 bytes"),
+        "{e}"
+    );
+    let (pq, _) = write_bubbles(dir.path());
+    std::fs::write(&p, claim_huge_page(&std::fs::read(&pq).unwrap())).unwrap();
+    let e = match BubblesReader::open(&p) {
+        Ok(r) => r.read_frame(0).unwrap_err(),
+        Err(e) => e,
+    };
+    check_error(&p, &e, "bubbles with a 2 GiB page");
+    assert!(LARGEST.load(std::sync::atomic::Ordering::Relaxed) <= ALLOC_LIMIT);
+}

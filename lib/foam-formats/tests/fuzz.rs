@@ -12,12 +12,21 @@ mod common;
 
 use common::*;
 use proptest::prelude::*;
-use proptest::test_runner::{Config, TestRunner};
+use proptest::test_runner::{Config, RngSeed, TestRunner};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 #[global_allocator]
 static ALLOC: Bounded = Bounded;
+
+/// CI runs the same cases every time (a fixed seed: no flaky failures); a long campaign
+/// (`FOAM_FUZZ_CASES` set) draws new ones each run.
+fn rng_seed() -> RngSeed {
+    match std::env::var_os("FOAM_FUZZ_CASES") {
+        Some(_) => RngSeed::Random,
+        None => RngSeed::Fixed(0x_f0a3),
+    }
+}
 
 fn cases() -> u32 {
     std::env::var("FOAM_FUZZ_CASES")
@@ -155,6 +164,7 @@ fn fuzz(target: &str, seed: &[u8], ext: &str, read: &dyn Fn(&Path) -> Option<Str
     let mut runner = TestRunner::new(Config {
         cases: cases(),
         failure_persistence: None,
+        rng_seed: rng_seed(),
         ..Config::default()
     });
     let started = std::time::Instant::now();
@@ -259,7 +269,13 @@ fn seeds_of_the_fuzz_corpus() {
         ("geometry", &g),
         ("seed-table", &s),
     ] {
-        let want = corpus_dir(target).join("seed-valid");
+        // The seed table was uncompressed before snappy and lz4 were read; both are kept.
+        let name = if target == "seed-table" {
+            "seed-valid-snappy"
+        } else {
+            "seed-valid"
+        };
+        let want = corpus_dir(target).join(name);
         if std::env::var_os("FOAM_FUZZ_WRITE_SEEDS").is_some() {
             std::fs::create_dir_all(corpus_dir(target)).unwrap();
             std::fs::copy(file, &want).unwrap();

@@ -10,8 +10,17 @@
 
 use foam_scene::{InputError, Scene, Shader, View};
 use proptest::prelude::*;
-use proptest::test_runner::{Config, TestRunner};
+use proptest::test_runner::{Config, RngSeed, TestRunner};
 use std::path::{Path, PathBuf};
+
+/// CI runs the same cases every time (a fixed seed: no flaky failures); a long campaign
+/// (`FOAM_FUZZ_CASES` set) draws new ones each run.
+fn rng_seed() -> RngSeed {
+    match std::env::var_os("FOAM_FUZZ_CASES") {
+        Some(_) => RngSeed::Random,
+        None => RngSeed::Fixed(0x_f0a3),
+    }
+}
 
 fn cases() -> u32 {
     std::env::var("FOAM_FUZZ_CASES")
@@ -169,6 +178,7 @@ fn fuzz(kind: &str, parse: &dyn Fn(&str) -> Result<(), InputError>) {
     let mut runner = TestRunner::new(Config {
         cases: cases(),
         failure_persistence: None,
+        rng_seed: rng_seed(),
         ..Config::default()
     });
     let started = std::time::Instant::now();

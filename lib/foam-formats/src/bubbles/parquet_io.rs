@@ -285,6 +285,11 @@ impl Reader {
         let bad = |e: String| FormatError::invalid(path, format!("frame {}: {e}", info.frame));
         let file =
             std::fs::File::open(path).map_err(|e| FormatError::io("cannot open", path, e))?;
+        // The page headers first: a damaged one must not make the decoder reserve what it
+        // claims (the check reads the row group once more, from the page cache; it is not
+        // counted in `bytes_read`).
+        crate::pages::check_pages(&file, self.metadata.metadata(), [rg], None)
+            .map_err(|e| bad(format!("damaged Parquet file: {e}")))?;
         let input = CountingFile {
             file,
             count: self.bytes_read.clone(),

@@ -23,6 +23,18 @@ pub struct SeedTable {
 /// Rows a seed table may hold.
 pub const MAX_SEED_ROWS: i64 = 50_000_000;
 
+fn is_number(t: &DataType) -> bool {
+    matches!(
+        t,
+        DataType::Float64
+            | DataType::Float32
+            | DataType::Int64
+            | DataType::Int32
+            | DataType::UInt64
+            | DataType::UInt32
+    )
+}
+
 fn numbers(b: &RecordBatch, name: &str) -> Result<Option<Vec<f64>>, String> {
     let Some(c) = b.column_by_name(name) else {
         return Ok(None);
@@ -118,7 +130,35 @@ fn read_seed_unguarded(path: &Path, frame: Option<u64>) -> Result<SeedTable, For
             "the scene asks for a `frame` but the table has no `frame` column".into(),
         ));
     }
-    let reader = b.build().map_err(|e| bad(e.to_string()))?;
+    // Only the columns used are decoded, and only after their types and page headers
+    // are checked (a damaged page header must not make the decoder reserve gigabytes).
+    const USED: [&str; 8] = ["x", "y", "z", "radius", "frame", "vx", "vy", "vz"];
+    for f in b.schema().fields() {
+        if USED.contains(&f.name().as_str()) && !is_number(f.data_type()) {
+            return Err(bad(format!(
+                "column `{}` is {}, expected a number type",
+                f.name(),
+                f.data_type()
+            )));
+        }
+    }
+    let md = b.metadata().clone();
+    let descr = md.file_metadata().schema_descr();
+    let leaves: Vec<usize> = (0..descr.num_columns())
+        .filter(|&i| {
+            let p = descr.column(i).path().parts().to_vec();
+            p.len() == 1 && USED.contains(&p[0].as_str())
+        })
+        .collect();
+    let check = std::fs::File::open(path)
+        .map_err(|e| FormatError::io("cannot open the source file", path, e))?;
+    crate::pages::check_pages(&check, &md, 0..md.num_row_groups(), Some(&leaves))
+        .map_err(|e| bad(format!("damaged Parquet table: {e}")))?;
+    let mask = parquet::arrow::ProjectionMask::leaves(descr, leaves);
+    let reader = b
+        .with_projection(mask)
+        .build()
+        .map_err(|e| bad(e.to_string()))?;
     let mut rows: Vec<(u64, Vec3, f64, Vec3)> = vec![];
     for batch in reader {
         let batch = batch.map_err(|e| bad(format!("cannot decode ({e})")))?;

@@ -180,8 +180,8 @@ pub fn write_geometry_sample(path: &Path) {
     write_geometry(path, &geometry_frame(), &geometry_meta()).unwrap();
 }
 
-/// A seed table as another tool might write it: f32 positions, an i64 `frame` column,
-/// two frames of three rows.
+/// A seed table as another tool might write it: snappy (pyarrow's default), f32
+/// positions, an i64 `frame` column, an extra column, two frames of three rows.
 pub fn write_seed_sample(path: &Path) {
     let schema = Arc::new(Schema::new(vec![
         Field::new("frame", DataType::Int64, false),
@@ -211,7 +211,11 @@ pub fn write_seed_sample(path: &Path) {
         ],
     )
     .unwrap();
-    let mut w = ArrowWriter::try_new(std::fs::File::create(path).unwrap(), schema, None).unwrap();
+    let props = parquet::file::properties::WriterProperties::builder()
+        .set_compression(parquet::basic::Compression::SNAPPY)
+        .build();
+    let mut w =
+        ArrowWriter::try_new(std::fs::File::create(path).unwrap(), schema, Some(props)).unwrap();
     w.write(&batch).unwrap();
     w.close().unwrap();
 }
