@@ -192,7 +192,11 @@ fn damaged_foreign_future_and_lying_geometry_files_are_refused() {
     let mut caught = 0;
     for e in std::fs::read_dir(fuzz).unwrap() {
         let f = e.unwrap().path();
-        if f.file_name().unwrap().to_string_lossy().starts_with("caught-") {
+        if f.file_name()
+            .unwrap()
+            .to_string_lossy()
+            .starts_with("caught-")
+        {
             std::fs::copy(&f, &p).unwrap();
             check(&p, 1, &format!("{}", f.display()));
             caught += 1;

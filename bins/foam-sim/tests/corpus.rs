@@ -164,7 +164,11 @@ fn a_file_source_that_is_damaged_or_foreign_is_refused_naming_the_table() {
     let mut caught = 0;
     for e in std::fs::read_dir(&fuzz).unwrap() {
         let f = e.unwrap().path();
-        if f.file_name().unwrap().to_string_lossy().starts_with("caught-") {
+        if f.file_name()
+            .unwrap()
+            .to_string_lossy()
+            .starts_with("caught-")
+        {
             std::fs::copy(&f, &seed).unwrap();
             // One may simulate: its damage is in a column a source does not read.
             refused(&format!("{}", f.display()), true);
