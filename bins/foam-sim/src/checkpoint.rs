@@ -97,7 +97,8 @@ pub fn load(out: &Path, input_hash: &str) -> Result<(State, Vec<BubbleFrame>)> {
     if state.input_hash != input_hash {
         bail!("{}: the checkpoint is of another scene (or other source files): resume needs the same inputs; run without --resume to start over", path.display());
     }
-    let mut frames = Vec::with_capacity(state.frames_done as usize);
+    // `frames_done` is read from a file: reserve only a little up front.
+    let mut frames = Vec::with_capacity((state.frames_done as usize).min(1 << 12));
     for seg in &state.segments {
         let r = BubblesReader::open(&d.join(seg))?;
         for info in &r.meta().frames {

@@ -132,7 +132,9 @@ pub fn run(args: &Args) -> Result<()> {
 
     let total = scene.time.frames;
     let mut progress = foam_cli::Progress::new("foam-sim", total as u64, "frames", args.quiet);
-    let mut frames: Vec<FrameInfo> = Vec::with_capacity(total as usize);
+    // Grown as frames are made: `time.frames` may be up to 2^32 - 1, and reserving for all
+    // of them up front aborted the process (96 GB for 4e9 frames).
+    let mut frames: Vec<FrameInfo> = Vec::with_capacity((total as usize).min(1 << 12));
     let (mut sim, mut state) = if args.resume {
         let (state, done) = checkpoint::load(&args.out, &input_hash)?;
         for f in &done {

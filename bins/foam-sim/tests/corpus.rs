@@ -183,3 +183,29 @@ fn a_file_source_that_is_damaged_or_foreign_is_refused_naming_the_table() {
     refused("a missing file", false);
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+#[test]
+fn regression_a_scene_of_four_billion_frames_does_not_abort_foam_sim() {
+    // Found while writing the corpus: `time.frames = 4000000000` is a valid scene, and
+    // foam-sim reserved its frame index for all frames up front ("memory allocation of
+    // 96000000000 bytes failed", SIGABRT, temp files left behind). It now simulates (this
+    // test kills it after 1.5 s).
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("scene.toml");
+    std::fs::write(
+        &scene,
+        "format = \"foam.scene/1\"\n[time]\nframes = 4000000000\n[[source]]\ncount = 2\nregion = { kind = \"sphere\", center = [0, 0, 0], radius = 0.2 }\nradius = { kind = \"fixed\", value = 0.03 }\n",
+    )
+    .unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_foam-sim"))
+        .args(["--scene", scene.to_str().unwrap()])
+        .args(["--out", dir.path().join("out").to_str().unwrap(), "--quiet"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let early = child.try_wait().unwrap();
+    let _ = child.kill();
+    let _ = child.wait();
+    assert!(early.is_none(), "foam-sim ended at once: {early:?}");
+}
