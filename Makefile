@@ -4,7 +4,7 @@
 CARGO ?= cargo
 VENV := .venv
 PYTHON := $(VENV)/bin/python
-BIN := target/release
+BIN := $(or $(CARGO_TARGET_DIR),target)/release
 
 .PHONY: all build test test-rust test-python check fmt clippy demo bench venv clean
 

@@ -18,7 +18,7 @@
 .SECONDARY:
 
 ROOT := $(abspath $(dir $(lastword $(MAKEFILE_LIST)))/..)
-BIN ?= $(ROOT)/target/release
+BIN ?= $(or $(CARGO_TARGET_DIR),$(ROOT)/target)/release
 OUT ?= out
 THREADS ?= $(if $(filter -j%,$(MAKEFLAGS)),1,2)
 
