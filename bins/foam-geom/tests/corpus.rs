@@ -42,14 +42,7 @@ fn meta(frames: &[BubbleFrame]) -> BubblesMeta {
         error: None,
         scene_file: "small.toml".into(),
         scene: std::fs::read_to_string(root().join("tests/scenes/small.toml")).unwrap(),
-        frames: frames
-            .iter()
-            .map(|f| FrameInfo {
-                frame: f.frame,
-                time_s: f.time_s,
-                rows: f.len() as u64,
-            })
-            .collect(),
+        frames: frames.iter().map(FrameInfo::of).collect(),
         stats: serde_json::Value::Null,
     }
 }

@@ -52,14 +52,7 @@ pub fn save(out: &Path, state: &mut State, pending: &[BubbleFrame]) -> Result<()
             error: Some("a checkpoint segment, not a whole run".into()),
             scene_file: String::new(),
             scene: String::new(),
-            frames: pending
-                .iter()
-                .map(|f| FrameInfo {
-                    frame: f.frame,
-                    time_s: f.time_s,
-                    rows: f.len() as u64,
-                })
-                .collect(),
+            frames: pending.iter().map(FrameInfo::of).collect(),
             stats: serde_json::Value::Null,
         };
         w.finish(&meta, &path)?;

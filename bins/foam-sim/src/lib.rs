@@ -139,11 +139,7 @@ pub fn run(args: &Args) -> Result<()> {
         let (state, done) = checkpoint::load(&args.out, &input_hash)?;
         for f in &done {
             write_frame(&mut writers, f, &scene)?;
-            frames.push(FrameInfo {
-                frame: f.frame,
-                time_s: f.time_s,
-                rows: f.len() as u64,
-            });
+            frames.push(FrameInfo::of(f));
         }
         let sim = Simulation::restore(&scene, seeds, state.snapshot.clone())
             .map_err(anyhow::Error::new)?;
@@ -169,11 +165,7 @@ pub fn run(args: &Args) -> Result<()> {
             }
         };
         write_frame(&mut writers, &frame, &scene)?;
-        frames.push(FrameInfo {
-            frame: frame.frame,
-            time_s: frame.time_s,
-            rows: frame.len() as u64,
-        });
+        frames.push(FrameInfo::of(&frame));
         bubbles_last = frame.len();
         progress.set(
             frames.len() as u64,

@@ -54,6 +54,17 @@ pub struct FrameInfo {
     pub rows: u64,
 }
 
+impl FrameInfo {
+    /// The index entry of a frame.
+    pub fn of(f: &BubbleFrame) -> FrameInfo {
+        FrameInfo {
+            frame: f.frame,
+            time_s: f.time_s,
+            rows: f.len() as u64,
+        }
+    }
+}
+
 /// The `foam` entry: schema version and provenance.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BubblesMeta {
@@ -323,14 +334,7 @@ mod tests {
             error: None,
             scene_file: "s.toml".into(),
             scene: "format = \"foam.scene/1\"".into(),
-            frames: frames
-                .iter()
-                .map(|f| FrameInfo {
-                    frame: f.frame,
-                    time_s: f.time_s,
-                    rows: f.len() as u64,
-                })
-                .collect(),
+            frames: frames.iter().map(FrameInfo::of).collect(),
             stats: serde_json::Value::Null,
         }
     }

@@ -96,14 +96,7 @@ pub fn bubbles_meta(frames: &[BubbleFrame]) -> BubblesMeta {
         error: None,
         scene_file: "scene.toml".into(),
         scene: "format = \"foam.scene/1\"\n".into(),
-        frames: frames
-            .iter()
-            .map(|f| FrameInfo {
-                frame: f.frame,
-                time_s: f.time_s,
-                rows: f.len() as u64,
-            })
-            .collect(),
+        frames: frames.iter().map(FrameInfo::of).collect(),
         stats: serde_json::Value::Null,
     }
 }
