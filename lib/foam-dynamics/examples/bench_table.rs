@@ -7,7 +7,7 @@
 //! one warm-up frame.
 
 use foam_core::{Rng, Vec3};
-use foam_dynamics::{Seeded, Simulation};
+use foam_dynamics::{Phase, Seeded, Simulation};
 use foam_scene::Scene;
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -53,6 +53,9 @@ struct Row {
     cg_per_solve: f64,
     secs: f64,
     bubble_steps: u64,
+    builds_per_substep: f64,
+    /// Percent of the time in neighbour search, contacts, assembly, solve.
+    split: [f64; 4],
 }
 
 fn measure(name: &str, scene: &Scene, seeds: BTreeMap<usize, Vec<Seeded>>) -> Row {
@@ -60,6 +63,7 @@ fn measure(name: &str, scene: &Scene, seeds: BTreeMap<usize, Vec<Seeded>>) -> Ro
     sim.next_frame().expect("frame 0");
     sim.next_frame().expect("warm-up frame");
     let before = sim.stats();
+    let phases0 = sim.phase_times();
     let t0 = Instant::now();
     let mut frames = 0;
     while !sim.is_done() {
@@ -67,6 +71,17 @@ fn measure(name: &str, scene: &Scene, seeds: BTreeMap<usize, Vec<Seeded>>) -> Ro
         frames += 1;
     }
     let secs = t0.elapsed().as_secs_f64();
+    let phases1 = sim.phase_times();
+    let share = |p: Phase| {
+        100.0 * (phases1.get(p) - phases0.get(p)).as_secs_f64() / secs.max(f64::MIN_POSITIVE)
+    };
+    let split = [
+        Phase::NeighbourSearch,
+        Phase::Contacts,
+        Phase::Assembly,
+        Phase::Solve,
+    ]
+    .map(share);
     let st = sim.stats();
     let solves = (st.solves - before.solves).max(1);
     Row {
@@ -77,6 +92,9 @@ fn measure(name: &str, scene: &Scene, seeds: BTreeMap<usize, Vec<Seeded>>) -> Ro
         cg_per_solve: (st.cg_iterations - before.cg_iterations) as f64 / solves as f64,
         secs,
         bubble_steps: st.bubble_steps - before.bubble_steps,
+        builds_per_substep: (st.neighbour_builds - before.neighbour_builds) as f64
+            / (st.substeps - before.substeps).max(1) as f64,
+        split,
     }
 }
 
@@ -84,7 +102,7 @@ fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
     let threads = rayon::current_num_threads();
     let mut rows = vec![];
-    for (n, frames) in [(3_000usize, 8u32), (30_000, 5), (300_000, 3)] {
+    for (n, frames) in [(3_000usize, 40u32), (30_000, 12), (300_000, 6)] {
         if quick && n > 30_000 {
             continue;
         }
@@ -107,20 +125,25 @@ fn main() {
     }
     println!("foam-dynamics simulation benchmark, {threads} threads");
     println!(
-        "| scene | bubbles | frames | substeps/frame | CG it/solve | ms/frame | bubble-steps/s |"
+        "| scene | bubbles | frames | substeps/frame | CG it/solve | rebuilds/substep | ms/frame | bubble-steps/s | search/contacts/assembly/solve % |"
     );
-    println!("|---|---:|---:|---:|---:|---:|---:|");
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---|");
     for r in rows {
         let f = r.frames.max(1) as f64;
         println!(
-            "| {} | {} | {} | {:.1} | {:.1} | {:.1} | {:.2e} |",
+            "| {} | {} | {} | {:.1} | {:.1} | {:.2} | {:.1} | {:.2e} | {:.0}/{:.0}/{:.0}/{:.0} |",
             r.name,
             r.bubbles,
             r.frames,
             r.substeps as f64 / f,
             r.cg_per_solve,
+            r.builds_per_substep,
             1e3 * r.secs / f,
-            r.bubble_steps as f64 / r.secs
+            r.bubble_steps as f64 / r.secs,
+            r.split[0],
+            r.split[1],
+            r.split[2],
+            r.split[3]
         );
     }
 }

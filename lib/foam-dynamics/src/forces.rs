@@ -5,7 +5,7 @@
 //! neighbour (for `c_nb`) and sums the pair forces. Both are per-bubble maps, so the
 //! result does not depend on the thread count.
 
-use crate::par::Csr;
+use crate::par::{Csr, BLOCK};
 use foam_core::{Shape, Vec3};
 use rayon::prelude::*;
 
@@ -81,6 +81,8 @@ pub struct Contacts {
     /// `NB_i` as rows of bubble indices.
     pub neighbours: Csr,
     pub objects: Vec<ObjectTerms>,
+    /// `1 / max(|NB_i|, 1)`, the two halves of `c_nb`.
+    inv_neighbours: Vec<f64>,
     /// `F^ra_i`: pair forces plus object repulsion and attraction.
     pub force: Vec<Vec3>,
 }
@@ -101,7 +103,7 @@ impl Contacts {
     ) {
         let n = pos.len();
         // Pass 1: overlapping neighbours, then object terms with |NB_i| known.
-        self.objects = self.neighbours.build_with(n, |i, out| {
+        self.neighbours.build_with(n, &mut self.objects, |i, out| {
             let p = pos[i];
             let ri = radius[i];
             let first = out.len();
@@ -113,18 +115,23 @@ impl Contacts {
             }
             object_terms(&p, ri, (out.len() - first) as u32, objects)
         });
-        // Pass 2: pair forces, needing every neighbour's count.
         let nb = &self.neighbours;
-        let obj = &self.objects;
+        self.inv_neighbours.resize(n, 0.0);
+        self.inv_neighbours
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(BLOCK)
+            .for_each(|(i, v)| *v = 1.0 / nb.len(i).max(1) as f64);
+        // Pass 2: pair forces, needing every neighbour's count.
+        let (obj, inv) = (&self.objects, &self.inv_neighbours);
         self.force.resize(n, Vec3::zeros());
         self.force
             .par_iter_mut()
             .enumerate()
-            .with_min_len(crate::par::BLOCK)
+            .with_min_len(BLOCK)
             .for_each(|(i, f)| {
                 let p = pos[i];
                 let ri = radius[i];
-                let inv_i = 1.0 / nb.len(i) as f64;
                 let mut acc = obj[i].force;
                 for &j in nb.row(i) {
                     let j = j as usize;
@@ -133,7 +140,7 @@ impl Contacts {
                     if d == 0.0 {
                         continue; // coincident centres: no direction to push along
                     }
-                    let c_nb = 0.5 * (inv_i + 1.0 / nb.len(j) as f64);
+                    let c_nb = 0.5 * (inv[i] + inv[j]);
                     acc += off * (pair_force_along(coeff, ri, radius[j], d, c_nb) / d);
                 }
                 *f = acc;

@@ -16,10 +16,23 @@ pub struct CandidateList {
     pub ref_pos: Vec<Vec3>,
     pub skin: f64,
     pub builds: u64,
+    bins: CellBins,
 }
 
-/// The cell order of `pos`: indices sorted by cell (z, then y, then x), stable within a
-/// cell. Cells are `cell` wide, grown if the box would need more than ~4 cells a bubble.
+/// Bubbles binned into a uniform grid by a stable counting sort: the bubbles of cell `c`
+/// are `members[start[c]..start[c+1]]`, in index order.
+#[derive(Default)]
+struct CellBins {
+    lo: Vec3,
+    h: f64,
+    d: [usize; 3],
+    start: Vec<u32>,
+    members: Vec<u32>,
+    cell: Vec<u32>,
+}
+
+/// The grid of cells `cell` wide over the bounding box of `pos`, the cells grown if the
+/// box would need more than ~4 cells a bubble.
 fn cell_layout(pos: &[Vec3], cell: f64) -> (Vec3, f64, [usize; 3]) {
     let mut lo = Vec3::repeat(f64::INFINITY);
     let mut hi = Vec3::repeat(f64::NEG_INFINITY);
@@ -38,90 +51,116 @@ fn cell_layout(pos: &[Vec3], cell: f64) -> (Vec3, f64, [usize; 3]) {
     }
 }
 
-fn cell_of(p: &Vec3, lo: &Vec3, h: f64, d: &[usize; 3]) -> [usize; 3] {
-    let c = (p - lo) / h;
-    [
-        (c.x as usize).min(d[0] - 1),
-        (c.y as usize).min(d[1] - 1),
-        (c.z as usize).min(d[2] - 1),
-    ]
-}
-
-/// A permutation that sorts bubbles by grid cell (for memory locality).
-pub fn cell_order(pos: &[Vec3], cell: f64) -> Vec<u32> {
-    if pos.is_empty() {
-        return vec![];
+impl CellBins {
+    fn cell_of(&self, p: &Vec3) -> [usize; 3] {
+        let c = (p - self.lo) / self.h;
+        [
+            (c.x as usize).min(self.d[0] - 1),
+            (c.y as usize).min(self.d[1] - 1),
+            (c.z as usize).min(self.d[2] - 1),
+        ]
     }
-    let (lo, h, d) = cell_layout(pos, cell);
-    let key: Vec<usize> = pos
-        .iter()
-        .map(|p| {
-            let c = cell_of(p, &lo, h, &d);
-            (c[2] * d[1] + c[1]) * d[0] + c[0]
-        })
-        .collect();
-    let mut order: Vec<u32> = (0..pos.len() as u32).collect();
-    order.sort_by_key(|&i| key[i as usize]);
-    order
+
+    /// Cells are numbered z, then y, then x.
+    fn index(&self, c: [usize; 3]) -> usize {
+        (c[2] * self.d[1] + c[1]) * self.d[0] + c[0]
+    }
+
+    fn bin(&mut self, pos: &[Vec3], cell: f64) {
+        (self.lo, self.h, self.d) = cell_layout(pos, cell);
+        let ncell = self.d[0] * self.d[1] * self.d[2];
+        let mut cells = std::mem::take(&mut self.cell);
+        cells.clear();
+        cells.extend(pos.iter().map(|p| self.index(self.cell_of(p)) as u32));
+        self.start.clear();
+        self.start.resize(ncell + 1, 0);
+        for &c in &cells {
+            self.start[c as usize + 1] += 1;
+        }
+        for c in 0..ncell {
+            self.start[c + 1] += self.start[c];
+        }
+        self.members.resize(pos.len(), 0);
+        let mut fill: Vec<u32> = self.start[..ncell].to_vec();
+        for (i, &c) in cells.iter().enumerate() {
+            let slot = &mut fill[c as usize];
+            self.members[*slot as usize] = i as u32;
+            *slot += 1;
+        }
+        self.cell = cells;
+    }
 }
 
 impl CandidateList {
     /// Rebuilds the candidate lists for the current positions.
     pub fn build(&mut self, pos: &[Vec3], radius: &[f64], skin: f64) {
-        let n = pos.len();
+        self.bin(pos, radius, skin);
+        self.search(pos, radius);
+    }
+
+    /// The first half of a rebuild that puts the bubbles in cell order (z, then y, then
+    /// x; stable within a cell) so that neighbours sit close in memory: bins the bubbles
+    /// and returns the order. The caller reorders every per-bubble array so that new
+    /// bubble `k` is old bubble `order[k]`, then calls [`CandidateList::build_sorted`].
+    pub fn cell_order(&mut self, pos: &[Vec3], radius: &[f64], skin: f64) -> &[u32] {
+        self.bin(pos, radius, skin);
+        &self.bins.members
+    }
+
+    /// The second half of a reordering rebuild, with the reordered arrays.
+    pub fn build_sorted(&mut self, pos: &[Vec3], radius: &[f64]) {
+        assert_eq!(pos.len(), self.bins.members.len(), "binned another foam");
+        // Sorted bubbles are their own cell order.
+        self.bins
+            .members
+            .iter_mut()
+            .enumerate()
+            .for_each(|(k, m)| *m = k as u32);
+        self.search(pos, radius);
+    }
+
+    fn bin(&mut self, pos: &[Vec3], radius: &[f64], skin: f64) {
         self.skin = skin;
-        self.ref_pos.clear();
-        self.ref_pos.extend_from_slice(pos);
         self.builds += 1;
-        if n == 0 {
-            self.pairs.build_with(0, |_, _| ());
+        if pos.is_empty() {
+            self.bins.members.clear();
             return;
         }
         let r_max = radius.iter().cloned().fold(0.0, f64::max);
-        let (lo, h, d) = cell_layout(pos, 2.0 * r_max + skin);
-        // Counting sort of bubbles into cells.
-        let cell_index = |p: &Vec3| {
-            let c = cell_of(p, &lo, h, &d);
-            (c[2] * d[1] + c[1]) * d[0] + c[0]
-        };
-        let ncell = d[0] * d[1] * d[2];
-        let mut start = vec![0u32; ncell + 1];
-        let cells: Vec<usize> = pos.iter().map(cell_index).collect();
-        for &c in &cells {
-            start[c + 1] += 1;
-        }
-        for c in 0..ncell {
-            start[c + 1] += start[c];
-        }
-        let mut fill = start.clone();
-        let mut members = vec![0u32; n];
-        for (i, &c) in cells.iter().enumerate() {
-            members[fill[c] as usize] = i as u32;
-            fill[c] += 1;
-        }
-        self.pairs.build_with(n, |i, out| {
-            let p = pos[i];
-            let c = cell_of(&p, &lo, h, &d);
-            let first = out.len();
-            for z in c[2].saturating_sub(1)..=(c[2] + 1).min(d[2] - 1) {
-                for y in c[1].saturating_sub(1)..=(c[1] + 1).min(d[1] - 1) {
-                    let row = (z * d[1] + y) * d[0];
-                    let x0 = row + c[0].saturating_sub(1);
-                    let x1 = row + (c[0] + 1).min(d[0] - 1);
-                    for &j in &members[start[x0] as usize..start[x1 + 1] as usize] {
-                        let j = j as usize;
-                        if j == i {
-                            continue;
-                        }
-                        let reach = radius[i] + radius[j] + skin;
-                        if (pos[j] - p).norm_squared() < reach * reach {
-                            out.push(j as u32);
+        self.bins.bin(pos, 2.0 * r_max + skin);
+    }
+
+    /// The candidate rows from the binned bubbles: every `j` within `r_i + r_j + skin`,
+    /// ascending.
+    fn search(&mut self, pos: &[Vec3], radius: &[f64]) {
+        self.ref_pos.clear();
+        self.ref_pos.extend_from_slice(pos);
+        let skin = self.skin;
+        let g = &self.bins;
+        self.pairs
+            .build_with(pos.len(), &mut Vec::<()>::new(), |i, out| {
+                let p = pos[i];
+                let c = g.cell_of(&p);
+                let first = out.len();
+                let d = &g.d;
+                for z in c[2].saturating_sub(1)..=(c[2] + 1).min(d[2] - 1) {
+                    for y in c[1].saturating_sub(1)..=(c[1] + 1).min(d[1] - 1) {
+                        let x0 = g.index([c[0].saturating_sub(1), y, z]);
+                        let x1 = g.index([(c[0] + 1).min(d[0] - 1), y, z]);
+                        for &j in &g.members[g.start[x0] as usize..g.start[x1 + 1] as usize] {
+                            let j = j as usize;
+                            if j == i {
+                                continue;
+                            }
+                            let reach = radius[i] + radius[j] + skin;
+                            if (pos[j] - p).norm_squared() < reach * reach {
+                                out.push(j as u32);
+                            }
                         }
                     }
                 }
-            }
-            out[first..].sort_unstable();
-        });
+                out[first..].sort_unstable();
+            });
     }
 
     /// True when some bubble has moved more than half the skin since the last build.

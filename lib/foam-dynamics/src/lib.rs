@@ -14,5 +14,5 @@ pub mod sources;
 mod sim;
 
 pub use forces::{ObjectState, PairCoefficients};
-pub use sim::{Bubbles, RunStats, Seeded, SimError, Simulation, Snapshot};
+pub use sim::{Bubbles, Phase, PhaseTimes, RunStats, Seeded, SimError, Simulation, Snapshot};
 pub use solver::{SolveStats, SolverParams};

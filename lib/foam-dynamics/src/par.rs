@@ -66,56 +66,75 @@ fn nan_max(a: f64, b: f64) -> f64 {
 }
 
 /// A compressed sparse row list: the entries of row `i` are `idx[offsets[i]..offsets[i+1]]`.
+/// Rebuilt every step, so it keeps its buffers (and one scratch buffer per block) to
+/// avoid allocating and page-faulting hundreds of megabytes a second.
 #[derive(Clone, Debug, Default)]
 pub struct Csr {
     pub offsets: Vec<u32>,
     pub idx: Vec<u32>,
+    blocks: Vec<Vec<u32>>,
 }
 
 impl Csr {
+    #[inline]
     pub fn row(&self, i: usize) -> &[u32] {
         &self.idx[self.offsets[i] as usize..self.offsets[i + 1] as usize]
     }
+    #[inline]
     pub fn len(&self, i: usize) -> usize {
         (self.offsets[i + 1] - self.offsets[i]) as usize
     }
 
-    /// Builds rows `0..n` in parallel blocks: `fill(i, out)` pushes row `i`'s entries.
-    /// Per-row extra data `T` (one value per row) is collected alongside.
-    pub fn build_with<T, F>(&mut self, n: usize, fill: F) -> Vec<T>
+    /// Builds rows `0..n` in parallel blocks: `fill(i, out)` pushes row `i`'s entries and
+    /// returns one value for the row, stored in `extra[i]`.
+    pub fn build_with<T, F>(&mut self, n: usize, extra: &mut Vec<T>, fill: F)
     where
-        T: Send,
+        T: Send + Default + Clone,
         F: Fn(usize, &mut Vec<u32>) -> T + Sync,
     {
-        let blocks: Vec<(Vec<u32>, Vec<u32>, Vec<T>)> = (0..n.div_ceil(BLOCK))
-            .into_par_iter()
-            .map(|b| {
-                let rows = b * BLOCK..((b + 1) * BLOCK).min(n);
-                let mut lens = Vec::with_capacity(rows.len());
-                let mut idx = Vec::new();
-                let mut extra = Vec::with_capacity(rows.len());
-                for i in rows {
-                    let before = idx.len();
-                    extra.push(fill(i, &mut idx));
-                    lens.push((idx.len() - before) as u32);
+        let nblocks = n.div_ceil(BLOCK);
+        self.blocks.resize_with(nblocks, Vec::new);
+        self.offsets.resize(n + 1, 0);
+        self.offsets[0] = 0;
+        extra.resize(n, T::default());
+        // Each block fills its own buffer; offsets hold row ends relative to the block.
+        self.blocks
+            .par_iter_mut()
+            .zip(self.offsets[1..].par_chunks_mut(BLOCK))
+            .zip(extra.par_chunks_mut(BLOCK))
+            .enumerate()
+            .for_each(|(b, ((buf, ends), ex))| {
+                buf.clear();
+                for (k, (end, e)) in ends.iter_mut().zip(ex.iter_mut()).enumerate() {
+                    *e = fill(b * BLOCK + k, buf);
+                    *end = buf.len() as u32;
                 }
-                (lens, idx, extra)
-            })
-            .collect();
-        self.offsets.clear();
-        self.offsets.reserve(n + 1);
-        self.offsets.push(0);
-        self.idx.clear();
-        let mut all_extra = Vec::with_capacity(n);
-        let mut acc = 0u32;
-        for (lens, idx, extra) in blocks {
-            for l in lens {
-                acc += l;
-                self.offsets.push(acc);
-            }
-            self.idx.extend_from_slice(&idx);
-            all_extra.extend(extra);
+            });
+        let total: usize = self.blocks.iter().map(Vec::len).sum();
+        assert!(
+            total <= u32::MAX as usize,
+            "more than 2^32 entries in one neighbour list"
+        );
+        if self.idx.len() != total {
+            self.idx.resize(total, 0);
         }
-        all_extra
+        // Concatenate the blocks and shift their offsets, in parallel.
+        let mut rest = &mut self.idx[..];
+        let mut targets = Vec::with_capacity(nblocks);
+        let mut base = 0u32;
+        for buf in &self.blocks {
+            let (head, tail) = rest.split_at_mut(buf.len());
+            targets.push((head, base));
+            base += buf.len() as u32;
+            rest = tail;
+        }
+        targets
+            .into_par_iter()
+            .zip(self.blocks.par_iter())
+            .zip(self.offsets[1..].par_chunks_mut(BLOCK))
+            .for_each(|(((dst, base), buf), ends)| {
+                dst.copy_from_slice(buf);
+                ends.iter_mut().for_each(|e| *e += base);
+            });
     }
 }

@@ -1,5 +1,5 @@
 use crate::forces::{Contacts, ObjectState, PairCoefficients};
-use crate::grid::{cell_order, CandidateList};
+use crate::grid::CandidateList;
 use crate::par::{self, BLOCK};
 use crate::solver::{SolveStats, Solver, SolverParams, System};
 use crate::sources::{sample_radius, sample_region, EventKind, Schedule};
@@ -7,6 +7,37 @@ use foam_core::{BubbleFrame, Rng, Vec3};
 use foam_scene::{Integrator, Scene, SourceKind};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+/// The parts of an evaluation, for [`PhaseTimes`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Phase {
+    /// Staleness check and, when needed, the candidate-list rebuild with cell reordering.
+    NeighbourSearch,
+    /// Overlapping neighbours, object contacts and pair forces.
+    Contacts,
+    /// The diagonal and right-hand side of the velocity system.
+    Assembly,
+    /// The conjugate-gradient solve.
+    Solve,
+}
+
+/// Wall time spent in each [`Phase`] since the simulation started (for benchmarks and
+/// profiling; not part of the state, so not saved in a [`Snapshot`]).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PhaseTimes(pub [Duration; 4]);
+
+impl PhaseTimes {
+    /// Adds the time since `since` to `phase` and returns now.
+    fn add(&mut self, phase: Phase, since: Instant) -> Instant {
+        let now = Instant::now();
+        self.0[phase as usize] += now - since;
+        now
+    }
+    pub fn get(&self, phase: Phase) -> Duration {
+        self.0[phase as usize]
+    }
+}
 
 /// A bubble given from outside (a file source).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -138,6 +169,7 @@ pub struct Simulation {
     last_solve: SolveStats,
     /// The largest speed of the last evaluation (valid with `velocities_valid`).
     vmax: f64,
+    phases: PhaseTimes,
 }
 
 impl Simulation {
@@ -209,6 +241,7 @@ impl Simulation {
             stats: RunStats::default(),
             last_solve: SolveStats::default(),
             vmax: 0.0,
+            phases: PhaseTimes::default(),
         };
         sim.run_events(0.0);
         Ok(sim)
@@ -286,6 +319,9 @@ impl Simulation {
     }
     pub fn stats(&self) -> RunStats {
         self.stats
+    }
+    pub fn phase_times(&self) -> PhaseTimes {
+        self.phases
     }
     pub fn last_solve(&self) -> SolveStats {
         self.last_solve
@@ -405,13 +441,14 @@ impl Simulation {
             return;
         }
         let skin = SKIN_FRACTION * self.r_min();
-        if reorder && !self.bubbles.is_empty() {
-            let r_max = self.bubbles.radius.iter().cloned().fold(0.0, f64::max);
-            let order = cell_order(&self.bubbles.pos, 2.0 * r_max + skin);
-            self.bubbles.permute(&order);
+        let b = &mut self.bubbles;
+        if reorder {
+            let order = self.candidates.cell_order(&b.pos, &b.radius, skin);
+            b.permute(order);
+            self.candidates.build_sorted(&b.pos, &b.radius);
+        } else {
+            self.candidates.build(&b.pos, &b.radius, skin);
         }
-        self.candidates
-            .build(&self.bubbles.pos, &self.bubbles.radius, skin);
         self.candidates_valid = true;
         self.stats.neighbour_builds += 1;
     }
@@ -419,7 +456,9 @@ impl Simulation {
     /// Forces and the velocity solve at the current positions and time `t`; leaves the
     /// velocities in `bubbles.vel` and returns the largest speed.
     fn evaluate(&mut self, t: f64, reorder: bool) -> f64 {
+        let t0 = Instant::now();
         self.refresh_candidates(reorder);
+        let t0 = self.phases.add(Phase::NeighbourSearch, t0);
         let objects = self.objects_at(t);
         let f = &self.scene.foam;
         let b = &self.bubbles;
@@ -433,6 +472,7 @@ impl Simulation {
                 k_a: f.k_a,
             },
         );
+        let t0 = self.phases.add(Phase::Contacts, t0);
         let n = b.len();
         self.diag.resize(n, 0.0);
         self.rhs.resize(n, Vec3::zeros());
@@ -459,9 +499,11 @@ impl Simulation {
             tolerance: self.scene.solver.tolerance,
             max_iterations: self.scene.solver.max_iterations,
         };
+        let t0 = self.phases.add(Phase::Assembly, t0);
         let st = self
             .solver
             .solve(&sys, &self.rhs, &mut self.bubbles.vel, params);
+        self.phases.add(Phase::Solve, t0);
         self.stats.solves += 1;
         self.stats.cg_iterations += st.iterations as u64;
         self.stats.worst_relative_residual =
@@ -555,6 +597,13 @@ impl Simulation {
     /// Advances to the next frame's time and returns that frame (rows sorted by id).
     /// Frame 0 is the state at `t = 0`.
     pub fn next_frame(&mut self) -> Result<BubbleFrame, SimError> {
+        // Run the frame's substeps on a worker of the pool: each substep makes a few dozen
+        // parallel passes, and a pass started from outside the pool parks the calling
+        // thread on a lock and wakes it again (tens of µs of futex calls a pass).
+        rayon::scope(|_| self.advance_frame())
+    }
+
+    fn advance_frame(&mut self) -> Result<BubbleFrame, SimError> {
         let index = self.next_frame;
         let target = self.scene.time.frame_time(index);
         let mut substeps = 0u64;
