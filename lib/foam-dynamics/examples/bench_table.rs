@@ -1,5 +1,7 @@
 //! Prints the simulation benchmark table of BENCHMARKS.md:
-//! `cargo run --release -p foam-dynamics --example bench_table [-- --quick]`.
+//! `cargo run --release -p foam-dynamics --example bench_table [-- --quick] [--only TEXT]`
+//! (`--quick` skips the 300 000-bubble foam and shortens the paper scenes; `--only` runs
+//! the scenes whose name contains TEXT, e.g. under `valgrind --tool=callgrind`).
 //!
 //! Dense foams (jittered lattices of overlapping bubbles on a floor, under gravity) of
 //! 3 000, 30 000 and 300 000 bubbles, and the paper's two scene sizes (700 and 3 000
@@ -99,21 +101,32 @@ fn measure(name: &str, scene: &Scene, seeds: BTreeMap<usize, Vec<Seeded>>) -> Ro
 }
 
 fn main() {
-    let quick = std::env::args().any(|a| a == "--quick");
+    let args: Vec<String> = std::env::args().collect();
+    let quick = args.iter().any(|a| a == "--quick");
+    let only = args
+        .iter()
+        .position(|a| a == "--only")
+        .and_then(|k| args.get(k + 1))
+        .cloned()
+        .unwrap_or_default();
     let threads = rayon::current_num_threads();
     let mut rows = vec![];
     for (n, frames) in [(3_000usize, 40u32), (30_000, 12), (300_000, 6)] {
-        if quick && n > 30_000 {
+        let name = format!("dense {n}");
+        if (quick && n > 30_000) || !(only.is_empty() || name == only) {
             continue;
         }
         let seeds = BTreeMap::from([(0, lattice(n, 0.03, 1))]);
-        rows.push(measure(&format!("dense {n}"), &dense_scene(frames), seeds));
+        rows.push(measure(&name, &dense_scene(frames), seeds));
     }
     let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../pipelines");
     for (name, file) in [
         ("paper 700 (slant)", "slant/scene.toml"),
         ("paper 3000 (glass)", "glass/scene.toml"),
     ] {
+        if !(only.is_empty() || name == only) {
+            continue;
+        }
         let path = std::path::Path::new(root).join(file);
         match Scene::from_file(&path) {
             Ok(mut scene) => {

@@ -9,6 +9,10 @@
 use crate::par::Csr;
 use foam_core::Vec3;
 
+/// Cells are `1/SPAN` of the largest reach wide and the search scans `SPAN` cells each
+/// way: two (a 5×5×5 block) tests 42 % fewer bubbles than one (3×3×3 of wider cells).
+const SPAN: usize = 2;
+
 #[derive(Default)]
 pub struct CandidateList {
     pub pairs: Csr,
@@ -127,7 +131,7 @@ impl CandidateList {
             return;
         }
         let r_max = radius.iter().cloned().fold(0.0, f64::max);
-        self.bins.bin(pos, 2.0 * r_max + skin);
+        self.bins.bin(pos, (2.0 * r_max + skin) / SPAN as f64);
     }
 
     /// The candidate rows from the binned bubbles: every `j` within `r_i + r_j + skin`,
@@ -143,10 +147,10 @@ impl CandidateList {
                 let c = g.cell_of(&p);
                 let first = out.len();
                 let d = &g.d;
-                for z in c[2].saturating_sub(1)..=(c[2] + 1).min(d[2] - 1) {
-                    for y in c[1].saturating_sub(1)..=(c[1] + 1).min(d[1] - 1) {
-                        let x0 = g.index([c[0].saturating_sub(1), y, z]);
-                        let x1 = g.index([(c[0] + 1).min(d[0] - 1), y, z]);
+                for z in c[2].saturating_sub(SPAN)..=(c[2] + SPAN).min(d[2] - 1) {
+                    for y in c[1].saturating_sub(SPAN)..=(c[1] + SPAN).min(d[1] - 1) {
+                        let x0 = g.index([c[0].saturating_sub(SPAN), y, z]);
+                        let x1 = g.index([(c[0] + SPAN).min(d[0] - 1), y, z]);
                         for &j in &g.members[g.start[x0] as usize..g.start[x1 + 1] as usize] {
                             let j = j as usize;
                             if j == i {

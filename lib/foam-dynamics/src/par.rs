@@ -70,8 +70,11 @@ fn nan_max(a: f64, b: f64) -> f64 {
 /// avoid allocating and page-faulting hundreds of megabytes a second.
 #[derive(Clone, Debug, Default)]
 pub struct Csr {
-    pub offsets: Vec<u32>,
-    pub idx: Vec<u32>,
+    offsets: Vec<u32>,
+    idx: Vec<u32>,
+    /// One more than the largest entry (0 when empty): lets readers check every entry
+    /// against their arrays once instead of at each access.
+    bound: usize,
     blocks: Vec<Vec<u32>>,
 }
 
@@ -83,6 +86,14 @@ impl Csr {
     #[inline]
     pub fn len(&self, i: usize) -> usize {
         (self.offsets[i + 1] - self.offsets[i]) as usize
+    }
+    /// The number of rows.
+    pub fn rows(&self) -> usize {
+        self.offsets.len().saturating_sub(1)
+    }
+    /// One more than the largest entry of any row (0 when there are none).
+    pub fn bound(&self) -> usize {
+        self.bound
     }
 
     /// Builds rows `0..n` in parallel blocks: `fill(i, out)` pushes row `i`'s entries and
@@ -128,13 +139,57 @@ impl Csr {
             base += buf.len() as u32;
             rest = tail;
         }
-        targets
+        self.bound = targets
             .into_par_iter()
             .zip(self.blocks.par_iter())
             .zip(self.offsets[1..].par_chunks_mut(BLOCK))
-            .for_each(|(((dst, base), buf), ends)| {
+            .map(|(((dst, base), buf), ends)| {
                 dst.copy_from_slice(buf);
                 ends.iter_mut().for_each(|e| *e += base);
+                buf.iter().map(|&j| j as usize + 1).max().unwrap_or(0)
+            })
+            .max()
+            .unwrap_or(0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Row `i` of a test list: a few entries derived from `i` and a salt.
+    fn row_of(i: usize, salt: usize, n: usize) -> Vec<u32> {
+        (0..(i * 7 + salt) % 5)
+            .map(|k| ((i * 31 + k * 17 + salt) % n) as u32)
+            .collect()
+    }
+
+    #[test]
+    fn rebuilt_lists_match_their_rows_whatever_the_previous_size() {
+        let mut csr = Csr::default();
+        let mut extra = Vec::new();
+        // Grow past several blocks, shrink, grow again: stale buffers must never leak.
+        for (n, salt) in [
+            (3 * BLOCK + 17, 1),
+            (BLOCK / 2, 2),
+            (5 * BLOCK, 3),
+            (0, 4),
+            (9, 5),
+        ] {
+            csr.build_with(n, &mut extra, |i, out| {
+                out.extend(row_of(i, salt, n));
+                i * 2
             });
+            assert_eq!(csr.rows(), n);
+            assert_eq!(extra, (0..n).map(|i| i * 2).collect::<Vec<_>>());
+            let mut bound = 0;
+            for i in 0..n {
+                let want = row_of(i, salt, n);
+                assert_eq!(csr.row(i), &want[..], "n {n} row {i}");
+                assert_eq!(csr.len(i), want.len());
+                bound = want.iter().map(|&j| j as usize + 1).fold(bound, usize::max);
+            }
+            assert_eq!(csr.bound(), bound);
+        }
     }
 }

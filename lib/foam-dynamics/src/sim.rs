@@ -164,6 +164,7 @@ pub struct Simulation {
     contacts: Contacts,
     solver: Solver,
     diag: Vec<f64>,
+    inv_diag: Vec<f64>,
     rhs: Vec<Vec3>,
     stats: RunStats,
     last_solve: SolveStats,
@@ -237,6 +238,7 @@ impl Simulation {
             contacts: Contacts::default(),
             solver: Solver::default(),
             diag: vec![],
+            inv_diag: vec![],
             rhs: vec![],
             stats: RunStats::default(),
             last_solve: SolveStats::default(),
@@ -475,26 +477,25 @@ impl Simulation {
         let t0 = self.phases.add(Phase::Contacts, t0);
         let n = b.len();
         self.diag.resize(n, 0.0);
+        self.inv_diag.resize(n, 0.0);
         self.rhs.resize(n, Vec3::zeros());
         let (k_v, k_air, g) = (f.k_v, f.k_air, f.gravity);
         let c = &self.contacts;
         self.diag
             .par_iter_mut()
+            .zip(self.inv_diag.par_iter_mut())
             .zip(self.rhs.par_iter_mut())
             .enumerate()
             .with_min_len(BLOCK)
-            .for_each(|(i, (d, r))| {
+            .for_each(|(i, ((d, inv), r))| {
                 let nb = c.neighbours.len(i);
                 let o = &c.objects[i];
                 let (w, kv) = if nb > 0 { (nb as f64, k_v) } else { (1.0, 0.0) };
                 *d = w * (kv + o.kof + k_air);
+                *inv = 1.0 / *d;
                 *r = (c.force[i] + g + o.friction_target) * w;
             });
-        let sys = System {
-            neighbours: &self.contacts.neighbours,
-            diag: &self.diag,
-            k_v,
-        };
+        let sys = System::new(&self.contacts.neighbours, &self.diag, &self.inv_diag, k_v);
         let params = SolverParams {
             tolerance: self.scene.solver.tolerance,
             max_iterations: self.scene.solver.max_iterations,

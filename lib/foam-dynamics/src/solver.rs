@@ -36,18 +36,50 @@ pub struct SolveStats {
 
 /// The linear system of one step: `A v = b`.
 pub struct System<'a> {
-    pub neighbours: &'a Csr,
-    pub diag: &'a [f64],
-    pub k_v: f64,
+    neighbours: &'a Csr,
+    diag: &'a [f64],
+    inv_diag: &'a [f64],
+    k_v: f64,
 }
 
-impl System<'_> {
-    /// `(A x)_i`.
-    #[inline]
-    pub fn apply_row(&self, x: &[Vec3], i: usize) -> Vec3 {
+impl<'a> System<'a> {
+    /// `A = diag - k_v Adjacency(neighbours)`; `inv_diag = 1 / diag` is the Jacobi
+    /// preconditioner, applied by multiplying.
+    ///
+    /// # Panics
+    /// If the arrays do not all have one entry per row of `neighbours`, or a row names a
+    /// bubble beyond them (a bug in the caller, not bad input).
+    pub fn new(neighbours: &'a Csr, diag: &'a [f64], inv_diag: &'a [f64], k_v: f64) -> Self {
+        let n = neighbours.rows();
+        assert!(
+            diag.len() == n && inv_diag.len() == n && neighbours.bound() <= n,
+            "velocity system of inconsistent sizes"
+        );
+        System {
+            neighbours,
+            diag,
+            inv_diag,
+            k_v,
+        }
+    }
+
+    /// The number of unknowns (bubbles).
+    pub fn len(&self) -> usize {
+        self.diag.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.diag.is_empty()
+    }
+
+    /// `(A x)_i`, for `x` of [`System::len`] entries and `i` below it.
+    #[inline(always)]
+    fn apply_row(&self, x: &[Vec3], i: usize) -> Vec3 {
         let mut s = Vec3::zeros();
         for &j in self.neighbours.row(i) {
-            s += x[j as usize];
+            // SAFETY: every entry is below `neighbours.bound() <= len()` (checked in
+            // `new`), and every caller passes `x` of `len()` entries (checked in `solve`).
+            // This gather is the solver's inner loop.
+            s += unsafe { *x.get_unchecked(j as usize) };
         }
         x[i] * self.diag[i] - s * self.k_v
     }
@@ -110,15 +142,34 @@ impl Solver {
         for v in [&mut self.r, &mut self.z, &mut self.p, &mut self.q] {
             v.resize(n, Vec3::zeros());
         }
-        let b_norm2 = fold3(
-            b.par_chunks(BLOCK)
-                .map(|c| {
-                    c.iter()
-                        .fold([0.0; 3], |a, v| add3(a, [v.x * v.x, v.y * v.y, v.z * v.z]))
-                })
-                .collect(),
+        assert!(
+            b.len() == sys.len() && x.len() == sys.len(),
+            "velocity system of inconsistent sizes"
         );
-        let b_norm = (b_norm2[0] + b_norm2[1] + b_norm2[2]).sqrt();
+        let inv_diag = sys.inv_diag;
+        // One sweep: r = b - A x; z = r / diag; r·z and r·r per coordinate; |b|².
+        let xr: &[Vec3] = x;
+        let parts: Vec<([f64; 6], f64)> = self
+            .r
+            .par_chunks_mut(BLOCK)
+            .zip(self.z.par_chunks_mut(BLOCK))
+            .zip(b.par_chunks(BLOCK))
+            .zip(inv_diag.par_chunks(BLOCK))
+            .enumerate()
+            .map(|(blk, (((r, z), b), inv))| {
+                let mut acc = [0.0; 6];
+                let mut bb = 0.0;
+                let rows = r.iter_mut().zip(z.iter_mut()).zip(b).zip(inv);
+                for (k, (((rk, zk), bk), &invk)) in rows.enumerate() {
+                    *rk = bk - sys.apply_row(xr, blk * BLOCK + k);
+                    *zk = *rk * invk;
+                    accumulate(&mut acc, rk, zk);
+                    bb += bk.norm_squared();
+                }
+                (acc, bb)
+            })
+            .collect();
+        let b_norm = parts.iter().map(|p| p.1).sum::<f64>().sqrt();
         if b_norm == 0.0 {
             x.iter_mut().for_each(|v| *v = Vec3::zeros());
             return SolveStats {
@@ -128,29 +179,7 @@ impl Solver {
             };
         }
         let limit2 = (params.tolerance * b_norm).powi(2);
-        let diag = sys.diag;
-        // r = b - A x; z = r / diag; rz = r·z; rr = r·r. p and q start at zero so that
-        // the first iteration's beta = 0 gives p = z, q = A z.
-        let xr: &[Vec3] = x;
-        let parts: Vec<[f64; 6]> = self
-            .r
-            .par_chunks_mut(BLOCK)
-            .zip(self.z.par_chunks_mut(BLOCK))
-            .enumerate()
-            .map(|(blk, (r, z))| {
-                let mut acc = [0.0; 6];
-                for (k, (rk, zk)) in r.iter_mut().zip(z.iter_mut()).enumerate() {
-                    let i = blk * BLOCK + k;
-                    *rk = b[i] - sys.apply_row(xr, i);
-                    *zk = *rk / diag[i];
-                    accumulate(&mut acc, rk, zk);
-                }
-                acc
-            })
-            .collect();
-        self.p.iter_mut().for_each(|v| *v = Vec3::zeros());
-        self.q.iter_mut().for_each(|v| *v = Vec3::zeros());
-        let (mut rz, mut rr) = fold6(parts);
+        let (mut rz, mut rr) = fold6(parts.into_iter().map(|p| p.0).collect());
         let mut beta = Vec3::zeros();
         let mut it = 0;
         loop {
@@ -164,19 +193,28 @@ impl Solver {
             }
             it += 1;
             // Pass 1: p = z + beta p and q = A p = A z + beta q (one sweep, no separate
-            // p update), with p·q.
+            // p update), with p·q. The first iteration (beta = 0) sets p = z, q = A z
+            // without reading the stale p and q.
+            let first = it == 1;
             let z: &[Vec3] = &self.z;
             let pq = fold3(
                 self.p
                     .par_chunks_mut(BLOCK)
                     .zip(self.q.par_chunks_mut(BLOCK))
+                    .zip(z.par_chunks(BLOCK))
                     .enumerate()
-                    .map(|(blk, (p, q))| {
+                    .map(|(blk, ((p, q), zb))| {
                         let mut acc = [0.0; 3];
-                        for (k, (pk, qk)) in p.iter_mut().zip(q.iter_mut()).enumerate() {
-                            let i = blk * BLOCK + k;
-                            *pk = z[i] + beta.component_mul(pk);
-                            *qk = sys.apply_row(z, i) + beta.component_mul(qk);
+                        let rows = p.iter_mut().zip(q.iter_mut()).zip(zb);
+                        for (k, ((pk, qk), zk)) in rows.enumerate() {
+                            let az = sys.apply_row(z, blk * BLOCK + k);
+                            if first {
+                                *pk = *zk;
+                                *qk = az;
+                            } else {
+                                *pk = zk + beta.component_mul(pk);
+                                *qk = az + beta.component_mul(qk);
+                            }
                             let d = pk.component_mul(qk);
                             acc = add3(acc, [d.x, d.y, d.z]);
                         }
@@ -190,21 +228,20 @@ impl Solver {
                 ratio(rz[2], pq[2]),
             );
             // Pass 2: x += alpha p; r -= alpha q; z = r / diag; new r·z and r·r.
-            let (p, q): (&[Vec3], &[Vec3]) = (&self.p, &self.q);
             let parts: Vec<[f64; 6]> = x
                 .par_chunks_mut(BLOCK)
                 .zip(self.r.par_chunks_mut(BLOCK))
                 .zip(self.z.par_chunks_mut(BLOCK))
-                .enumerate()
-                .map(|(blk, ((x, r), z))| {
+                .zip(self.p.par_chunks(BLOCK))
+                .zip(self.q.par_chunks(BLOCK))
+                .zip(inv_diag.par_chunks(BLOCK))
+                .map(|(((((x, r), z), p), q), inv)| {
                     let mut acc = [0.0; 6];
-                    for (k, ((xk, rk), zk)) in
-                        x.iter_mut().zip(r.iter_mut()).zip(z.iter_mut()).enumerate()
-                    {
-                        let i = blk * BLOCK + k;
-                        *xk += alpha.component_mul(&p[i]);
-                        *rk -= alpha.component_mul(&q[i]);
-                        *zk = *rk / diag[i];
+                    let rows = x.iter_mut().zip(r.iter_mut()).zip(z.iter_mut());
+                    for ((((xk, rk), zk), (pk, qk)), &invk) in rows.zip(p.iter().zip(q)).zip(inv) {
+                        *xk += alpha.component_mul(pk);
+                        *rk -= alpha.component_mul(qk);
+                        *zk = *rk * invk;
                         accumulate(&mut acc, rk, zk);
                     }
                     acc
