@@ -1,7 +1,8 @@
 //! Prints the simulation benchmark table of BENCHMARKS.md:
-//! `cargo run --release -p foam-dynamics --example bench_table [-- --quick] [--only TEXT]`
-//! (`--quick` skips the 300 000-bubble foam and shortens the paper scenes; `--only` runs
-//! the scenes whose name contains TEXT, e.g. under `valgrind --tool=callgrind`).
+//! `cargo run --release -p foam-dynamics --example bench_table [-- --quick] [--only NAME]
+//! [--tolerance T]` (`--quick` skips the 300 000-bubble foam and shortens the paper
+//! scenes; `--tolerance` overrides every scene's `solver.tolerance`; `--only` runs just
+//! the scene of that name, e.g. `--only "dense 3000"` under `valgrind --tool=callgrind`).
 //!
 //! Dense foams (jittered lattices of overlapping bubbles on a floor, under gravity) of
 //! 3 000, 30 000 and 300 000 bubbles, and the paper's two scene sizes (700 and 3 000
@@ -109,6 +110,18 @@ fn main() {
         .and_then(|k| args.get(k + 1))
         .cloned()
         .unwrap_or_default();
+    let tolerance: Option<f64> = args.iter().position(|a| a == "--tolerance").map(|k| {
+        args.get(k + 1)
+            .and_then(|t| t.parse().ok())
+            .filter(|t: &f64| *t > 0.0)
+            .expect("--tolerance needs a number > 0")
+    });
+    let with_tolerance = |mut scene: Scene| {
+        if let Some(t) = tolerance {
+            scene.solver.tolerance = t;
+        }
+        scene
+    };
     let threads = rayon::current_num_threads();
     let mut rows = vec![];
     for (n, frames) in [(3_000usize, 40u32), (30_000, 12), (300_000, 6)] {
@@ -117,7 +130,7 @@ fn main() {
             continue;
         }
         let seeds = BTreeMap::from([(0, lattice(n, 0.03, 1))]);
-        rows.push(measure(&name, &dense_scene(frames), seeds));
+        rows.push(measure(&name, &with_tolerance(dense_scene(frames)), seeds));
     }
     let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../pipelines");
     for (name, file) in [
@@ -131,12 +144,13 @@ fn main() {
         match Scene::from_file(&path) {
             Ok(mut scene) => {
                 scene.time.frames = scene.time.frames.min(if quick { 6 } else { 27 });
-                rows.push(measure(name, &scene, BTreeMap::new()));
+                rows.push(measure(name, &with_tolerance(scene), BTreeMap::new()));
             }
             Err(e) => eprintln!("skipping {name}: {e}"),
         }
     }
-    println!("foam-dynamics simulation benchmark, {threads} threads");
+    let tol = tolerance.map_or("each scene's".to_string(), |t| format!("{t:e}"));
+    println!("foam-dynamics simulation benchmark, {threads} threads, solver tolerance {tol}");
     println!(
         "| scene | bubbles | frames | substeps/frame | CG it/solve | rebuilds/substep | ms/frame | bubble-steps/s | search/contacts/assembly/solve % |"
     );

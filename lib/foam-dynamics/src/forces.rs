@@ -107,13 +107,18 @@ impl Contacts {
             let p = pos[i];
             let ri = radius[i];
             let first = out.len();
-            for &j in candidates.row(i) {
+            let row = candidates.row(i);
+            // Branch-free: write every candidate, keep it by advancing the end only when
+            // it overlaps (about one in four does; a branch would mispredict often).
+            out.resize(first + row.len(), 0);
+            let mut end = first;
+            for &j in row {
                 let rr = ri + radius[j as usize];
-                if (pos[j as usize] - p).norm_squared() < rr * rr {
-                    out.push(j);
-                }
+                out[end] = j;
+                end += usize::from((pos[j as usize] - p).norm_squared() < rr * rr);
             }
-            object_terms(&p, ri, (out.len() - first) as u32, objects)
+            out.truncate(end);
+            object_terms(&p, ri, (end - first) as u32, objects)
         });
         let nb = &self.neighbours;
         self.inv_neighbours.resize(n, 0.0);

@@ -151,16 +151,18 @@ impl CandidateList {
                     for y in c[1].saturating_sub(SPAN)..=(c[1] + SPAN).min(d[1] - 1) {
                         let x0 = g.index([c[0].saturating_sub(SPAN), y, z]);
                         let x1 = g.index([(c[0] + SPAN).min(d[0] - 1), y, z]);
-                        for &j in &g.members[g.start[x0] as usize..g.start[x1 + 1] as usize] {
-                            let j = j as usize;
-                            if j == i {
-                                continue;
-                            }
-                            let reach = radius[i] + radius[j] + skin;
-                            if (pos[j] - p).norm_squared() < reach * reach {
-                                out.push(j as u32);
-                            }
+                        let cells = &g.members[g.start[x0] as usize..g.start[x1 + 1] as usize];
+                        // Branch-free, as in the contact pass: most bubbles scanned are
+                        // out of reach.
+                        let mut end = out.len();
+                        out.resize(end + cells.len(), 0);
+                        for &j in cells {
+                            let reach = radius[i] + radius[j as usize] + skin;
+                            let near = (pos[j as usize] - p).norm_squared() < reach * reach;
+                            out[end] = j;
+                            end += usize::from(near && j as usize != i);
                         }
+                        out.truncate(end);
                     }
                 }
                 out[first..].sort_unstable();
