@@ -20,7 +20,12 @@ pub struct CandidateList {
     pub ref_pos: Vec<Vec3>,
     pub skin: f64,
     pub builds: u64,
+    /// Bubbles created or removed since the last build, patched into the lists (see
+    /// [`CandidateList::add_last`]) instead of searched anew.
+    pub patches: u32,
     bins: CellBins,
+    spare: Csr,
+    near: Vec<bool>,
 }
 
 /// Bubbles binned into a uniform grid by a stable counting sort: the bubbles of cell `c`
@@ -137,6 +142,7 @@ impl CandidateList {
     /// The candidate rows from the binned bubbles: every `j` within `r_i + r_j + skin`,
     /// ascending.
     fn search(&mut self, pos: &[Vec3], radius: &[f64]) {
+        self.patches = 0;
         self.ref_pos.clear();
         self.ref_pos.extend_from_slice(pos);
         let skin = self.skin;
@@ -167,6 +173,54 @@ impl CandidateList {
                 }
                 out[first..].sort_unstable();
             });
+    }
+
+    /// The bubble just appended at the end of `pos` joins the lists without a rebuild.
+    ///
+    /// Its candidates are every bubble within `r_b + r_j + 2 skin` now (a brute-force
+    /// scan, far cheaper than a rebuild), and its reference position is its position now.
+    /// The doubled skin keeps the Verlet guarantee: from now until the next rebuild the
+    /// new bubble moves at most `skin/2` and any other at most `skin` (up to `skin/2`
+    /// already since its reference, up to `skin/2` more before the lists are stale), so a
+    /// pair left out, at least `2 skin` apart beyond contact, cannot come into contact.
+    pub fn add_last(&mut self, pos: &[Vec3], radius: &[f64]) {
+        let b = pos.len() - 1;
+        debug_assert_eq!(self.pairs.rows(), b, "the lists do not fit the foam");
+        let (p, rb, skin) = (pos[b], radius[b], self.skin);
+        self.near.clear();
+        self.near.extend((0..b).map(|j| {
+            let reach = rb + radius[j] + 2.0 * skin;
+            (pos[j] - p).norm_squared() < reach * reach
+        }));
+        let near = &self.near;
+        self.pairs.rewrite(&mut self.spare, b + 1, |i, old, out| {
+            out.extend_from_slice(old);
+            if i == b {
+                out.extend((0..b as u32).filter(|&j| near[j as usize]));
+            } else if near[i] {
+                out.push(b as u32);
+            }
+        });
+        self.ref_pos.push(p);
+        self.patches += 1;
+    }
+
+    /// Bubble `v` was removed by `swap_remove` (the last bubble now sits at `v`): drops
+    /// it from the lists and renames the moved bubble, without a rebuild.
+    pub fn swap_remove(&mut self, v: usize) {
+        let last = self.pairs.rows() - 1;
+        let (v32, last32) = (v as u32, last as u32);
+        let moved: Vec<u32> = self.pairs.row(last).to_vec();
+        self.pairs.rewrite(&mut self.spare, last, |i, old, out| {
+            let row = if i == v { &moved[..] } else { old };
+            out.extend(
+                row.iter()
+                    .filter(|&&j| j != v32)
+                    .map(|&j| if j == last32 { v32 } else { j }),
+            );
+        });
+        self.ref_pos.swap_remove(v);
+        self.patches += 1;
     }
 
     /// True when some bubble has moved more than half the skin since the last build.
@@ -201,6 +255,74 @@ mod tests {
                 .map(|j| j as u32)
                 .collect();
             assert_eq!(cl.pairs.row(i), &want[..], "bubble {i}");
+        }
+    }
+
+    /// Every overlapping pair of the current positions is in the lists, both ways, with
+    /// no self entries, duplicates or indices out of range.
+    fn assert_covers(cl: &CandidateList, pos: &[Vec3], radius: &[f64], what: &str) {
+        let n = pos.len();
+        assert_eq!(cl.pairs.rows(), n, "{what}");
+        assert_eq!(cl.ref_pos.len(), n, "{what}");
+        for i in 0..n {
+            let row = cl.pairs.row(i);
+            let mut sorted = row.to_vec();
+            sorted.sort_unstable();
+            sorted.dedup();
+            assert_eq!(sorted.len(), row.len(), "{what}: duplicate in row {i}");
+            assert!(
+                row.iter().all(|&j| (j as usize) < n && j as usize != i),
+                "{what}"
+            );
+            for j in 0..n {
+                if j != i && (pos[i] - pos[j]).norm() < radius[i] + radius[j] {
+                    assert!(row.contains(&(j as u32)), "{what}: overlap {i}-{j} missing");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn patched_lists_keep_every_contact_while_bubbles_come_and_go_and_move() {
+        let mut rng = Rng::seed_from_u64(11);
+        let n = 400;
+        let mut pos: Vec<Vec3> = (0..n)
+            .map(|_| Vec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64() * 0.2))
+            .collect();
+        let mut radius: Vec<f64> = (0..n).map(|_| rng.uniform(0.02, 0.05)).collect();
+        let skin = 0.02;
+        let mut cl = CandidateList::default();
+        cl.build(&pos, &radius, skin);
+        let mut patches = 0;
+        for round in 0..200 {
+            // Move every bubble a little, as far as the lists stay fresh.
+            let step: Vec<Vec3> = (0..pos.len())
+                .map(|_| Vec3::new(rng.normal(), rng.normal(), rng.normal()) * 0.002)
+                .collect();
+            let moved: Vec<Vec3> = pos.iter().zip(&step).map(|(p, s)| p + s).collect();
+            if cl.is_stale(&moved) {
+                cl.build(&pos, &radius, skin);
+                patches = 0;
+            } else {
+                pos = moved;
+            }
+            if rng.next_f64() < 0.5 {
+                pos.push(Vec3::new(
+                    rng.next_f64(),
+                    rng.next_f64(),
+                    rng.next_f64() * 0.2,
+                ));
+                radius.push(rng.uniform(0.02, 0.05));
+                cl.add_last(&pos, &radius);
+            } else {
+                let v = rng.below(pos.len() as u64) as usize;
+                pos.swap_remove(v);
+                radius.swap_remove(v);
+                cl.swap_remove(v);
+            }
+            patches += 1;
+            assert_eq!(cl.patches, patches);
+            assert_covers(&cl, &pos, &radius, &format!("round {round}"));
         }
     }
 }

@@ -153,6 +153,23 @@ impl Csr {
     }
 }
 
+impl Csr {
+    /// Rewrites the list in place, row by row and in parallel: `edit(i, old, out)` pushes
+    /// the new row `i` given the old one (empty for rows beyond the old count). `spare`
+    /// holds the old rows meanwhile and keeps its buffers for the next rewrite.
+    pub fn rewrite<F>(&mut self, spare: &mut Csr, rows: usize, edit: F)
+    where
+        F: Fn(usize, &[u32], &mut Vec<u32>) + Sync,
+    {
+        std::mem::swap(self, spare);
+        let old: &Csr = spare;
+        let old_rows = old.rows();
+        self.build_with(rows, &mut Vec::<()>::new(), |i, out| {
+            edit(i, if i < old_rows { old.row(i) } else { &[] }, out)
+        });
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -145,6 +145,21 @@ fn finite(t: f64) -> Option<f64> {
 /// Substeps allowed between two frames before the run is called runaway.
 pub const MAX_SUBSTEPS_PER_FRAME: u64 = 200_000;
 
+/// Where in a step an evaluation happens: it decides what the neighbour search may do.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Evaluation {
+    /// At the start of a step: a rebuild may reorder the bubbles.
+    StepStart,
+    /// The midpoint integrator's half step: the bubble order must stay.
+    HalfStep,
+    /// The state written as a frame (and saved in checkpoints): as at a step start, and
+    /// patched candidate lists are rebuilt.
+    FrameBoundary,
+}
+
+/// Created or removed bubbles patched into the candidate lists before a rebuild is due.
+pub const MAX_PATCHES: u32 = 64;
+
 /// The skin of the Verlet candidate lists, as a fraction of the smallest radius.
 pub const SKIN_FRACTION: f64 = 1.0;
 
@@ -260,7 +275,9 @@ impl Simulation {
             next_emit: self.schedule.emit.iter().map(|&t| finite(t)).collect(),
             next_rupture: finite(self.schedule.rupture),
             bubbles: self.bubbles.clone(),
-            candidates_valid: self.candidates_valid,
+            // Frame boundaries rebuild patched lists, so this holds at every snapshot; were
+            // it not so, the restored run would search anew (correct, not bit-identical).
+            candidates_valid: self.candidates_valid && self.candidates.patches == 0,
             ref_pos: self.candidates.ref_pos.clone(),
             skin: self.candidates.skin,
             velocities_valid: self.velocities_valid,
@@ -364,6 +381,8 @@ impl Simulation {
                             }
                         }
                     }
+                    // Many bubbles at once: search anew.
+                    self.candidates_valid = false;
                 }
                 EventKind::Emit(k) => {
                     let src = &self.scene.sources[k];
@@ -377,6 +396,10 @@ impl Simulation {
                     {
                         let stop = src.stop_s.unwrap_or(f64::INFINITY);
                         self.create(&region, &radius, velocity);
+                        if self.patchable() {
+                            let b = &self.bubbles;
+                            self.candidates.add_last(&b.pos, &b.radius);
+                        }
                         let next = when + self.rng.exponential(rate);
                         self.schedule.emit[k] = if next < stop { next } else { f64::INFINITY };
                     }
@@ -385,13 +408,27 @@ impl Simulation {
                     if !self.bubbles.is_empty() {
                         let victim = self.rng.below(self.bubbles.len() as u64) as usize;
                         self.bubbles.swap_remove(victim);
+                        if self.patchable() {
+                            self.candidates.swap_remove(victim);
+                        }
                         self.stats.ruptured += 1;
                     }
                     self.schedule.rupture = when + self.rng.exponential(self.scene.rupture_rate);
                 }
             }
-            self.candidates_valid = false;
             self.velocities_valid = false;
+        }
+    }
+
+    /// Whether one more created or removed bubble is better patched into the candidate
+    /// lists than searched anew: each patch rewrites the lists once, so past
+    /// [`MAX_PATCHES`] since the last build a rebuild is cheaper.
+    fn patchable(&mut self) -> bool {
+        if self.candidates_valid && self.candidates.patches < MAX_PATCHES {
+            true
+        } else {
+            self.candidates_valid = false;
+            false
         }
     }
 
@@ -437,11 +474,15 @@ impl Simulation {
     }
 
     /// Neighbour search: rebuilds the candidate lists if any bubble moved more than half
-    /// the skin, reordering the bubbles by cell when `reorder` is allowed.
-    fn refresh_candidates(&mut self, reorder: bool) {
-        if self.candidates_valid && !self.candidates.is_stale(&self.bubbles.pos) {
+    /// the skin, reordering the bubbles by cell when `when` allows it. At a frame
+    /// boundary patched lists are rebuilt too, so that the state a [`Snapshot`] saves
+    /// holds lists that a fresh build at the reference positions reproduces.
+    fn refresh_candidates(&mut self, when: Evaluation) {
+        let patched = when == Evaluation::FrameBoundary && self.candidates.patches > 0;
+        if self.candidates_valid && !patched && !self.candidates.is_stale(&self.bubbles.pos) {
             return;
         }
+        let reorder = when != Evaluation::HalfStep;
         let skin = SKIN_FRACTION * self.r_min();
         let b = &mut self.bubbles;
         if reorder {
@@ -457,9 +498,9 @@ impl Simulation {
 
     /// Forces and the velocity solve at the current positions and time `t`; leaves the
     /// velocities in `bubbles.vel` and returns the largest speed.
-    fn evaluate(&mut self, t: f64, reorder: bool) -> f64 {
+    fn evaluate(&mut self, t: f64, when: Evaluation) -> f64 {
         let t0 = Instant::now();
-        self.refresh_candidates(reorder);
+        self.refresh_candidates(when);
         let t0 = self.phases.add(Phase::NeighbourSearch, t0);
         let objects = self.objects_at(t);
         let f = &self.scene.foam;
@@ -535,7 +576,7 @@ impl Simulation {
         let vmax = if self.velocities_valid {
             self.vmax
         } else {
-            self.evaluate(self.t, true)
+            self.evaluate(self.t, Evaluation::StepStart)
         };
         if !vmax.is_finite() {
             return Err(self.diverged(
@@ -571,7 +612,7 @@ impl Simulation {
                     .enumerate()
                     .with_min_len(BLOCK)
                     .for_each(|(i, p)| *p += vel[i] * (0.5 * dt));
-                let v_half = self.evaluate(self.t + 0.5 * dt, false);
+                let v_half = self.evaluate(self.t + 0.5 * dt, Evaluation::HalfStep);
                 if !v_half.is_finite() {
                     return Err(self.diverged(
                         "non-finite velocity at a half step".into(),
@@ -630,7 +671,7 @@ impl Simulation {
         }
         // The velocities belonging to the frame's positions.
         if !self.velocities_valid {
-            let vmax = self.evaluate(self.t, true);
+            let vmax = self.evaluate(self.t, Evaluation::FrameBoundary);
             if !vmax.is_finite() {
                 return Err(self.diverged(
                     "non-finite velocity".into(),
