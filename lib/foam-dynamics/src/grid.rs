@@ -26,6 +26,7 @@ pub struct CandidateList {
     bins: CellBins,
     spare: Csr,
     near: Vec<bool>,
+    moved: Vec<u32>,
 }
 
 /// Bubbles binned into a uniform grid by a stable counting sort: the bubbles of cell `c`
@@ -52,7 +53,8 @@ fn cell_layout(pos: &[Vec3], cell: f64) -> (Vec3, f64, [usize; 3]) {
     let mut h = cell;
     let budget = 4 * pos.len() + 64;
     loop {
-        let d = ((hi - lo) / h).map(|x| x.floor() as usize + 1);
+        // Saturating: a huge extent gives usize::MAX cells, over budget, so coarser cells.
+        let d = ((hi - lo) / h).map(|x| (x.floor() as usize).saturating_add(1));
         if d.x.saturating_mul(d.y).saturating_mul(d.z) <= budget {
             return (lo, h, [d.x, d.y, d.z]);
         }
@@ -179,13 +181,15 @@ impl CandidateList {
     ///
     /// Its candidates are every bubble within `r_b + r_j + 2 skin` now (a brute-force
     /// scan, far cheaper than a rebuild), and its reference position is its position now.
-    /// The doubled skin keeps the Verlet guarantee: from now until the next rebuild the
-    /// new bubble moves at most `skin/2` and any other at most `skin` (up to `skin/2`
-    /// already since its reference, up to `skin/2` more before the lists are stale), so a
-    /// pair left out, at least `2 skin` apart beyond contact, cannot come into contact.
+    /// The doubled skin keeps the Verlet guarantee. Bubbles are created between a step's
+    /// integration and the next staleness check, which sees these very positions; so at
+    /// every later use of the lists (else they are rebuilt) each bubble is within `skin/2`
+    /// of its reference both then and now. From now to then the new bubble moves at most
+    /// `skin/2` and any other at most `skin`: a pair left out, at least `2 skin` beyond
+    /// contact now, is still `skin/2` beyond contact then.
     pub fn add_last(&mut self, pos: &[Vec3], radius: &[f64]) {
         let b = pos.len() - 1;
-        debug_assert_eq!(self.pairs.rows(), b, "the lists do not fit the foam");
+        assert_eq!(self.pairs.rows(), b, "the lists do not fit the foam");
         let (p, rb, skin) = (pos[b], radius[b], self.skin);
         self.near.clear();
         self.near.extend((0..b).map(|j| {
@@ -208,9 +212,13 @@ impl CandidateList {
     /// Bubble `v` was removed by `swap_remove` (the last bubble now sits at `v`): drops
     /// it from the lists and renames the moved bubble, without a rebuild.
     pub fn swap_remove(&mut self, v: usize) {
-        let last = self.pairs.rows() - 1;
+        let rows = self.pairs.rows();
+        assert!(v < rows, "no bubble {v} in lists of {rows}");
+        let last = rows - 1;
         let (v32, last32) = (v as u32, last as u32);
-        let moved: Vec<u32> = self.pairs.row(last).to_vec();
+        let mut moved = std::mem::take(&mut self.moved);
+        moved.clear();
+        moved.extend_from_slice(self.pairs.row(last));
         self.pairs.rewrite(&mut self.spare, last, |i, old, out| {
             let row = if i == v { &moved[..] } else { old };
             out.extend(
@@ -219,6 +227,7 @@ impl CandidateList {
                     .map(|&j| if j == last32 { v32 } else { j }),
             );
         });
+        self.moved = moved;
         self.ref_pos.swap_remove(v);
         self.patches += 1;
     }
@@ -324,5 +333,20 @@ mod tests {
             assert_eq!(cl.patches, patches);
             assert_covers(&cl, &pos, &radius, &format!("round {round}"));
         }
+    }
+
+    #[test]
+    fn a_foam_spread_over_a_huge_extent_still_gets_a_grid() {
+        // 10^18 units wide in 0.01-unit cells: the cell count overflows unless saturated.
+        let pos = [
+            Vec3::zeros(),
+            Vec3::new(1e18, 0.0, 0.0),
+            Vec3::new(0.015, 0.0, 0.0),
+        ];
+        let radius = [0.01; 3];
+        let mut cl = CandidateList::default();
+        cl.build(&pos, &radius, 0.005);
+        assert_eq!(cl.pairs.row(0), &[2]);
+        assert_eq!(cl.pairs.row(1), &[] as &[u32]);
     }
 }

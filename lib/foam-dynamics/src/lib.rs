@@ -1,6 +1,6 @@
 //! The bubble dynamics of Kück, Vogelgsang and Greiner (2002) §4, as MODEL.md §1–7 state it.
 //!
-//! [`Simulation::step`] documents the stage order of one step:
+//! [`Simulation::next_frame`] advances to the next frame in substeps, each in the order
 //! neighbour search → forces → velocity solve → integrate → rupture and creation.
 //! State lives in plain arrays ([`Bubbles`]); the simulation object owns only those, the
 //! schedule, the generator and scratch buffers.

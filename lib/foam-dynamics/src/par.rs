@@ -67,7 +67,8 @@ fn nan_max(a: f64, b: f64) -> f64 {
 
 /// A compressed sparse row list: the entries of row `i` are `idx[offsets[i]..offsets[i+1]]`.
 /// Rebuilt every step, so it keeps its buffers (and one scratch buffer per block) to
-/// avoid allocating and page-faulting hundreds of megabytes a second.
+/// avoid allocating and page-faulting hundreds of megabytes a second. The fields are
+/// private so that [`Csr::bound`] stays true: the solver's unchecked gather relies on it.
 #[derive(Clone, Debug, Default)]
 pub struct Csr {
     offsets: Vec<u32>,

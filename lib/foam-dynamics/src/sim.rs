@@ -157,7 +157,9 @@ enum Evaluation {
     FrameBoundary,
 }
 
-/// Created or removed bubbles patched into the candidate lists before a rebuild is due.
+/// Created or removed bubbles patched into the candidate lists before a rebuild is due
+/// (the glass shot, 640 creations and 420 ruptures a second, never reaches it: its lists go
+/// stale first).
 pub const MAX_PATCHES: u32 = 64;
 
 /// The skin of the Verlet candidate lists, as a fraction of the smallest radius.
@@ -204,7 +206,6 @@ impl Simulation {
             }
         }
         let mut rng = Rng::seed_from_u64(scene.seed);
-        let end = scene.time.end_time();
         let place: Vec<f64> = scene
             .sources
             .iter()
@@ -233,7 +234,6 @@ impl Simulation {
         } else {
             f64::INFINITY
         };
-        let _ = end;
         let mut sim = Simulation {
             scene: scene.clone(),
             bubbles: Bubbles::default(),
@@ -396,7 +396,7 @@ impl Simulation {
                     {
                         let stop = src.stop_s.unwrap_or(f64::INFINITY);
                         self.create(&region, &radius, velocity);
-                        if self.patchable() {
+                        if self.patch_or_invalidate() {
                             let b = &self.bubbles;
                             self.candidates.add_last(&b.pos, &b.radius);
                         }
@@ -408,7 +408,7 @@ impl Simulation {
                     if !self.bubbles.is_empty() {
                         let victim = self.rng.below(self.bubbles.len() as u64) as usize;
                         self.bubbles.swap_remove(victim);
-                        if self.patchable() {
+                        if self.patch_or_invalidate() {
                             self.candidates.swap_remove(victim);
                         }
                         self.stats.ruptured += 1;
@@ -420,10 +420,11 @@ impl Simulation {
         }
     }
 
-    /// Whether one more created or removed bubble is better patched into the candidate
-    /// lists than searched anew: each patch rewrites the lists once, so past
-    /// [`MAX_PATCHES`] since the last build a rebuild is cheaper.
-    fn patchable(&mut self) -> bool {
+    /// Whether to patch one more created or removed bubble into the candidate lists;
+    /// if not, marks them for a new search. Each patch rewrites all the lists (a linear
+    /// copy, without the rebuild's search), so [`MAX_PATCHES`] bounds that work between
+    /// builds.
+    fn patch_or_invalidate(&mut self) -> bool {
         if self.candidates_valid && self.candidates.patches < MAX_PATCHES {
             true
         } else {
@@ -483,7 +484,13 @@ impl Simulation {
             return;
         }
         let reorder = when != Evaluation::HalfStep;
-        let skin = SKIN_FRACTION * self.r_min();
+        // An empty foam has no smallest radius: no skin (nor an infinite one, which would
+        // never go stale and cannot be saved in a checkpoint).
+        let skin = if self.bubbles.is_empty() {
+            0.0
+        } else {
+            SKIN_FRACTION * self.r_min()
+        };
         let b = &mut self.bubbles;
         if reorder {
             let order = self.candidates.cell_order(&b.pos, &b.radius, skin);
@@ -571,7 +578,7 @@ impl Simulation {
 
     /// One step of at most `dt_max`: neighbour search → forces → velocity solve →
     /// integrate → rupture and creation. Returns the step taken.
-    pub fn step(&mut self, dt_max: f64) -> Result<f64, SimError> {
+    fn step(&mut self, dt_max: f64) -> Result<f64, SimError> {
         // The frame just written already solved for these positions: reuse it.
         let vmax = if self.velocities_valid {
             self.vmax

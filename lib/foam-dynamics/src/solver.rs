@@ -74,6 +74,7 @@ impl<'a> System<'a> {
     /// `(A x)_i`, for `x` of [`System::len`] entries and `i` below it.
     #[inline(always)]
     fn apply_row(&self, x: &[Vec3], i: usize) -> Vec3 {
+        debug_assert_eq!(x.len(), self.len());
         let mut s = Vec3::zeros();
         for &j in self.neighbours.row(i) {
             // SAFETY: every entry is below `neighbours.bound() <= len()` (checked in

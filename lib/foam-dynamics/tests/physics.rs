@@ -379,3 +379,41 @@ fn a_run_restored_from_a_snapshot_goes_on_bit_for_bit() {
     }
     assert_eq!(c.stats(), a.stats());
 }
+
+#[test]
+fn a_foam_that_empties_and_refills_saves_and_restores_at_every_frame() {
+    // Rupture outpaces the tap, so the foam empties and refills; every frame's snapshot
+    // must survive JSON (checkpoints) and resume bit for bit.
+    let scene = "seed = 5\n[time]\nframes = 12\n[rupture]\nrate = 200\n\
+         [[source]]\ncount = 6\nregion = { kind = \"box\", min = [0, 0, 0], max = [0.2, 0.2, 0.2] }\nradius = { kind = \"fixed\", value = 0.05 }\n\
+         [[source]]\nrate = 60\nregion = { kind = \"box\", min = [0, 0, 0], max = [0.2, 0.2, 0.2] }\nradius = { kind = \"fixed\", value = 0.05 }";
+    let parsed = Scene::parse(
+        &format!("format = \"foam.scene/1\"\n{scene}\n"),
+        "test.toml",
+        None,
+    )
+    .unwrap();
+    let mut a = sim(scene, &[]);
+    let mut frames = vec![];
+    let mut snaps = vec![];
+    let mut emptied = false;
+    while !a.is_done() {
+        let f = a.next_frame().unwrap();
+        emptied |= f.id.is_empty();
+        frames.push(f);
+        snaps.push(serde_json::to_string(&a.snapshot()).unwrap());
+    }
+    assert!(emptied, "the scene should empty the foam at some frame");
+    for (k, json) in snaps.iter().enumerate() {
+        let snap: foam_dynamics::Snapshot = serde_json::from_str(json)
+            .unwrap_or_else(|e| panic!("snapshot after frame {k} does not load: {e}"));
+        let mut c = Simulation::restore(&parsed, BTreeMap::new(), snap).unwrap();
+        for want in &frames[k + 1..] {
+            assert!(
+                c.next_frame().unwrap() == *want,
+                "frame {} after restore at {k}",
+                want.frame
+            );
+        }
+    }
+}
