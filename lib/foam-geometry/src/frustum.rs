@@ -9,18 +9,14 @@
 //! any pixel and any sample position inside a pixel, goes through that rectangle.
 
 use foam_core::{Plane, Ray, Vec3};
-use foam_scene::{Camera, View};
+use foam_scene::{Camera, CameraFrame, View};
 
 /// The four side planes of the camera's view pyramid (normals pointing inward) and the
 /// plane through the eye facing forward.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Frustum {
-    pub eye: Vec3,
-    pub forward: Vec3,
-    pub right: Vec3,
-    pub up: Vec3,
-    pub tan_half_x: f64,
-    pub tan_half_y: f64,
+    /// The camera convention shared with the renderer.
+    pub frame: CameraFrame,
     /// Left, right, bottom, top: each through the eye, normal pointing into the pyramid.
     pub sides: [Plane; 4],
 }
@@ -39,14 +35,15 @@ impl Frustum {
     /// The frustum of `camera` for an image of `width × height` pixels. The camera must be
     /// valid (`foam_scene::View` checks: a direction, and `up` not parallel to it).
     pub fn new(camera: &Camera, width: u32, height: u32) -> Frustum {
-        let foam_scene::CameraFrame {
+        let frame = camera.frame(width, height);
+        let CameraFrame {
             eye,
             forward,
             right,
             up,
             tan_half_x,
             tan_half_y,
-        } = camera.frame(width, height);
+        } = frame;
         let side = |n: Vec3| Plane {
             point: eye,
             normal: n.normalize(),
@@ -57,23 +54,16 @@ impl Frustum {
             side(forward * tan_half_y + up),
             side(forward * tan_half_y - up),
         ];
-        Frustum {
-            eye,
-            forward,
-            right,
-            up,
-            tan_half_x,
-            tan_half_y,
-            sides,
-        }
+        Frustum { frame, sides }
     }
 
     /// The camera ray through the image point `(sx, sy)`, both in `[-1, 1]` (`sx` to the
     /// right, `sy` up; `(0, 0)` is the image centre).
     pub fn ray(&self, sx: f64, sy: f64) -> Ray {
+        let f = &self.frame;
         Ray::new(
-            self.eye,
-            self.forward + self.right * (sx * self.tan_half_x) + self.up * (sy * self.tan_half_y),
+            f.eye,
+            f.forward + f.right * (sx * f.tan_half_x) + f.up * (sy * f.tan_half_y),
         )
     }
 
@@ -81,9 +71,9 @@ impl Frustum {
     /// side plane, or entirely behind the eye. Conservative: a sphere that straddles an
     /// edge or corner of the pyramid outside the rectangle may be kept.
     pub fn may_see_sphere(&self, center: &Vec3, radius: f64) -> bool {
-        let rel = center - self.eye;
+        let rel = center - self.frame.eye;
         let slack = SLACK * (radius + rel.norm());
-        if rel.dot(&self.forward) + radius < -slack {
+        if rel.dot(&self.frame.forward) + radius < -slack {
             return false;
         }
         self.sides
@@ -109,8 +99,9 @@ mod tests {
     #[test]
     fn basis_and_corner_rays() {
         let f = cam();
-        assert!((f.right - Vec3::x()).norm() < 1e-15 && (f.up - Vec3::y()).norm() < 1e-15);
-        assert!((f.tan_half_y - 1.0).abs() < 1e-12 && (f.tan_half_x - 2.0).abs() < 1e-12);
+        let fr = &f.frame;
+        assert!((fr.right - Vec3::x()).norm() < 1e-15 && (fr.up - Vec3::y()).norm() < 1e-15);
+        assert!((fr.tan_half_y - 1.0).abs() < 1e-12 && (fr.tan_half_x - 2.0).abs() < 1e-12);
         // A corner ray lies on two side planes.
         let r = f.ray(1.0, 1.0);
         assert!(f.sides[1].normal.dot(&r.dir).abs() < 1e-12);
