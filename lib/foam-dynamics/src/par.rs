@@ -7,41 +7,6 @@ use rayon::prelude::*;
 /// Bubbles per parallel block. Fixed, never derived from the thread count.
 pub const BLOCK: usize = 512;
 
-/// Sum of `f(i)` over `0..n`, added block by block in a fixed order.
-pub fn sum<F>(n: usize, f: F) -> f64
-where
-    F: Fn(usize) -> f64 + Sync,
-{
-    let parts: Vec<f64> = (0..n.div_ceil(BLOCK))
-        .into_par_iter()
-        .map(|b| (b * BLOCK..((b + 1) * BLOCK).min(n)).map(&f).sum())
-        .collect();
-    parts.into_iter().sum()
-}
-
-/// Three sums at once (one per coordinate), in the same fixed order.
-pub fn sum3<F>(n: usize, f: F) -> [f64; 3]
-where
-    F: Fn(usize) -> [f64; 3] + Sync,
-{
-    let parts: Vec<[f64; 3]> = (0..n.div_ceil(BLOCK))
-        .into_par_iter()
-        .map(|b| {
-            let mut s = [0.0; 3];
-            for i in b * BLOCK..((b + 1) * BLOCK).min(n) {
-                let v = f(i);
-                s[0] += v[0];
-                s[1] += v[1];
-                s[2] += v[2];
-            }
-            s
-        })
-        .collect();
-    parts
-        .into_iter()
-        .fold([0.0; 3], |a, p| [a[0] + p[0], a[1] + p[1], a[2] + p[2]])
-}
-
 /// Maximum of `f(i)` (order does not matter for max, but NaN is propagated).
 pub fn max<F>(n: usize, f: F) -> f64
 where
