@@ -44,9 +44,39 @@ pub struct ObjectTerms {
 /// MODEL.md §2. Positive along `u` attracts.
 #[inline]
 pub fn pair_force_along(c: PairCoefficients, ri: f64, rj: f64, d: f64, c_nb: f64) -> f64 {
-    let repulsion = c.k_r * (1.0 - d / (ri + rj));
-    let c_dist = (d - ri.max(rj)) / ri.min(rj);
-    c.k_a * c_nb * c_dist - repulsion
+    let pair = Pair::new(ri, rj, 1.0 / ri, 1.0 / rj);
+    d * pair.force_over_distance(c, 1.0 / d, c_nb)
+}
+
+/// What the pair force needs of two radii, with their reciprocals (which the contact pass
+/// computes once per bubble, to spare a division per pair).
+struct Pair {
+    /// The larger radius, and 1 / the smaller one (= the larger reciprocal).
+    r_max: f64,
+    inv_r_min: f64,
+    inv_sum: f64,
+}
+
+impl Pair {
+    #[inline(always)]
+    fn new(ri: f64, rj: f64, inv_ri: f64, inv_rj: f64) -> Pair {
+        // Radii are finite and positive: plain comparisons, not NaN-aware `max`.
+        Pair {
+            r_max: if ri > rj { ri } else { rj },
+            inv_r_min: if inv_ri > inv_rj { inv_ri } else { inv_rj },
+            inv_sum: 1.0 / (ri + rj),
+        }
+    }
+
+    /// [`pair_force_along`] over `d`, given `1/d`: the factor of the offset vector
+    /// `p_j - p_i` in the force. With `c_dist = (d - r_max) / r_min` and repulsion
+    /// `k_r (1 - d / (ri + rj))`, dividing by `d` leaves one division (`1/d`) per pair.
+    #[inline(always)]
+    fn force_over_distance(&self, c: PairCoefficients, inv_d: f64, c_nb: f64) -> f64 {
+        let attraction = c.k_a * c_nb * (1.0 - self.r_max * inv_d) * self.inv_r_min;
+        let repulsion = c.k_r * (inv_d - self.inv_sum);
+        attraction - repulsion
+    }
 }
 
 /// The object contact forces on one bubble (MODEL.md §3) given `|NB_i|`.
@@ -83,6 +113,8 @@ pub struct Contacts {
     pub objects: Vec<ObjectTerms>,
     /// `1 / max(|NB_i|, 1)`, the two halves of `c_nb`.
     inv_neighbours: Vec<f64>,
+    /// `1 / r_i`.
+    inv_radius: Vec<f64>,
     /// `F^ra_i`: pair forces plus object repulsion and attraction.
     pub force: Vec<Vec3>,
 }
@@ -102,6 +134,16 @@ impl Contacts {
         coeff: PairCoefficients,
     ) {
         let n = pos.len();
+        assert!(
+            radius.len() == n && candidates.rows() == n && candidates.bound() <= n,
+            "contacts of inconsistent sizes"
+        );
+        // SAFETY (both passes): every candidate, hence every neighbour, is below
+        // `candidates.bound() <= n` (asserted above), the length of `pos` and `radius`.
+        let at = |j: u32| unsafe {
+            let j = j as usize;
+            (*pos.get_unchecked(j), *radius.get_unchecked(j))
+        };
         // Pass 1: overlapping neighbours, then object terms with |NB_i| known.
         self.neighbours.build_with(n, &mut self.objects, |i, out| {
             let p = pos[i];
@@ -109,44 +151,56 @@ impl Contacts {
             let first = out.len();
             let row = candidates.row(i);
             // Branch-free: write every candidate, keep it by advancing the end only when
-            // it overlaps (about one in four does; a branch would mispredict often).
+            // it overlaps (in a dense foam about half do: a branch would mispredict often).
             out.resize(first + row.len(), 0);
             let mut end = first;
             for &j in row {
-                let rr = ri + radius[j as usize];
+                let (pj, rj) = at(j);
+                let rr = ri + rj;
                 out[end] = j;
-                end += usize::from((pos[j as usize] - p).norm_squared() < rr * rr);
+                end += usize::from((pj - p).norm_squared() < rr * rr);
             }
             out.truncate(end);
             object_terms(&p, ri, (end - first) as u32, objects)
         });
         let nb = &self.neighbours;
         self.inv_neighbours.resize(n, 0.0);
+        self.inv_radius.resize(n, 0.0);
         self.inv_neighbours
             .par_iter_mut()
+            .zip(self.inv_radius.par_iter_mut())
             .enumerate()
             .with_min_len(BLOCK)
-            .for_each(|(i, v)| *v = 1.0 / nb.len(i).max(1) as f64);
+            .for_each(|(i, (v, ir))| {
+                *v = 1.0 / nb.len(i).max(1) as f64;
+                *ir = 1.0 / radius[i];
+            });
         // Pass 2: pair forces, needing every neighbour's count.
-        let (obj, inv) = (&self.objects, &self.inv_neighbours);
+        let (obj, inv, inv_r) = (&self.objects, &self.inv_neighbours, &self.inv_radius);
         self.force.resize(n, Vec3::zeros());
         self.force
             .par_iter_mut()
             .enumerate()
             .with_min_len(BLOCK)
             .for_each(|(i, f)| {
-                let p = pos[i];
-                let ri = radius[i];
+                let (p, ri) = (pos[i], radius[i]);
+                let (inv_i, inv_ri) = (inv[i], inv_r[i]);
                 let mut acc = obj[i].force;
                 for &j in nb.row(i) {
-                    let j = j as usize;
-                    let off = pos[j] - p;
+                    let (pj, rj) = at(j);
+                    // SAFETY: as for `at`; both arrays have `n` entries.
+                    let (inv_j, inv_rj) = unsafe {
+                        let j = j as usize;
+                        (*inv.get_unchecked(j), *inv_r.get_unchecked(j))
+                    };
+                    let off = pj - p;
                     let d = off.norm();
                     if d == 0.0 {
                         continue; // coincident centres: no direction to push along
                     }
-                    let c_nb = 0.5 * (inv[i] + inv[j]);
-                    acc += off * (pair_force_along(coeff, ri, radius[j], d, c_nb) / d);
+                    let c_nb = 0.5 * (inv_i + inv_j);
+                    let pair = Pair::new(ri, rj, inv_ri, inv_rj);
+                    acc += off * pair.force_over_distance(coeff, 1.0 / d, c_nb);
                 }
                 *f = acc;
             });

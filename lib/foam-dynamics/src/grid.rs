@@ -149,9 +149,14 @@ impl CandidateList {
         self.ref_pos.extend_from_slice(pos);
         let skin = self.skin;
         let g = &self.bins;
+        assert!(
+            radius.len() == pos.len() && g.members.iter().all(|&j| (j as usize) < pos.len()),
+            "binned another foam"
+        );
         self.pairs
             .build_with(pos.len(), &mut Vec::<()>::new(), |i, out| {
                 let p = pos[i];
+                let reach_i = radius[i] + skin;
                 let c = g.cell_of(&p);
                 let first = out.len();
                 let d = &g.d;
@@ -165,15 +170,24 @@ impl CandidateList {
                         let mut end = out.len();
                         out.resize(end + cells.len(), 0);
                         for &j in cells {
-                            let reach = radius[i] + radius[j as usize] + skin;
-                            let near = (pos[j as usize] - p).norm_squared() < reach * reach;
+                            // SAFETY: every member is below `pos.len() == radius.len()`
+                            // (asserted above); this is the search's inner loop.
+                            let (pj, rj) = unsafe {
+                                let j = j as usize;
+                                (*pos.get_unchecked(j), *radius.get_unchecked(j))
+                            };
+                            let reach = reach_i + rj;
+                            let near = (pj - p).norm_squared() < reach * reach;
                             out[end] = j;
                             end += usize::from(near && j as usize != i);
                         }
                         out.truncate(end);
                     }
                 }
-                out[first..].sort_unstable();
+                // Bubbles in cell order (every reordering rebuild) come out ascending.
+                if !out[first..].is_sorted() {
+                    out[first..].sort_unstable();
+                }
             });
     }
 

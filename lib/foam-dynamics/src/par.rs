@@ -47,7 +47,10 @@ pub struct Csr {
 impl Csr {
     #[inline]
     pub fn row(&self, i: usize) -> &[u32] {
-        &self.idx[self.offsets[i] as usize..self.offsets[i + 1] as usize]
+        let ends = &self.offsets[i..i + 2];
+        // SAFETY: `build_with`, the only writer, makes the offsets ascend from 0 to
+        // `idx.len()`. Rows are read in every inner loop, so the slice is not checked.
+        unsafe { self.idx.get_unchecked(ends[0] as usize..ends[1] as usize) }
     }
     #[inline]
     pub fn len(&self, i: usize) -> usize {
@@ -71,13 +74,17 @@ impl Csr {
     {
         let nblocks = n.div_ceil(BLOCK);
         self.blocks.resize_with(nblocks, Vec::new);
-        self.offsets.resize(n + 1, 0);
-        self.offsets[0] = 0;
+        // Taken out while being rewritten: should `fill` panic, the list is left empty,
+        // never with offsets beyond `idx` (which `row` does not check).
+        let mut offsets = std::mem::take(&mut self.offsets);
+        self.bound = 0;
+        offsets.resize(n + 1, 0);
+        offsets[0] = 0;
         extra.resize(n, T::default());
         // Each block fills its own buffer; offsets hold row ends relative to the block.
         self.blocks
             .par_iter_mut()
-            .zip(self.offsets[1..].par_chunks_mut(BLOCK))
+            .zip(offsets[1..].par_chunks_mut(BLOCK))
             .zip(extra.par_chunks_mut(BLOCK))
             .enumerate()
             .for_each(|(b, ((buf, ends), ex))| {
@@ -108,7 +115,7 @@ impl Csr {
         self.bound = targets
             .into_par_iter()
             .zip(self.blocks.par_iter())
-            .zip(self.offsets[1..].par_chunks_mut(BLOCK))
+            .zip(offsets[1..].par_chunks_mut(BLOCK))
             .map(|(((dst, base), buf), ends)| {
                 dst.copy_from_slice(buf);
                 ends.iter_mut().for_each(|e| *e += base);
@@ -116,6 +123,7 @@ impl Csr {
             })
             .max()
             .unwrap_or(0);
+        self.offsets = offsets;
     }
 }
 

@@ -4,10 +4,25 @@
 //! symmetric matrix `A = diag(w_i (k_v [NB_i≠∅] + kof_i + k_air)) - k_v Adjacency`, strictly
 //! diagonally dominant for `k_air > 0`, hence SPD. The three coordinates share `A` and are
 //! solved together, each with its own CG scalars. Warm-started from the previous velocities.
+//!
+//! **Mixed precision.** Each solve starts in f64: the residual of the warm start
+//! `r0 = b - A x0`, and one preconditioned steepest-descent step along `z0 = r0 / diag`,
+//! which is exact whenever the solution lies along `z0` (a lone bubble, a cluster in
+//! equilibrium) and takes the largest part of the correction. CG then goes on from the
+//! step's residual with its vectors (`r`, `z`, `p`, `q`) in f32, scaled by a power of two
+//! so that they sit near 1, and adds each step to `x` in f64. One 16-byte lane group holds
+//! a bubble's three coordinates, so a neighbour costs one load and two packed operations,
+//! and the iterations stream half the bytes of an f64 solve. f32 rounding makes the
+//! recurrence residual drift from the true `b - A x` (by about 1e-7 of its start), so
+//! when the recurrence says converged the solver computes the true residual in f64 and
+//! stops only if that meets the tolerance; otherwise it goes on from the f64 residual
+//! (iterative refinement). Any tolerance down to f64 rounding is reachable, and the
+//! residual reported is the true one.
 
 use crate::par::{Csr, BLOCK};
 use foam_core::Vec3;
 use rayon::prelude::*;
+use std::ops::{Add, Mul, Sub};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SolverParams {
@@ -29,9 +44,69 @@ impl Default for SolverParams {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SolveStats {
     pub iterations: u32,
-    /// Largest coordinate residual norm over `|b|`, from the CG recurrence.
+    /// The largest coordinate residual norm over `|b|`, computed in f64 from the
+    /// velocities returned (when not converged: the CG recurrence's estimate).
     pub relative_residual: f64,
     pub converged: bool,
+    /// How many times the f64 check found the f32 recurrence converged but the true
+    /// residual not, and CG went on from the true residual (see the module documentation).
+    pub refinements: u32,
+}
+
+/// Three f32 coordinates and a zero pad, 16-byte aligned: one SSE register a bubble.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[repr(C, align(16))]
+struct F4([f32; 4]);
+
+impl F4 {
+    #[inline(always)]
+    fn from_vec3(v: Vec3, scale: f64) -> F4 {
+        F4([
+            (v.x * scale) as f32,
+            (v.y * scale) as f32,
+            (v.z * scale) as f32,
+            0.0,
+        ])
+    }
+    #[inline(always)]
+    fn to_vec3(self) -> Vec3 {
+        Vec3::new(self.0[0] as f64, self.0[1] as f64, self.0[2] as f64)
+    }
+    #[inline(always)]
+    fn map2(self, o: F4, f: impl Fn(f32, f32) -> f32) -> F4 {
+        F4([
+            f(self.0[0], o.0[0]),
+            f(self.0[1], o.0[1]),
+            f(self.0[2], o.0[2]),
+            f(self.0[3], o.0[3]),
+        ])
+    }
+    #[inline(always)]
+    fn splat(x: f32) -> F4 {
+        F4([x; 4])
+    }
+}
+
+impl Add for F4 {
+    type Output = F4;
+    #[inline(always)]
+    fn add(self, o: F4) -> F4 {
+        self.map2(o, |a, b| a + b)
+    }
+}
+impl Sub for F4 {
+    type Output = F4;
+    #[inline(always)]
+    fn sub(self, o: F4) -> F4 {
+        self.map2(o, |a, b| a - b)
+    }
+}
+impl Mul for F4 {
+    type Output = F4;
+    #[inline(always)]
+    fn mul(self, o: F4) -> F4 {
+        self.map2(o, |a, b| a * b)
+    }
 }
 
 /// The linear system of one step: `A v = b`.
@@ -71,17 +146,23 @@ impl<'a> System<'a> {
         self.diag.is_empty()
     }
 
-    /// `(A x)_i`, for `x` of [`System::len`] entries and `i` below it.
+    /// `sum_{j in row i} value(j)`, for `value` defined on [`System::len`] entries and `i`
+    /// below it: the solver's inner loop.
     #[inline(always)]
-    fn apply_row(&self, x: &[Vec3], i: usize) -> Vec3 {
-        debug_assert_eq!(x.len(), self.len());
+    fn gather(&self, i: usize, value: impl Fn(usize) -> Vec3) -> Vec3 {
         let mut s = Vec3::zeros();
         for &j in self.neighbours.row(i) {
-            // SAFETY: every entry is below `neighbours.bound() <= len()` (checked in
-            // `new`), and every caller passes `x` of `len()` entries (checked in `solve`).
-            // This gather is the solver's inner loop.
-            s += unsafe { *x.get_unchecked(j as usize) };
+            s += value(j as usize);
         }
+        s
+    }
+
+    /// `(A x)_i` in f64.
+    #[inline(always)]
+    fn apply_row(&self, x: &[Vec3], i: usize) -> Vec3 {
+        // SAFETY: every entry is below `neighbours.bound() <= len()` (checked in `new`),
+        // and every caller passes `x` of `len()` entries (checked in `solve`).
+        let s = self.gather(i, |j| unsafe { *x.get_unchecked(j) });
         x[i] * self.diag[i] - s * self.k_v
     }
 }
@@ -89,10 +170,20 @@ impl<'a> System<'a> {
 /// Reused buffers.
 #[derive(Default)]
 pub struct Solver {
-    r: Vec<Vec3>,
-    z: Vec<Vec3>,
-    p: Vec<Vec3>,
-    q: Vec<Vec3>,
+    /// The f64 residual of a (re)start.
+    r64: Vec<Vec3>,
+    r: Vec<F4>,
+    z: Vec<F4>,
+    /// This iteration's and the last iteration's search directions: an iteration
+    /// gathers its neighbours' new `p` from `z` and the old `p`, so it cannot overwrite
+    /// the old in place.
+    p: Vec<F4>,
+    p_old: Vec<F4>,
+    q: Vec<F4>,
+    /// `A z0` of the f64 descent step.
+    q64: Vec<Vec3>,
+    /// `diag_i - k_v |NB_i|`, the part of the diagonal the neighbour differences leave.
+    c: Vec<f32>,
 }
 
 fn add3(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
@@ -107,30 +198,219 @@ fn ratio(a: f64, b: f64) -> f64 {
     }
 }
 
-/// Adds r·z and r·r, per coordinate, into `acc`.
-#[inline]
-fn accumulate(acc: &mut [f64; 6], r: &Vec3, z: &Vec3) {
-    acc[0] += r.x * z.x;
-    acc[1] += r.y * z.y;
-    acc[2] += r.z * z.z;
-    acc[3] += r.x * r.x;
-    acc[4] += r.y * r.y;
-    acc[5] += r.z * r.z;
-}
-
-/// Ordered sum of per-block (r·z, r·r) partials.
-fn fold6(parts: Vec<[f64; 6]>) -> ([f64; 3], [f64; 3]) {
-    parts.into_iter().fold(([0.0; 3], [0.0; 3]), |(a, b), p| {
-        (add3(a, [p[0], p[1], p[2]]), add3(b, [p[3], p[4], p[5]]))
-    })
+/// Adds `a·b` per coordinate into `acc`.
+#[inline(always)]
+fn accumulate(acc: &mut [f64; 3], a: Vec3, b: Vec3) {
+    acc[0] += a.x * b.x;
+    acc[1] += a.y * b.y;
+    acc[2] += a.z * b.z;
 }
 
 /// Ordered sum of per-block partials.
-fn fold3(parts: Vec<[f64; 3]>) -> [f64; 3] {
-    parts.into_iter().fold([0.0; 3], add3)
+fn fold<const N: usize>(parts: Vec<[f64; N]>) -> [f64; N] {
+    parts.into_iter().fold([0.0; N], |mut a, p| {
+        a.iter_mut().zip(p).for_each(|(a, p)| *a += p);
+        a
+    })
+}
+
+/// The power of two nearest `1 / m` (1 for `m` = 0 or not finite), so that scaling by it
+/// is exact and brings values of size `m` near 1.
+fn unit_scale(m: f64) -> f64 {
+    if m > 0.0 && m.is_finite() {
+        let e = (-m.log2().round()).clamp(-1000.0, 1000.0) as i32;
+        2f64.powi(e)
+    } else {
+        1.0
+    }
+}
+
+/// Per-block partial sums of `a ⊙ b` in f32 (the vectors are scaled near 1; the blocks'
+/// partials are added in f64).
+#[inline(always)]
+fn dot4(acc: &mut F4, a: F4, b: F4) {
+    *acc = *acc + a * b;
+}
+
+fn widen(a: F4) -> [f64; 3] {
+    [a.0[0] as f64, a.0[1] as f64, a.0[2] as f64]
+}
+
+/// Ordered f64 sum of per-block f32 partials, per coordinate.
+fn fold4<const N: usize>(parts: Vec<[F4; N]>) -> [[f64; 3]; N] {
+    parts.into_iter().fold([[0.0; 3]; N], |mut acc, p| {
+        for (a, p) in acc.iter_mut().zip(p) {
+            *a = add3(*a, widen(p));
+        }
+        acc
+    })
 }
 
 impl Solver {
+    /// `r64 = b - A x` in f64; returns `(|b|², r64·r64 per coordinate, max |r64_i|)`.
+    fn true_residual(&mut self, sys: &System<'_>, b: &[Vec3], x: &[Vec3]) -> (f64, [f64; 3], f64) {
+        let parts: Vec<[f64; 5]> = self
+            .r64
+            .par_chunks_mut(BLOCK)
+            .zip(b.par_chunks(BLOCK))
+            .enumerate()
+            .map(|(blk, (r, b))| {
+                let mut acc = [0.0; 3];
+                let (mut bb, mut big) = (0.0, 0.0f64);
+                for (k, (rk, bk)) in r.iter_mut().zip(b).enumerate() {
+                    *rk = bk - sys.apply_row(x, blk * BLOCK + k);
+                    accumulate(&mut acc, *rk, *rk);
+                    bb += bk.norm_squared();
+                    big = big.max(rk.amax());
+                }
+                [bb, acc[0], acc[1], acc[2], big]
+            })
+            .collect();
+        let big = parts.iter().map(|p| p[4]).fold(0.0, f64::max);
+        let s = fold(parts);
+        (s[0], [s[1], s[2], s[3]], big)
+    }
+
+    /// `q64 = A z0` with `z0 = r64 / diag`, in f64; returns `r64·z0` and `z0·q64` per
+    /// coordinate.
+    fn descent_direction(&mut self, sys: &System<'_>) -> [[f64; 3]; 2] {
+        let r64: &[Vec3] = &self.r64;
+        // SAFETY: as in `apply_row`; `r64` has `len()` entries (sized in `solve`).
+        let z0 = |j: usize| unsafe { *r64.get_unchecked(j) * *sys.inv_diag.get_unchecked(j) };
+        let parts: Vec<[f64; 6]> = self
+            .q64
+            .par_chunks_mut(BLOCK)
+            .enumerate()
+            .map(|(blk, q)| {
+                let (mut rz, mut zq) = ([0.0; 3], [0.0; 3]);
+                for (k, qk) in q.iter_mut().enumerate() {
+                    let i = blk * BLOCK + k;
+                    let zi = z0(i);
+                    *qk = zi * sys.diag[i] - sys.gather(i, z0) * sys.k_v;
+                    accumulate(&mut rz, r64[i], zi);
+                    accumulate(&mut zq, zi, *qk);
+                }
+                [rz[0], rz[1], rz[2], zq[0], zq[1], zq[2]]
+            })
+            .collect();
+        let s = fold(parts);
+        [[s[0], s[1], s[2]], [s[3], s[4], s[5]]]
+    }
+
+    /// The f64 descent step `x += alpha z0`, `r64 -= alpha q64`, then the start of CG
+    /// from the new `r64`: the f32 residual `r = scale r64`, `z = r / diag`, and
+    /// `c = diag - k_v |NB_i|` (see [`Solver::directions`]). Returns the new `r64·r64` and
+    /// the scaled `r·z`, per coordinate.
+    fn descend_and_start(
+        &mut self,
+        sys: &System<'_>,
+        x: &mut [Vec3],
+        alpha: Vec3,
+        scale: f64,
+    ) -> [[f64; 3]; 2] {
+        let k_v = sys.k_v;
+        let parts: Vec<([f64; 3], F4)> = x
+            .par_chunks_mut(BLOCK)
+            .zip(self.r64.par_chunks_mut(BLOCK))
+            .zip(self.q64.par_chunks(BLOCK))
+            .zip(self.r.par_chunks_mut(BLOCK))
+            .zip(self.z.par_chunks_mut(BLOCK))
+            .zip(self.c.par_chunks_mut(BLOCK))
+            .enumerate()
+            .map(|(blk, (((((x, r64), q64), r), z), c))| {
+                let (mut rr, mut rz) = ([0.0; 3], F4::default());
+                let rows = x.iter_mut().zip(r64).zip(q64).zip(r).zip(z).zip(c);
+                for (k, (((((xk, r64k), q64k), rk), zk), ck)) in rows.enumerate() {
+                    let i = blk * BLOCK + k;
+                    let inv = sys.inv_diag[i];
+                    *xk += alpha.component_mul(&(*r64k * inv));
+                    *r64k -= alpha.component_mul(q64k);
+                    accumulate(&mut rr, *r64k, *r64k);
+                    *rk = F4::from_vec3(*r64k, scale);
+                    *zk = *rk * F4::splat(inv as f32);
+                    *ck = (sys.diag[i] - k_v * sys.neighbours.len(i) as f64) as f32;
+                    dot4(&mut rz, *rk, *zk);
+                }
+                (rr, rz)
+            })
+            .collect();
+        let rr = fold(parts.iter().map(|p| p.0).collect());
+        let [rz] = fold4(parts.into_iter().map(|p| [p.1]).collect());
+        [rr, rz]
+    }
+
+    /// One iteration's first sweep: `p = z + beta p_old` (just `z` when `FIRST`) and
+    /// `q = A p`, with `p·q` per coordinate. `A p` is summed as
+    /// `k_v sum_j (p_i - p_j) + c_i p_i`, which equals `diag_i p_i - k_v sum_j p_j` but
+    /// adds small differences where `p` is smooth instead of cancelling large terms, so
+    /// f32 rounds it far less. Each neighbour's `p_j` is computed here exactly as that
+    /// neighbour stores its own.
+    fn directions<const FIRST: bool>(&mut self, sys: &System<'_>, beta: F4) -> [f64; 3] {
+        let (z, p_old, c): (&[F4], &[F4], &[f32]) = (&self.z, &self.p_old, &self.c);
+        // SAFETY: every caller passes `j` below `len()` (a row index, or a neighbour entry,
+        // below `neighbours.bound() <= len()` as `System::new` checks); `z` and `p_old`
+        // have `len()` entries (sized in `solve`).
+        let dir = |j: usize| unsafe {
+            if FIRST {
+                *z.get_unchecked(j)
+            } else {
+                *z.get_unchecked(j) + beta * *p_old.get_unchecked(j)
+            }
+        };
+        let k_v = F4::splat(sys.k_v as f32);
+        let [pq] = fold4(
+            self.p
+                .par_chunks_mut(BLOCK)
+                .zip(self.q.par_chunks_mut(BLOCK))
+                .enumerate()
+                .map(|(blk, (p, q))| {
+                    let mut acc = F4::default();
+                    for (k, (pk, qk)) in p.iter_mut().zip(q).enumerate() {
+                        let i = blk * BLOCK + k;
+                        let pi = dir(i);
+                        let mut d = F4::default();
+                        for &j in sys.neighbours.row(i) {
+                            d = d + (pi - dir(j as usize));
+                        }
+                        *pk = pi;
+                        *qk = k_v * d + F4::splat(c[i]) * pi;
+                        dot4(&mut acc, pi, *qk);
+                    }
+                    [acc]
+                })
+                .collect(),
+        );
+        pq
+    }
+
+    /// One iteration's second sweep: `x += alpha p` (in f64, unscaled), `r -= alpha q`,
+    /// `z = r / diag`, with the new `r·z` and `r·r` per coordinate.
+    fn update(&mut self, sys: &System<'_>, x: &mut [Vec3], alpha: Vec3, scale: f64) -> [[f64; 3]; 2] {
+        let step = alpha / scale;
+        let alpha32 = F4([alpha.x as f32, alpha.y as f32, alpha.z as f32, 0.0]);
+        fold4(
+            x.par_chunks_mut(BLOCK)
+                .zip(self.r.par_chunks_mut(BLOCK))
+                .zip(self.z.par_chunks_mut(BLOCK))
+                .zip(self.p.par_chunks(BLOCK))
+                .zip(self.q.par_chunks(BLOCK))
+                .zip(sys.inv_diag.par_chunks(BLOCK))
+                .map(|(((((x, r), z), p), q), inv)| {
+                    let (mut rz, mut rr) = (F4::default(), F4::default());
+                    let rows = x.iter_mut().zip(r.iter_mut()).zip(z.iter_mut());
+                    for ((((xk, rk), zk), (pk, qk)), &invk) in rows.zip(p.iter().zip(q)).zip(inv) {
+                        *xk += step.component_mul(&pk.to_vec3());
+                        *rk = *rk - alpha32 * *qk;
+                        *zk = *rk * F4::splat(invk as f32);
+                        dot4(&mut rz, *rk, *zk);
+                        dot4(&mut rr, *rk, *rk);
+                    }
+                    [rz, rr]
+                })
+                .collect(),
+        )
+    }
+
     /// Solves `A x = b` in place, starting from the `x` given.
     pub fn solve(
         &mut self,
@@ -140,122 +420,189 @@ impl Solver {
         params: SolverParams,
     ) -> SolveStats {
         let n = b.len();
-        for v in [&mut self.r, &mut self.z, &mut self.p, &mut self.q] {
-            v.resize(n, Vec3::zeros());
-        }
         assert!(
-            b.len() == sys.len() && x.len() == sys.len(),
+            n == sys.len() && x.len() == sys.len(),
             "velocity system of inconsistent sizes"
         );
-        let inv_diag = sys.inv_diag;
-        // One sweep: r = b - A x; z = r / diag; r·z and r·r per coordinate; |b|².
-        let xr: &[Vec3] = x;
-        let parts: Vec<([f64; 6], f64)> = self
-            .r
-            .par_chunks_mut(BLOCK)
-            .zip(self.z.par_chunks_mut(BLOCK))
-            .zip(b.par_chunks(BLOCK))
-            .zip(inv_diag.par_chunks(BLOCK))
-            .enumerate()
-            .map(|(blk, (((r, z), b), inv))| {
-                let mut acc = [0.0; 6];
-                let mut bb = 0.0;
-                let rows = r.iter_mut().zip(z.iter_mut()).zip(b).zip(inv);
-                for (k, (((rk, zk), bk), &invk)) in rows.enumerate() {
-                    *rk = bk - sys.apply_row(xr, blk * BLOCK + k);
-                    *zk = *rk * invk;
-                    accumulate(&mut acc, rk, zk);
-                    bb += bk.norm_squared();
-                }
-                (acc, bb)
-            })
-            .collect();
-        let b_norm = parts.iter().map(|p| p.1).sum::<f64>().sqrt();
+        self.r64.resize(n, Vec3::zeros());
+        self.q64.resize(n, Vec3::zeros());
+        self.c.resize(n, 0.0);
+        for v in [
+            &mut self.r,
+            &mut self.z,
+            &mut self.p,
+            &mut self.p_old,
+            &mut self.q,
+        ] {
+            v.resize(n, F4::default());
+        }
+        let (bb, mut rr, mut big) = self.true_residual(sys, b, x);
+        let b_norm = bb.sqrt();
         if b_norm == 0.0 {
             x.iter_mut().for_each(|v| *v = Vec3::zeros());
             return SolveStats {
                 iterations: 0,
                 relative_residual: 0.0,
                 converged: true,
+                refinements: 0,
             };
         }
-        let limit2 = (params.tolerance * b_norm).powi(2);
-        let (mut rz, mut rr) = fold6(parts.into_iter().map(|p| p.0).collect());
-        let mut beta = Vec3::zeros();
-        let mut it = 0;
+        let tol = params.tolerance * b_norm;
+        let mut stats = SolveStats::default();
         loop {
-            let worst = rr.iter().cloned().fold(0.0, f64::max);
-            if worst <= limit2 || it >= params.max_iterations || !worst.is_finite() {
-                return SolveStats {
-                    iterations: it,
-                    relative_residual: worst.sqrt() / b_norm,
-                    converged: worst <= limit2,
-                };
+            // `rr` is the true (f64) residual here.
+            let worst = rr.iter().cloned().fold(0.0, f64::max).sqrt();
+            stats.relative_residual = worst / b_norm;
+            stats.converged = worst <= tol;
+            if stats.converged || stats.iterations >= params.max_iterations || !worst.is_finite() {
+                return stats;
             }
-            it += 1;
-            // Pass 1: p = z + beta p and q = A p = A z + beta q (one sweep, no separate
-            // p update), with p·q. The first iteration (beta = 0) sets p = z, q = A z
-            // without reading the stale p and q.
-            let first = it == 1;
-            let z: &[Vec3] = &self.z;
-            let pq = fold3(
-                self.p
-                    .par_chunks_mut(BLOCK)
-                    .zip(self.q.par_chunks_mut(BLOCK))
-                    .zip(z.par_chunks(BLOCK))
-                    .enumerate()
-                    .map(|(blk, ((p, q), zb))| {
-                        let mut acc = [0.0; 3];
-                        let rows = p.iter_mut().zip(q.iter_mut()).zip(zb);
-                        for (k, ((pk, qk), zk)) in rows.enumerate() {
-                            let az = sys.apply_row(z, blk * BLOCK + k);
-                            if first {
-                                *pk = *zk;
-                                *qk = az;
-                            } else {
-                                *pk = zk + beta.component_mul(pk);
-                                *qk = az + beta.component_mul(qk);
-                            }
-                            let d = pk.component_mul(qk);
-                            acc = add3(acc, [d.x, d.y, d.z]);
-                        }
-                        acc
-                    })
-                    .collect(),
-            );
+            stats.iterations += 1;
+            let [rz0, zq0] = self.descent_direction(sys);
             let alpha = Vec3::new(
-                ratio(rz[0], pq[0]),
-                ratio(rz[1], pq[1]),
-                ratio(rz[2], pq[2]),
+                ratio(rz0[0], zq0[0]),
+                ratio(rz0[1], zq0[1]),
+                ratio(rz0[2], zq0[2]),
             );
-            // Pass 2: x += alpha p; r -= alpha q; z = r / diag; new r·z and r·r.
-            let parts: Vec<[f64; 6]> = x
-                .par_chunks_mut(BLOCK)
-                .zip(self.r.par_chunks_mut(BLOCK))
-                .zip(self.z.par_chunks_mut(BLOCK))
-                .zip(self.p.par_chunks(BLOCK))
-                .zip(self.q.par_chunks(BLOCK))
-                .zip(inv_diag.par_chunks(BLOCK))
-                .map(|(((((x, r), z), p), q), inv)| {
-                    let mut acc = [0.0; 6];
-                    let rows = x.iter_mut().zip(r.iter_mut()).zip(z.iter_mut());
-                    for ((((xk, rk), zk), (pk, qk)), &invk) in rows.zip(p.iter().zip(q)).zip(inv) {
-                        *xk += alpha.component_mul(pk);
-                        *rk -= alpha.component_mul(qk);
-                        *zk = *rk * invk;
-                        accumulate(&mut acc, rk, zk);
-                    }
-                    acc
-                })
-                .collect();
-            let (rz_new, rr_new) = fold6(parts);
-            beta = Vec3::new(
-                ratio(rz_new[0], rz[0]),
-                ratio(rz_new[1], rz[1]),
-                ratio(rz_new[2], rz[2]),
-            );
-            rz = rz_new;
-            rr = rr_new;
+            let scale = unit_scale(big);
+            let [rr1, mut rz] = self.descend_and_start(sys, x, alpha, scale);
+            if rr1.iter().all(|&v| v <= tol * tol) {
+                // The f64 step alone converged, by its f64 recurrence (as exact as the
+                // residual computed anew would be).
+                rr = rr1;
+                continue;
+            }
+            let tol2 = (tol * scale).powi(2);
+            let mut beta = F4::default();
+            let mut first = true;
+            while stats.iterations < params.max_iterations {
+                stats.iterations += 1;
+                let pq = if first {
+                    self.directions::<true>(sys, beta)
+                } else {
+                    self.directions::<false>(sys, beta)
+                };
+                first = false;
+                let alpha = Vec3::new(
+                    ratio(rz[0], pq[0]),
+                    ratio(rz[1], pq[1]),
+                    ratio(rz[2], pq[2]),
+                );
+                let [rz_new, rr_new] = self.update(sys, x, alpha, scale);
+                beta = F4([
+                    ratio(rz_new[0], rz[0]) as f32,
+                    ratio(rz_new[1], rz[1]) as f32,
+                    ratio(rz_new[2], rz[2]) as f32,
+                    0.0,
+                ]);
+                rz = rz_new;
+                std::mem::swap(&mut self.p, &mut self.p_old);
+                let worst = rr_new.iter().cloned().fold(0.0, f64::max);
+                if !worst.is_finite() {
+                    stats.relative_residual = worst.sqrt() / scale / b_norm;
+                    return stats;
+                }
+                if worst <= tol2 {
+                    break;
+                }
+            }
+            // The recurrence says converged: check in f64, and go on from there if not.
+            (_, rr, big) = self.true_residual(sys, b, x);
+            let worst = rr.iter().cloned().fold(0.0, f64::max).sqrt();
+            if worst > tol && stats.iterations < params.max_iterations {
+                stats.refinements += 1;
+            }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use foam_core::Rng;
+
+    /// A random sparse SPD system of the solver's form: `n` unknowns, each joined to a
+    /// few others, diagonal `w_i (k_v + k_air)`.
+    fn system(n: usize, k_v: f64, k_air: f64, seed: u64) -> (Csr, Vec<f64>, Vec<f64>) {
+        let mut rng = Rng::seed_from_u64(seed);
+        let mut rows = vec![Vec::new(); n];
+        for i in 0..n {
+            for _ in 0..3 {
+                let j = rng.below(n as u64) as usize;
+                if j != i && !rows[i].contains(&(j as u32)) {
+                    rows[i].push(j as u32);
+                    rows[j].push(i as u32);
+                }
+            }
+        }
+        let mut nb = Csr::default();
+        nb.build_with(n, &mut Vec::<()>::new(), |i, out| out.extend(&rows[i]));
+        let diag: Vec<f64> = (0..n)
+            .map(|i| rows[i].len().max(1) as f64 * (k_v + k_air))
+            .collect();
+        let inv = diag.iter().map(|d| 1.0 / d).collect();
+        (nb, diag, inv)
+    }
+
+    fn true_relative_residual(sys: &System<'_>, b: &[Vec3], x: &[Vec3]) -> f64 {
+        let worst = (0..3)
+            .map(|c| {
+                (0..b.len())
+                    .map(|i| (b[i] - sys.apply_row(x, i))[c].powi(2))
+                    .sum::<f64>()
+            })
+            .fold(0.0, f64::max);
+        let bb: f64 = b.iter().map(|v| v.norm_squared()).sum();
+        (worst / bb).sqrt()
+    }
+
+    fn rhs(n: usize, size: f64, seed: u64) -> Vec<Vec3> {
+        let mut rng = Rng::seed_from_u64(seed);
+        (0..n)
+            .map(|_| Vec3::new(rng.normal(), rng.normal() * 1e-3, rng.normal()) * size)
+            .collect()
+    }
+
+    #[test]
+    fn the_true_residual_meets_the_tolerance_at_any_scale_and_tolerance() {
+        let n = 3 * BLOCK + 77;
+        // k_air small next to k_v: a poorly conditioned system (kappa ~ 80).
+        let (nb, diag, inv) = system(n, 0.8, 0.01, 5);
+        let sys = System::new(&nb, &diag, &inv, 0.8);
+        for (size, tol) in [(1.0, 1e-6), (1e30, 1e-6), (1e-30, 1e-8), (1.0, 1e-12)] {
+            let b = rhs(n, size, 9);
+            let mut x = vec![Vec3::zeros(); n];
+            let st = Solver::default().solve(
+                &sys,
+                &b,
+                &mut x,
+                SolverParams {
+                    tolerance: tol,
+                    max_iterations: 10_000,
+                },
+            );
+            let truth = true_relative_residual(&sys, &b, &x);
+            assert!(st.converged, "size {size:e} tol {tol:e}: {st:?}");
+            assert!(
+                truth <= tol && truth <= st.relative_residual * (1.0 + 1e-9),
+                "size {size:e} tol {tol:e}: true {truth:e}, reported {st:?}"
+            );
+            if tol < 1e-9 {
+                assert!(st.refinements > 0, "f32 alone cannot reach {tol:e}: {st:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_warm_start_at_the_solution_needs_no_iteration() {
+        let n = 700;
+        let (nb, diag, inv) = system(n, 0.5, 0.5, 1);
+        let sys = System::new(&nb, &diag, &inv, 0.5);
+        let want: Vec<Vec3> = rhs(n, 1.0, 2);
+        let b: Vec<Vec3> = (0..n).map(|i| sys.apply_row(&want, i)).collect();
+        let mut x = want.clone();
+        let st = Solver::default().solve(&sys, &b, &mut x, SolverParams::default());
+        assert_eq!((st.iterations, st.converged), (0, true), "{st:?}");
+        assert_eq!(x, want);
     }
 }
