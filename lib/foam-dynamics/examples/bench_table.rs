@@ -57,8 +57,8 @@ struct Row {
     secs: f64,
     bubble_steps: u64,
     builds_per_substep: f64,
-    /// Percent of the time in neighbour search, contacts, assembly, solve.
-    split: [f64; 4],
+    /// Percent of the time in neighbour search, contacts (with the system's rows), solve.
+    split: [f64; 3],
 }
 
 fn measure(name: &str, scene: &Scene, seeds: BTreeMap<usize, Vec<Seeded>>) -> Row {
@@ -81,7 +81,6 @@ fn measure(name: &str, scene: &Scene, seeds: BTreeMap<usize, Vec<Seeded>>) -> Ro
     let split = [
         Phase::NeighbourSearch,
         Phase::Contacts,
-        Phase::Assembly,
         Phase::Solve,
     ]
     .map(share);
@@ -152,13 +151,13 @@ fn main() {
     let tol = tolerance.map_or("each scene's".to_string(), |t| format!("{t:e}"));
     println!("foam-dynamics simulation benchmark, {threads} threads, solver tolerance {tol}");
     println!(
-        "| scene | bubbles | frames | substeps/frame | CG it/solve | rebuilds/substep | ms/frame | bubble-steps/s | search/contacts/assembly/solve % |"
+        "| scene | bubbles | frames | substeps/frame | CG it/solve | rebuilds/substep | ms/frame | bubble-steps/s | search/contacts/solve % |"
     );
     println!("|---|---:|---:|---:|---:|---:|---:|---:|---|");
     for r in rows {
         let f = r.frames.max(1) as f64;
         println!(
-            "| {} | {} | {} | {:.1} | {:.1} | {:.2} | {:.1} | {:.2e} | {:.0}/{:.0}/{:.0}/{:.0} |",
+            "| {} | {} | {} | {:.1} | {:.1} | {:.2} | {:.1} | {:.2e} | {:.0}/{:.0}/{:.0} |",
             r.name,
             r.bubbles,
             r.frames,
@@ -169,8 +168,7 @@ fn main() {
             r.bubble_steps as f64 / r.secs,
             r.split[0],
             r.split[1],
-            r.split[2],
-            r.split[3]
+            r.split[2]
         );
     }
 }

@@ -1,9 +1,11 @@
-//! The position-only forces of MODEL.md §2–3 and the object terms of the velocity solve.
+//! The position-only forces of MODEL.md §2–3, and from them the rows of the velocity
+//! system of §5.
 //!
-//! Two passes over the candidate lists. The first finds each bubble's overlapping
-//! neighbours `NB_i` and object contacts `NO_i`; the second needs `|NB_j|` of every
-//! neighbour (for `c_nb`) and sums the pair forces. Both are per-bubble maps, so the
-//! result does not depend on the thread count.
+//! Two passes. The first finds each bubble's overlapping neighbours `NB_i` among its
+//! candidates; the second needs `|NB_j|` of every neighbour (for `c_nb`), sums the pair
+//! forces and the object contacts `NO_i`, and writes the bubble's row of the velocity
+//! system (its diagonal and right-hand side) without storing the forces in between. Both
+//! are per-bubble maps, so the result does not depend on the thread count.
 
 use crate::par::{Csr, BLOCK};
 use foam_core::{Shape, Vec3};
@@ -105,18 +107,37 @@ pub fn object_terms(p: &Vec3, r: f64, neighbours: u32, objects: &[ObjectState]) 
     t
 }
 
-/// Output of the contact passes for the whole foam.
+/// The coefficients of the velocity system that are not per object (MODEL.md §4–5).
+#[derive(Clone, Copy, Debug)]
+pub struct SystemCoefficients {
+    pub k_v: f64,
+    pub k_air: f64,
+    pub gravity: Vec3,
+}
+
+/// Per bubble, what the second pass needs of each neighbour: `1 / max(|NB_j|, 1)` (the
+/// halves of `c_nb`) and `1 / r_j`, side by side for one cache line a neighbour.
+#[derive(Clone, Copy, Debug, Default)]
+struct Reciprocals {
+    neighbours: f64,
+    radius: f64,
+}
+
+/// Output of the contact passes for the whole foam: the neighbour lists and, row `i` of
+/// the velocity system multiplied by `w_i = max(|NB_i|, 1)` (MODEL.md §5):
+/// `diag_i v_i - k_v sum_{j in NB_i} v_j = rhs_i` with `diag_i = w_i (k_v [NB_i≠∅] + kof_i
+/// + k_air)` and `rhs_i = w_i (F^ra_i + F^g + f_i)`.
 #[derive(Default)]
 pub struct Contacts {
     /// `NB_i` as rows of bubble indices.
     pub neighbours: Csr,
-    pub objects: Vec<ObjectTerms>,
-    /// `1 / max(|NB_i|, 1)`, the two halves of `c_nb`.
-    inv_neighbours: Vec<f64>,
-    /// `1 / r_i`.
-    inv_radius: Vec<f64>,
-    /// `F^ra_i`: pair forces plus object repulsion and attraction.
-    pub force: Vec<Vec3>,
+    /// `|NO_i|`.
+    pub contacts: Vec<u32>,
+    pub diag: Vec<f64>,
+    /// `1 / diag`, the solver's Jacobi preconditioner.
+    pub inv_diag: Vec<f64>,
+    pub rhs: Vec<Vec3>,
+    reciprocals: Vec<Reciprocals>,
 }
 
 impl Contacts {
@@ -131,7 +152,8 @@ impl Contacts {
         radius: &[f64],
         candidates: &Csr,
         objects: &[ObjectState],
-        coeff: PairCoefficients,
+        pair: PairCoefficients,
+        system: SystemCoefficients,
     ) {
         let n = pos.len();
         assert!(
@@ -144,10 +166,9 @@ impl Contacts {
             let j = j as usize;
             (*pos.get_unchecked(j), *radius.get_unchecked(j))
         };
-        // Pass 1: overlapping neighbours, then object terms with |NB_i| known.
-        self.neighbours.build_with(n, &mut self.objects, |i, out| {
-            let p = pos[i];
-            let ri = radius[i];
+        // Pass 1: overlapping neighbours, and the reciprocals pass 2 gathers.
+        self.neighbours.build_with(n, &mut self.reciprocals, |i, out| {
+            let (p, ri) = (pos[i], radius[i]);
             let first = out.len();
             let row = candidates.row(i);
             // Branch-free: write every candidate, keep it by advancing the end only when
@@ -161,48 +182,57 @@ impl Contacts {
                 end += usize::from((pj - p).norm_squared() < rr * rr);
             }
             out.truncate(end);
-            object_terms(&p, ri, (end - first) as u32, objects)
+            Reciprocals {
+                neighbours: 1.0 / (end - first).max(1) as f64,
+                radius: 1.0 / ri,
+            }
         });
-        let nb = &self.neighbours;
-        self.inv_neighbours.resize(n, 0.0);
-        self.inv_radius.resize(n, 0.0);
-        self.inv_neighbours
-            .par_iter_mut()
-            .zip(self.inv_radius.par_iter_mut())
+        // Pass 2: pair forces (needing every neighbour's count), object contacts, and the
+        // bubble's row of the velocity system.
+        let (nb, rec) = (&self.neighbours, &self.reciprocals);
+        for v in [&mut self.diag, &mut self.inv_diag] {
+            v.resize(n, 0.0);
+        }
+        self.rhs.resize(n, Vec3::zeros());
+        self.contacts.resize(n, 0);
+        self.diag
+            .par_chunks_mut(BLOCK)
+            .zip(self.inv_diag.par_chunks_mut(BLOCK))
+            .zip(self.rhs.par_chunks_mut(BLOCK))
+            .zip(self.contacts.par_chunks_mut(BLOCK))
             .enumerate()
-            .with_min_len(BLOCK)
-            .for_each(|(i, (v, ir))| {
-                *v = 1.0 / nb.len(i).max(1) as f64;
-                *ir = 1.0 / radius[i];
-            });
-        // Pass 2: pair forces, needing every neighbour's count.
-        let (obj, inv, inv_r) = (&self.objects, &self.inv_neighbours, &self.inv_radius);
-        self.force.resize(n, Vec3::zeros());
-        self.force
-            .par_iter_mut()
-            .enumerate()
-            .with_min_len(BLOCK)
-            .for_each(|(i, f)| {
-                let (p, ri) = (pos[i], radius[i]);
-                let (inv_i, inv_ri) = (inv[i], inv_r[i]);
-                let mut acc = obj[i].force;
-                for &j in nb.row(i) {
-                    let (pj, rj) = at(j);
-                    // SAFETY: as for `at`; both arrays have `n` entries.
-                    let (inv_j, inv_rj) = unsafe {
-                        let j = j as usize;
-                        (*inv.get_unchecked(j), *inv_r.get_unchecked(j))
-                    };
-                    let off = pj - p;
-                    let d = off.norm();
-                    if d == 0.0 {
-                        continue; // coincident centres: no direction to push along
+            .for_each(|(blk, (((diag, inv), rhs), contacts))| {
+                let rows = diag.iter_mut().zip(inv).zip(rhs).zip(contacts);
+                for (k, (((d, inv), rhs), contacts)) in rows.enumerate() {
+                    let i = blk * BLOCK + k;
+                    let (p, ri) = (pos[i], radius[i]);
+                    let rec_i = rec[i];
+                    let mut force = Vec3::zeros();
+                    for &j in nb.row(i) {
+                        let (pj, rj) = at(j);
+                        // SAFETY: as for `at`; `rec` has `n` entries.
+                        let rec_j = unsafe { *rec.get_unchecked(j as usize) };
+                        let off = pj - p;
+                        let dist = off.norm();
+                        if dist == 0.0 {
+                            continue; // coincident centres: no direction to push along
+                        }
+                        let c_nb = 0.5 * (rec_i.neighbours + rec_j.neighbours);
+                        let pr = Pair::new(ri, rj, rec_i.radius, rec_j.radius);
+                        force += off * pr.force_over_distance(pair, 1.0 / dist, c_nb);
                     }
-                    let c_nb = 0.5 * (inv_i + inv_j);
-                    let pair = Pair::new(ri, rj, inv_ri, inv_rj);
-                    acc += off * pair.force_over_distance(coeff, 1.0 / d, c_nb);
+                    let count = nb.len(i);
+                    let o = object_terms(&p, ri, count as u32, objects);
+                    let (w, k_v) = if count > 0 {
+                        (count as f64, system.k_v)
+                    } else {
+                        (1.0, 0.0)
+                    };
+                    *d = w * (k_v + o.kof + system.k_air);
+                    *inv = 1.0 / *d;
+                    *rhs = (force + o.force + system.gravity + o.friction_target) * w;
+                    *contacts = o.contacts;
                 }
-                *f = acc;
             });
     }
 }

@@ -1,4 +1,4 @@
-use crate::forces::{Contacts, ObjectState, PairCoefficients};
+use crate::forces::{Contacts, ObjectState, PairCoefficients, SystemCoefficients};
 use crate::grid::CandidateList;
 use crate::par::{self, BLOCK};
 use crate::solver::{SolveStats, Solver, SolverParams, System};
@@ -14,10 +14,9 @@ use std::time::{Duration, Instant};
 pub enum Phase {
     /// Staleness check and, when needed, the candidate-list rebuild with cell reordering.
     NeighbourSearch,
-    /// Overlapping neighbours, object contacts and pair forces.
+    /// Overlapping neighbours, pair forces, object contacts, and from them the rows of
+    /// the velocity system.
     Contacts,
-    /// The diagonal and right-hand side of the velocity system.
-    Assembly,
     /// The conjugate-gradient solve.
     Solve,
 }
@@ -25,7 +24,7 @@ pub enum Phase {
 /// Wall time spent in each [`Phase`] since the simulation started (for benchmarks and
 /// profiling; not part of the state, so not saved in a [`Snapshot`]).
 #[derive(Clone, Copy, Debug, Default)]
-pub struct PhaseTimes(pub [Duration; 4]);
+pub struct PhaseTimes(pub [Duration; 3]);
 
 impl PhaseTimes {
     /// Adds the time since `since` to `phase` and returns now.
@@ -180,9 +179,6 @@ pub struct Simulation {
     velocities_valid: bool,
     contacts: Contacts,
     solver: Solver,
-    diag: Vec<f64>,
-    inv_diag: Vec<f64>,
-    rhs: Vec<Vec3>,
     stats: RunStats,
     last_solve: SolveStats,
     /// The largest speed of the last evaluation (valid with `velocities_valid`).
@@ -252,9 +248,6 @@ impl Simulation {
             velocities_valid: false,
             contacts: Contacts::default(),
             solver: Solver::default(),
-            diag: vec![],
-            inv_diag: vec![],
-            rhs: vec![],
             stats: RunStats::default(),
             last_solve: SolveStats::default(),
             vmax: 0.0,
@@ -521,37 +514,23 @@ impl Simulation {
                 k_r: f.k_r,
                 k_a: f.k_a,
             },
+            SystemCoefficients {
+                k_v: f.k_v,
+                k_air: f.k_air,
+                gravity: f.gravity,
+            },
         );
         let t0 = self.phases.add(Phase::Contacts, t0);
         let n = b.len();
-        self.diag.resize(n, 0.0);
-        self.inv_diag.resize(n, 0.0);
-        self.rhs.resize(n, Vec3::zeros());
-        let (k_v, k_air, g) = (f.k_v, f.k_air, f.gravity);
         let c = &self.contacts;
-        self.diag
-            .par_iter_mut()
-            .zip(self.inv_diag.par_iter_mut())
-            .zip(self.rhs.par_iter_mut())
-            .enumerate()
-            .with_min_len(BLOCK)
-            .for_each(|(i, ((d, inv), r))| {
-                let nb = c.neighbours.len(i);
-                let o = &c.objects[i];
-                let (w, kv) = if nb > 0 { (nb as f64, k_v) } else { (1.0, 0.0) };
-                *d = w * (kv + o.kof + k_air);
-                *inv = 1.0 / *d;
-                *r = (c.force[i] + g + o.friction_target) * w;
-            });
-        let sys = System::new(&self.contacts.neighbours, &self.diag, &self.inv_diag, k_v);
+        let sys = System::new(&c.neighbours, &c.diag, &c.inv_diag, f.k_v);
         let params = SolverParams {
             tolerance: self.scene.solver.tolerance,
             max_iterations: self.scene.solver.max_iterations,
         };
-        let t0 = self.phases.add(Phase::Assembly, t0);
         let st = self
             .solver
-            .solve(&sys, &self.rhs, &mut self.bubbles.vel, params);
+            .solve(&sys, &c.rhs, &mut self.bubbles.vel, params);
         self.phases.add(Phase::Solve, t0);
         self.stats.solves += 1;
         self.stats.cg_iterations += st.iterations as u64;
@@ -719,7 +698,7 @@ impl Simulation {
                 .collect(),
             contacts: order
                 .iter()
-                .map(|&i| self.contacts.objects[i].contacts)
+                .map(|&i| self.contacts.contacts[i])
                 .collect(),
         }
     }
