@@ -85,6 +85,19 @@ impl F4 {
     fn splat(x: f32) -> F4 {
         F4([x; 4])
     }
+    /// A residual with its bubble's `1 / diag` in the pad lane (see [`Solver::r`]).
+    #[inline(always)]
+    fn residual(v: Vec3, scale: f64, inv_diag: f64) -> F4 {
+        let mut r = F4::from_vec3(v, scale);
+        r.0[3] = inv_diag as f32;
+        r
+    }
+    /// `z = r / diag` of such a residual, with a zero pad.
+    #[inline(always)]
+    fn preconditioned(self) -> F4 {
+        let inv = self.0[3];
+        F4([self.0[0] * inv, self.0[1] * inv, self.0[2] * inv, 0.0])
+    }
 }
 
 impl Add for F4 {
@@ -172,14 +185,17 @@ impl<'a> System<'a> {
 pub struct Solver {
     /// The f64 residual of a (re)start.
     r64: Vec<Vec3>,
+    /// The f32 residual, scaled, with `1 / diag_i` in its pad lane: `z = r / diag` is
+    /// computed where needed from one 16-byte load, never stored.
     r: Vec<F4>,
-    z: Vec<F4>,
     /// This iteration's and the last iteration's search directions: an iteration
-    /// gathers its neighbours' new `p` from `z` and the old `p`, so it cannot overwrite
+    /// gathers its neighbours' new `p` from `r` and the old `p`, so it cannot overwrite
     /// the old in place.
     p: Vec<F4>,
     p_old: Vec<F4>,
     q: Vec<F4>,
+    /// The f32 correction of one CG run, scaled, added to `x` (f64) at the run's end.
+    d: Vec<F4>,
     /// `A z0` of the f64 descent step.
     q64: Vec<Vec3>,
     /// `diag_i - k_v |NB_i|`, the part of the diagonal the neighbour differences leave.
@@ -298,7 +314,7 @@ impl Solver {
     }
 
     /// The f64 descent step `x += alpha z0`, `r64 -= alpha q64`, then the start of CG
-    /// from the new `r64`: the f32 residual `r = scale r64`, `z = r / diag`, and
+    /// from the new `r64`: the f32 residual `r = scale r64` (with `1 / diag`), and
     /// `c = diag - k_v |NB_i|` (see [`Solver::directions`]). Returns the new `r64·r64` and
     /// the scaled `r·z`, per coordinate.
     fn descend_and_start(
@@ -314,22 +330,20 @@ impl Solver {
             .zip(self.r64.par_chunks_mut(BLOCK))
             .zip(self.q64.par_chunks(BLOCK))
             .zip(self.r.par_chunks_mut(BLOCK))
-            .zip(self.z.par_chunks_mut(BLOCK))
             .zip(self.c.par_chunks_mut(BLOCK))
             .enumerate()
-            .map(|(blk, (((((x, r64), q64), r), z), c))| {
+            .map(|(blk, ((((x, r64), q64), r), c))| {
                 let (mut rr, mut rz) = ([0.0; 3], F4::default());
-                let rows = x.iter_mut().zip(r64).zip(q64).zip(r).zip(z).zip(c);
-                for (k, (((((xk, r64k), q64k), rk), zk), ck)) in rows.enumerate() {
+                let rows = x.iter_mut().zip(r64).zip(q64).zip(r).zip(c);
+                for (k, ((((xk, r64k), q64k), rk), ck)) in rows.enumerate() {
                     let i = blk * BLOCK + k;
                     let inv = sys.inv_diag[i];
                     *xk += alpha.component_mul(&(*r64k * inv));
                     *r64k -= alpha.component_mul(q64k);
                     accumulate(&mut rr, *r64k, *r64k);
-                    *rk = F4::from_vec3(*r64k, scale);
-                    *zk = *rk * F4::splat(inv as f32);
+                    *rk = F4::residual(*r64k, scale, inv);
                     *ck = (sys.diag[i] - k_v * sys.neighbours.len(i) as f64) as f32;
-                    dot4(&mut rz, *rk, *zk);
+                    dot4(&mut rz, *rk, rk.preconditioned());
                 }
                 (rr, rz)
             })
@@ -339,22 +353,24 @@ impl Solver {
         [rr, rz]
     }
 
-    /// One iteration's first sweep: `p = z + beta p_old` (just `z` when `FIRST`) and
+    /// One iteration's first sweep: `p = z + beta p_old` (just `z` when `FIRST`), with
+    /// `z = r / diag`, and
     /// `q = A p`, with `p·q` per coordinate. `A p` is summed as
     /// `k_v sum_j (p_i - p_j) + c_i p_i`, which equals `diag_i p_i - k_v sum_j p_j` but
     /// adds small differences where `p` is smooth instead of cancelling large terms, so
     /// f32 rounds it far less. Each neighbour's `p_j` is computed here exactly as that
     /// neighbour stores its own.
     fn directions<const FIRST: bool>(&mut self, sys: &System<'_>, beta: F4) -> [f64; 3] {
-        let (z, p_old, c): (&[F4], &[F4], &[f32]) = (&self.z, &self.p_old, &self.c);
+        let (r, p_old, c): (&[F4], &[F4], &[f32]) = (&self.r, &self.p_old, &self.c);
         // SAFETY: every caller passes `j` below `len()` (a row index, or a neighbour entry,
-        // below `neighbours.bound() <= len()` as `System::new` checks); `z` and `p_old`
+        // below `neighbours.bound() <= len()` as `System::new` checks); `r` and `p_old`
         // have `len()` entries (sized in `solve`).
         let dir = |j: usize| unsafe {
+            let z = r.get_unchecked(j).preconditioned();
             if FIRST {
-                *z.get_unchecked(j)
+                z
             } else {
-                *z.get_unchecked(j) + beta * *p_old.get_unchecked(j)
+                z + beta * *p_old.get_unchecked(j)
             }
         };
         let k_v = F4::splat(sys.k_v as f32);
@@ -383,32 +399,41 @@ impl Solver {
         pq
     }
 
-    /// One iteration's second sweep: `x += alpha p` (in f64, unscaled), `r -= alpha q`,
-    /// `z = r / diag`, with the new `r·z` and `r·r` per coordinate.
-    fn update(&mut self, sys: &System<'_>, x: &mut [Vec3], alpha: Vec3, scale: f64) -> [[f64; 3]; 2] {
-        let step = alpha / scale;
-        let alpha32 = F4([alpha.x as f32, alpha.y as f32, alpha.z as f32, 0.0]);
+    /// One iteration's second sweep: `d += alpha p` (`d = alpha p` when `FIRST`),
+    /// `r -= alpha q`, with the new `r·z` and `r·r` per coordinate.
+    fn update<const FIRST: bool>(&mut self, alpha: F4) -> [[f64; 3]; 2] {
         fold4(
-            x.par_chunks_mut(BLOCK)
+            self.d
+                .par_chunks_mut(BLOCK)
                 .zip(self.r.par_chunks_mut(BLOCK))
-                .zip(self.z.par_chunks_mut(BLOCK))
                 .zip(self.p.par_chunks(BLOCK))
                 .zip(self.q.par_chunks(BLOCK))
-                .zip(sys.inv_diag.par_chunks(BLOCK))
-                .map(|(((((x, r), z), p), q), inv)| {
+                .map(|(((d, r), p), q)| {
                     let (mut rz, mut rr) = (F4::default(), F4::default());
-                    let rows = x.iter_mut().zip(r.iter_mut()).zip(z.iter_mut());
-                    for ((((xk, rk), zk), (pk, qk)), &invk) in rows.zip(p.iter().zip(q)).zip(inv) {
-                        *xk += step.component_mul(&pk.to_vec3());
-                        *rk = *rk - alpha32 * *qk;
-                        *zk = *rk * F4::splat(invk as f32);
-                        dot4(&mut rz, *rk, *zk);
+                    for (((dk, rk), pk), qk) in d.iter_mut().zip(r).zip(p).zip(q) {
+                        let step = alpha * *pk;
+                        *dk = if FIRST { step } else { *dk + step };
+                        // alpha's pad lane is 0: the pad keeps 1 / diag.
+                        *rk = *rk - alpha * *qk;
+                        dot4(&mut rz, *rk, rk.preconditioned());
                         dot4(&mut rr, *rk, *rk);
                     }
                     [rz, rr]
                 })
                 .collect(),
         )
+    }
+
+    /// `x += d / scale`, in f64.
+    fn apply_correction(&mut self, x: &mut [Vec3], scale: f64) {
+        let unscale = 1.0 / scale;
+        x.par_chunks_mut(BLOCK)
+            .zip(self.d.par_chunks(BLOCK))
+            .for_each(|(x, d)| {
+                for (xk, dk) in x.iter_mut().zip(d) {
+                    *xk += dk.to_vec3() * unscale;
+                }
+            });
     }
 
     /// Solves `A x = b` in place, starting from the `x` given.
@@ -429,10 +454,10 @@ impl Solver {
         self.c.resize(n, 0.0);
         for v in [
             &mut self.r,
-            &mut self.z,
             &mut self.p,
             &mut self.p_old,
             &mut self.q,
+            &mut self.d,
         ] {
             v.resize(n, F4::default());
         }
@@ -482,13 +507,18 @@ impl Solver {
                 } else {
                     self.directions::<false>(sys, beta)
                 };
+                let alpha = F4([
+                    ratio(rz[0], pq[0]) as f32,
+                    ratio(rz[1], pq[1]) as f32,
+                    ratio(rz[2], pq[2]) as f32,
+                    0.0,
+                ]);
+                let [rz_new, rr_new] = if first {
+                    self.update::<true>(alpha)
+                } else {
+                    self.update::<false>(alpha)
+                };
                 first = false;
-                let alpha = Vec3::new(
-                    ratio(rz[0], pq[0]),
-                    ratio(rz[1], pq[1]),
-                    ratio(rz[2], pq[2]),
-                );
-                let [rz_new, rr_new] = self.update(sys, x, alpha, scale);
                 beta = F4([
                     ratio(rz_new[0], rz[0]) as f32,
                     ratio(rz_new[1], rz[1]) as f32,
@@ -499,6 +529,8 @@ impl Solver {
                 std::mem::swap(&mut self.p, &mut self.p_old);
                 let worst = rr_new.iter().cloned().fold(0.0, f64::max);
                 if !worst.is_finite() {
+                    // Leave the non-finite velocities for the caller to see.
+                    self.apply_correction(x, scale);
                     stats.relative_residual = worst.sqrt() / scale / b_norm;
                     return stats;
                 }
@@ -507,6 +539,9 @@ impl Solver {
                 }
             }
             // The recurrence says converged: check in f64, and go on from there if not.
+            if !first {
+                self.apply_correction(x, scale);
+            }
             (_, rr, big) = self.true_residual(sys, b, x);
             let worst = rr.iter().cloned().fold(0.0, f64::max).sqrt();
             if worst > tol && stats.iterations < params.max_iterations {
