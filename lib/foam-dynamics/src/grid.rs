@@ -6,8 +6,9 @@
 //! temporal coherence, MODEL.md §6). Building also yields a cell order of the bubbles, which
 //! the simulation applies to its arrays so that neighbours sit close in memory.
 
-use crate::par::Csr;
+use crate::par::{Csr, BLOCK};
 use foam_core::Vec3;
+use rayon::prelude::*;
 
 /// Cells are `1/SPAN` of the largest reach wide and the search scans `SPAN` cells each
 /// way: two (a 5×5×5 block) tests 42 % fewer bubbles than one (3×3×3 of wider cells).
@@ -44,12 +45,19 @@ struct CellBins {
 /// The grid of cells `cell` wide over the bounding box of `pos`, the cells grown if the
 /// box would need more than ~4 cells a bubble.
 fn cell_layout(pos: &[Vec3], cell: f64) -> (Vec3, f64, [usize; 3]) {
-    let mut lo = Vec3::repeat(f64::INFINITY);
-    let mut hi = Vec3::repeat(f64::NEG_INFINITY);
-    for p in pos {
-        lo = lo.inf(p);
-        hi = hi.sup(p);
-    }
+    // Minimum and maximum do not depend on the order of the blocks.
+    let (lo, hi) = pos
+        .par_chunks(BLOCK)
+        .map(|ps| {
+            ps.iter().fold(
+                (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY)),
+                |(lo, hi), p| (lo.inf(p), hi.sup(p)),
+            )
+        })
+        .reduce(
+            || (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY)),
+            |(lo, hi), (l, h)| (lo.inf(&l), hi.sup(&h)),
+        );
     let mut h = cell;
     let budget = 4 * pos.len() + 64;
     loop {
@@ -81,8 +89,10 @@ impl CellBins {
         (self.lo, self.h, self.d) = cell_layout(pos, cell);
         let ncell = self.d[0] * self.d[1] * self.d[2];
         let mut cells = std::mem::take(&mut self.cell);
-        cells.clear();
-        cells.extend(pos.iter().map(|p| self.index(self.cell_of(p)) as u32));
+        pos.par_iter()
+            .with_min_len(BLOCK)
+            .map(|p| self.index(self.cell_of(p)) as u32)
+            .collect_into_vec(&mut cells);
         self.start.clear();
         self.start.resize(ncell + 1, 0);
         for &c in &cells {
@@ -160,30 +170,40 @@ impl CandidateList {
                 let c = g.cell_of(&p);
                 let first = out.len();
                 let d = &g.d;
+                // The x-runs of cells to scan, one per (y, z) row of the block; then one
+                // resize for them all.
+                let mut runs = [(0usize, 0usize); (2 * SPAN + 1) * (2 * SPAN + 1)];
+                let mut nruns = 0;
+                let mut total = 0;
                 for z in c[2].saturating_sub(SPAN)..=(c[2] + SPAN).min(d[2] - 1) {
                     for y in c[1].saturating_sub(SPAN)..=(c[1] + SPAN).min(d[1] - 1) {
                         let x0 = g.index([c[0].saturating_sub(SPAN), y, z]);
                         let x1 = g.index([(c[0] + SPAN).min(d[0] - 1), y, z]);
-                        let cells = &g.members[g.start[x0] as usize..g.start[x1 + 1] as usize];
-                        // Branch-free, as in the contact pass: most bubbles scanned are
-                        // out of reach.
-                        let mut end = out.len();
-                        out.resize(end + cells.len(), 0);
-                        for &j in cells {
-                            // SAFETY: every member is below `pos.len() == radius.len()`
-                            // (asserted above); this is the search's inner loop.
-                            let (pj, rj) = unsafe {
-                                let j = j as usize;
-                                (*pos.get_unchecked(j), *radius.get_unchecked(j))
-                            };
-                            let reach = reach_i + rj;
-                            let near = (pj - p).norm_squared() < reach * reach;
-                            out[end] = j;
-                            end += usize::from(near && j as usize != i);
-                        }
-                        out.truncate(end);
+                        let run = (g.start[x0] as usize, g.start[x1 + 1] as usize);
+                        total += run.1 - run.0;
+                        runs[nruns] = run;
+                        nruns += 1;
                     }
                 }
+                out.resize(first + total, 0);
+                let mut end = first;
+                for &(a, b) in &runs[..nruns] {
+                    // Branch-free, as in the contact pass: most bubbles scanned are out
+                    // of reach.
+                    for &j in &g.members[a..b] {
+                        // SAFETY: every member is below `pos.len() == radius.len()`
+                        // (asserted above); this is the search's inner loop.
+                        let (pj, rj) = unsafe {
+                            let j = j as usize;
+                            (*pos.get_unchecked(j), *radius.get_unchecked(j))
+                        };
+                        let reach = reach_i + rj;
+                        let near = (pj - p).norm_squared() < reach * reach;
+                        out[end] = j;
+                        end += usize::from(near && j as usize != i);
+                    }
+                }
+                out.truncate(end);
                 // Bubbles in cell order (every reordering rebuild) come out ascending.
                 if !out[first..].is_sorted() {
                     out[first..].sort_unstable();

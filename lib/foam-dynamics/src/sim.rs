@@ -76,8 +76,12 @@ impl Bubbles {
         self.vel.swap_remove(i);
     }
     fn permute(&mut self, order: &[u32]) {
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
-            let new: Vec<T> = order.iter().map(|&i| v[i as usize]).collect();
+        fn apply<T: Copy + Send + Sync>(v: &mut Vec<T>, order: &[u32]) {
+            let new: Vec<T> = order
+                .par_iter()
+                .with_min_len(BLOCK)
+                .map(|&i| v[i as usize])
+                .collect();
             *v = new;
         }
         apply(&mut self.id, order);
