@@ -85,19 +85,6 @@ impl F4 {
     fn splat(x: f32) -> F4 {
         F4([x; 4])
     }
-    /// A residual with its bubble's `1 / diag` in the pad lane (see [`Solver::r`]).
-    #[inline(always)]
-    fn residual(v: Vec3, scale: f64, inv_diag: f64) -> F4 {
-        let mut r = F4::from_vec3(v, scale);
-        r.0[3] = inv_diag as f32;
-        r
-    }
-    /// `z = r / diag` of such a residual, with a zero pad.
-    #[inline(always)]
-    fn preconditioned(self) -> F4 {
-        let inv = self.0[3];
-        F4([self.0[0] * inv, self.0[1] * inv, self.0[2] * inv, 0.0])
-    }
 }
 
 impl Add for F4 {
@@ -185,9 +172,10 @@ impl<'a> System<'a> {
 pub struct Solver {
     /// The f64 residual of a (re)start.
     r64: Vec<Vec3>,
-    /// The f32 residual, scaled, with `1 / diag_i` in its pad lane: `z = r / diag` is
-    /// computed where needed from one 16-byte load, never stored.
+    /// The f32 residual, scaled; `z = r / diag` is computed where needed, never stored.
     r: Vec<F4>,
+    /// `1 / diag` in f32.
+    inv32: Vec<f32>,
     /// This iteration's and the last iteration's search directions: an iteration
     /// gathers its neighbours' new `p` from `r` and the old `p`, so it cannot overwrite
     /// the old in place.
@@ -314,7 +302,7 @@ impl Solver {
     }
 
     /// The f64 descent step `x += alpha z0`, `r64 -= alpha q64`, then the start of CG
-    /// from the new `r64`: the f32 residual `r = scale r64` (with `1 / diag`), and
+    /// from the new `r64`: the f32 residual `r = scale r64`, `1 / diag` in f32, and
     /// `c = diag - k_v |NB_i|` (see [`Solver::directions`]). Returns the new `r64·r64` and
     /// the scaled `r·z`, per coordinate.
     fn descend_and_start(
@@ -330,20 +318,22 @@ impl Solver {
             .zip(self.r64.par_chunks_mut(BLOCK))
             .zip(self.q64.par_chunks(BLOCK))
             .zip(self.r.par_chunks_mut(BLOCK))
+            .zip(self.inv32.par_chunks_mut(BLOCK))
             .zip(self.c.par_chunks_mut(BLOCK))
             .enumerate()
-            .map(|(blk, ((((x, r64), q64), r), c))| {
+            .map(|(blk, (((((x, r64), q64), r), inv32), c))| {
                 let (mut rr, mut rz) = ([0.0; 3], F4::default());
-                let rows = x.iter_mut().zip(r64).zip(q64).zip(r).zip(c);
-                for (k, ((((xk, r64k), q64k), rk), ck)) in rows.enumerate() {
+                let rows = x.iter_mut().zip(r64).zip(q64).zip(r).zip(inv32).zip(c);
+                for (k, (((((xk, r64k), q64k), rk), ik), ck)) in rows.enumerate() {
                     let i = blk * BLOCK + k;
                     let inv = sys.inv_diag[i];
                     *xk += alpha.component_mul(&(*r64k * inv));
                     *r64k -= alpha.component_mul(q64k);
                     accumulate(&mut rr, *r64k, *r64k);
-                    *rk = F4::residual(*r64k, scale, inv);
+                    *rk = F4::from_vec3(*r64k, scale);
+                    *ik = inv as f32;
                     *ck = (sys.diag[i] - k_v * sys.neighbours.len(i) as f64) as f32;
-                    dot4(&mut rz, *rk, rk.preconditioned());
+                    dot4(&mut rz, *rk, *rk * F4::splat(*ik));
                 }
                 (rr, rz)
             })
@@ -361,12 +351,12 @@ impl Solver {
     /// f32 rounds it far less. Each neighbour's `p_j` is computed here exactly as that
     /// neighbour stores its own.
     fn directions<const FIRST: bool>(&mut self, sys: &System<'_>, beta: F4) -> [f64; 3] {
-        let (r, p_old, c): (&[F4], &[F4], &[f32]) = (&self.r, &self.p_old, &self.c);
+        let (r, inv, p_old, c) = (&self.r, &self.inv32, &self.p_old, &self.c);
         // SAFETY: every caller passes `j` below `len()` (a row index, or a neighbour entry,
-        // below `neighbours.bound() <= len()` as `System::new` checks); `r` and `p_old`
-        // have `len()` entries (sized in `solve`).
+        // below `neighbours.bound() <= len()` as `System::new` checks); `r`, `inv` and
+        // `p_old` have `len()` entries (sized in `solve`).
         let dir = |j: usize| unsafe {
-            let z = r.get_unchecked(j).preconditioned();
+            let z = *r.get_unchecked(j) * F4::splat(*inv.get_unchecked(j));
             if FIRST {
                 z
             } else {
@@ -408,14 +398,15 @@ impl Solver {
                 .zip(self.r.par_chunks_mut(BLOCK))
                 .zip(self.p.par_chunks(BLOCK))
                 .zip(self.q.par_chunks(BLOCK))
-                .map(|(((d, r), p), q)| {
+                .zip(self.inv32.par_chunks(BLOCK))
+                .map(|((((d, r), p), q), inv)| {
                     let (mut rz, mut rr) = (F4::default(), F4::default());
-                    for (((dk, rk), pk), qk) in d.iter_mut().zip(r).zip(p).zip(q) {
+                    let rows = d.iter_mut().zip(r).zip(p).zip(q).zip(inv);
+                    for ((((dk, rk), pk), qk), &ik) in rows {
                         let step = alpha * *pk;
                         *dk = if FIRST { step } else { *dk + step };
-                        // alpha's pad lane is 0: the pad keeps 1 / diag.
                         *rk = *rk - alpha * *qk;
-                        dot4(&mut rz, *rk, rk.preconditioned());
+                        dot4(&mut rz, *rk, *rk * F4::splat(ik));
                         dot4(&mut rr, *rk, *rk);
                     }
                     [rz, rr]
@@ -452,6 +443,7 @@ impl Solver {
         self.r64.resize(n, Vec3::zeros());
         self.q64.resize(n, Vec3::zeros());
         self.c.resize(n, 0.0);
+        self.inv32.resize(n, 0.0);
         for v in [
             &mut self.r,
             &mut self.p,
