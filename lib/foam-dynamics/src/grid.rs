@@ -271,9 +271,14 @@ impl CandidateList {
         if self.ref_pos.len() != pos.len() {
             return true;
         }
-        let lim = 0.25 * self.skin * self.skin;
         let moved = crate::par::max(pos.len(), |i| (pos[i] - self.ref_pos[i]).norm_squared());
-        moved.is_nan() || moved > lim
+        self.is_stale_after(pos.len(), moved)
+    }
+
+    /// [`CandidateList::is_stale`] for `n` bubbles of which none has moved farther than
+    /// `sqrt(moved2)` from its reference position (as an integration pass measured it).
+    pub fn is_stale_after(&self, n: usize, moved2: f64) -> bool {
+        self.ref_pos.len() != n || moved2.is_nan() || moved2 > 0.25 * self.skin * self.skin
     }
 }
 

@@ -22,7 +22,8 @@ where
         .reduce(|| 0.0, nan_max)
 }
 
-fn nan_max(a: f64, b: f64) -> f64 {
+/// The larger of `a` and `b`, NaN if either is (unlike `f64::max`, which drops NaN).
+pub fn nan_max(a: f64, b: f64) -> f64 {
     if a.is_nan() || b.is_nan() {
         f64::NAN
     } else {

@@ -1,6 +1,6 @@
 use crate::forces::{Contacts, ObjectState, PairCoefficients, SystemCoefficients};
 use crate::grid::CandidateList;
-use crate::par::{self, BLOCK};
+use crate::par::{nan_max, BLOCK};
 use crate::solver::{SolveStats, Solver, SolverParams, System};
 use crate::sources::{sample_radius, sample_region, EventKind, Schedule};
 use foam_core::{BubbleFrame, Rng, Vec3};
@@ -168,6 +168,37 @@ pub const MAX_PATCHES: u32 = 64;
 /// The skin of the Verlet candidate lists, as a fraction of the smallest radius.
 pub const SKIN_FRACTION: f64 = 1.0;
 
+/// Moves every bubble to `to(i, p_i)` and returns the largest squared displacement from
+/// `reference` (infinite when it does not fit the foam): integration and the staleness
+/// measure in one pass.
+fn move_bubbles(
+    pos: &mut [Vec3],
+    reference: &[Vec3],
+    to: impl Fn(usize, Vec3) -> Vec3 + Sync,
+) -> f64 {
+    let fits = reference.len() == pos.len();
+    let moved2 = pos
+        .par_chunks_mut(BLOCK)
+        .enumerate()
+        .map(|(blk, ps)| {
+            let mut moved2 = 0.0;
+            for (k, p) in ps.iter_mut().enumerate() {
+                let i = blk * BLOCK + k;
+                *p = to(i, *p);
+                if fits {
+                    moved2 = nan_max(moved2, (*p - reference[i]).norm_squared());
+                }
+            }
+            moved2
+        })
+        .reduce(|| 0.0, nan_max);
+    if fits {
+        moved2
+    } else {
+        f64::INFINITY
+    }
+}
+
 pub struct Simulation {
     scene: Scene,
     pub bubbles: Bubbles,
@@ -187,6 +218,11 @@ pub struct Simulation {
     last_solve: SolveStats,
     /// The largest speed of the last evaluation (valid with `velocities_valid`).
     vmax: f64,
+    /// The largest squared displacement from the candidate lists' reference positions,
+    /// as the last integration pass measured it, for the next staleness check (which
+    /// takes it; `None`: measure anew). Creation and rupture since keep it an upper bound:
+    /// a patched-in bubble starts at its reference, a removed one only drops a term.
+    moved2: Option<f64>,
     phases: PhaseTimes,
 }
 
@@ -255,6 +291,7 @@ impl Simulation {
             stats: RunStats::default(),
             last_solve: SolveStats::default(),
             vmax: 0.0,
+            moved2: None,
             phases: PhaseTimes::default(),
         };
         sim.run_events(0.0);
@@ -477,7 +514,12 @@ impl Simulation {
     /// holds lists that a fresh build at the reference positions reproduces.
     fn refresh_candidates(&mut self, when: Evaluation) {
         let patched = when == Evaluation::FrameBoundary && self.candidates.patches > 0;
-        if self.candidates_valid && !patched && !self.candidates.is_stale(&self.bubbles.pos) {
+        let n = self.bubbles.len();
+        let stale = match self.moved2.take() {
+            Some(moved2) => self.candidates.is_stale_after(n, moved2),
+            None => self.candidates.is_stale(&self.bubbles.pos),
+        };
+        if self.candidates_valid && !patched && !stale {
             return;
         }
         let reorder = when != Evaluation::HalfStep;
@@ -525,7 +567,6 @@ impl Simulation {
             },
         );
         let t0 = self.phases.add(Phase::Contacts, t0);
-        let n = b.len();
         let c = &self.contacts;
         let sys = System::new(&c.neighbours, &c.diag, &c.inv_diag, f.k_v);
         let params = SolverParams {
@@ -545,8 +586,7 @@ impl Simulation {
         }
         self.last_solve = st;
         self.velocities_valid = true;
-        let vel = &self.bubbles.vel;
-        self.vmax = par::max(n, |i| vel[i].norm_squared()).sqrt();
+        self.vmax = st.max_norm;
         self.vmax
     }
 
@@ -583,25 +623,20 @@ impl Simulation {
             dt = dt.min(tm.cfl * self.r_min() / vmax);
         }
         let n = self.bubbles.len();
+        let reference = &self.candidates.ref_pos;
         match tm.integrator {
             Integrator::Euler => {
                 let vel = &self.bubbles.vel;
-                self.bubbles
-                    .pos
-                    .par_iter_mut()
-                    .enumerate()
-                    .with_min_len(BLOCK)
-                    .for_each(|(i, p)| *p += vel[i] * dt);
+                let moved2 = move_bubbles(&mut self.bubbles.pos, reference, |i, p| p + vel[i] * dt);
+                self.moved2 = Some(moved2);
             }
             Integrator::Midpoint => {
                 let start = self.bubbles.pos.clone();
                 let vel = &self.bubbles.vel;
-                self.bubbles
-                    .pos
-                    .par_iter_mut()
-                    .enumerate()
-                    .with_min_len(BLOCK)
-                    .for_each(|(i, p)| *p += vel[i] * (0.5 * dt));
+                let moved2 = move_bubbles(&mut self.bubbles.pos, reference, |i, p| {
+                    p + vel[i] * (0.5 * dt)
+                });
+                self.moved2 = Some(moved2);
                 let v_half = self.evaluate(self.t + 0.5 * dt, Evaluation::HalfStep);
                 if !v_half.is_finite() {
                     return Err(self.diverged(
@@ -610,12 +645,11 @@ impl Simulation {
                     ));
                 }
                 let vel = &self.bubbles.vel;
-                self.bubbles
-                    .pos
-                    .par_iter_mut()
-                    .enumerate()
-                    .with_min_len(BLOCK)
-                    .for_each(|(i, p)| *p = start[i] + vel[i] * dt);
+                let reference = &self.candidates.ref_pos;
+                let moved2 = move_bubbles(&mut self.bubbles.pos, reference, |i, _| {
+                    start[i] + vel[i] * dt
+                });
+                self.moved2 = Some(moved2);
             }
         }
         self.velocities_valid = false;

@@ -19,7 +19,7 @@
 //! (iterative refinement). Any tolerance down to f64 rounding is reachable, and the
 //! residual reported is the true one.
 
-use crate::par::{Csr, BLOCK};
+use crate::par::{nan_max, Csr, BLOCK};
 use foam_core::Vec3;
 use rayon::prelude::*;
 use std::ops::{Add, Mul, Sub};
@@ -48,6 +48,9 @@ pub struct SolveStats {
     /// velocities returned (when not converged: the CG recurrence's estimate).
     pub relative_residual: f64,
     pub converged: bool,
+    /// The largest `|x_i|` of the solution returned (NaN if any entry is), so that callers
+    /// need no pass of their own for it.
+    pub max_norm: f64,
     /// How many times the f64 check found the f32 recurrence converged but the true
     /// residual not, and CG went on from the true residual (see the module documentation).
     pub refinements: u32,
@@ -188,6 +191,8 @@ pub struct Solver {
     q64: Vec<Vec3>,
     /// `diag_i - k_v |NB_i|`, the part of the diagonal the neighbour differences leave.
     c: Vec<f32>,
+    /// The largest `|x_i|²` of `x` as the last pass that read or wrote all of it left it.
+    x_max2: f64,
 }
 
 fn add3(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
@@ -253,24 +258,27 @@ fn fold4<const N: usize>(parts: Vec<[F4; N]>) -> [[f64; 3]; N] {
 impl Solver {
     /// `r64 = b - A x` in f64; returns `(|b|², r64·r64 per coordinate, max |r64_i|)`.
     fn true_residual(&mut self, sys: &System<'_>, b: &[Vec3], x: &[Vec3]) -> (f64, [f64; 3], f64) {
-        let parts: Vec<[f64; 5]> = self
+        let parts: Vec<[f64; 6]> = self
             .r64
             .par_chunks_mut(BLOCK)
             .zip(b.par_chunks(BLOCK))
             .enumerate()
             .map(|(blk, (r, b))| {
                 let mut acc = [0.0; 3];
-                let (mut bb, mut big) = (0.0, 0.0f64);
+                let (mut bb, mut big, mut x_max2) = (0.0, 0.0f64, 0.0);
                 for (k, (rk, bk)) in r.iter_mut().zip(b).enumerate() {
-                    *rk = bk - sys.apply_row(x, blk * BLOCK + k);
+                    let i = blk * BLOCK + k;
+                    *rk = bk - sys.apply_row(x, i);
                     accumulate(&mut acc, *rk, *rk);
                     bb += bk.norm_squared();
                     big = big.max(rk.amax());
+                    x_max2 = nan_max(x_max2, x[i].norm_squared());
                 }
-                [bb, acc[0], acc[1], acc[2], big]
+                [bb, acc[0], acc[1], acc[2], big, x_max2]
             })
             .collect();
         let big = parts.iter().map(|p| p[4]).fold(0.0, f64::max);
+        self.x_max2 = parts.iter().map(|p| p[5]).fold(0.0, nan_max);
         let s = fold(parts);
         (s[0], [s[1], s[2], s[3]], big)
     }
@@ -313,7 +321,7 @@ impl Solver {
         scale: f64,
     ) -> [[f64; 3]; 2] {
         let k_v = sys.k_v;
-        let parts: Vec<([f64; 3], F4)> = x
+        let parts: Vec<([f64; 3], F4, f64)> = x
             .par_chunks_mut(BLOCK)
             .zip(self.r64.par_chunks_mut(BLOCK))
             .zip(self.q64.par_chunks(BLOCK))
@@ -322,12 +330,13 @@ impl Solver {
             .zip(self.c.par_chunks_mut(BLOCK))
             .enumerate()
             .map(|(blk, (((((x, r64), q64), r), inv32), c))| {
-                let (mut rr, mut rz) = ([0.0; 3], F4::default());
+                let (mut rr, mut rz, mut x_max2) = ([0.0; 3], F4::default(), 0.0);
                 let rows = x.iter_mut().zip(r64).zip(q64).zip(r).zip(inv32).zip(c);
                 for (k, (((((xk, r64k), q64k), rk), ik), ck)) in rows.enumerate() {
                     let i = blk * BLOCK + k;
                     let inv = sys.inv_diag[i];
                     *xk += alpha.component_mul(&(*r64k * inv));
+                    x_max2 = nan_max(x_max2, xk.norm_squared());
                     *r64k -= alpha.component_mul(q64k);
                     accumulate(&mut rr, *r64k, *r64k);
                     *rk = F4::from_vec3(*r64k, scale);
@@ -335,9 +344,10 @@ impl Solver {
                     *ck = (sys.diag[i] - k_v * sys.neighbours.len(i) as f64) as f32;
                     dot4(&mut rz, *rk, *rk * F4::splat(*ik));
                 }
-                (rr, rz)
+                (rr, rz, x_max2)
             })
             .collect();
+        self.x_max2 = parts.iter().map(|p| p.2).fold(0.0, nan_max);
         let rr = fold(parts.iter().map(|p| p.0).collect());
         let [rz] = fold4(parts.into_iter().map(|p| [p.1]).collect());
         [rr, rz]
@@ -418,13 +428,18 @@ impl Solver {
     /// `x += d / scale`, in f64.
     fn apply_correction(&mut self, x: &mut [Vec3], scale: f64) {
         let unscale = 1.0 / scale;
-        x.par_chunks_mut(BLOCK)
+        self.x_max2 = x
+            .par_chunks_mut(BLOCK)
             .zip(self.d.par_chunks(BLOCK))
-            .for_each(|(x, d)| {
+            .map(|(x, d)| {
+                let mut x_max2 = 0.0;
                 for (xk, dk) in x.iter_mut().zip(d) {
                     *xk += dk.to_vec3() * unscale;
+                    x_max2 = nan_max(x_max2, xk.norm_squared());
                 }
-            });
+                x_max2
+            })
+            .reduce(|| 0.0, nan_max);
     }
 
     /// Solves `A x = b` in place, starting from the `x` given.
@@ -458,10 +473,8 @@ impl Solver {
         if b_norm == 0.0 {
             x.iter_mut().for_each(|v| *v = Vec3::zeros());
             return SolveStats {
-                iterations: 0,
-                relative_residual: 0.0,
                 converged: true,
-                refinements: 0,
+                ..SolveStats::default()
             };
         }
         let tol = params.tolerance * b_norm;
@@ -472,6 +485,7 @@ impl Solver {
             stats.relative_residual = worst / b_norm;
             stats.converged = worst <= tol;
             if stats.converged || stats.iterations >= params.max_iterations || !worst.is_finite() {
+                stats.max_norm = self.x_max2.sqrt();
                 return stats;
             }
             stats.iterations += 1;
@@ -524,6 +538,7 @@ impl Solver {
                     // Leave the non-finite velocities for the caller to see.
                     self.apply_correction(x, scale);
                     stats.relative_residual = worst.sqrt() / scale / b_norm;
+                    stats.max_norm = self.x_max2.sqrt();
                     return stats;
                 }
                 if worst <= tol2 {
