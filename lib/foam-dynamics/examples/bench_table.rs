@@ -78,12 +78,7 @@ fn measure(name: &str, scene: &Scene, seeds: BTreeMap<usize, Vec<Seeded>>) -> Ro
     let share = |p: Phase| {
         100.0 * (phases1.get(p) - phases0.get(p)).as_secs_f64() / secs.max(f64::MIN_POSITIVE)
     };
-    let split = [
-        Phase::NeighbourSearch,
-        Phase::Contacts,
-        Phase::Solve,
-    ]
-    .map(share);
+    let split = [Phase::NeighbourSearch, Phase::Contacts, Phase::Solve].map(share);
     let st = sim.stats();
     let solves = (st.solves - before.solves).max(1);
     Row {

@@ -167,26 +167,27 @@ impl Contacts {
             (*pos.get_unchecked(j), *radius.get_unchecked(j))
         };
         // Pass 1: overlapping neighbours, and the reciprocals pass 2 gathers.
-        self.neighbours.build_with(n, &mut self.reciprocals, |i, out| {
-            let (p, ri) = (pos[i], radius[i]);
-            let first = out.len();
-            let row = candidates.row(i);
-            // Branch-free: write every candidate, keep it by advancing the end only when
-            // it overlaps (in a dense foam about half do: a branch would mispredict often).
-            out.resize(first + row.len(), 0);
-            let mut end = first;
-            for &j in row {
-                let (pj, rj) = at(j);
-                let rr = ri + rj;
-                out[end] = j;
-                end += usize::from((pj - p).norm_squared() < rr * rr);
-            }
-            out.truncate(end);
-            Reciprocals {
-                neighbours: 1.0 / (end - first).max(1) as f64,
-                radius: 1.0 / ri,
-            }
-        });
+        self.neighbours
+            .build_with(n, &mut self.reciprocals, |i, out| {
+                let (p, ri) = (pos[i], radius[i]);
+                let first = out.len();
+                let row = candidates.row(i);
+                // Branch-free: write every candidate, keep it by advancing the end only when
+                // it overlaps (in a dense foam about half do: a branch would mispredict often).
+                out.resize(first + row.len(), 0);
+                let mut end = first;
+                for &j in row {
+                    let (pj, rj) = at(j);
+                    let rr = ri + rj;
+                    out[end] = j;
+                    end += usize::from((pj - p).norm_squared() < rr * rr);
+                }
+                out.truncate(end);
+                Reciprocals {
+                    neighbours: 1.0 / (end - first).max(1) as f64,
+                    radius: 1.0 / ri,
+                }
+            });
         // Pass 2: pair forces (needing every neighbour's count), object contacts, and the
         // bubble's row of the velocity system.
         let (nb, rec) = (&self.neighbours, &self.reciprocals);

@@ -734,10 +734,7 @@ impl Simulation {
                 .iter()
                 .map(|&i| self.contacts.neighbour_count(i))
                 .collect(),
-            contacts: order
-                .iter()
-                .map(|&i| self.contacts.contacts[i])
-                .collect(),
+            contacts: order.iter().map(|&i| self.contacts.contacts[i]).collect(),
         }
     }
 }

@@ -9,10 +9,11 @@
 //! `r0 = b - A x0`, and one preconditioned steepest-descent step along `z0 = r0 / diag`,
 //! which is exact whenever the solution lies along `z0` (a lone bubble, a cluster in
 //! equilibrium) and takes the largest part of the correction. CG then goes on from the
-//! step's residual with its vectors (`r`, `z`, `p`, `q`) in f32, scaled by a power of two
-//! so that they sit near 1, and adds each step to `x` in f64. One 16-byte lane group holds
-//! a bubble's three coordinates, so a neighbour costs one load and two packed operations,
-//! and the iterations stream half the bytes of an f64 solve. f32 rounding makes the
+//! step's residual with its vectors (residual, direction, its product with `A`, the
+//! correction) in f32, scaled by a power of two so that they sit near 1, and adds the
+//! correction to `x` in f64 when it stops. One 16-byte lane group holds a bubble's three
+//! coordinates, so a neighbour costs one load and a few packed operations, and the
+//! iterations stream about half the bytes of an f64 solve. f32 rounding makes the
 //! recurrence residual drift from the true `b - A x` (by about 1e-7 of its start), so
 //! when the recurrence says converged the solver computes the true residual in f64 and
 //! stops only if that meets the tolerance; otherwise it goes on from the f64 residual
@@ -257,7 +258,13 @@ fn fold4<const N: usize>(parts: Vec<[F4; N]>) -> [[f64; 3]; N] {
 
 impl Solver {
     /// `r64 = b - A x` in f64; returns `(|b|², r64·r64 per coordinate, max |r64_i|)`.
-    fn true_residual(&mut self, sys: &System<'_>, b: &[Vec3], x: &[Vec3]) -> (f64, [f64; 3], f64) {
+    /// (`r64` is written only when `STORE`: a check that passes needs just the norms.)
+    fn true_residual<const STORE: bool>(
+        &mut self,
+        sys: &System<'_>,
+        b: &[Vec3],
+        x: &[Vec3],
+    ) -> (f64, [f64; 3], f64) {
         let parts: Vec<[f64; 6]> = self
             .r64
             .par_chunks_mut(BLOCK)
@@ -268,10 +275,13 @@ impl Solver {
                 let (mut bb, mut big, mut x_max2) = (0.0, 0.0f64, 0.0);
                 for (k, (rk, bk)) in r.iter_mut().zip(b).enumerate() {
                     let i = blk * BLOCK + k;
-                    *rk = bk - sys.apply_row(x, i);
-                    accumulate(&mut acc, *rk, *rk);
+                    let ri = bk - sys.apply_row(x, i);
+                    if STORE {
+                        *rk = ri;
+                    }
+                    accumulate(&mut acc, ri, ri);
                     bb += bk.norm_squared();
-                    big = big.max(rk.amax());
+                    big = big.max(ri.amax());
                     x_max2 = nan_max(x_max2, x[i].norm_squared());
                 }
                 [bb, acc[0], acc[1], acc[2], big, x_max2]
@@ -309,10 +319,10 @@ impl Solver {
         [[s[0], s[1], s[2]], [s[3], s[4], s[5]]]
     }
 
-    /// The f64 descent step `x += alpha z0`, `r64 -= alpha q64`, then the start of CG
-    /// from the new `r64`: the f32 residual `r = scale r64`, `1 / diag` in f32, and
-    /// `c = diag - k_v |NB_i|` (see [`Solver::directions`]). Returns the new `r64·r64` and
-    /// the scaled `r·z`, per coordinate.
+    /// The f64 descent step `x += alpha z0`, `r1 = r64 - alpha q64`, then the start of
+    /// CG from `r1`: the f32 residual `r = scale r1`, `1 / diag` in f32, and
+    /// `c = diag - k_v |NB_i|` (see [`Solver::directions`]). Returns `r1·r1` and the scaled
+    /// `r·z`, per coordinate.
     fn descend_and_start(
         &mut self,
         sys: &System<'_>,
@@ -323,7 +333,7 @@ impl Solver {
         let k_v = sys.k_v;
         let parts: Vec<([f64; 3], F4, f64)> = x
             .par_chunks_mut(BLOCK)
-            .zip(self.r64.par_chunks_mut(BLOCK))
+            .zip(self.r64.par_chunks(BLOCK))
             .zip(self.q64.par_chunks(BLOCK))
             .zip(self.r.par_chunks_mut(BLOCK))
             .zip(self.inv32.par_chunks_mut(BLOCK))
@@ -337,9 +347,9 @@ impl Solver {
                     let inv = sys.inv_diag[i];
                     *xk += alpha.component_mul(&(*r64k * inv));
                     x_max2 = nan_max(x_max2, xk.norm_squared());
-                    *r64k -= alpha.component_mul(q64k);
-                    accumulate(&mut rr, *r64k, *r64k);
-                    *rk = F4::from_vec3(*r64k, scale);
+                    let r1 = r64k - alpha.component_mul(q64k);
+                    accumulate(&mut rr, r1, r1);
+                    *rk = F4::from_vec3(r1, scale);
                     *ik = inv as f32;
                     *ck = (sys.diag[i] - k_v * sys.neighbours.len(i) as f64) as f32;
                     dot4(&mut rz, *rk, *rk * F4::splat(*ik));
@@ -468,7 +478,7 @@ impl Solver {
         ] {
             v.resize(n, F4::default());
         }
-        let (bb, mut rr, mut big) = self.true_residual(sys, b, x);
+        let (bb, mut rr, mut big) = self.true_residual::<true>(sys, b, x);
         let b_norm = bb.sqrt();
         if b_norm == 0.0 {
             x.iter_mut().for_each(|v| *v = Vec3::zeros());
@@ -549,10 +559,11 @@ impl Solver {
             if !first {
                 self.apply_correction(x, scale);
             }
-            (_, rr, big) = self.true_residual(sys, b, x);
+            (_, rr, big) = self.true_residual::<false>(sys, b, x);
             let worst = rr.iter().cloned().fold(0.0, f64::max).sqrt();
-            if worst > tol && stats.iterations < params.max_iterations {
+            if worst > tol && worst.is_finite() && stats.iterations < params.max_iterations {
                 stats.refinements += 1;
+                (_, rr, big) = self.true_residual::<true>(sys, b, x);
             }
         }
     }
