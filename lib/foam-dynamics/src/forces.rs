@@ -175,16 +175,19 @@ impl Contacts {
                 // Branch-free: write every candidate, keep it by advancing the end only when
                 // it overlaps (in a dense foam about half do: a branch would mispredict often).
                 out.resize(first + row.len(), 0);
-                let mut end = first;
+                let slots = &mut out[first..];
+                let mut end = 0;
                 for &j in row {
                     let (pj, rj) = at(j);
                     let rr = ri + rj;
-                    out[end] = j;
+                    // SAFETY: `end` counts at most the candidates seen, fewer than the
+                    // slots.
+                    unsafe { *slots.get_unchecked_mut(end) = j };
                     end += usize::from((pj - p).norm_squared() < rr * rr);
                 }
-                out.truncate(end);
+                out.truncate(first + end);
                 Reciprocals {
-                    neighbours: 1.0 / (end - first).max(1) as f64,
+                    neighbours: 1.0 / end.max(1) as f64,
                     radius: 1.0 / ri,
                 }
             });

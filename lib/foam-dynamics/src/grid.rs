@@ -186,24 +186,32 @@ impl CandidateList {
                     }
                 }
                 out.resize(first + total, 0);
-                let mut end = first;
+                let slots = &mut out[first..];
+                let mut end = 0;
                 for &(a, b) in &runs[..nruns] {
                     // Branch-free, as in the contact pass: most bubbles scanned are out
-                    // of reach.
+                    // of reach. The bubble itself is among them, and kept: it is
+                    // dropped below, out of this loop.
                     for &j in &g.members[a..b] {
                         // SAFETY: every member is below `pos.len() == radius.len()`
-                        // (asserted above); this is the search's inner loop.
-                        let (pj, rj) = unsafe {
-                            let j = j as usize;
-                            (*pos.get_unchecked(j), *radius.get_unchecked(j))
-                        };
-                        let reach = reach_i + rj;
-                        let near = (pj - p).norm_squared() < reach * reach;
-                        out[end] = j;
-                        end += usize::from(near && j as usize != i);
+                        // (asserted above), and `end` counts at most the members seen,
+                        // fewer than the `total` slots. This is the search's inner loop.
+                        unsafe {
+                            let (pj, rj) = (
+                                *pos.get_unchecked(j as usize),
+                                *radius.get_unchecked(j as usize),
+                            );
+                            let reach = reach_i + rj;
+                            *slots.get_unchecked_mut(end) = j;
+                            end += usize::from((pj - p).norm_squared() < reach * reach);
+                        }
                     }
                 }
-                out.truncate(end);
+                if let Some(me) = slots[..end].iter().position(|&j| j as usize == i) {
+                    slots.copy_within(me + 1..end, me);
+                    end -= 1;
+                }
+                out.truncate(first + end);
                 // Bubbles in cell order (every reordering rebuild) come out ascending.
                 if !out[first..].is_sorted() {
                     out[first..].sort_unstable();
