@@ -75,20 +75,34 @@ impl Bubbles {
         self.radius.swap_remove(i);
         self.vel.swap_remove(i);
     }
-    fn permute(&mut self, order: &[u32]) {
-        fn apply<T: Copy + Send + Sync>(v: &mut Vec<T>, order: &[u32]) {
-            let new: Vec<T> = order
+    /// Reorders every array so that new bubble `k` is old bubble `order[k]`, through
+    /// `spare` buffers that keep their memory from one reordering to the next.
+    fn permute(&mut self, order: &[u32], spare: &mut Spare) {
+        fn apply<T: Copy + Send + Sync>(v: &mut Vec<T>, order: &[u32], spare: &mut Vec<T>) {
+            order
                 .par_iter()
                 .with_min_len(BLOCK)
                 .map(|&i| v[i as usize])
-                .collect();
-            *v = new;
+                .collect_into_vec(spare);
+            std::mem::swap(v, spare);
         }
-        apply(&mut self.id, order);
-        apply(&mut self.pos, order);
-        apply(&mut self.radius, order);
-        apply(&mut self.vel, order);
+        apply(&mut self.id, order, &mut spare.ids);
+        apply(&mut self.pos, order, &mut spare.vectors);
+        apply(&mut self.radius, order, &mut spare.scalars);
+        apply(&mut self.vel, order, &mut spare.vectors);
     }
+}
+
+/// Scratch for [`Bubbles::permute`] and the frame table's id order.
+#[derive(Default)]
+struct Spare {
+    ids: Vec<u64>,
+    vectors: Vec<Vec3>,
+    scalars: Vec<f64>,
+    /// The ids, in internal order, for which `by_id` was computed.
+    sorted_ids: Vec<u64>,
+    /// Internal indices in ascending id order.
+    by_id: Vec<usize>,
 }
 
 /// Counters over a run.
@@ -224,6 +238,7 @@ pub struct Simulation {
     /// a patched-in bubble starts at its reference, a removed one only drops a term.
     moved2: Option<f64>,
     phases: PhaseTimes,
+    spare: Spare,
 }
 
 impl Simulation {
@@ -293,6 +308,7 @@ impl Simulation {
             vmax: 0.0,
             moved2: None,
             phases: PhaseTimes::default(),
+            spare: Spare::default(),
         };
         sim.run_events(0.0);
         Ok(sim)
@@ -533,7 +549,7 @@ impl Simulation {
         let b = &mut self.bubbles;
         if reorder {
             let order = self.candidates.cell_order(&b.pos, &b.radius, skin);
-            b.permute(order);
+            b.permute(order, &mut self.spare);
             self.candidates.build_sorted(&b.pos, &b.radius);
         } else {
             self.candidates.build(&b.pos, &b.radius, skin);
@@ -719,10 +735,18 @@ impl Simulation {
     }
 
     /// The current state as a frame table, rows sorted by id.
-    fn frame_table(&self, index: u32) -> BubbleFrame {
+    fn frame_table(&mut self, index: u32) -> BubbleFrame {
         let b = &self.bubbles;
-        let mut order: Vec<usize> = (0..b.len()).collect();
-        order.sort_unstable_by_key(|&i| b.id[i]);
+        // The order changes only when the bubbles are reordered, created or removed: most
+        // frames reuse the last sort.
+        let spare = &mut self.spare;
+        if spare.sorted_ids != b.id {
+            spare.by_id.clear();
+            spare.by_id.extend(0..b.len());
+            spare.by_id.sort_unstable_by_key(|&i| b.id[i]);
+            spare.sorted_ids.clone_from(&b.id);
+        }
+        let order = &spare.by_id;
         BubbleFrame {
             frame: index,
             time_s: self.t,
