@@ -371,31 +371,36 @@ impl Solver {
     /// f32 rounds it far less. Each neighbour's `p_j` is computed here exactly as that
     /// neighbour stores its own.
     fn directions<const FIRST: bool>(&mut self, sys: &System<'_>, beta: F4) -> [f64; 3] {
-        let (r, inv, p_old, c) = (&self.r, &self.inv32, &self.p_old, &self.c);
-        // SAFETY: every caller passes `j` below `len()` (a row index, or a neighbour entry,
-        // below `neighbours.bound() <= len()` as `System::new` checks); `r`, `inv` and
-        // `p_old` have `len()` entries (sized in `solve`).
-        let dir = |j: usize| unsafe {
-            let z = *r.get_unchecked(j) * F4::splat(*inv.get_unchecked(j));
-            if FIRST {
-                z
-            } else {
-                z + beta * *p_old.get_unchecked(j)
-            }
-        };
-        let k_v = F4::splat(sys.k_v as f32);
+        let (r, inv, p_old, c): (&[F4], &[f32], &[F4], &[f32]) =
+            (&self.r, &self.inv32, &self.p_old, &self.c);
+        let (nb, k_v) = (sys.neighbours, F4::splat(sys.k_v as f32));
         let [pq] = fold4(
             self.p
                 .par_chunks_mut(BLOCK)
                 .zip(self.q.par_chunks_mut(BLOCK))
                 .enumerate()
                 .map(|(blk, (p, q))| {
+                    // Slices copied into the block's frame, so that the compiler keeps
+                    // them in registers across the stores below.
+                    let (r, inv, p_old, c) = (r, inv, p_old, c);
+                    // SAFETY: every caller passes `j` below `len()` (a row index, or a
+                    // neighbour entry, below `neighbours.bound() <= len()` as `System::new`
+                    // checks); `r`, `inv` and `p_old` have `len()` entries (sized in
+                    // `solve`).
+                    let dir = |j: usize| unsafe {
+                        let z = *r.get_unchecked(j) * F4::splat(*inv.get_unchecked(j));
+                        if FIRST {
+                            z
+                        } else {
+                            z + beta * *p_old.get_unchecked(j)
+                        }
+                    };
                     let mut acc = F4::default();
                     for (k, (pk, qk)) in p.iter_mut().zip(q).enumerate() {
                         let i = blk * BLOCK + k;
                         let pi = dir(i);
                         let mut d = F4::default();
-                        for &j in sys.neighbours.row(i) {
+                        for &j in nb.row(i) {
                             d = d + (pi - dir(j as usize));
                         }
                         *pk = pi;
