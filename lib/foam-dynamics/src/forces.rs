@@ -107,6 +107,16 @@ pub fn object_terms(p: &Vec3, r: f64, neighbours: u32, objects: &[ObjectState]) 
     t
 }
 
+/// `(pos[j], radius[j])`, unchecked: the contact passes' inner loops.
+///
+/// # Safety
+/// `j` is below the length of both slices.
+#[inline(always)]
+unsafe fn bubble_at(pos: &[Vec3], radius: &[f64], j: u32) -> (Vec3, f64) {
+    let j = j as usize;
+    unsafe { (*pos.get_unchecked(j), *radius.get_unchecked(j)) }
+}
+
 /// The coefficients of the velocity system that are not per object (MODEL.md §4–5).
 #[derive(Clone, Copy, Debug)]
 pub struct SystemCoefficients {
@@ -160,15 +170,12 @@ impl Contacts {
             radius.len() == n && candidates.rows() == n && candidates.bound() <= n,
             "contacts of inconsistent sizes"
         );
-        // SAFETY (both passes): every candidate, hence every neighbour, is below
+        // SAFETY (of every `at` below): every candidate, hence every neighbour, is below
         // `candidates.bound() <= n` (asserted above), the length of `pos` and `radius`.
-        let at = |j: u32| unsafe {
-            let j = j as usize;
-            (*pos.get_unchecked(j), *radius.get_unchecked(j))
-        };
         // Pass 1: overlapping neighbours, and the reciprocals pass 2 gathers.
         self.neighbours
             .build_with(n, &mut self.reciprocals, |i, out| {
+                let at = |j| unsafe { bubble_at(pos, radius, j) };
                 let (p, ri) = (pos[i], radius[i]);
                 let first = out.len();
                 let row = candidates.row(i);
@@ -206,6 +213,10 @@ impl Contacts {
             .zip(self.contacts.par_chunks_mut(BLOCK))
             .enumerate()
             .for_each(|(blk, (((diag, inv), rhs), contacts))| {
+                // Slices copied into the block's frame, so that the compiler keeps them
+                // in registers across the stores below.
+                let (pos, radius, rec): (&[Vec3], &[f64], &[Reciprocals]) = (pos, radius, rec);
+                let at = |j| unsafe { bubble_at(pos, radius, j) };
                 let rows = diag.iter_mut().zip(inv).zip(rhs).zip(contacts);
                 for (k, (((d, inv), rhs), contacts)) in rows.enumerate() {
                     let i = blk * BLOCK + k;
