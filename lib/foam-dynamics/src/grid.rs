@@ -165,6 +165,9 @@ impl CandidateList {
         );
         self.pairs
             .build_with(pos.len(), &mut Vec::<()>::new(), |i, out| {
+                // Slices copied into the row's frame, so that the compiler keeps them in
+                // registers across the stores below.
+                let (pos, radius, members): (&[Vec3], &[f64], &[u32]) = (pos, radius, &g.members);
                 let p = pos[i];
                 let reach_i = radius[i] + skin;
                 let c = g.cell_of(&p);
@@ -192,7 +195,7 @@ impl CandidateList {
                     // Branch-free, as in the contact pass: most bubbles scanned are out
                     // of reach. The bubble itself is among them, and kept: it is
                     // dropped below, out of this loop.
-                    for &j in &g.members[a..b] {
+                    for &j in &members[a..b] {
                         // SAFETY: every member is below `pos.len() == radius.len()`
                         // (asserted above), and `end` counts at most the members seen,
                         // fewer than the `total` slots. This is the search's inner loop.
