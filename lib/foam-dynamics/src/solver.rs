@@ -648,6 +648,30 @@ mod tests {
             if tol < 1e-9 {
                 assert!(st.refinements > 0, "f32 alone cannot reach {tol:e}: {st:?}");
             }
+            let max_norm = x.iter().map(|v| v.norm()).fold(0.0, f64::max);
+            assert_eq!(st.max_norm, max_norm, "size {size:e} tol {tol:e}");
+        }
+    }
+
+    #[test]
+    fn an_iteration_limit_stops_the_solve_and_reports_the_true_residual() {
+        let n = 2 * BLOCK;
+        let (nb, diag, inv) = system(n, 0.8, 0.01, 7);
+        let sys = System::new(&nb, &diag, &inv, 0.8);
+        let b = rhs(n, 1.0, 3);
+        for limit in [1, 2, 5] {
+            let mut x = vec![Vec3::zeros(); n];
+            let params = SolverParams {
+                tolerance: 1e-9,
+                max_iterations: limit,
+            };
+            let st = Solver::default().solve(&sys, &b, &mut x, params);
+            assert!(!st.converged && st.iterations == limit, "{st:?}");
+            let truth = true_relative_residual(&sys, &b, &x);
+            assert!(
+                (truth - st.relative_residual).abs() <= 1e-12 * truth,
+                "limit {limit}: true {truth:e}, reported {st:?}"
+            );
         }
     }
 
