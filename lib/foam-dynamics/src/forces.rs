@@ -44,10 +44,13 @@ pub struct ObjectTerms {
 /// The force on a bubble of radius `ri` from one overlapping neighbour at distance `d`
 /// along the unit direction `u` (towards the neighbour): repulsion plus attraction,
 /// MODEL.md §2. Positive along `u` attracts.
+/// This is the equation as MODEL.md writes it; the contact pass evaluates the same force
+/// over `d` ([`Pair::force_over_distance`]), which needs fewer divisions.
 #[inline]
 pub fn pair_force_along(c: PairCoefficients, ri: f64, rj: f64, d: f64, c_nb: f64) -> f64 {
-    let pair = Pair::new(ri, rj, 1.0 / ri, 1.0 / rj);
-    d * pair.force_over_distance(c, 1.0 / d, c_nb)
+    let repulsion = c.k_r * (1.0 - d / (ri + rj));
+    let c_dist = (d - ri.max(rj)) / ri.min(rj);
+    c.k_a * c_nb * c_dist - repulsion
 }
 
 /// What the pair force needs of two radii, with their reciprocals (which the contact pass
@@ -271,6 +274,25 @@ mod tests {
             pair_force_along(c, r, r, d_star * 1.01, 1.0) > 0.0,
             "farther: pulls together"
         );
+    }
+
+    #[test]
+    fn the_contact_pass_form_of_the_pair_force_is_the_model_equation() {
+        let c = PairCoefficients { k_r: 1.3, k_a: 0.4 };
+        for (ri, rj, d, c_nb) in [
+            (0.5, 0.5, 0.7, 1.0),
+            (0.03, 0.05, 0.061, 0.25),
+            (2.0, 0.1, 1.95, 0.6),
+            (1.0, 1.0, 1e-9, 0.5),
+        ] {
+            let pair = Pair::new(ri, rj, 1.0 / ri, 1.0 / rj);
+            let fast = d * pair.force_over_distance(c, 1.0 / d, c_nb);
+            let model = pair_force_along(c, ri, rj, d, c_nb);
+            assert!(
+                (fast - model).abs() <= 1e-12 * model.abs().max(1.0),
+                "{ri} {rj} {d}: {fast} vs {model}"
+            );
+        }
     }
 
     #[test]

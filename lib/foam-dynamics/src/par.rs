@@ -67,7 +67,9 @@ impl Csr {
     }
 
     /// Builds rows `0..n` in parallel blocks: `fill(i, out)` pushes row `i`'s entries and
-    /// returns one value for the row, stored in `extra[i]`.
+    /// returns one value for the row, stored in `extra[i]`. `out` holds the earlier rows
+    /// of the block; `fill` may rewrite its own row's entries but not shorten `out` below
+    /// the length it was given (checked: it panics).
     pub fn build_with<T, F>(&mut self, n: usize, extra: &mut Vec<T>, fill: F)
     where
         T: Send + Default + Clone,
@@ -90,8 +92,13 @@ impl Csr {
             .enumerate()
             .for_each(|(b, ((buf, ends), ex))| {
                 buf.clear();
+                let mut last = 0;
                 for (k, (end, e)) in ends.iter_mut().zip(ex.iter_mut()).enumerate() {
                     *e = fill(b * BLOCK + k, buf);
+                    // `row` trusts the offsets to ascend: a `fill` that took back entries
+                    // of earlier rows would break that.
+                    assert!(buf.len() >= last, "a row removed entries of earlier rows");
+                    last = buf.len();
                     *end = buf.len() as u32;
                 }
             });
@@ -148,6 +155,19 @@ impl Csr {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    #[should_panic(expected = "removed entries of earlier rows")]
+    fn a_row_that_takes_back_earlier_entries_is_refused() {
+        let mut csr = Csr::default();
+        csr.build_with(2, &mut Vec::<()>::new(), |i, out| {
+            if i == 0 {
+                out.extend([0, 0, 0]);
+            } else {
+                out.clear();
+            }
+        });
+    }
 
     /// Row `i` of a test list: a few entries derived from `i` and a salt.
     fn row_of(i: usize, salt: usize, n: usize) -> Vec<u32> {

@@ -10,8 +10,10 @@
 //! which is exact whenever the solution lies along `z0` (a lone bubble, a cluster in
 //! equilibrium) and takes the largest part of the correction. CG then goes on from the
 //! step's residual with its vectors (residual, direction, its product with `A`, the
-//! correction) in f32, scaled by a power of two so that they sit near 1, and adds the
-//! correction to `x` in f64 when it stops. One 16-byte lane group holds a bubble's three
+//! correction) in f32, the vectors and the matrix each scaled by a power of two so that
+//! they sit near 1 whatever the scene's units, and adds the correction to `x` in f64 when
+//! it stops (a matrix whose entries lie some 1e38 apart does not fit f32: the solve then
+//! goes on by f64 descent steps alone). One 16-byte lane group holds a bubble's three
 //! coordinates, so a neighbour costs one load and a few packed operations, and the
 //! iterations stream about half the bytes of an f64 solve. f32 rounding makes the
 //! recurrence residual drift from the true `b - A x` (by about 1e-7 of its start), so
@@ -52,8 +54,8 @@ pub struct SolveStats {
     /// The largest `|x_i|` of the solution returned (NaN if any entry is), so that callers
     /// need no pass of their own for it.
     pub max_norm: f64,
-    /// How many times the f64 check found the f32 recurrence converged but the true
-    /// residual not, and CG went on from the true residual (see the module documentation).
+    /// How many times the f64 check found the true residual above the tolerance, and the
+    /// solve went on from it (see the module documentation).
     pub refinements: u32,
 }
 
@@ -224,6 +226,12 @@ fn fold<const N: usize>(parts: Vec<[f64; N]>) -> [f64; N] {
     })
 }
 
+/// The smallest part of a diagonal entry the f32 iterations give the bubble's own
+/// damping (`kof_i + k_air`), so that their matrix stays definite when that part is lost to
+/// rounding next to `k_v` (`k_air / k_v` below about 1e-12): such a system's condition
+/// number is beyond f64's reach anyway, and the f64 check still decides convergence.
+const OWN_DIAGONAL_FLOOR: f64 = 1.0 / (1u64 << 40) as f64;
+
 /// The power of two nearest `1 / m` (1 for `m` = 0 or not finite), so that scaling by it
 /// is exact and brings values of size `m` near 1.
 fn unit_scale(m: f64) -> f64 {
@@ -287,51 +295,56 @@ impl Solver {
                 [bb, acc[0], acc[1], acc[2], big, x_max2]
             })
             .collect();
-        let big = parts.iter().map(|p| p[4]).fold(0.0, f64::max);
+        let big = parts.iter().map(|p| p[4]).fold(0.0, nan_max);
         self.x_max2 = parts.iter().map(|p| p[5]).fold(0.0, nan_max);
         let s = fold(parts);
         (s[0], [s[1], s[2], s[3]], big)
     }
 
     /// `q64 = A z0` with `z0 = r64 / diag`, in f64; returns `r64·z0` and `z0·q64` per
-    /// coordinate.
-    fn descent_direction(&mut self, sys: &System<'_>) -> [[f64; 3]; 2] {
+    /// coordinate, and the largest diagonal entry.
+    fn descent_direction(&mut self, sys: &System<'_>) -> ([[f64; 3]; 2], f64) {
         let r64: &[Vec3] = &self.r64;
         // SAFETY: as in `apply_row`; `r64` has `len()` entries (sized in `solve`).
         let z0 = |j: usize| unsafe { *r64.get_unchecked(j) * *sys.inv_diag.get_unchecked(j) };
-        let parts: Vec<[f64; 6]> = self
+        let parts: Vec<[f64; 7]> = self
             .q64
             .par_chunks_mut(BLOCK)
             .enumerate()
             .map(|(blk, q)| {
-                let (mut rz, mut zq) = ([0.0; 3], [0.0; 3]);
+                let (mut rz, mut zq, mut diag_max) = ([0.0; 3], [0.0; 3], 0.0);
                 for (k, qk) in q.iter_mut().enumerate() {
                     let i = blk * BLOCK + k;
                     let zi = z0(i);
                     *qk = zi * sys.diag[i] - sys.gather(i, z0) * sys.k_v;
                     accumulate(&mut rz, r64[i], zi);
                     accumulate(&mut zq, zi, *qk);
+                    diag_max = nan_max(diag_max, sys.diag[i]);
                 }
-                [rz[0], rz[1], rz[2], zq[0], zq[1], zq[2]]
+                [rz[0], rz[1], rz[2], zq[0], zq[1], zq[2], diag_max]
             })
             .collect();
+        let diag_max = parts.iter().map(|p| p[6]).fold(0.0, nan_max);
         let s = fold(parts);
-        [[s[0], s[1], s[2]], [s[3], s[4], s[5]]]
+        ([[s[0], s[1], s[2]], [s[3], s[4], s[5]]], diag_max)
     }
 
     /// The f64 descent step `x += alpha z0`, `r1 = r64 - alpha q64`, then the start of
-    /// CG from `r1`: the f32 residual `r = scale r1`, `1 / diag` in f32, and
-    /// `c = diag - k_v |NB_i|` (see [`Solver::directions`]). Returns `r1·r1` and the scaled
-    /// `r·z`, per coordinate.
+    /// CG from `r1` in f32: the residual `r = scale r1`, and the matrix times `mscale`
+    /// (`1 / (mscale diag)` and `c = mscale (diag - k_v |NB_i|)`, see
+    /// [`Solver::directions`]), so that both sit near 1 whatever the scene's units.
+    /// Returns `r1·r1` and the scaled `r·z` per coordinate, and whether every
+    /// coefficient fits f32 (normal and positive).
     fn descend_and_start(
         &mut self,
         sys: &System<'_>,
         x: &mut [Vec3],
         alpha: Vec3,
         scale: f64,
-    ) -> [[f64; 3]; 2] {
+        mscale: f64,
+    ) -> ([[f64; 3]; 2], bool) {
         let k_v = sys.k_v;
-        let parts: Vec<([f64; 3], F4, f64)> = x
+        let parts: Vec<([f64; 3], F4, f64, bool)> = x
             .par_chunks_mut(BLOCK)
             .zip(self.r64.par_chunks(BLOCK))
             .zip(self.q64.par_chunks(BLOCK))
@@ -340,7 +353,7 @@ impl Solver {
             .zip(self.c.par_chunks_mut(BLOCK))
             .enumerate()
             .map(|(blk, (((((x, r64), q64), r), inv32), c))| {
-                let (mut rr, mut rz, mut x_max2) = ([0.0; 3], F4::default(), 0.0);
+                let (mut rr, mut rz, mut x_max2, mut fits) = ([0.0; 3], F4::default(), 0.0, true);
                 let rows = x.iter_mut().zip(r64).zip(q64).zip(r).zip(inv32).zip(c);
                 for (k, (((((xk, r64k), q64k), rk), ik), ck)) in rows.enumerate() {
                     let i = blk * BLOCK + k;
@@ -350,30 +363,41 @@ impl Solver {
                     let r1 = r64k - alpha.component_mul(q64k);
                     accumulate(&mut rr, r1, r1);
                     *rk = F4::from_vec3(r1, scale);
-                    *ik = inv as f32;
-                    *ck = (sys.diag[i] - k_v * sys.neighbours.len(i) as f64) as f32;
+                    *ik = (inv / mscale) as f32;
+                    // Positive in exact arithmetic (`w_i (kof_i + k_air)`); the floor keeps
+                    // the f32 matrix definite where `k_air` is lost next to `k_v`.
+                    let own = (sys.diag[i] - k_v * sys.neighbours.len(i) as f64)
+                        .max(sys.diag[i] * OWN_DIAGONAL_FLOOR);
+                    *ck = (own * mscale) as f32;
+                    fits &= ik.is_normal() && *ik > 0.0 && ck.is_normal() && *ck > 0.0;
                     dot4(&mut rz, *rk, *rk * F4::splat(*ik));
                 }
-                (rr, rz, x_max2)
+                (rr, rz, x_max2, fits)
             })
             .collect();
         self.x_max2 = parts.iter().map(|p| p.2).fold(0.0, nan_max);
+        let fits = parts.iter().all(|p| p.3);
         let rr = fold(parts.iter().map(|p| p.0).collect());
         let [rz] = fold4(parts.into_iter().map(|p| [p.1]).collect());
-        [rr, rz]
+        ([rr, rz], fits)
     }
 
     /// One iteration's first sweep: `p = z + beta p_old` (just `z` when `FIRST`), with
-    /// `z = r / diag`, and
-    /// `q = A p`, with `p·q` per coordinate. `A p` is summed as
+    /// `z = r / diag`, and `q = A p` (of the matrix times `mscale`), with `p·q` per
+    /// coordinate. `A p` is summed as
     /// `k_v sum_j (p_i - p_j) + c_i p_i`, which equals `diag_i p_i - k_v sum_j p_j` but
     /// adds small differences where `p` is smooth instead of cancelling large terms, so
     /// f32 rounds it far less. Each neighbour's `p_j` is computed here exactly as that
     /// neighbour stores its own.
-    fn directions<const FIRST: bool>(&mut self, sys: &System<'_>, beta: F4) -> [f64; 3] {
+    fn directions<const FIRST: bool>(
+        &mut self,
+        sys: &System<'_>,
+        beta: F4,
+        mscale: f64,
+    ) -> [f64; 3] {
         let (r, inv, p_old, c): (&[F4], &[f32], &[F4], &[f32]) =
             (&self.r, &self.inv32, &self.p_old, &self.c);
-        let (nb, k_v) = (sys.neighbours, F4::splat(sys.k_v as f32));
+        let (nb, k_v) = (sys.neighbours, F4::splat((sys.k_v * mscale) as f32));
         let [pq] = fold4(
             self.p
                 .par_chunks_mut(BLOCK)
@@ -440,9 +464,8 @@ impl Solver {
         )
     }
 
-    /// `x += d / scale`, in f64.
-    fn apply_correction(&mut self, x: &mut [Vec3], scale: f64) {
-        let unscale = 1.0 / scale;
+    /// `x += unscale d`, in f64 (`unscale` undoes the scaling of the f32 system).
+    fn apply_correction(&mut self, x: &mut [Vec3], unscale: f64) {
         self.x_max2 = x
             .par_chunks_mut(BLOCK)
             .zip(self.d.par_chunks(BLOCK))
@@ -496,7 +519,7 @@ impl Solver {
         let mut stats = SolveStats::default();
         loop {
             // `rr` is the true (f64) residual here.
-            let worst = rr.iter().cloned().fold(0.0, f64::max).sqrt();
+            let worst = rr.iter().cloned().fold(0.0, nan_max).sqrt();
             stats.relative_residual = worst / b_norm;
             stats.converged = worst <= tol;
             if stats.converged || stats.iterations >= params.max_iterations || !worst.is_finite() {
@@ -504,29 +527,29 @@ impl Solver {
                 return stats;
             }
             stats.iterations += 1;
-            let [rz0, zq0] = self.descent_direction(sys);
+            let ([rz0, zq0], diag_max) = self.descent_direction(sys);
             let alpha = Vec3::new(
                 ratio(rz0[0], zq0[0]),
                 ratio(rz0[1], zq0[1]),
                 ratio(rz0[2], zq0[2]),
             );
-            let scale = unit_scale(big);
-            let [rr1, mut rz] = self.descend_and_start(sys, x, alpha, scale);
-            if rr1.iter().all(|&v| v <= tol * tol) {
-                // The f64 step alone converged, by its f64 recurrence (as exact as the
-                // residual computed anew would be).
-                rr = rr1;
-                continue;
-            }
+            let (scale, mscale) = (unit_scale(big), unit_scale(diag_max));
+            let ([rr1, mut rz], fits) = self.descend_and_start(sys, x, alpha, scale, mscale);
+            // CG in f32 unless the descent step alone converged (by its f64 recurrence;
+            // checked below like any other) or the matrix does not fit f32 (coefficients
+            // some 1e38 apart: then the solve goes on by f64 descent steps alone).
+            let run =
+                fits && (mscale * sys.k_v).is_finite() && !rr1.iter().all(|&v| v <= tol * tol);
             let tol2 = (tol * scale).powi(2);
+            let unscale = mscale / scale;
             let mut beta = F4::default();
             let mut first = true;
-            while stats.iterations < params.max_iterations {
+            while run && stats.iterations < params.max_iterations {
                 stats.iterations += 1;
                 let pq = if first {
-                    self.directions::<true>(sys, beta)
+                    self.directions::<true>(sys, beta, mscale)
                 } else {
-                    self.directions::<false>(sys, beta)
+                    self.directions::<false>(sys, beta, mscale)
                 };
                 let alpha = F4([
                     ratio(rz[0], pq[0]) as f32,
@@ -548,10 +571,10 @@ impl Solver {
                 ]);
                 rz = rz_new;
                 std::mem::swap(&mut self.p, &mut self.p_old);
-                let worst = rr_new.iter().cloned().fold(0.0, f64::max);
+                let worst = rr_new.iter().cloned().fold(0.0, nan_max);
                 if !worst.is_finite() {
                     // Leave the non-finite velocities for the caller to see.
-                    self.apply_correction(x, scale);
+                    self.apply_correction(x, unscale);
                     stats.relative_residual = worst.sqrt() / scale / b_norm;
                     stats.max_norm = self.x_max2.sqrt();
                     return stats;
@@ -562,10 +585,10 @@ impl Solver {
             }
             // The recurrence says converged: check in f64, and go on from there if not.
             if !first {
-                self.apply_correction(x, scale);
+                self.apply_correction(x, unscale);
             }
             (_, rr, big) = self.true_residual::<false>(sys, b, x);
-            let worst = rr.iter().cloned().fold(0.0, f64::max).sqrt();
+            let worst = rr.iter().cloned().fold(0.0, nan_max).sqrt();
             if worst > tol && worst.is_finite() && stats.iterations < params.max_iterations {
                 stats.refinements += 1;
                 (_, rr, big) = self.true_residual::<true>(sys, b, x);
@@ -651,6 +674,79 @@ mod tests {
             let max_norm = x.iter().map(|v| v.norm()).fold(0.0, f64::max);
             assert_eq!(st.max_norm, max_norm, "size {size:e} tol {tol:e}");
         }
+    }
+
+    #[test]
+    fn coefficients_of_any_magnitude_converge_like_unit_ones() {
+        let n = 2 * BLOCK + 5;
+        let solve = |k_v: f64, k_air: f64, size: f64| {
+            let (nb, diag, inv) = system(n, k_v, k_air, 8);
+            let sys = System::new(&nb, &diag, &inv, k_v);
+            let b = rhs(n, size, 4);
+            let mut x = vec![Vec3::zeros(); n];
+            let st = Solver::default().solve(&sys, &b, &mut x, SolverParams::default());
+            (st, true_relative_residual(&sys, &b, &x))
+        };
+        let (unit, _) = solve(0.8, 0.01, 1.0);
+        // Beyond f32's range, both ways; the f32 iterations see the matrix scaled near 1.
+        for (k_v, k_air, size) in [
+            (8e39, 1e38, 1e40),
+            (8e-41, 1e-42, 1e-40),
+            (0.8e200, 0.01e200, 1e-100),
+        ] {
+            let (st, truth) = solve(k_v, k_air, size);
+            assert!(
+                st.converged && truth <= 1e-6,
+                "k_v {k_v:e}: {st:?}, true {truth:e}"
+            );
+            assert!(
+                st.iterations <= unit.iterations + 2,
+                "k_v {k_v:e}: {st:?} against {unit:?} at unit scale"
+            );
+        }
+    }
+
+    #[test]
+    fn a_matrix_beyond_f32_range_is_solved_by_f64_steps() {
+        // Linked rows with k_v = 1, and one bubble alone with a diagonal of 1e-39 (its
+        // 1/diag overflows f32 even after scaling).
+        let n = 300;
+        let (nb, mut diag, _) = system(n, 1.0, 0.5, 2);
+        let mut rows: Vec<Vec<u32>> = (0..n)
+            .map(|i| {
+                nb.row(i)
+                    .iter()
+                    .copied()
+                    .filter(|&j| j as usize != n - 1)
+                    .collect()
+            })
+            .collect();
+        rows[n - 1].clear();
+        let mut lists = Csr::default();
+        lists.build_with(n, &mut Vec::<()>::new(), |i, out| out.extend(&rows[i]));
+        for i in 0..n {
+            diag[i] = rows[i].len().max(1) as f64 * 1.5;
+        }
+        diag[n - 1] = 1e-39;
+        let inv: Vec<f64> = diag.iter().map(|d| 1.0 / d).collect();
+        let sys = System::new(&lists, &diag, &inv, 1.0);
+        let b = rhs(n, 1.0, 6);
+        let mut x = vec![Vec3::zeros(); n];
+        let st = Solver::default().solve(&sys, &b, &mut x, SolverParams::default());
+        let truth = true_relative_residual(&sys, &b, &x);
+        assert!(st.converged && truth <= 1e-6, "{st:?}, true {truth:e}");
+    }
+
+    #[test]
+    fn a_non_finite_right_hand_side_is_reported_not_converged() {
+        let n = 700;
+        let (nb, diag, inv) = system(n, 0.5, 0.5, 1);
+        let sys = System::new(&nb, &diag, &inv, 0.5);
+        let mut b = rhs(n, 1.0, 2);
+        b[123].y = f64::NAN;
+        let mut x = vec![Vec3::zeros(); n];
+        let st = Solver::default().solve(&sys, &b, &mut x, SolverParams::default());
+        assert!(!st.converged, "{st:?}");
     }
 
     #[test]
