@@ -180,7 +180,8 @@ pub struct Solver {
     r64: Vec<Vec3>,
     /// The f32 residual, scaled; `z = r / diag` is computed where needed, never stored.
     r: Vec<F4>,
-    /// `1 / diag` in f32.
+    /// `1 / diag` of the f32 system (the matrix times `mscale`, see
+    /// [`Solver::descend_and_start`]).
     inv32: Vec<f32>,
     /// This iteration's and the last iteration's search directions: an iteration
     /// gathers its neighbours' new `p` from `r` and the old `p`, so it cannot overwrite
@@ -192,7 +193,8 @@ pub struct Solver {
     d: Vec<F4>,
     /// `A z0` of the f64 descent step.
     q64: Vec<Vec3>,
-    /// `diag_i - k_v |NB_i|`, the part of the diagonal the neighbour differences leave.
+    /// `diag_i - k_v |NB_i|` of the f32 system, the part of the diagonal the neighbour
+    /// differences leave.
     c: Vec<f32>,
     /// The largest `|x_i|²` of `x` as the last pass that read or wrote all of it left it.
     x_max2: f64,
