@@ -45,7 +45,7 @@ pub struct ObjectTerms {
 /// along the unit direction `u` (towards the neighbour): repulsion plus attraction,
 /// MODEL.md §2. Positive along `u` attracts.
 /// This is the equation as MODEL.md writes it; the contact pass evaluates the same force
-/// over `d` ([`Pair::force_over_distance`]), which needs fewer divisions.
+/// over `d` (`Pair::force_over_distance`), which needs fewer divisions.
 #[inline]
 pub fn pair_force_along(c: PairCoefficients, ri: f64, rj: f64, d: f64, c_nb: f64) -> f64 {
     let repulsion = c.k_r * (1.0 - d / (ri + rj));
