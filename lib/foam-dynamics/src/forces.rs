@@ -28,12 +28,12 @@ pub struct PairCoefficients {
     pub k_a: f64,
 }
 
-/// What one bubble touches, from the first pass.
+/// What one bubble's object contacts add to its row of the velocity system.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ObjectTerms {
     /// `|NO_i|`.
     pub contacts: u32,
-    /// Object repulsion + attraction (needs only `|NB_i|`, known in the first pass).
+    /// Object repulsion + attraction (the attraction needs `|NB_i|`).
     pub force: Vec3,
     /// `kof_i = (1/|NO_i|) sum_k k_of,k`.
     pub kof: f64,

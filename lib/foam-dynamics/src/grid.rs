@@ -20,7 +20,6 @@ pub struct CandidateList {
     /// Positions at build time.
     pub ref_pos: Vec<Vec3>,
     pub skin: f64,
-    pub builds: u64,
     /// Bubbles created or removed since the last build, patched into the lists (see
     /// [`CandidateList::add_last`]) instead of searched anew.
     pub patches: u32,
@@ -142,7 +141,6 @@ impl CandidateList {
 
     fn bin(&mut self, pos: &[Vec3], radius: &[f64], skin: f64) {
         self.skin = skin;
-        self.builds += 1;
         if pos.is_empty() {
             self.bins.members.clear();
             return;

@@ -133,9 +133,7 @@ impl Csr {
             .unwrap_or(0);
         self.offsets = offsets;
     }
-}
 
-impl Csr {
     /// Rewrites the list in place, row by row and in parallel: `edit(i, old, out)` pushes
     /// the new row `i` given the old one (empty for rows beyond the old count). `spare`
     /// holds the old rows meanwhile and keeps its buffers for the next rewrite.

@@ -91,6 +91,10 @@ impl F4 {
     fn splat(x: f32) -> F4 {
         F4([x; 4])
     }
+    /// Per-coordinate scalars as lanes, with a zero pad.
+    fn scalars(v: [f64; 3]) -> F4 {
+        F4([v[0] as f32, v[1] as f32, v[2] as f32, 0.0])
+    }
 }
 
 impl Add for F4 {
@@ -210,6 +214,11 @@ fn ratio(a: f64, b: f64) -> f64 {
     } else {
         0.0
     }
+}
+
+/// [`ratio`] per coordinate: the three CG scalars `alpha` or `beta`.
+fn ratios(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [ratio(a[0], b[0]), ratio(a[1], b[1]), ratio(a[2], b[2])]
 }
 
 /// Adds `a·b` per coordinate into `acc`.
@@ -336,7 +345,7 @@ impl Solver {
     /// (`1 / (mscale diag)` and `c = mscale (diag - k_v |NB_i|)`, see
     /// [`Solver::directions`]), so that both sit near 1 whatever the scene's units.
     /// Returns `r1·r1` and the scaled `r·z` per coordinate, and whether every
-    /// coefficient fits f32 (normal and positive).
+    /// coefficient fits f32 (normal and positive, `k_v` finite).
     fn descend_and_start(
         &mut self,
         sys: &System<'_>,
@@ -378,7 +387,7 @@ impl Solver {
             })
             .collect();
         self.x_max2 = parts.iter().map(|p| p.2).fold(0.0, nan_max);
-        let fits = parts.iter().all(|p| p.3);
+        let fits = parts.iter().all(|p| p.3) && (k_v * mscale).is_finite();
         let rr = fold(parts.iter().map(|p| p.0).collect());
         let [rz] = fold4(parts.into_iter().map(|p| [p.1]).collect());
         ([rr, rz], fits)
@@ -530,18 +539,13 @@ impl Solver {
             }
             stats.iterations += 1;
             let ([rz0, zq0], diag_max) = self.descent_direction(sys);
-            let alpha = Vec3::new(
-                ratio(rz0[0], zq0[0]),
-                ratio(rz0[1], zq0[1]),
-                ratio(rz0[2], zq0[2]),
-            );
+            let alpha = Vec3::from(ratios(rz0, zq0));
             let (scale, mscale) = (unit_scale(big), unit_scale(diag_max));
             let ([rr1, mut rz], fits) = self.descend_and_start(sys, x, alpha, scale, mscale);
             // CG in f32 unless the descent step alone converged (by its f64 recurrence;
             // checked below like any other) or the matrix does not fit f32 (coefficients
             // some 1e38 apart: then the solve goes on by f64 descent steps alone).
-            let run =
-                fits && (mscale * sys.k_v).is_finite() && !rr1.iter().all(|&v| v <= tol * tol);
+            let run = fits && !rr1.iter().all(|&v| v <= tol * tol);
             let tol2 = (tol * scale).powi(2);
             let unscale = mscale / scale;
             let mut beta = F4::default();
@@ -553,24 +557,14 @@ impl Solver {
                 } else {
                     self.directions::<false>(sys, beta, mscale)
                 };
-                let alpha = F4([
-                    ratio(rz[0], pq[0]) as f32,
-                    ratio(rz[1], pq[1]) as f32,
-                    ratio(rz[2], pq[2]) as f32,
-                    0.0,
-                ]);
+                let alpha = F4::scalars(ratios(rz, pq));
                 let [rz_new, rr_new] = if first {
                     self.update::<true>(alpha)
                 } else {
                     self.update::<false>(alpha)
                 };
                 first = false;
-                beta = F4([
-                    ratio(rz_new[0], rz[0]) as f32,
-                    ratio(rz_new[1], rz[1]) as f32,
-                    ratio(rz_new[2], rz[2]) as f32,
-                    0.0,
-                ]);
+                beta = F4::scalars(ratios(rz_new, rz));
                 rz = rz_new;
                 std::mem::swap(&mut self.p, &mut self.p_old);
                 let worst = rr_new.iter().cloned().fold(0.0, nan_max);
