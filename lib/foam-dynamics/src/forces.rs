@@ -216,41 +216,43 @@ impl Contacts {
             .zip(self.contacts.par_chunks_mut(BLOCK))
             .enumerate()
             .for_each(|(blk, (((diag, inv), rhs), contacts))| {
-                // Slices copied into the block's frame, so that the compiler keeps them
-                // in registers across the stores below.
-                let (pos, radius, rec): (&[Vec3], &[f64], &[Reciprocals]) = (pos, radius, rec);
-                let at = |j| unsafe { bubble_at(pos, radius, j) };
-                let rows = diag.iter_mut().zip(inv).zip(rhs).zip(contacts);
-                for (k, (((d, inv), rhs), contacts)) in rows.enumerate() {
-                    let i = blk * BLOCK + k;
-                    let (p, ri) = (pos[i], radius[i]);
-                    let rec_i = rec[i];
-                    let mut force = Vec3::zeros();
-                    for &j in nb.row(i) {
-                        let (pj, rj) = at(j);
-                        // SAFETY: as for `at`; `rec` has `n` entries.
-                        let rec_j = unsafe { *rec.get_unchecked(j as usize) };
-                        let off = pj - p;
-                        let dist = off.norm();
-                        if dist == 0.0 {
-                            continue; // coincident centres: no direction to push along
+                crate::isa_run!({
+                    // Slices copied into the block's frame, so that the compiler keeps them
+                    // in registers across the stores below.
+                    let (pos, radius, rec): (&[Vec3], &[f64], &[Reciprocals]) = (pos, radius, rec);
+                    let at = |j| unsafe { bubble_at(pos, radius, j) };
+                    let rows = diag.iter_mut().zip(inv).zip(rhs).zip(contacts);
+                    for (k, (((d, inv), rhs), contacts)) in rows.enumerate() {
+                        let i = blk * BLOCK + k;
+                        let (p, ri) = (pos[i], radius[i]);
+                        let rec_i = rec[i];
+                        let mut force = Vec3::zeros();
+                        for &j in nb.row(i) {
+                            let (pj, rj) = at(j);
+                            // SAFETY: as for `at`; `rec` has `n` entries.
+                            let rec_j = unsafe { *rec.get_unchecked(j as usize) };
+                            let off = pj - p;
+                            let dist = off.norm();
+                            if dist == 0.0 {
+                                continue; // coincident centres: no direction to push along
+                            }
+                            let c_nb = 0.5 * (rec_i.neighbours + rec_j.neighbours);
+                            let pr = Pair::new(ri, rj, rec_i.radius, rec_j.radius);
+                            force += off * pr.force_over_distance(pair, 1.0 / dist, c_nb);
                         }
-                        let c_nb = 0.5 * (rec_i.neighbours + rec_j.neighbours);
-                        let pr = Pair::new(ri, rj, rec_i.radius, rec_j.radius);
-                        force += off * pr.force_over_distance(pair, 1.0 / dist, c_nb);
+                        let count = nb.len(i);
+                        let o = object_terms(&p, ri, count as u32, objects);
+                        let (w, k_v) = if count > 0 {
+                            (count as f64, system.k_v)
+                        } else {
+                            (1.0, 0.0)
+                        };
+                        *d = w * (k_v + o.kof + system.k_air);
+                        *inv = 1.0 / *d;
+                        *rhs = (force + o.force + system.gravity + o.friction_target) * w;
+                        *contacts = o.contacts;
                     }
-                    let count = nb.len(i);
-                    let o = object_terms(&p, ri, count as u32, objects);
-                    let (w, k_v) = if count > 0 {
-                        (count as f64, system.k_v)
-                    } else {
-                        (1.0, 0.0)
-                    };
-                    *d = w * (k_v + o.kof + system.k_air);
-                    *inv = 1.0 / *d;
-                    *rhs = (force + o.force + system.gravity + o.friction_target) * w;
-                    *contacts = o.contacts;
-                }
+                })
             });
     }
 }

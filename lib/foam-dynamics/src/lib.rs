@@ -7,6 +7,7 @@
 
 pub mod forces;
 pub mod grid;
+pub mod isa;
 pub mod par;
 pub mod solver;
 pub mod sources;

@@ -195,15 +195,17 @@ fn move_bubbles(
         .par_chunks_mut(BLOCK)
         .enumerate()
         .map(|(blk, ps)| {
-            let mut moved2 = 0.0;
-            for (k, p) in ps.iter_mut().enumerate() {
-                let i = blk * BLOCK + k;
-                *p = to(i, *p);
-                if fits {
-                    moved2 = nan_max(moved2, (*p - reference[i]).norm_squared());
+            crate::isa_run!({
+                let mut moved2 = 0.0;
+                for (k, p) in ps.iter_mut().enumerate() {
+                    let i = blk * BLOCK + k;
+                    *p = to(i, *p);
+                    if fits {
+                        moved2 = nan_max(moved2, (*p - reference[i]).norm_squared());
+                    }
                 }
-            }
-            moved2
+                moved2
+            })
         })
         .reduce(|| 0.0, nan_max);
     if fits {

@@ -182,16 +182,19 @@ impl<'a> System<'a> {
 pub struct Solver {
     /// The f64 residual of a (re)start.
     r64: Vec<Vec3>,
-    /// The f32 residual, scaled; `z = r / diag` is computed where needed, never stored.
-    r: Vec<F4>,
-    /// `1 / diag` of the f32 system (the matrix times `mscale`, see
+    /// The f32 preconditioned residual `z = r / diag`, scaled. Stored instead of `r`
+    /// because every neighbour's direction is rebuilt from it (see
+    /// [`Solver::directions`]): `r = diag z` is needed only once a bubble.
+    z: Vec<F4>,
+    /// `1 / diag` and `diag` of the f32 system (the matrix times `mscale`, see
     /// [`Solver::descend_and_start`]).
     inv32: Vec<f32>,
-    /// This iteration's and the last iteration's search directions: an iteration
-    /// gathers its neighbours' new `p` from `r` and the old `p`, so it cannot overwrite
-    /// the old in place.
+    diag32: Vec<f32>,
+    /// The search direction. Each iteration's first sweep gathers its neighbours' new
+    /// `p` from `z` and the old `p` without storing it (other blocks still read the old);
+    /// the second sweep, which gathers nothing, rebuilds it and overwrites the old.
     p: Vec<F4>,
-    p_old: Vec<F4>,
+    /// `A p / diag`: what `z` moves by along `p`.
     q: Vec<F4>,
     /// The f32 correction of one CG run, scaled, added to `x` (f64) at the run's end.
     d: Vec<F4>,
@@ -290,20 +293,22 @@ impl Solver {
             .zip(b.par_chunks(BLOCK))
             .enumerate()
             .map(|(blk, (r, b))| {
-                let mut acc = [0.0; 3];
-                let (mut bb, mut big, mut x_max2) = (0.0, 0.0f64, 0.0);
-                for (k, (rk, bk)) in r.iter_mut().zip(b).enumerate() {
-                    let i = blk * BLOCK + k;
-                    let ri = bk - sys.apply_row(x, i);
-                    if STORE {
-                        *rk = ri;
+                crate::isa_run!({
+                    let mut acc = [0.0; 3];
+                    let (mut bb, mut big, mut x_max2) = (0.0, 0.0f64, 0.0);
+                    for (k, (rk, bk)) in r.iter_mut().zip(b).enumerate() {
+                        let i = blk * BLOCK + k;
+                        let ri = bk - sys.apply_row(x, i);
+                        if STORE {
+                            *rk = ri;
+                        }
+                        accumulate(&mut acc, ri, ri);
+                        bb += bk.norm_squared();
+                        big = big.max(ri.amax());
+                        x_max2 = nan_max(x_max2, x[i].norm_squared());
                     }
-                    accumulate(&mut acc, ri, ri);
-                    bb += bk.norm_squared();
-                    big = big.max(ri.amax());
-                    x_max2 = nan_max(x_max2, x[i].norm_squared());
-                }
-                [bb, acc[0], acc[1], acc[2], big, x_max2]
+                    [bb, acc[0], acc[1], acc[2], big, x_max2]
+                })
             })
             .collect();
         let big = parts.iter().map(|p| p[4]).fold(0.0, nan_max);
@@ -323,16 +328,18 @@ impl Solver {
             .par_chunks_mut(BLOCK)
             .enumerate()
             .map(|(blk, q)| {
-                let (mut rz, mut zq, mut diag_max) = ([0.0; 3], [0.0; 3], 0.0);
-                for (k, qk) in q.iter_mut().enumerate() {
-                    let i = blk * BLOCK + k;
-                    let zi = z0(i);
-                    *qk = zi * sys.diag[i] - sys.gather(i, z0) * sys.k_v;
-                    accumulate(&mut rz, r64[i], zi);
-                    accumulate(&mut zq, zi, *qk);
-                    diag_max = nan_max(diag_max, sys.diag[i]);
-                }
-                [rz[0], rz[1], rz[2], zq[0], zq[1], zq[2], diag_max]
+                crate::isa_run!({
+                    let (mut rz, mut zq, mut diag_max) = ([0.0; 3], [0.0; 3], 0.0);
+                    for (k, qk) in q.iter_mut().enumerate() {
+                        let i = blk * BLOCK + k;
+                        let zi = z0(i);
+                        *qk = zi * sys.diag[i] - sys.gather(i, z0) * sys.k_v;
+                        accumulate(&mut rz, r64[i], zi);
+                        accumulate(&mut zq, zi, *qk);
+                        diag_max = nan_max(diag_max, sys.diag[i]);
+                    }
+                    [rz[0], rz[1], rz[2], zq[0], zq[1], zq[2], diag_max]
+                })
             })
             .collect();
         let diag_max = parts.iter().map(|p| p[6]).fold(0.0, nan_max);
@@ -341,9 +348,10 @@ impl Solver {
     }
 
     /// The f64 descent step `x += alpha z0`, `r1 = r64 - alpha q64`, then the start of
-    /// CG from `r1` in f32: the residual `r = scale r1`, and the matrix times `mscale`
-    /// (`1 / (mscale diag)` and `c = mscale (diag - k_v |NB_i|)`, see
-    /// [`Solver::directions`]), so that both sit near 1 whatever the scene's units.
+    /// CG from `r1` in f32: the residual `scale r1` (stored as `z`, divided by the
+    /// diagonal), and the matrix times `mscale` (`mscale diag`, its reciprocal and
+    /// `c = mscale (diag - k_v |NB_i|)`, see [`Solver::directions`]), so that both sit
+    /// near 1 whatever the scene's units.
     /// Returns `r1·r1` and the scaled `r·z` per coordinate, and whether every
     /// coefficient fits f32 (normal and positive, `k_v` finite).
     fn descend_and_start(
@@ -359,31 +367,37 @@ impl Solver {
             .par_chunks_mut(BLOCK)
             .zip(self.r64.par_chunks(BLOCK))
             .zip(self.q64.par_chunks(BLOCK))
-            .zip(self.r.par_chunks_mut(BLOCK))
+            .zip(self.z.par_chunks_mut(BLOCK))
             .zip(self.inv32.par_chunks_mut(BLOCK))
+            .zip(self.diag32.par_chunks_mut(BLOCK))
             .zip(self.c.par_chunks_mut(BLOCK))
             .enumerate()
-            .map(|(blk, (((((x, r64), q64), r), inv32), c))| {
-                let (mut rr, mut rz, mut x_max2, mut fits) = ([0.0; 3], F4::default(), 0.0, true);
-                let rows = x.iter_mut().zip(r64).zip(q64).zip(r).zip(inv32).zip(c);
-                for (k, (((((xk, r64k), q64k), rk), ik), ck)) in rows.enumerate() {
-                    let i = blk * BLOCK + k;
-                    let inv = sys.inv_diag[i];
-                    *xk += alpha.component_mul(&(*r64k * inv));
-                    x_max2 = nan_max(x_max2, xk.norm_squared());
-                    let r1 = r64k - alpha.component_mul(q64k);
-                    accumulate(&mut rr, r1, r1);
-                    *rk = F4::from_vec3(r1, scale);
-                    *ik = (inv / mscale) as f32;
-                    // Positive in exact arithmetic (`w_i (kof_i + k_air)`); the floor keeps
-                    // the f32 matrix definite where `k_air` is lost next to `k_v`.
-                    let own = (sys.diag[i] - k_v * sys.neighbours.len(i) as f64)
-                        .max(sys.diag[i] * OWN_DIAGONAL_FLOOR);
-                    *ck = (own * mscale) as f32;
-                    fits &= ik.is_normal() && *ik > 0.0 && ck.is_normal() && *ck > 0.0;
-                    dot4(&mut rz, *rk, *rk * F4::splat(*ik));
-                }
-                (rr, rz, x_max2, fits)
+            .map(|(blk, ((((((x, r64), q64), z), inv32), diag32), c))| {
+                crate::isa_run!({
+                    let (mut rr, mut rz, mut x_max2, mut fits) =
+                        ([0.0; 3], F4::default(), 0.0, true);
+                    let rows = x.iter_mut().zip(r64).zip(q64).zip(z).zip(inv32).zip(diag32);
+                    for (k, ((((((xk, r64k), q64k), zk), ik), dk), ck)) in rows.zip(c).enumerate() {
+                        let i = blk * BLOCK + k;
+                        let inv = sys.inv_diag[i];
+                        *xk += alpha.component_mul(&(*r64k * inv));
+                        x_max2 = nan_max(x_max2, xk.norm_squared());
+                        let r1 = r64k - alpha.component_mul(q64k);
+                        accumulate(&mut rr, r1, r1);
+                        let rk = F4::from_vec3(r1, scale);
+                        *ik = (inv / mscale) as f32;
+                        *dk = (sys.diag[i] * mscale) as f32;
+                        *zk = rk * F4::splat(*ik);
+                        // Positive in exact arithmetic (`w_i (kof_i + k_air)`); the floor keeps
+                        // the f32 matrix definite where `k_air` is lost next to `k_v`.
+                        let own = (sys.diag[i] - k_v * sys.neighbours.len(i) as f64)
+                            .max(sys.diag[i] * OWN_DIAGONAL_FLOOR);
+                        *ck = (own * mscale) as f32;
+                        fits &= [*ik, *dk, *ck].iter().all(|v| v.is_normal() && *v > 0.0);
+                        dot4(&mut rz, rk, *zk);
+                    }
+                    (rr, rz, x_max2, fits)
+                })
             })
             .collect();
         self.x_max2 = parts.iter().map(|p| p.2).fold(0.0, nan_max);
@@ -393,83 +407,89 @@ impl Solver {
         ([rr, rz], fits)
     }
 
-    /// One iteration's first sweep: `p = z + beta p_old` (just `z` when `FIRST`), with
-    /// `z = r / diag`, and `q = A p` (of the matrix times `mscale`), with `p·q` per
-    /// coordinate. `A p` is summed as
+    /// One iteration's first sweep: `q = A p / diag` (of the matrix times `mscale`) for
+    /// the new direction `p = z + beta p_old` (just `z` when `FIRST`), with `p·A p` per
+    /// coordinate.
+    /// `A p` is summed as
     /// `k_v sum_j (p_i - p_j) + c_i p_i`, which equals `diag_i p_i - k_v sum_j p_j` but
     /// adds small differences where `p` is smooth instead of cancelling large terms, so
-    /// f32 rounds it far less. Each neighbour's `p_j` is computed here exactly as that
-    /// neighbour stores its own.
+    /// f32 rounds it far less. Every `p_j` is computed here exactly as [`Solver::update`]
+    /// then stores it.
     fn directions<const FIRST: bool>(
         &mut self,
         sys: &System<'_>,
         beta: F4,
         mscale: f64,
     ) -> [f64; 3] {
-        let (r, inv, p_old, c): (&[F4], &[f32], &[F4], &[f32]) =
-            (&self.r, &self.inv32, &self.p_old, &self.c);
+        let (z, inv, p_old, c): (&[F4], &[f32], &[F4], &[f32]) =
+            (&self.z, &self.inv32, &self.p, &self.c);
         let (nb, k_v) = (sys.neighbours, F4::splat((sys.k_v * mscale) as f32));
         let [pq] = fold4(
-            self.p
+            self.q
                 .par_chunks_mut(BLOCK)
-                .zip(self.q.par_chunks_mut(BLOCK))
                 .enumerate()
-                .map(|(blk, (p, q))| {
-                    // Slices copied into the block's frame, so that the compiler keeps
-                    // them in registers across the stores below.
-                    let (r, inv, p_old, c) = (r, inv, p_old, c);
-                    // SAFETY: every caller passes `j` below `len()` (a row index, or a
-                    // neighbour entry, below `neighbours.bound() <= len()` as `System::new`
-                    // checks); `r`, `inv` and `p_old` have `len()` entries (sized in
-                    // `solve`).
-                    let dir = |j: usize| unsafe {
-                        let z = *r.get_unchecked(j) * F4::splat(*inv.get_unchecked(j));
-                        if FIRST {
-                            z
-                        } else {
-                            z + beta * *p_old.get_unchecked(j)
+                .map(|(blk, q)| {
+                    crate::isa_run!({
+                        // Slices copied into the block's frame, so that the compiler keeps
+                        // them in registers across the stores below.
+                        let (z, inv, p_old, c) = (z, inv, p_old, c);
+                        // SAFETY: every caller passes `j` below `len()` (a row index, or a
+                        // neighbour entry, below `neighbours.bound() <= len()` as `System::new`
+                        // checks); `z` and `p_old` have `len()` entries (sized in `solve`).
+                        let dir = |j: usize| unsafe {
+                            if FIRST {
+                                *z.get_unchecked(j)
+                            } else {
+                                *z.get_unchecked(j) + beta * *p_old.get_unchecked(j)
+                            }
+                        };
+                        let mut acc = F4::default();
+                        for (k, qk) in q.iter_mut().enumerate() {
+                            let i = blk * BLOCK + k;
+                            let pi = dir(i);
+                            let mut d = F4::default();
+                            for &j in nb.row(i) {
+                                d = d + (pi - dir(j as usize));
+                            }
+                            let api = k_v * d + F4::splat(c[i]) * pi;
+                            dot4(&mut acc, pi, api);
+                            *qk = api * F4::splat(inv[i]);
                         }
-                    };
-                    let mut acc = F4::default();
-                    for (k, (pk, qk)) in p.iter_mut().zip(q).enumerate() {
-                        let i = blk * BLOCK + k;
-                        let pi = dir(i);
-                        let mut d = F4::default();
-                        for &j in nb.row(i) {
-                            d = d + (pi - dir(j as usize));
-                        }
-                        *pk = pi;
-                        *qk = k_v * d + F4::splat(c[i]) * pi;
-                        dot4(&mut acc, pi, *qk);
-                    }
-                    [acc]
+                        [acc]
+                    })
                 })
                 .collect(),
         );
         pq
     }
 
-    /// One iteration's second sweep: `d += alpha p` (`d = alpha p` when `FIRST`),
-    /// `r -= alpha q`, with the new `r·z` and `r·r` per coordinate.
-    fn update<const FIRST: bool>(&mut self, alpha: F4) -> [[f64; 3]; 2] {
+    /// One iteration's second sweep: the new direction `p = z + beta p` (`p = z` when
+    /// `FIRST`), as [`Solver::directions`] computed it, stored; `d += alpha p` (`d = alpha
+    /// p` when `FIRST`), `z -= alpha q`, with the new `r·z` and `r·r` per coordinate
+    /// (`r = diag z`).
+    fn update<const FIRST: bool>(&mut self, alpha: F4, beta: F4) -> [[f64; 3]; 2] {
         fold4(
             self.d
                 .par_chunks_mut(BLOCK)
-                .zip(self.r.par_chunks_mut(BLOCK))
-                .zip(self.p.par_chunks(BLOCK))
+                .zip(self.z.par_chunks_mut(BLOCK))
+                .zip(self.p.par_chunks_mut(BLOCK))
                 .zip(self.q.par_chunks(BLOCK))
-                .zip(self.inv32.par_chunks(BLOCK))
-                .map(|((((d, r), p), q), inv)| {
-                    let (mut rz, mut rr) = (F4::default(), F4::default());
-                    let rows = d.iter_mut().zip(r).zip(p).zip(q).zip(inv);
-                    for ((((dk, rk), pk), qk), &ik) in rows {
-                        let step = alpha * *pk;
-                        *dk = if FIRST { step } else { *dk + step };
-                        *rk = *rk - alpha * *qk;
-                        dot4(&mut rz, *rk, *rk * F4::splat(ik));
-                        dot4(&mut rr, *rk, *rk);
-                    }
-                    [rz, rr]
+                .zip(self.diag32.par_chunks(BLOCK))
+                .map(|((((d, z), p), q), diag)| {
+                    crate::isa_run!({
+                        let (mut rz, mut rr) = (F4::default(), F4::default());
+                        let rows = d.iter_mut().zip(z).zip(p).zip(q).zip(diag);
+                        for ((((dk, zk), pk), qk), &dg) in rows {
+                            *pk = if FIRST { *zk } else { *zk + beta * *pk };
+                            let step = alpha * *pk;
+                            *dk = if FIRST { step } else { *dk + step };
+                            *zk = *zk - alpha * *qk;
+                            let rk = *zk * F4::splat(dg);
+                            dot4(&mut rz, rk, *zk);
+                            dot4(&mut rr, rk, rk);
+                        }
+                        [rz, rr]
+                    })
                 })
                 .collect(),
         )
@@ -481,12 +501,14 @@ impl Solver {
             .par_chunks_mut(BLOCK)
             .zip(self.d.par_chunks(BLOCK))
             .map(|(x, d)| {
-                let mut x_max2 = 0.0;
-                for (xk, dk) in x.iter_mut().zip(d) {
-                    *xk += dk.to_vec3() * unscale;
-                    x_max2 = nan_max(x_max2, xk.norm_squared());
-                }
-                x_max2
+                crate::isa_run!({
+                    let mut x_max2 = 0.0;
+                    for (xk, dk) in x.iter_mut().zip(d) {
+                        *xk += dk.to_vec3() * unscale;
+                        x_max2 = nan_max(x_max2, xk.norm_squared());
+                    }
+                    x_max2
+                })
             })
             .reduce(|| 0.0, nan_max);
     }
@@ -508,10 +530,10 @@ impl Solver {
         self.q64.resize(n, Vec3::zeros());
         self.c.resize(n, 0.0);
         self.inv32.resize(n, 0.0);
+        self.diag32.resize(n, 0.0);
         for v in [
-            &mut self.r,
+            &mut self.z,
             &mut self.p,
-            &mut self.p_old,
             &mut self.q,
             &mut self.d,
         ] {
@@ -559,14 +581,13 @@ impl Solver {
                 };
                 let alpha = F4::scalars(ratios(rz, pq));
                 let [rz_new, rr_new] = if first {
-                    self.update::<true>(alpha)
+                    self.update::<true>(alpha, beta)
                 } else {
-                    self.update::<false>(alpha)
+                    self.update::<false>(alpha, beta)
                 };
                 first = false;
                 beta = F4::scalars(ratios(rz_new, rz));
                 rz = rz_new;
-                std::mem::swap(&mut self.p, &mut self.p_old);
                 let worst = rr_new.iter().cloned().fold(0.0, nan_max);
                 if !worst.is_finite() {
                     // Leave the non-finite velocities for the caller to see.

@@ -313,12 +313,15 @@ fn no_bubble_leaves_a_closed_container() {
 }
 
 #[test]
-fn the_same_scene_gives_the_same_bits_on_1_and_2_threads() {
+/// Also with the inner loops' AVX2 versions turned off (`foam_dynamics::isa`): where the
+/// CPU has AVX2, both versions must give the same bits.
+fn the_same_scene_gives_the_same_bits_on_1_and_2_threads_and_either_instruction_set() {
     let scene = "seed = 21\n[time]\nframes = 12\nintegrator = \"midpoint\"\n[rupture]\nrate = 5\n[foam]\ngravity = [0, -0.3, 0]\n\
          [[source]]\ncount = 1500\nregion = { kind = \"box\", min = [0, 0, 0], max = [1, 1, 1] }\nradius = { kind = \"lognormal\", mean = 0.04, sigma = 0.3 }\n\
          [[source]]\nrate = 50\nregion = { kind = \"sphere\", center = [0.5, 0.2, 0.5], radius = 0.2 }\nradius = { kind = \"uniform\", min = 0.02, max = 0.05 }\n\
          [[object]]\nname = \"floor\"\nkind = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 1, 0]";
-    let run = |threads: usize| {
+    let run = |threads: usize, baseline: bool| {
+        foam_dynamics::isa::force_baseline(baseline);
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
@@ -343,9 +346,11 @@ fn the_same_scene_gives_the_same_bits_on_1_and_2_threads() {
             bits
         })
     };
-    let (a, b) = (run(1), run(2));
+    let (a, b, c) = (run(1, false), run(2, false), run(2, true));
+    foam_dynamics::isa::force_baseline(false);
     assert!(a.len() > 1000);
     assert!(a == b, "thread count changed the result");
+    assert!(b == c, "the instruction set changed the result");
 }
 
 #[test]
