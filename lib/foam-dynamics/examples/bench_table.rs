@@ -1,8 +1,10 @@
 //! Prints the simulation benchmark table of BENCHMARKS.md:
 //! `cargo run --release -p foam-dynamics --example bench_table [-- --quick] [--only NAME]
-//! [--tolerance T]` (`--quick` skips the 300 000-bubble foam and shortens the paper
-//! scenes; `--tolerance` overrides every scene's `solver.tolerance`; `--only` runs just
-//! the scene of that name, e.g. `--only "dense 3000"` under `valgrind --tool=callgrind`).
+//! [--tolerance T] [--baseline-isa]` (`--quick` skips the 300 000-bubble foam and
+//! shortens the paper scenes; `--tolerance` overrides every scene's `solver.tolerance`;
+//! `--only` runs just the scene of that name, e.g. `--only "dense 3000"` under
+//! `valgrind --tool=callgrind`; `--baseline-isa` turns off the inner loops' AVX2
+//! versions, `foam_dynamics::isa`, to measure what they bring).
 //!
 //! Dense foams (jittered lattices of overlapping bubbles on a floor, under gravity) of
 //! 3 000, 30 000 and 300 000 bubbles, and the paper's two scene sizes (700 and 3 000
@@ -98,6 +100,8 @@ fn measure(name: &str, scene: &Scene, seeds: BTreeMap<usize, Vec<Seeded>>) -> Ro
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let quick = args.iter().any(|a| a == "--quick");
+    let baseline_isa = args.iter().any(|a| a == "--baseline-isa");
+    foam_dynamics::isa::force_baseline(baseline_isa);
     let only = args
         .iter()
         .position(|a| a == "--only")
@@ -144,7 +148,14 @@ fn main() {
         }
     }
     let tol = tolerance.map_or("each scene's".to_string(), |t| format!("{t:e}"));
-    println!("foam-dynamics simulation benchmark, {threads} threads, solver tolerance {tol}");
+    let isa = if foam_dynamics::isa::uses_avx2() {
+        "AVX2"
+    } else {
+        "baseline x86-64"
+    };
+    println!(
+        "foam-dynamics simulation benchmark, {threads} threads, solver tolerance {tol}, {isa} inner loops"
+    );
     println!(
         "| scene | bubbles | frames | substeps/frame | CG it/solve | rebuilds/substep | ms/frame | bubble-steps/s | search/contacts/solve % |"
     );

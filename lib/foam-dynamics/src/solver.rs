@@ -694,6 +694,23 @@ mod tests {
     }
 
     #[test]
+    fn every_foam_size_converges_whatever_its_last_block() {
+        for n in [1, 2, 3, 5, 6, 7, 8, BLOCK - 1, BLOCK + 2, 2 * BLOCK + 3] {
+            let (nb, diag, inv) = system(n, 0.8, 0.05, n as u64);
+            let sys = System::new(&nb, &diag, &inv, 0.8);
+            let b = rhs(n, 1.0, 3);
+            let mut x = vec![Vec3::zeros(); n];
+            let params = SolverParams {
+                tolerance: 1e-10,
+                max_iterations: 10_000,
+            };
+            let st = Solver::default().solve(&sys, &b, &mut x, params);
+            let truth = true_relative_residual(&sys, &b, &x);
+            assert!(st.converged && truth <= 1e-10, "n {n}: true {truth:e}, {st:?}");
+        }
+    }
+
+    #[test]
     fn coefficients_of_any_magnitude_converge_like_unit_ones() {
         let n = 2 * BLOCK + 5;
         let solve = |k_v: f64, k_air: f64, size: f64| {
