@@ -531,12 +531,7 @@ impl Solver {
         self.c.resize(n, 0.0);
         self.inv32.resize(n, 0.0);
         self.diag32.resize(n, 0.0);
-        for v in [
-            &mut self.z,
-            &mut self.p,
-            &mut self.q,
-            &mut self.d,
-        ] {
+        for v in [&mut self.z, &mut self.p, &mut self.q, &mut self.d] {
             v.resize(n, F4::default());
         }
         let (bb, mut rr, mut big) = self.true_residual::<true>(sys, b, x);
@@ -706,7 +701,10 @@ mod tests {
             };
             let st = Solver::default().solve(&sys, &b, &mut x, params);
             let truth = true_relative_residual(&sys, &b, &x);
-            assert!(st.converged && truth <= 1e-10, "n {n}: true {truth:e}, {st:?}");
+            assert!(
+                st.converged && truth <= 1e-10,
+                "n {n}: true {truth:e}, {st:?}"
+            );
         }
     }
 
