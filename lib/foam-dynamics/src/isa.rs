@@ -2,9 +2,9 @@
 //!
 //! The binaries are built for baseline x86-64 so that they run on any x86-64 machine.
 //! The hot per-block loops (neighbour search, contact passes, solver sweeps) run through
-//! [`isa_run`], which calls them from a function compiled for AVX2 (the x86-64-v3 level, less
-//! FMA) when the CPU has it. The loop bodies are inlined into that function, so they get
-//! three-operand VEX encodings and wider registers without any code written twice.
+//! [`isa_run`](crate::isa_run), which calls them from a function compiled for AVX2 (the
+//! x86-64-v3 level, less FMA) when the CPU has it. The loop bodies are inlined into that
+//! function, so they get three-operand VEX encodings and wider registers, from one source.
 //!
 //! FMA is deliberately left out: Rust never contracts `a * b + c` on its own, and with no
 //! fused operations both versions perform the same IEEE operations in the same order, so
@@ -14,13 +14,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 static BASELINE_ONLY: AtomicBool = AtomicBool::new(false);
 
-/// Makes [`isa_run`] use the baseline x86-64 code even where AVX2 is available (for tests
+/// Makes [`isa_run`](crate::isa_run) use the baseline x86-64 code even where AVX2 is available (for tests
 /// and for benchmarks that measure the difference).
 pub fn force_baseline(on: bool) {
     BASELINE_ONLY.store(on, Ordering::Relaxed);
 }
 
-/// Whether [`isa_run`] takes the AVX2 version on this machine now.
+/// Whether [`isa_run`](crate::isa_run) takes the AVX2 version on this machine now.
 pub fn uses_avx2() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
@@ -64,7 +64,7 @@ macro_rules! isa_run {
     }};
 }
 
-/// Calls `f` in a function compiled for AVX2 (see [`isa_run`]).
+/// Calls `f` in a function compiled for AVX2 (see [`isa_run`](crate::isa_run)).
 ///
 /// # Safety
 /// The CPU has the features enabled here ([`uses_avx2`] checks them).
