@@ -91,18 +91,16 @@ impl Csr {
             .zip(extra.par_chunks_mut(BLOCK))
             .enumerate()
             .for_each(|(b, ((buf, ends), ex))| {
-                crate::isa_run!({
-                    buf.clear();
-                    let mut last = 0;
-                    for (k, (end, e)) in ends.iter_mut().zip(ex.iter_mut()).enumerate() {
-                        *e = fill(b * BLOCK + k, buf);
-                        // `row` trusts the offsets to ascend: a `fill` that took back
-                        // entries of earlier rows would break that.
-                        assert!(buf.len() >= last, "a row removed entries of earlier rows");
-                        last = buf.len();
-                        *end = buf.len() as u32;
-                    }
-                })
+                buf.clear();
+                let mut last = 0;
+                for (k, (end, e)) in ends.iter_mut().zip(ex.iter_mut()).enumerate() {
+                    *e = fill(b * BLOCK + k, buf);
+                    // `row` trusts the offsets to ascend: a `fill` that took back entries
+                    // of earlier rows would break that.
+                    assert!(buf.len() >= last, "a row removed entries of earlier rows");
+                    last = buf.len();
+                    *end = buf.len() as u32;
+                }
             });
         let total: usize = self.blocks.iter().map(Vec::len).sum();
         assert!(
