@@ -38,8 +38,8 @@ pub struct SolverParams {
 impl Default for SolverParams {
     fn default() -> Self {
         SolverParams {
-            tolerance: 1e-6,
-            max_iterations: 1000,
+            tolerance: foam_scene::defaults::SOLVER_TOLERANCE,
+            max_iterations: foam_scene::defaults::SOLVER_MAX_ITERATIONS,
         }
     }
 }
@@ -728,7 +728,7 @@ mod tests {
         ] {
             let (st, truth) = solve(k_v, k_air, size);
             assert!(
-                st.converged && truth <= 1e-6,
+                st.converged && truth <= SolverParams::default().tolerance,
                 "k_v {k_v:e}: {st:?}, true {truth:e}"
             );
             assert!(
@@ -766,7 +766,8 @@ mod tests {
         let mut x = vec![Vec3::zeros(); n];
         let st = Solver::default().solve(&sys, &b, &mut x, SolverParams::default());
         let truth = true_relative_residual(&sys, &b, &x);
-        assert!(st.converged && truth <= 1e-6, "{st:?}, true {truth:e}");
+        let tolerance = SolverParams::default().tolerance;
+        assert!(st.converged && truth <= tolerance, "{st:?}, true {truth:e}");
     }
 
     #[test]

@@ -13,7 +13,11 @@ pub const K_V: f64 = 0.5;
 pub const K_AIR: f64 = 0.1;
 pub const GRAVITY: [f64; 3] = [0.0, -0.5, 0.0];
 pub const RUPTURE_RATE: f64 = 0.0;
-pub const SOLVER_TOLERANCE: f64 = 1e-6;
+/// 1e-5 moves the bubbles some 10⁴ times less than halving the time step does, with
+/// either integrator (BENCHMARKS.md, "The solver tolerance, measured against the
+/// integrator"): well inside the integration error, at two CG iterations a step fewer
+/// than 1e-6.
+pub const SOLVER_TOLERANCE: f64 = 1e-5;
 pub const SOLVER_MAX_ITERATIONS: u32 = 1000;
 pub const OBJECT_K_R: f64 = 2.0;
 pub const OBJECT_K_A: f64 = 0.0;
