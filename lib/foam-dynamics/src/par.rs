@@ -127,7 +127,9 @@ impl Csr {
             .map(|(((dst, base), buf), ends)| {
                 dst.copy_from_slice(buf);
                 ends.iter_mut().for_each(|e| *e += base);
-                buf.iter().map(|&j| j as usize + 1).max().unwrap_or(0)
+                // The largest u32 first: a 64-bit maximum has no SSE2 instruction and
+                // costs about ten a entry.
+                buf.iter().max().map_or(0, |&j| j as usize + 1)
             })
             .max()
             .unwrap_or(0);
