@@ -176,14 +176,17 @@ impl CandidateList {
                 let mut runs = [(0usize, 0usize); (2 * SPAN + 1) * (2 * SPAN + 1)];
                 let mut nruns = 0;
                 let mut total = 0;
+                let (x0, x1) = (c[0].saturating_sub(SPAN), (c[0] + SPAN).min(d[0] - 1));
+                let start = &g.start[..];
                 for z in c[2].saturating_sub(SPAN)..=(c[2] + SPAN).min(d[2] - 1) {
-                    for y in c[1].saturating_sub(SPAN)..=(c[1] + SPAN).min(d[1] - 1) {
-                        let x0 = g.index([c[0].saturating_sub(SPAN), y, z]);
-                        let x1 = g.index([(c[0] + SPAN).min(d[0] - 1), y, z]);
-                        let run = (g.start[x0] as usize, g.start[x1 + 1] as usize);
+                    // The first cell of each (y, z) row, stepping one row at a time.
+                    let mut line = g.index([0, c[1].saturating_sub(SPAN), z]);
+                    for _ in c[1].saturating_sub(SPAN)..=(c[1] + SPAN).min(d[1] - 1) {
+                        let run = (start[line + x0] as usize, start[line + x1 + 1] as usize);
                         total += run.1 - run.0;
                         runs[nruns] = run;
                         nruns += 1;
+                        line += d[0];
                     }
                 }
                 out.resize(first + total, 0);
