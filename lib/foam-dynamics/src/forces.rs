@@ -4,10 +4,12 @@
 //! Two passes. The first finds each bubble's overlapping neighbours `NB_i` among its
 //! candidates; the second needs `|NB_j|` of every neighbour (for `c_nb`), sums the pair
 //! forces and the object contacts `NO_i`, and writes the bubble's row of the velocity
-//! system (its diagonal and right-hand side) without storing the forces in between. Both
-//! are per-bubble maps, so the result does not depend on the thread count.
+//! system (its diagonal and right-hand side) without storing the forces in between, and
+//! the residual of the solve's warm start there (saving the solver a pass over the rows).
+//! Both are per-bubble maps, so the result does not depend on the thread count.
 
 use crate::par::{Csr, BLOCK};
+use crate::solver::{ResidualNorms, WarmStart};
 use foam_core::{Shape, Vec3};
 use rayon::prelude::*;
 
@@ -158,7 +160,10 @@ impl Contacts {
         self.neighbours.len(i) as u32
     }
 
-    /// Recomputes everything for positions `pos` from the candidate pairs.
+    /// Recomputes everything for positions `pos` from the candidate pairs, and the
+    /// residual of the velocity solve's warm start `x0` into `start` (the pass visits
+    /// every row with its neighbours at hand: the solve needs no pass of its own for it).
+    #[allow(clippy::too_many_arguments)]
     pub fn update(
         &mut self,
         pos: &[Vec3],
@@ -167,10 +172,12 @@ impl Contacts {
         objects: &[ObjectState],
         pair: PairCoefficients,
         system: SystemCoefficients,
+        x0: &[Vec3],
+        start: &mut WarmStart,
     ) {
         let n = pos.len();
         assert!(
-            radius.len() == n && candidates.rows() == n && candidates.bound() <= n,
+            radius.len() == n && x0.len() == n && candidates.rows() == n && candidates.bound() <= n,
             "contacts of inconsistent sizes"
         );
         // SAFETY (of every `at` below): every candidate, hence every neighbour, is below
@@ -209,20 +216,30 @@ impl Contacts {
         }
         self.rhs.resize(n, Vec3::zeros());
         self.contacts.resize(n, 0);
-        self.diag
+        start.residual.resize(n, Vec3::zeros());
+        let parts: Vec<ResidualNorms> = self
+            .diag
             .par_chunks_mut(BLOCK)
             .zip(self.inv_diag.par_chunks_mut(BLOCK))
             .zip(self.rhs.par_chunks_mut(BLOCK))
             .zip(self.contacts.par_chunks_mut(BLOCK))
+            .zip(start.residual.par_chunks_mut(BLOCK))
             .enumerate()
-            .for_each(|(blk, (((diag, inv), rhs), contacts))| {
+            .map(|(blk, ((((diag, inv), rhs), contacts), residual))| {
                 crate::isa_run!({
                     // Slices copied into the block's frame, so that the compiler keeps them
                     // in registers across the stores below.
-                    let (pos, radius, rec): (&[Vec3], &[f64], &[Reciprocals]) = (pos, radius, rec);
+                    let (pos, radius, rec, x0): (&[Vec3], &[f64], &[Reciprocals], &[Vec3]) =
+                        (pos, radius, rec, x0);
                     let at = |j| unsafe { bubble_at(pos, radius, j) };
-                    let rows = diag.iter_mut().zip(inv).zip(rhs).zip(contacts);
-                    for (k, (((d, inv), rhs), contacts)) in rows.enumerate() {
+                    let mut norms = ResidualNorms::default();
+                    let rows = diag
+                        .iter_mut()
+                        .zip(inv)
+                        .zip(rhs)
+                        .zip(contacts)
+                        .zip(residual);
+                    for (k, ((((d, inv), rhs), contacts), residual)) in rows.enumerate() {
                         let i = blk * BLOCK + k;
                         let (p, ri) = (pos[i], radius[i]);
                         let rec_i = rec[i];
@@ -240,6 +257,13 @@ impl Contacts {
                             let pr = Pair::new(ri, rj, rec_i.radius, rec_j.radius);
                             force += off * pr.force_over_distance(pair, 1.0 / dist, c_nb);
                         }
+                        // `sum_j x0_j` for the residual, in a loop of its own: in the one
+                        // above it would push the force out of registers.
+                        let mut x0_sum = Vec3::zeros();
+                        for &j in nb.row(i) {
+                            // SAFETY: as for `at`; `x0` has `n` entries.
+                            x0_sum += unsafe { *x0.get_unchecked(j as usize) };
+                        }
                         let count = nb.len(i);
                         let o = object_terms(&p, ri, count as u32, objects);
                         let (w, k_v) = if count > 0 {
@@ -251,15 +275,86 @@ impl Contacts {
                         *inv = 1.0 / *d;
                         *rhs = (force + o.force + system.gravity + o.friction_target) * w;
                         *contacts = o.contacts;
+                        // `b_i - (A x0)_i`, as the solver computes it (see `WarmStart`).
+                        *residual = *rhs - (x0[i] * *d - x0_sum * system.k_v);
+                        norms.add_row(*rhs, *residual, x0[i]);
                     }
+                    norms
                 })
-            });
+            })
+            .collect();
+        start.norms = ResidualNorms::fold(parts);
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::grid::CandidateList;
+    use crate::solver::{Solver, SolverParams, System};
+    use foam_core::Rng;
+
+    #[test]
+    fn the_contact_pass_computes_the_solves_warm_start_bit_for_bit() {
+        // A random overlapping foam over several blocks, on a floor with friction, two
+        // bubbles with coincident centres among them (no pair force, still neighbours).
+        let mut rng = Rng::seed_from_u64(5);
+        let n = 3 * BLOCK + 7;
+        let mut pos: Vec<Vec3> = (0..n)
+            .map(|_| Vec3::new(rng.next_f64(), rng.next_f64() * 0.5, rng.next_f64()))
+            .collect();
+        pos[1] = pos[0];
+        let radius: Vec<f64> = (0..n).map(|_| rng.uniform(0.04, 0.08)).collect();
+        let x0: Vec<Vec3> = (0..n)
+            .map(|_| Vec3::new(rng.normal(), rng.normal(), rng.normal()))
+            .collect();
+        let floor = ObjectState {
+            shape: Shape::Plane(foam_core::Plane {
+                point: Vec3::zeros(),
+                normal: Vec3::y(),
+            }),
+            velocity: Vec3::new(0.1, 0.0, 0.0),
+            k_r: 2.0,
+            k_a: 0.1,
+            k_of: 0.5,
+        };
+        let mut candidates = CandidateList::default();
+        candidates.build(&pos, &radius, 0.01);
+        let system = SystemCoefficients {
+            k_v: 0.5,
+            k_air: 0.05,
+            gravity: Vec3::new(0.0, -0.5, 0.0),
+        };
+        let mut contacts = Contacts::default();
+        let mut fused = Solver::default();
+        contacts.update(
+            &pos,
+            &radius,
+            &candidates.pairs,
+            &[floor],
+            PairCoefficients { k_r: 1.0, k_a: 0.3 },
+            system,
+            &x0,
+            fused.warm_start(),
+        );
+        assert!(contacts.neighbour_count(0) > 0 && contacts.contacts.iter().any(|&c| c > 0));
+        let sys = System::new(
+            &contacts.neighbours,
+            &contacts.diag,
+            &contacts.inv_diag,
+            0.5,
+        );
+        let params = SolverParams::default();
+        let (mut a, mut b) = (x0.clone(), x0.clone());
+        let started = fused.solve_started(&sys, &contacts.rhs, &mut a, params);
+        let solved = Solver::default().solve(&sys, &contacts.rhs, &mut b, params);
+        assert!(solved.converged && solved.iterations > 1, "{solved:?}");
+        assert_eq!(started, solved);
+        assert!(a
+            .iter()
+            .zip(&b)
+            .all(|(a, b)| a.map(f64::to_bits) == b.map(f64::to_bits)));
+    }
 
     #[test]
     fn equal_pair_force_vanishes_at_the_predicted_distance() {

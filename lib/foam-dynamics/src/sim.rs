@@ -583,6 +583,8 @@ impl Simulation {
                 k_air: f.k_air,
                 gravity: f.gravity,
             },
+            &b.vel,
+            self.solver.warm_start(),
         );
         let t0 = self.phases.add(Phase::Contacts, t0);
         let c = &self.contacts;
@@ -593,7 +595,7 @@ impl Simulation {
         };
         let st = self
             .solver
-            .solve(&sys, &c.rhs, &mut self.bubbles.vel, params);
+            .solve_started(&sys, &c.rhs, &mut self.bubbles.vel, params);
         self.phases.add(Phase::Solve, t0);
         self.stats.solves += 1;
         self.stats.cg_iterations += st.iterations as u64;

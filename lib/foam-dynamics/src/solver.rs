@@ -6,7 +6,8 @@
 //! solved together, each with its own CG scalars. Warm-started from the previous velocities.
 //!
 //! **Mixed precision.** Each solve starts in f64: the residual of the warm start
-//! `r0 = b - A x0`, and one preconditioned steepest-descent step along `z0 = r0 / diag`,
+//! `r0 = b - A x0` (in the simulation the contact pass computes it, as it writes the rows:
+//! [`WarmStart`]), and one preconditioned steepest-descent step along `z0 = r0 / diag`,
 //! which is exact whenever the solution lies along `z0` (a lone bubble, a cluster in
 //! equilibrium) and takes the largest part of the correction. CG then goes on from the
 //! step's residual with its vectors (residual, direction, its product with `A`, the
@@ -57,6 +58,54 @@ pub struct SolveStats {
     /// How many times the f64 check found the true residual above the tolerance, and the
     /// solve went on from it (see the module documentation).
     pub refinements: u32,
+}
+
+/// What a pass computing a residual `r = b - A x` row by row sums along: `|b|²`,
+/// `r·r` per coordinate, the largest `|r_i|` component and the largest `|x_i|²` (NaN if
+/// any is). Summed per block of [`BLOCK`] rows, then over the blocks in order, so that
+/// every pass that computes it gives the same bits.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ResidualNorms {
+    bb: f64,
+    rr: [f64; 3],
+    big: f64,
+    x_max2: f64,
+}
+
+impl ResidualNorms {
+    /// Adds row `i`: its right-hand side, residual and unknown.
+    #[inline(always)]
+    pub fn add_row(&mut self, b: Vec3, r: Vec3, x: Vec3) {
+        accumulate(&mut self.rr, r, r);
+        self.bb += b.norm_squared();
+        self.big = self.big.max(r.amax());
+        self.x_max2 = nan_max(self.x_max2, x.norm_squared());
+    }
+
+    /// The sums over the blocks' partials, in block order.
+    pub fn fold(parts: impl IntoIterator<Item = ResidualNorms>) -> ResidualNorms {
+        parts
+            .into_iter()
+            .fold(ResidualNorms::default(), |a, p| ResidualNorms {
+                bb: a.bb + p.bb,
+                rr: add3(a.rr, p.rr),
+                big: nan_max(a.big, p.big),
+                x_max2: nan_max(a.x_max2, p.x_max2),
+            })
+    }
+}
+
+/// The residual `b - A x` of the `x` a solve starts from, with its norms. [`Solver::solve`]
+/// computes it; a pass that already visits every row with `x` at hand (the contact pass,
+/// which writes the rows) can fill it instead, through [`Solver::warm_start`], and save
+/// the solve that pass: see [`Solver::solve_started`].
+#[derive(Default)]
+pub struct WarmStart {
+    /// `b - A x`, row by row, exactly as `b_i - (diag_i x_i - k_v sum_j x_j)` (the sum in
+    /// row order, from zero).
+    pub residual: Vec<Vec3>,
+    /// Of `b`, the residual and `x`, summed per [`BLOCK`] rows.
+    pub norms: ResidualNorms,
 }
 
 /// Three f32 coordinates and a zero pad, 16-byte aligned: one SSE register a bubble.
@@ -180,8 +229,8 @@ impl<'a> System<'a> {
 /// Reused buffers.
 #[derive(Default)]
 pub struct Solver {
-    /// The f64 residual of a (re)start.
-    r64: Vec<Vec3>,
+    /// The f64 residual of a (re)start, and its norms.
+    start: WarmStart,
     /// The f32 preconditioned residual `z = r / diag`, scaled. Stored instead of `r`
     /// because every neighbour's direction is rebuilt from it (see
     /// [`Solver::directions`]): `r = diag z` is needed only once a bubble.
@@ -279,49 +328,45 @@ fn fold4<const N: usize>(parts: Vec<[F4; N]>) -> [[f64; 3]; N] {
 }
 
 impl Solver {
-    /// `r64 = b - A x` in f64; returns `(|b|², r64·r64 per coordinate, max |r64_i|)`.
-    /// (`r64` is written only when `STORE`: a check that passes needs just the norms.)
+    /// `b - A x` in f64, and its norms; also sets `x_max2`. The residual is stored as the
+    /// start's only when `STORE`: a check that passes needs just the norms.
     fn true_residual<const STORE: bool>(
         &mut self,
         sys: &System<'_>,
         b: &[Vec3],
         x: &[Vec3],
-    ) -> (f64, [f64; 3], f64) {
-        let parts: Vec<[f64; 6]> = self
-            .r64
+    ) -> ResidualNorms {
+        let parts: Vec<ResidualNorms> = self
+            .start
+            .residual
             .par_chunks_mut(BLOCK)
             .zip(b.par_chunks(BLOCK))
             .enumerate()
             .map(|(blk, (r, b))| {
                 crate::isa_run!({
-                    let mut acc = [0.0; 3];
-                    let (mut bb, mut big, mut x_max2) = (0.0, 0.0f64, 0.0);
+                    let mut norms = ResidualNorms::default();
                     for (k, (rk, bk)) in r.iter_mut().zip(b).enumerate() {
                         let i = blk * BLOCK + k;
                         let ri = bk - sys.apply_row(x, i);
                         if STORE {
                             *rk = ri;
                         }
-                        accumulate(&mut acc, ri, ri);
-                        bb += bk.norm_squared();
-                        big = big.max(ri.amax());
-                        x_max2 = nan_max(x_max2, x[i].norm_squared());
+                        norms.add_row(*bk, ri, x[i]);
                     }
-                    [bb, acc[0], acc[1], acc[2], big, x_max2]
+                    norms
                 })
             })
             .collect();
-        let big = parts.iter().map(|p| p[4]).fold(0.0, nan_max);
-        self.x_max2 = parts.iter().map(|p| p[5]).fold(0.0, nan_max);
-        let s = fold(parts);
-        (s[0], [s[1], s[2], s[3]], big)
+        let norms = ResidualNorms::fold(parts);
+        self.x_max2 = norms.x_max2;
+        norms
     }
 
     /// `q64 = A z0` with `z0 = r64 / diag`, in f64; returns `r64·z0` and `z0·q64` per
     /// coordinate, and the largest diagonal entry.
     fn descent_direction(&mut self, sys: &System<'_>) -> ([[f64; 3]; 2], f64) {
-        let r64: &[Vec3] = &self.r64;
-        // SAFETY: as in `apply_row`; `r64` has `len()` entries (sized in `solve`).
+        let r64: &[Vec3] = &self.start.residual;
+        // SAFETY: as in `apply_row`; `r64` has `len()` entries (checked in `solve_started`).
         let z0 = |j: usize| unsafe { *r64.get_unchecked(j) * *sys.inv_diag.get_unchecked(j) };
         let parts: Vec<[f64; 7]> = self
             .q64
@@ -365,7 +410,7 @@ impl Solver {
         let k_v = sys.k_v;
         let parts: Vec<([f64; 3], F4, f64, bool)> = x
             .par_chunks_mut(BLOCK)
-            .zip(self.r64.par_chunks(BLOCK))
+            .zip(self.start.residual.par_chunks(BLOCK))
             .zip(self.q64.par_chunks(BLOCK))
             .zip(self.z.par_chunks_mut(BLOCK))
             .zip(self.inv32.par_chunks_mut(BLOCK))
@@ -521,12 +566,39 @@ impl Solver {
         x: &mut [Vec3],
         params: SolverParams,
     ) -> SolveStats {
-        let n = b.len();
         assert!(
-            n == sys.len() && x.len() == sys.len(),
+            b.len() == sys.len() && x.len() == sys.len(),
             "velocity system of inconsistent sizes"
         );
-        self.r64.resize(n, Vec3::zeros());
+        self.start.residual.resize(b.len(), Vec3::zeros());
+        self.start.norms = self.true_residual::<true>(sys, b, x);
+        self.solve_started(sys, b, x, params)
+    }
+
+    /// Where a pass computes the start of the next solve for it (see
+    /// [`Solver::solve_started`]).
+    pub fn warm_start(&mut self) -> &mut WarmStart {
+        &mut self.start
+    }
+
+    /// [`Solver::solve`] from the residual and norms left in [`Solver::warm_start`], which
+    /// the caller computed for these `sys`, `b` and `x` as its documentation says: the
+    /// same bits as `solve` then.
+    ///
+    /// # Panics
+    /// If the sizes disagree (a bug in the caller).
+    pub fn solve_started(
+        &mut self,
+        sys: &System<'_>,
+        b: &[Vec3],
+        x: &mut [Vec3],
+        params: SolverParams,
+    ) -> SolveStats {
+        let n = b.len();
+        assert!(
+            n == sys.len() && x.len() == sys.len() && self.start.residual.len() == n,
+            "velocity system of inconsistent sizes"
+        );
         self.q64.resize(n, Vec3::zeros());
         self.c.resize(n, 0.0);
         self.inv32.resize(n, 0.0);
@@ -534,7 +606,13 @@ impl Solver {
         for v in [&mut self.z, &mut self.p, &mut self.q, &mut self.d] {
             v.resize(n, F4::default());
         }
-        let (bb, mut rr, mut big) = self.true_residual::<true>(sys, b, x);
+        let ResidualNorms {
+            bb,
+            mut rr,
+            mut big,
+            x_max2,
+        } = self.start.norms;
+        self.x_max2 = x_max2;
         let b_norm = bb.sqrt();
         if b_norm == 0.0 {
             x.iter_mut().for_each(|v| *v = Vec3::zeros());
@@ -599,11 +677,11 @@ impl Solver {
             if !first {
                 self.apply_correction(x, unscale);
             }
-            (_, rr, big) = self.true_residual::<false>(sys, b, x);
+            ResidualNorms { rr, big, .. } = self.true_residual::<false>(sys, b, x);
             let worst = rr.iter().cloned().fold(0.0, nan_max).sqrt();
             if worst > tol && worst.is_finite() && stats.iterations < params.max_iterations {
                 stats.refinements += 1;
-                (_, rr, big) = self.true_residual::<true>(sys, b, x);
+                ResidualNorms { rr, big, .. } = self.true_residual::<true>(sys, b, x);
             }
         }
     }
