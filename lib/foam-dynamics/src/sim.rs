@@ -7,6 +7,7 @@ use foam_core::{BubbleFrame, Rng, Vec3};
 use foam_scene::{Integrator, Scene, SourceKind};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// The parts of an evaluation, for [`PhaseTimes`].
@@ -19,6 +20,32 @@ pub enum Phase {
     Contacts,
     /// The conjugate-gradient solve.
     Solve,
+}
+
+/// Runs on a worker of the pool while a frame is computed, taking the frame's parallel
+/// work as it appears, until `done`. A parallel pass lasts some tens of µs in a small foam;
+/// a worker left idle between passes goes to sleep, and waking it costs about as much as
+/// the pass (the "active wait" of OpenMP runtimes, for the same reason). Which worker runs
+/// which block does not change any result. A spinner that finds itself on the frame's own
+/// thread (which would wait on it forever) returns at once.
+fn keep_awake(done: &AtomicBool, frame_thread: Option<usize>) {
+    if rayon::current_thread_index() == frame_thread {
+        return;
+    }
+    while !done.load(Ordering::Acquire) {
+        if rayon::yield_now() != Some(rayon::Yield::Executed) {
+            std::hint::spin_loop();
+        }
+    }
+}
+
+/// Sets the flag when dropped, however the frame ends.
+struct Stop<'a>(&'a AtomicBool);
+
+impl Drop for Stop<'_> {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Release);
+    }
 }
 
 /// Wall time spent in each [`Phase`] since the simulation started (for benchmarks and
@@ -685,8 +712,17 @@ impl Simulation {
     pub fn next_frame(&mut self) -> Result<BubbleFrame, SimError> {
         // Run the frame's substeps on a worker of the pool: each substep makes a few dozen
         // parallel passes, and a pass started from outside the pool parks the calling
-        // thread on a lock and wakes it again (tens of µs of futex calls a pass).
-        rayon::scope(|_| self.advance_frame())
+        // thread on a lock and wakes it again (tens of µs of futex calls a pass). The
+        // other workers are kept awake meanwhile (see `keep_awake`).
+        let done = &AtomicBool::new(false);
+        rayon::scope(|s| {
+            let frame_thread = rayon::current_thread_index();
+            for _ in 1..rayon::current_num_threads() {
+                s.spawn(move |_| keep_awake(done, frame_thread));
+            }
+            let _stop = Stop(done);
+            self.advance_frame()
+        })
     }
 
     fn advance_frame(&mut self) -> Result<BubbleFrame, SimError> {
