@@ -161,8 +161,11 @@ impl CandidateList {
             radius.len() == pos.len() && g.members.iter().all(|&j| (j as usize) < pos.len()),
             "binned another foam"
         );
-        self.pairs
-            .build_with(pos.len(), &mut Vec::<()>::new(), |i, out| {
+        self.pairs.build_with(
+            pos.len(),
+            &mut Vec::<()>::new(),
+            #[inline(always)]
+            |i, out| {
                 // Slices copied into the row's frame, so that the compiler keeps them in
                 // registers across the stores below.
                 let (pos, radius, members): (&[Vec3], &[f64], &[u32]) = (pos, radius, &g.members);
@@ -220,7 +223,8 @@ impl CandidateList {
                 if !out[first..].is_sorted() {
                     out[first..].sort_unstable();
                 }
-            });
+            },
+        );
     }
 
     /// The bubble just appended at the end of `pos` joins the lists without a rebuild.
