@@ -16,6 +16,7 @@ pub struct Plane {
 
 impl Plane {
     /// Signed distance of `p`, positive on the side the normal points to.
+    #[inline]
     pub fn signed_distance(&self, p: &Vec3) -> f64 {
         (p - self.point).dot(&self.normal)
     }

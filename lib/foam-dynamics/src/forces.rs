@@ -87,6 +87,7 @@ impl Pair {
 }
 
 /// The object contact forces on one bubble (MODEL.md §3) given `|NB_i|`.
+#[inline]
 pub fn object_terms(p: &Vec3, r: f64, neighbours: u32, objects: &[ObjectState]) -> ObjectTerms {
     // Attraction carries c^o_nb = 1 / (|NB_i| + |NO_i|), known only once every contact is
     // counted: sum repulsion and (attraction / c^o_nb) apart, then combine.
