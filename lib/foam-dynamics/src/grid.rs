@@ -3,7 +3,9 @@
 //! Candidates of bubble `i` are all `j` with `|p_i - p_j| < r_i + r_j + skin` at build
 //! time. While no bubble has moved more than `skin / 2` since, every overlapping pair is
 //! still among the candidates, so the list is reused (the modern form of the paper's
-//! temporal coherence, MODEL.md §6). Building also yields a cell order of the bubbles, which
+//! temporal coherence, MODEL.md §6); more generally while every displacement lies within
+//! `skin / 2` of one common vector, which keeps the lists of a foam that moves as a whole
+//! ([`Displacement`]). Building also yields a cell order of the bubbles, which
 //! the simulation applies to its arrays so that neighbours sit close in memory.
 
 use crate::par::{Csr, BLOCK};
@@ -232,11 +234,15 @@ impl CandidateList {
     /// Its candidates are every bubble within `r_b + r_j + 2 skin` now (a brute-force
     /// scan, far cheaper than a rebuild), and its reference position is its position now.
     /// The doubled skin keeps the Verlet guarantee. Bubbles are created between a step's
-    /// integration and the next staleness check, which sees these very positions; so at
-    /// every later use of the lists (else they are rebuilt) each bubble is within `skin/2`
-    /// of its reference both then and now. From now to then the new bubble moves at most
-    /// `skin/2` and any other at most `skin`: a pair left out, at least `2 skin` beyond
-    /// contact now, is still `skin/2` beyond contact then.
+    /// integration and the next staleness check, which sees these very positions (the new
+    /// bubble with a zero displacement: the caller adds it to the integration's
+    /// [`Displacement`]); so at every later use of the lists (else they are rebuilt) there
+    /// is a `c` with every displacement `d_i` within `skin/2` of it, a `c_now` now and a
+    /// `c_then` then, and `|c_now| <= skin/2` (the new bubble's `d = 0` is among them).
+    /// From now to then a pair `(b, j)` closes in by at most `|d_b(then) - d_j(then) +
+    /// d_j(now)|`, each term within `skin/2` of `c_then`, `c_then` and `c_now`, plus
+    /// `|c_now|`: `2 skin` in all. A pair left out, at least `2 skin` beyond contact now, is
+    /// still beyond contact then.
     pub fn add_last(&mut self, pos: &[Vec3], radius: &[f64]) {
         let b = pos.len() - 1;
         assert_eq!(self.pairs.rows(), b, "the lists do not fit the foam");
@@ -282,19 +288,99 @@ impl CandidateList {
         self.patches += 1;
     }
 
-    /// True when some bubble has moved more than half the skin since the last build.
+    /// True when the bubbles have moved, relative to one another, far enough since the
+    /// last build that a pair might overlap without being a candidate (see
+    /// [`Displacement`]).
     pub fn is_stale(&self, pos: &[Vec3]) -> bool {
         if self.ref_pos.len() != pos.len() {
             return true;
         }
-        let moved = crate::par::max(pos.len(), |i| (pos[i] - self.ref_pos[i]).norm_squared());
-        self.is_stale_after(pos.len(), moved)
+        let moved = pos
+            .par_chunks(BLOCK)
+            .zip(self.ref_pos.par_chunks(BLOCK))
+            .map(|(p, r)| {
+                let mut d = Displacement::default();
+                p.iter().zip(r).for_each(|(p, r)| d.add(p - r));
+                d
+            })
+            .reduce(Displacement::default, Displacement::merge);
+        self.is_stale_after(pos.len(), &moved)
     }
 
-    /// [`CandidateList::is_stale`] for `n` bubbles of which none has moved farther than
-    /// `sqrt(moved2)` from its reference position (as an integration pass measured it).
-    pub fn is_stale_after(&self, n: usize, moved2: f64) -> bool {
-        self.ref_pos.len() != n || moved2.is_nan() || moved2 > 0.25 * self.skin * self.skin
+    /// [`CandidateList::is_stale`] for `n` bubbles whose displacements from their
+    /// reference positions `moved` summarises (as an integration pass measured them).
+    pub fn is_stale_after(&self, n: usize, moved: &Displacement) -> bool {
+        let spread2 = moved.spread2();
+        self.ref_pos.len() != n || spread2.is_nan() || spread2 > 0.25 * self.skin * self.skin
+    }
+}
+
+/// The displacements `d_i` of the bubbles from their reference positions, as the
+/// staleness test needs them. A pair's distance changes by at most `|d_i - d_j|`, and that
+/// is `|(d_i - c) - (d_j - c)|` for any one vector `c`: the lists stay valid while every
+/// `|d_i - c| <= skin / 2`. With `c = 0` that is the usual Verlet test; with `c` the centre
+/// of the displacements' bounding box it forgives a foam that moves as a whole (settling,
+/// sliding down a slope, carried by a moving container). The test takes the better of the
+/// two.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Displacement {
+    /// The largest `|d_i|²` (NaN if any is).
+    max2: f64,
+    /// Per coordinate, the smallest and largest `d_i` (`+inf` and `-inf` for none).
+    lo: Vec3,
+    hi: Vec3,
+}
+
+impl Default for Displacement {
+    /// No bubble.
+    fn default() -> Self {
+        Displacement {
+            max2: 0.0,
+            lo: Vec3::repeat(f64::INFINITY),
+            hi: Vec3::repeat(f64::NEG_INFINITY),
+        }
+    }
+}
+
+impl Displacement {
+    /// Adds one bubble's displacement (a bubble just placed at its reference adds zero).
+    #[inline(always)]
+    pub fn add(&mut self, d: Vec3) {
+        // Plain comparisons (a few instructions a bubble, in the integration pass): a NaN
+        // in `d` leaves the box alone but makes `max2` NaN, and a NaN `max2` stays.
+        let d2 = d.norm_squared();
+        if d2 > self.max2 || d2.is_nan() {
+            self.max2 = d2;
+        }
+        for c in 0..3 {
+            self.lo[c] = if d[c] < self.lo[c] { d[c] } else { self.lo[c] };
+            self.hi[c] = if d[c] > self.hi[c] { d[c] } else { self.hi[c] };
+        }
+    }
+
+    /// Both sets of bubbles (the result does not depend on the order).
+    pub fn merge(self, o: Displacement) -> Displacement {
+        Displacement {
+            max2: crate::par::nan_max(self.max2, o.max2),
+            lo: self.lo.inf(&o.lo),
+            hi: self.hi.sup(&o.hi),
+        }
+    }
+
+    /// A bound on `max_i |d_i - c|²` for the better `c` of `0` and the bounding box's centre
+    /// (half the box's diagonal, squared); NaN if any displacement is.
+    pub fn spread2(&self) -> f64 {
+        if self.max2.is_nan() {
+            return f64::NAN;
+        }
+        let half = (self.hi - self.lo) * 0.5;
+        // An empty box (no bubble) has negative sides.
+        let boxed = if half.min() >= 0.0 {
+            half.norm_squared()
+        } else {
+            0.0
+        };
+        self.max2.min(boxed)
     }
 }
 
@@ -388,6 +474,60 @@ mod tests {
             assert_eq!(cl.patches, patches);
             assert_covers(&cl, &pos, &radius, &format!("round {round}"));
         }
+    }
+
+    #[test]
+    fn lists_stay_fresh_while_the_foam_moves_as_a_whole_and_go_stale_when_it_deforms() {
+        let mut rng = Rng::seed_from_u64(21);
+        let n = 600;
+        let pos: Vec<Vec3> = (0..n)
+            .map(|_| Vec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64() * 0.3))
+            .collect();
+        let radius: Vec<f64> = (0..n).map(|_| rng.uniform(0.02, 0.05)).collect();
+        let skin = 0.02;
+        let mut cl = CandidateList::default();
+        cl.build(&pos, &radius, skin);
+        let shifted = |jitter: f64, rng: &mut Rng| -> Vec<Vec3> {
+            pos.iter()
+                .map(|p| {
+                    let own = Vec3::new(rng.normal(), rng.normal(), rng.normal()) * jitter;
+                    p + Vec3::new(0.2, -0.1, 0.05) + own
+                })
+                .collect()
+        };
+        // Carried ten skins along with a little jitter: not stale, and every contact is
+        // covered.
+        let carried = shifted(0.0005, &mut rng);
+        assert!(!cl.is_stale(&carried));
+        assert_covers(&cl, &carried, &radius, "carried");
+        // Whenever the test says fresh, every contact is covered, whatever the jitter.
+        let mut fresh = 0;
+        for round in 0..40 {
+            let moved = shifted(0.0002 * round as f64, &mut rng);
+            if !cl.is_stale(&moved) {
+                fresh += 1;
+                assert_covers(&cl, &moved, &radius, &format!("round {round}"));
+            }
+        }
+        assert!(
+            fresh > 5 && fresh < 40,
+            "{fresh} fresh rounds: the test tested both"
+        );
+        // One bubble moved by 1.2 skins against the others: stale.
+        let mut deformed = carried.clone();
+        deformed[17] += Vec3::new(1.2 * skin, 0.0, 0.0);
+        assert!(cl.is_stale(&deformed));
+        // The measure of an integration pass agrees; a created bubble's zero displacement
+        // counts (a carried foam with a new bubble at its reference is stale), and so does
+        // a NaN.
+        let mut moved = Displacement::default();
+        carried.iter().zip(&pos).for_each(|(p, r)| moved.add(p - r));
+        assert!(!cl.is_stale_after(n, &moved));
+        let mut created = moved;
+        created.add(Vec3::zeros());
+        assert!(cl.is_stale_after(n, &created));
+        moved.add(Vec3::new(f64::NAN, 0.0, 0.0));
+        assert!(cl.is_stale_after(n, &moved));
     }
 
     #[test]

@@ -1,6 +1,6 @@
 use crate::forces::{Contacts, ObjectState, PairCoefficients, SystemCoefficients};
-use crate::grid::CandidateList;
-use crate::par::{nan_max, BLOCK};
+use crate::grid::{CandidateList, Displacement};
+use crate::par::BLOCK;
 use crate::solver::{SolveStats, Solver, SolverParams, System};
 use crate::sources::{sample_radius, sample_region, EventKind, Schedule};
 use foam_core::{BubbleFrame, Rng, Vec3};
@@ -209,37 +209,33 @@ pub const MAX_PATCHES: u32 = 64;
 /// The skin of the Verlet candidate lists, as a fraction of the smallest radius.
 pub const SKIN_FRACTION: f64 = 1.0;
 
-/// Moves every bubble to `to(i, p_i)` and returns the largest squared displacement from
-/// `reference` (infinite when it does not fit the foam): integration and the staleness
-/// measure in one pass.
+/// Moves every bubble to `to(i, p_i)` and returns the displacements from `reference`
+/// (`None` when it does not fit the foam): integration and the staleness measure in one
+/// pass.
 fn move_bubbles(
     pos: &mut [Vec3],
     reference: &[Vec3],
     to: impl Fn(usize, Vec3) -> Vec3 + Sync,
-) -> f64 {
+) -> Option<Displacement> {
     let fits = reference.len() == pos.len();
-    let moved2 = pos
+    let moved = pos
         .par_chunks_mut(BLOCK)
         .enumerate()
         .map(|(blk, ps)| {
             crate::isa_run!({
-                let mut moved2 = 0.0;
+                let mut moved = Displacement::default();
                 for (k, p) in ps.iter_mut().enumerate() {
                     let i = blk * BLOCK + k;
                     *p = to(i, *p);
                     if fits {
-                        moved2 = nan_max(moved2, (*p - reference[i]).norm_squared());
+                        moved.add(*p - reference[i]);
                     }
                 }
-                moved2
+                moved
             })
         })
-        .reduce(|| 0.0, nan_max);
-    if fits {
-        moved2
-    } else {
-        f64::INFINITY
-    }
+        .reduce(Displacement::default, Displacement::merge);
+    fits.then_some(moved)
 }
 
 pub struct Simulation {
@@ -265,7 +261,7 @@ pub struct Simulation {
     /// as the last integration pass measured it, for the next staleness check (which
     /// takes it; `None`: measure anew). Creation and rupture since keep it an upper bound:
     /// a patched-in bubble starts at its reference, a removed one only drops a term.
-    moved2: Option<f64>,
+    moved: Option<Displacement>,
     phases: PhaseTimes,
     spare: Spare,
 }
@@ -335,7 +331,7 @@ impl Simulation {
             stats: RunStats::default(),
             last_solve: SolveStats::default(),
             vmax: 0.0,
-            moved2: None,
+            moved: None,
             phases: PhaseTimes::default(),
             spare: Spare::default(),
         };
@@ -478,6 +474,11 @@ impl Simulation {
                         if self.patch_or_invalidate() {
                             let b = &self.bubbles;
                             self.candidates.add_last(&b.pos, &b.radius);
+                            // At its reference position: a zero displacement, which the
+                            // measure of the last integration pass has to include.
+                            if let Some(moved) = &mut self.moved {
+                                moved.add(Vec3::zeros());
+                            }
                         }
                         let next = when + self.rng.exponential(rate);
                         self.schedule.emit[k] = if next < stop { next } else { f64::INFINITY };
@@ -560,8 +561,8 @@ impl Simulation {
     fn refresh_candidates(&mut self, when: Evaluation) {
         let patched = when == Evaluation::FrameBoundary && self.candidates.patches > 0;
         let n = self.bubbles.len();
-        let stale = match self.moved2.take() {
-            Some(moved2) => self.candidates.is_stale_after(n, moved2),
+        let stale = match self.moved.take() {
+            Some(moved) => self.candidates.is_stale_after(n, &moved),
             None => self.candidates.is_stale(&self.bubbles.pos),
         };
         if self.candidates_valid && !patched && !stale {
@@ -674,16 +675,14 @@ impl Simulation {
         match tm.integrator {
             Integrator::Euler => {
                 let vel = &self.bubbles.vel;
-                let moved2 = move_bubbles(&mut self.bubbles.pos, reference, |i, p| p + vel[i] * dt);
-                self.moved2 = Some(moved2);
+                self.moved = move_bubbles(&mut self.bubbles.pos, reference, |i, p| p + vel[i] * dt);
             }
             Integrator::Midpoint => {
                 let start = self.bubbles.pos.clone();
                 let vel = &self.bubbles.vel;
-                let moved2 = move_bubbles(&mut self.bubbles.pos, reference, |i, p| {
+                self.moved = move_bubbles(&mut self.bubbles.pos, reference, |i, p| {
                     p + vel[i] * (0.5 * dt)
                 });
-                self.moved2 = Some(moved2);
                 let v_half = self.evaluate(self.t + 0.5 * dt, Evaluation::HalfStep);
                 if !v_half.is_finite() {
                     return Err(self.diverged(
@@ -693,10 +692,9 @@ impl Simulation {
                 }
                 let vel = &self.bubbles.vel;
                 let reference = &self.candidates.ref_pos;
-                let moved2 = move_bubbles(&mut self.bubbles.pos, reference, |i, _| {
+                self.moved = move_bubbles(&mut self.bubbles.pos, reference, |i, _| {
                     start[i] + vel[i] * dt
                 });
-                self.moved2 = Some(moved2);
             }
         }
         self.velocities_valid = false;
