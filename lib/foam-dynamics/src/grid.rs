@@ -389,14 +389,25 @@ mod tests {
     use super::*;
     use foam_core::Rng;
 
+    /// `n` bubbles placed uniformly in a slab `depth` deep (z) of the unit square, with
+    /// radii uniform in `radii`, drawn from `rng` (which the caller goes on using).
+    fn random_foam(
+        rng: &mut Rng,
+        n: usize,
+        depth: f64,
+        radii: (f64, f64),
+    ) -> (Vec<Vec3>, Vec<f64>) {
+        let pos = (0..n)
+            .map(|_| Vec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64() * depth))
+            .collect();
+        let radius = (0..n).map(|_| rng.uniform(radii.0, radii.1)).collect();
+        (pos, radius)
+    }
+
     #[test]
     fn candidates_match_brute_force_for_polydisperse_bubbles() {
-        let mut rng = Rng::seed_from_u64(3);
         let n = 800;
-        let pos: Vec<Vec3> = (0..n)
-            .map(|_| Vec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64() * 0.3))
-            .collect();
-        let radius: Vec<f64> = (0..n).map(|_| rng.uniform(0.01, 0.06)).collect();
+        let (pos, radius) = random_foam(&mut Rng::seed_from_u64(3), n, 0.3, (0.01, 0.06));
         let mut cl = CandidateList::default();
         cl.build(&pos, &radius, 0.01);
         for i in 0..n {
@@ -435,11 +446,7 @@ mod tests {
     #[test]
     fn patched_lists_keep_every_contact_while_bubbles_come_and_go_and_move() {
         let mut rng = Rng::seed_from_u64(11);
-        let n = 400;
-        let mut pos: Vec<Vec3> = (0..n)
-            .map(|_| Vec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64() * 0.2))
-            .collect();
-        let mut radius: Vec<f64> = (0..n).map(|_| rng.uniform(0.02, 0.05)).collect();
+        let (mut pos, mut radius) = random_foam(&mut rng, 400, 0.2, (0.02, 0.05));
         let skin = 0.02;
         let mut cl = CandidateList::default();
         cl.build(&pos, &radius, skin);
@@ -480,10 +487,7 @@ mod tests {
     fn lists_stay_fresh_while_the_foam_moves_as_a_whole_and_go_stale_when_it_deforms() {
         let mut rng = Rng::seed_from_u64(21);
         let n = 600;
-        let pos: Vec<Vec3> = (0..n)
-            .map(|_| Vec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64() * 0.3))
-            .collect();
-        let radius: Vec<f64> = (0..n).map(|_| rng.uniform(0.02, 0.05)).collect();
+        let (pos, radius) = random_foam(&mut rng, n, 0.3, (0.02, 0.05));
         let skin = 0.02;
         let mut cl = CandidateList::default();
         cl.build(&pos, &radius, skin);
