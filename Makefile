@@ -50,7 +50,7 @@ demo: build
 
 ## Benchmark tables (see BENCHMARKS.md).
 bench: build
-	$(CARGO) run --release -p foam-dynamics --example bench_table
+	$(CARGO) run --release -p foam-dynamics --example bench_table -- --repeat 5
 	$(CARGO) run --release -p foam-optics --example render_table
 	pipelines/paper-table.sh
 

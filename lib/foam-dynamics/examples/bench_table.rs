@@ -1,10 +1,12 @@
 //! Prints the simulation benchmark table of BENCHMARKS.md:
 //! `cargo run --release -p foam-dynamics --example bench_table [-- --quick] [--only NAME]
-//! [--tolerance T] [--baseline-isa]` (`--quick` skips the 300 000-bubble foam and
-//! shortens the paper scenes; `--tolerance` overrides every scene's `solver.tolerance`;
+//! [--tolerance T] [--baseline-isa] [--repeat N]` (`--quick` skips the 300 000-bubble foam
+//! and shortens the paper scenes; `--tolerance` overrides every scene's `solver.tolerance`;
 //! `--only` runs just the scene of that name, e.g. `--only "dense 3000"` under
 //! `valgrind --tool=callgrind`; `--baseline-isa` turns off the inner loops' AVX2
-//! versions, `foam_dynamics::isa`, to measure what they bring).
+//! versions, `foam_dynamics::isa`, to measure what they bring; `--repeat N` runs every
+//! scene N times, round after round, and prints the fastest run with the median rate of
+//! all, for a shared machine).
 //!
 //! Dense foams (jittered lattices of overlapping bubbles on a floor, under gravity) of
 //! 3 000, 30 000 and 300 000 bubbles, and the paper's two scene sizes (700 and 3 000
@@ -120,15 +122,22 @@ fn main() {
         }
         scene
     };
+    let repeat: usize = args.iter().position(|a| a == "--repeat").map_or(1, |k| {
+        args.get(k + 1)
+            .and_then(|t| t.parse().ok())
+            .filter(|&n: &usize| n > 0)
+            .expect("--repeat needs a whole number > 0")
+    });
     let threads = rayon::current_num_threads();
-    let mut rows = vec![];
+    // The scenes to run: name, scene, seeded bubbles.
+    let mut cases = vec![];
     for (n, frames) in [(3_000usize, 40u32), (30_000, 12), (300_000, 6)] {
         let name = format!("dense {n}");
         if (quick && n > 30_000) || !(only.is_empty() || name == only) {
             continue;
         }
         let seeds = BTreeMap::from([(0, lattice(n, 0.03, 1))]);
-        rows.push(measure(&name, &with_tolerance(dense_scene(frames)), seeds));
+        cases.push((name, with_tolerance(dense_scene(frames)), seeds));
     }
     let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../pipelines");
     for (name, file) in [
@@ -142,9 +151,17 @@ fn main() {
         match Scene::from_file(&path) {
             Ok(mut scene) => {
                 scene.time.frames = scene.time.frames.min(if quick { 6 } else { 27 });
-                rows.push(measure(name, &with_tolerance(scene), BTreeMap::new()));
+                cases.push((name.to_string(), with_tolerance(scene), BTreeMap::new()));
             }
             Err(e) => eprintln!("skipping {name}: {e}"),
+        }
+    }
+    // Round after round over all the scenes, so that a burst of load on a shared machine
+    // spoils one run of each rather than every run of one.
+    let mut runs: Vec<Vec<Row>> = cases.iter().map(|_| vec![]).collect();
+    for _ in 0..repeat {
+        for ((name, scene, seeds), runs) in cases.iter().zip(&mut runs) {
+            runs.push(measure(name, scene, seeds.clone()));
         }
     }
     let tol = tolerance.map_or("each scene's".to_string(), |t| format!("{t:e}"));
@@ -157,13 +174,23 @@ fn main() {
         "foam-dynamics simulation benchmark, {threads} threads, solver tolerance {tol}, {isa} inner loops"
     );
     println!(
-        "| scene | bubbles | frames | substeps/frame | CG it/solve | rebuilds/substep | ms/frame | bubble-steps/s | search/contacts/solve % |"
+        "| scene | bubbles | frames | substeps/frame | CG it/solve | rebuilds/substep | ms/frame | bubble-steps/s | median of {repeat} | search/contacts/solve % |"
     );
-    println!("|---|---:|---:|---:|---:|---:|---:|---:|---|");
-    for r in rows {
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---|");
+    let rate = |r: &Row| r.bubble_steps as f64 / r.secs;
+    for mut runs in runs {
+        // The fastest run, and the median rate of all.
+        runs.sort_by(|a, b| rate(b).total_cmp(&rate(a)));
+        let m = runs.len() / 2;
+        let median = if runs.len() % 2 == 1 {
+            rate(&runs[m])
+        } else {
+            0.5 * (rate(&runs[m - 1]) + rate(&runs[m]))
+        };
+        let r = &runs[0];
         let f = r.frames.max(1) as f64;
         println!(
-            "| {} | {} | {} | {:.1} | {:.1} | {:.2} | {:.1} | {:.2e} | {:.0}/{:.0}/{:.0} |",
+            "| {} | {} | {} | {:.1} | {:.1} | {:.2} | {:.1} | {:.2e} | {:.2e} | {:.0}/{:.0}/{:.0} |",
             r.name,
             r.bubbles,
             r.frames,
@@ -171,7 +198,8 @@ fn main() {
             r.cg_per_solve,
             r.builds_per_substep,
             1e3 * r.secs / f,
-            r.bubble_steps as f64 / r.secs,
+            rate(r),
+            median,
             r.split[0],
             r.split[1],
             r.split[2]
