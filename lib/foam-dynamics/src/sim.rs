@@ -257,10 +257,10 @@ pub struct Simulation {
     last_solve: SolveStats,
     /// The largest speed of the last evaluation (valid with `velocities_valid`).
     vmax: f64,
-    /// The largest squared displacement from the candidate lists' reference positions,
-    /// as the last integration pass measured it, for the next staleness check (which
-    /// takes it; `None`: measure anew). Creation and rupture since keep it an upper bound:
-    /// a patched-in bubble starts at its reference, a removed one only drops a term.
+    /// The displacements from the candidate lists' reference positions, as the last
+    /// integration pass measured them, for the next staleness check (which takes them;
+    /// `None`: measure anew). A patched-in bubble adds its zero displacement; a removed
+    /// one leaves a bound on the others.
     moved: Option<Displacement>,
     phases: PhaseTimes,
     spare: Spare,
