@@ -7,21 +7,6 @@ use rayon::prelude::*;
 /// Bubbles per parallel block. Fixed, never derived from the thread count.
 pub const BLOCK: usize = 512;
 
-/// Maximum of `f(i)` (order does not matter for max, but NaN is propagated).
-pub fn max<F>(n: usize, f: F) -> f64
-where
-    F: Fn(usize) -> f64 + Sync,
-{
-    (0..n.div_ceil(BLOCK))
-        .into_par_iter()
-        .map(|b| {
-            (b * BLOCK..((b + 1) * BLOCK).min(n))
-                .map(&f)
-                .fold(0.0, nan_max)
-        })
-        .reduce(|| 0.0, nan_max)
-}
-
 /// The larger of `a` and `b`, NaN if either is (unlike `f64::max`, which drops NaN).
 pub fn nan_max(a: f64, b: f64) -> f64 {
     if a.is_nan() || b.is_nan() {

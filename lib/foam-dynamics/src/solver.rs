@@ -220,7 +220,7 @@ impl<'a> System<'a> {
     #[inline(always)]
     fn apply_row(&self, x: &[Vec3], i: usize) -> Vec3 {
         // SAFETY: every entry is below `neighbours.bound() <= len()` (checked in `new`),
-        // and every caller passes `x` of `len()` entries (checked in `solve`).
+        // and every caller passes `x` of `len()` entries (checked in `solve_started`).
         let s = self.gather(i, |j| unsafe { *x.get_unchecked(j) });
         x[i] * self.diag[i] - s * self.k_v
     }
@@ -480,7 +480,7 @@ impl Solver {
                         let (z, inv, p_old, c) = (z, inv, p_old, c);
                         // SAFETY: every caller passes `j` below `len()` (a row index, or a
                         // neighbour entry, below `neighbours.bound() <= len()` as `System::new`
-                        // checks); `z` and `p_old` have `len()` entries (sized in `solve`).
+                        // checks); `z` and `p_old` have `len()` entries (sized in `solve_started`).
                         let dir = |j: usize| unsafe {
                             if FIRST {
                                 *z.get_unchecked(j)
