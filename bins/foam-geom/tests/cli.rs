@@ -1,87 +1,58 @@
 //! foam-geom as a user runs it, on simulations made by foam-sim.
 
-use foam_formats::bubbles::{BubblesReader, FrameInfo, ParquetFrameWriter};
+use clap::Parser;
+use foam_formats::bubbles::{BubblesReader, FrameInfo};
 use foam_formats::geometry::read_geometry;
+use foam_testkit::{arg, fixture, Bin, Workdir};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+fn foam_geom() -> Bin {
+    Bin::new(env!("CARGO_BIN_EXE_foam-geom"))
 }
 
-fn foam_geom(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_foam-geom"))
-        .args(args)
-        .output()
-        .expect("foam-geom runs")
-}
-
-/// Simulates `tests/scenes/small.toml` (with `frames` frames) into `dir`.
+/// Simulates `tests/scenes/small.toml` (with `frames` frames) into `dir/sim`.
 fn simulate(dir: &Path, frames: u32) -> PathBuf {
-    let text = std::fs::read_to_string(root().join("tests/scenes/small.toml")).unwrap();
-    let scene = dir.join("scene.toml");
-    std::fs::write(
-        &scene,
-        text.replace("frames = 12", &format!("frames = {frames}")),
-    )
-    .unwrap();
-    let out = dir.join("sim");
-    let args = foam_sim::Args {
-        scene,
-        out: out.clone(),
-        format: foam_sim::Format::Both,
-        threads: None,
-        quiet: true,
-        resume: false,
-        checkpoint_s: 10.0,
-    };
-    foam_sim::run(&args).unwrap();
-    out
+    foam_testkit::simulate(dir, frames, |argv| {
+        foam_sim::run(&foam_sim::Args::try_parse_from(argv)?)
+    })
 }
 
 fn view() -> String {
-    root()
-        .join("tests/scenes/small-view.toml")
-        .display()
-        .to_string()
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
+    fixture::scene("small-view.toml").display().to_string()
 }
 
 #[test]
 fn parquet_and_mcap_give_the_same_geometry_and_clips_match_contacts() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = Workdir::new();
     let sim = simulate(dir.path(), 12);
-    let (a, b) = (dir.path().join("a.parquet"), dir.path().join("b.parquet"));
-    let o = foam_geom(&[
+    let (a, b) = (dir.join("a.parquet"), dir.join("b.parquet"));
+    let o = foam_geom().run([
         "--sim",
-        s(&sim.join("bubbles.parquet")),
+        arg(&sim.join("bubbles.parquet")),
         "--view",
         &view(),
         "--frame",
         "11",
         "--out",
-        s(&a),
+        arg(&a),
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.lines().last().unwrap().contains("kept"), "{err}");
-    let o = foam_geom(&[
-        "--sim",
-        s(&sim.join("bubbles.mcap")),
-        "--view",
-        &view(),
-        "--frame",
-        "11",
-        "--out",
-        s(&b),
-        "--quiet",
-        "--threads",
-        "1",
-    ]);
-    assert!(o.status.success());
+    o.assert_ok();
+    assert!(o.last_line().contains("kept"), "{}", o.stderr);
+    foam_geom()
+        .run([
+            "--sim",
+            arg(&sim.join("bubbles.mcap")),
+            "--view",
+            &view(),
+            "--frame",
+            "11",
+            "--out",
+            arg(&b),
+            "--quiet",
+            "--threads",
+            "1",
+        ])
+        .assert_ok();
     assert!(
         std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(),
         "Parquet and MCAP inputs, 2 and 1 threads: same bytes"
@@ -129,47 +100,46 @@ fn parquet_and_mcap_give_the_same_geometry_and_clips_match_contacts() {
 
 #[test]
 fn a_frame_range_writes_one_numbered_file_per_frame() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = Workdir::new();
     let sim = simulate(dir.path(), 6);
-    let out = dir.path().join("geom");
-    let o = foam_geom(&[
-        "--sim",
-        s(&sim),
-        "--view",
-        &view(),
-        "--frames",
-        "2..4",
-        "--out",
-        s(&out),
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let mut names: Vec<_> = std::fs::read_dir(&out)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().into_string().unwrap())
-        .collect();
-    names.sort();
+    let out = dir.join("geom");
+    foam_geom()
+        .run([
+            "--sim",
+            arg(&sim),
+            "--view",
+            &view(),
+            "--frames",
+            "2..4",
+            "--out",
+            arg(&out),
+            "--quiet",
+        ])
+        .assert_ok();
+    let names = foam_testkit::names(&out);
     assert_eq!(names, ["0002.parquet", "0003.parquet", "0004.parquet"]);
     for (k, n) in names.iter().enumerate() {
         assert_eq!(read_geometry(&out.join(n)).unwrap().0.frame, k as u32 + 2);
     }
-    let o = foam_geom(&[
-        "--sim",
-        s(&sim),
-        "--view",
-        &view(),
-        "--frames",
-        "4..9",
-        "--out",
-        s(&out),
-    ]);
-    assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("holds frames 0..=5"));
+    foam_geom()
+        .run([
+            "--sim",
+            arg(&sim),
+            "--view",
+            &view(),
+            "--frames",
+            "4..9",
+            "--out",
+            arg(&out),
+        ])
+        .assert_refused(1, &["holds frames 0..=5"]);
+    // The refused range added nothing to the folder.
+    assert_eq!(foam_testkit::names(&out), names);
 }
 
 #[test]
 fn reading_one_frame_of_a_long_run_reads_a_small_part_of_the_file() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = Workdir::new();
     let sim = simulate(dir.path(), 80);
     // Parquet: the footer (metadata of every row group) plus one row group.
     let path = sim.join("bubbles.parquet");
@@ -200,76 +170,67 @@ fn reading_one_frame_of_a_long_run_reads_a_small_part_of_the_file() {
 
 #[test]
 fn an_unknown_simulation_version_exits_3() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = Workdir::new();
     let sim = simulate(dir.path(), 2);
     let r = BubblesReader::open(&sim.join("bubbles.parquet")).unwrap();
+    let frame = r.read_frame(0).unwrap();
     let mut meta = r.meta().clone();
     meta.schema = "foam.bubbles/7".into();
-    meta.frames = vec![FrameInfo {
-        frame: 0,
-        time_s: 0.0,
-        rows: r.read_frame(0).unwrap().len() as u64,
-    }];
-    let future = dir.path().join("future.parquet");
-    let mut w = ParquetFrameWriter::create(&future).unwrap();
-    w.write_frame(&r.read_frame(0).unwrap()).unwrap();
-    w.finish(&meta, &future).unwrap();
-    let o = foam_geom(&[
-        "--sim",
-        s(&future),
-        "--view",
-        &view(),
-        "--frame",
-        "0",
-        "--out",
-        s(&dir.path().join("g.parquet")),
-    ]);
-    assert_eq!(o.status.code(), Some(3));
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains("foam.bubbles/7") && err.contains("foam.bubbles/1"),
-        "{err}"
-    );
+    meta.frames = vec![FrameInfo::of(&frame)];
+    let future = dir.join("future.parquet");
+    fixture::write_bubbles_parquet(&future, &[frame], &meta);
+    let out = dir.join("g.parquet");
+    foam_geom()
+        .run([
+            "--sim",
+            arg(&future),
+            "--view",
+            &view(),
+            "--frame",
+            "0",
+            "--out",
+            arg(&out),
+        ])
+        .assert_refused(3, &["foam.bubbles/7", "foam.bubbles/1"]);
+    assert!(!out.exists());
 }
 
 #[test]
 fn bad_inputs_are_named_and_nothing_is_written() {
-    let dir = tempfile::tempdir().unwrap();
+    let dir = Workdir::new();
     let sim = simulate(dir.path(), 2);
-    let bad_view = dir.path().join("view.toml");
-    std::fs::write(&bad_view, "format = \"foam.view/1\"\n[camera]\nposition = [0, 0, 1]\nlook_at = [0, 0, 0]\nfov_y_deg = 200\n").unwrap();
-    let out = dir.path().join("g.parquet");
-    let o = foam_geom(&[
-        "--sim",
-        s(&sim),
-        "--view",
-        s(&bad_view),
-        "--frame",
-        "0",
-        "--out",
-        s(&out),
-    ]);
-    assert_eq!(o.status.code(), Some(1));
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains(&format!("{}:5: `camera.fov_y_deg`", bad_view.display())),
-        "{err}"
-    );
-    let png = dir.path().join("picture.png");
-    std::fs::write(&png, b"\x89PNG\r\n\x1a\nnot a simulation").unwrap();
-    let o = foam_geom(&[
-        "--sim",
-        s(&png),
-        "--view",
-        &view(),
-        "--frame",
-        "0",
-        "--out",
-        s(&out),
-    ]);
-    assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("picture.png"));
-    let o = foam_geom(&["--sim", s(&sim), "--view", &view(), "--out", s(&out)]);
-    assert_eq!(o.status.code(), Some(2), "--frame or --frames is required");
+    let bad_view = dir.write("view.toml", "format = \"foam.view/1\"\n[camera]\nposition = [0, 0, 1]\nlook_at = [0, 0, 0]\nfov_y_deg = 200\n");
+    let out = dir.join("g.parquet");
+    foam_geom()
+        .run([
+            "--sim",
+            arg(&sim),
+            "--view",
+            arg(&bad_view),
+            "--frame",
+            "0",
+            "--out",
+            arg(&out),
+        ])
+        .assert_refused(
+            1,
+            &[&format!("{}:5: `camera.fov_y_deg`", bad_view.display())],
+        );
+    let png = dir.write("picture.png", b"\x89PNG\r\n\x1a\nnot a simulation");
+    foam_geom()
+        .run([
+            "--sim",
+            arg(&png),
+            "--view",
+            &view(),
+            "--frame",
+            "0",
+            "--out",
+            arg(&out),
+        ])
+        .assert_refused(1, &["picture.png"]);
+    foam_geom()
+        .run(["--sim", arg(&sim), "--view", &view(), "--out", arg(&out)])
+        .assert_exit(2);
     assert!(!out.exists());
 }

@@ -1,0 +1,305 @@
+//! Inputs for the stage programs: the repository's test scenes, a small simulation, bubble
+//! and geometry frames made by hand and written as stage files, scratch folders.
+
+use foam_core::{BubbleFrame, Clip, GeomObject, GeometryFrame, Plane, Shape, Vec3};
+use foam_formats::bubbles::{BubblesMeta, FrameInfo, McapFrameWriter, ParquetFrameWriter, SCHEMA};
+use foam_formats::geometry::{write_geometry, GeometryMeta};
+use std::path::{Path, PathBuf};
+
+/// The repository's root (the workspace folder).
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// A scene, view or shader of `tests/scenes/`, e.g. `scene("small.toml")`.
+pub fn scene(name: &str) -> PathBuf {
+    root().join("tests/scenes").join(name)
+}
+
+/// A temporary folder, removed when dropped.
+pub struct Workdir {
+    dir: tempfile::TempDir,
+}
+
+impl Workdir {
+    #[track_caller]
+    pub fn new() -> Workdir {
+        Workdir {
+            dir: tempfile::tempdir().expect("a temporary folder"),
+        }
+    }
+
+    pub fn path(&self) -> &Path {
+        self.dir.path()
+    }
+
+    pub fn join(&self, name: &str) -> PathBuf {
+        self.dir.path().join(name)
+    }
+
+    /// `join(name)` as a command-line argument.
+    pub fn arg(&self, name: &str) -> String {
+        self.join(name).display().to_string()
+    }
+
+    /// Writes `bytes` to `name` (its folders created) and returns the path.
+    #[track_caller]
+    pub fn write(&self, name: &str, bytes: impl AsRef<[u8]>) -> PathBuf {
+        let p = self.join(name);
+        if let Some(d) = p.parent() {
+            std::fs::create_dir_all(d).unwrap_or_else(|e| panic!("{}: {e}", d.display()));
+        }
+        std::fs::write(&p, bytes).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        p
+    }
+}
+
+impl Default for Workdir {
+    fn default() -> Workdir {
+        Workdir::new()
+    }
+}
+
+/// Writes `dir/scene.toml`: `tests/scenes/small.toml` (200 bubbles on a floor beside a
+/// moving rock, a source, rupture) with `frames` frames.
+#[track_caller]
+pub fn small_scene(dir: &Path, frames: u32) -> PathBuf {
+    let text = std::fs::read_to_string(scene("small.toml")).expect("tests/scenes/small.toml");
+    assert!(
+        text.contains("frames = 12\n"),
+        "tests/scenes/small.toml no longer says `frames = 12`"
+    );
+    let p = dir.join("scene.toml");
+    std::fs::write(
+        &p,
+        text.replace("frames = 12\n", &format!("frames = {frames}\n")),
+    )
+    .unwrap();
+    p
+}
+
+/// Simulates [`small_scene`] with `frames` frames into `dir/sim` (both encodings) and
+/// returns that folder. `foam_sim` runs foam-sim on a command line (`argv[0]` is
+/// `foam-sim`) in process, through the test's foam-sim dev-dependency:
+///
+/// ```ignore
+/// use clap::Parser;
+/// let sim = foam_testkit::simulate(dir, 6, |argv| foam_sim::run(&foam_sim::Args::try_parse_from(argv)?));
+/// ```
+#[track_caller]
+pub fn simulate<E: std::fmt::Debug>(
+    dir: &Path,
+    frames: u32,
+    foam_sim: impl FnOnce(&[String]) -> Result<(), E>,
+) -> PathBuf {
+    let scene = small_scene(dir, frames);
+    let out = dir.join("sim");
+    let argv = [
+        "foam-sim".to_string(),
+        "--scene".into(),
+        scene.display().to_string(),
+        "--out".into(),
+        out.display().to_string(),
+        "--format".into(),
+        "both".into(),
+        "--quiet".into(),
+    ];
+    if let Err(e) = foam_sim(&argv) {
+        panic!("{argv:?} failed: {e:?}");
+    }
+    out
+}
+
+/// `n` bubbles of radius `radius` in a row from `start`, `step` apart, at rest, with no
+/// neighbours or contacts: frame `k` at `k / 25` s.
+pub fn bubble_row(k: u32, n: usize, start: Vec3, step: Vec3, radius: f64) -> BubbleFrame {
+    BubbleFrame {
+        frame: k,
+        time_s: k as f64 / 25.0,
+        id: (0..n as u64).collect(),
+        pos: (0..n).map(|i| start + step * i as f64).collect(),
+        radius: vec![radius; n],
+        vel: vec![Vec3::zeros(); n],
+        neighbours: vec![0; n],
+        contacts: vec![0; n],
+    }
+}
+
+/// A complete run's `foam` entry for `frames`, embedding the scene `scene` read from
+/// `scene_file`.
+pub fn bubbles_meta(frames: &[BubbleFrame], scene_file: &str, scene: &str) -> BubblesMeta {
+    BubblesMeta {
+        schema: SCHEMA.into(),
+        producer: "foam-testkit".into(),
+        input_hash: "sha256:00".into(),
+        substeps: 0,
+        complete: true,
+        error: None,
+        scene_file: scene_file.into(),
+        scene: scene.into(),
+        frames: frames.iter().map(FrameInfo::of).collect(),
+        stats: Default::default(),
+    }
+}
+
+/// Writes `frames` as a `foam.bubbles/1` Parquet file with the entry `meta`.
+#[track_caller]
+pub fn write_bubbles_parquet(path: &Path, frames: &[BubbleFrame], meta: &BubblesMeta) {
+    let mut w = ParquetFrameWriter::create(path).unwrap();
+    for f in frames {
+        w.write_frame(f).unwrap();
+    }
+    w.finish(meta, path).unwrap();
+}
+
+/// Writes `frames` as a `foam.bubbles/1` MCAP file (no scene objects) with the entry
+/// `meta`.
+#[track_caller]
+pub fn write_bubbles_mcap(path: &Path, frames: &[BubbleFrame], meta: &BubblesMeta) {
+    let mut w = McapFrameWriter::create(path).unwrap();
+    for f in frames {
+        w.write_frame(f, &[]).unwrap();
+    }
+    w.finish(meta, path).unwrap();
+}
+
+/// A fixed small foam: `count` bubbles in a loose heap on a visible floor (object 0,
+/// `"floor"`), flattened where they reach below it; frame 3 at 0.125 s. Not a simulation:
+/// a hash of the index places each bubble, so the frame never changes (a golden image
+/// depends on it).
+pub fn heap(count: usize) -> GeometryFrame {
+    let floor = Plane {
+        point: Vec3::zeros(),
+        normal: Vec3::y(),
+    };
+    let mut g = GeometryFrame {
+        frame: 3,
+        time_s: 0.125,
+        clip_offsets: vec![0],
+        objects: vec![GeomObject {
+            name: "floor".into(),
+            shape: Shape::Plane(floor),
+            visible: true,
+        }],
+        ..Default::default()
+    };
+    let unit = |i: usize, salt: u64| {
+        let mut x = (i as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ salt;
+        x ^= x >> 31;
+        x = x.wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        x ^= x >> 29;
+        (x >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let per_layer = 16;
+    for i in 0..count {
+        let (layer, k) = (i / per_layer, i % per_layer);
+        let (gx, gz) = ((k % 4) as f64, (k / 4) as f64);
+        let shift = 0.06 * (layer % 2) as f64;
+        let c = Vec3::new(
+            -0.18 + gx * 0.12 + shift + (unit(i, 1) - 0.5) * 0.03,
+            0.06 + layer as f64 * 0.1 + (unit(i, 2) - 0.5) * 0.02,
+            -0.18 + gz * 0.12 + shift + (unit(i, 3) - 0.5) * 0.03,
+        );
+        let r = 0.07 + 0.02 * unit(i, 4);
+        g.id.push(10 + 2 * i as u64);
+        g.center.push(c);
+        g.radius.push(r);
+        if c.y - r < 0.0 {
+            g.clip.push(Clip {
+                plane: floor,
+                object: 0,
+            });
+        }
+        g.clip_offsets.push(g.clip.len() as u32);
+    }
+    g
+}
+
+/// Writes `frame` as a `foam.geometry/1` file, as if foam-geom had made it from a
+/// simulation whose hash is `sha256:00`.
+#[track_caller]
+pub fn write_geometry_file(path: &Path, frame: &GeometryFrame) {
+    let meta = GeometryMeta {
+        producer: "foam-testkit".into(),
+        input_hash: "sha256:00".into(),
+        sim_schema: "foam.bubbles/1".into(),
+        view_hash: String::new(),
+        stats: Default::default(),
+    };
+    write_geometry(path, frame, &meta).unwrap();
+}
+
+/// foam-render's inputs in a [`Workdir`]: `geom.parquet`, `view.toml`, `shader.toml`.
+pub struct RenderInputs {
+    pub dir: Workdir,
+}
+
+impl RenderInputs {
+    #[track_caller]
+    pub fn new(geom: &GeometryFrame, view: &str, shader: &str) -> RenderInputs {
+        let dir = Workdir::new();
+        write_geometry_file(&dir.join("geom.parquet"), geom);
+        dir.write("view.toml", view);
+        dir.write("shader.toml", shader);
+        RenderInputs { dir }
+    }
+
+    pub fn geom(&self) -> PathBuf {
+        self.dir.join("geom.parquet")
+    }
+
+    pub fn view(&self) -> PathBuf {
+        self.dir.join("view.toml")
+    }
+
+    pub fn shader(&self) -> PathBuf {
+        self.dir.join("shader.toml")
+    }
+
+    /// foam-render's arguments for `geom`, `view` and `shader`, writing `out`.
+    pub fn args(geom: &Path, view: &Path, shader: &Path, out: &Path) -> Vec<String> {
+        let mut v = vec![];
+        for (flag, p) in [
+            ("--geom", geom),
+            ("--view", view),
+            ("--shader", shader),
+            ("--out", out),
+        ] {
+            v.push(flag.to_string());
+            v.push(p.display().to_string());
+        }
+        v
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn small_scene_sets_the_frame_count() {
+        let d = Workdir::new();
+        let text = std::fs::read_to_string(small_scene(d.path(), 7)).unwrap();
+        assert!(text.contains("\nframes = 7\n") && !text.contains("frames = 12"));
+    }
+
+    #[test]
+    fn bubble_rows_and_heaps_are_what_they_say() {
+        let f = bubble_row(
+            2,
+            3,
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(0.5, 0.0, 0.0),
+            0.1,
+        );
+        assert_eq!((f.frame, f.time_s, f.len()), (2, 0.08, 3));
+        assert_eq!(f.pos[2], Vec3::new(2.0, 0.0, 0.0));
+        let g = heap(40);
+        assert_eq!((g.id.len(), g.clip_offsets.len()), (40, 41));
+        for k in 0..40 {
+            let touches = g.center[k].y - g.radius[k] < 0.0;
+            assert_eq!(g.clips(k).len(), touches as usize, "bubble {k}");
+        }
+        assert!(g.clip.len() >= 4, "the lowest layer is flattened");
+    }
+}

@@ -1,0 +1,26 @@
+//! What the stage programs' end-to-end tests (`bins/*/tests/`) share, so each test says
+//! only what it checks:
+//!
+//! - [`run`]: a binary run by path with arguments ([`Bin`]), its exit code, stdout and
+//!   stderr ([`Run`]), and the checks every refused run must pass
+//!   ([`Run::refusal_faults`]: the exit code, the words the message must hold, no panic).
+//! - [`fixture`]: the repository's test scenes, a small simulation run through a test's own
+//!   foam-sim ([`simulate`]), hand-made bubble and geometry frames written as stage files,
+//!   a folder of render inputs, a scratch folder ([`Workdir`]).
+//! - [`files`]: what a folder holds ([`names`]), whether an output appeared
+//!   ([`take_output`]), and damaged copies of a file (truncations, bit flips, foreign bytes).
+//!
+//! Paths of binaries come from each test's `env!("CARGO_BIN_EXE_<name>")`: cargo sets it
+//! only for the tested crate's own binaries (and builds only those), so a test that needs
+//! another stage's output runs that stage in process through its library (see
+//! [`simulate`]), never a binary that may be stale.
+//!
+//! Dev-only: a `[dev-dependencies]` entry of the binaries, never published.
+
+pub mod files;
+pub mod fixture;
+pub mod run;
+
+pub use files::{names, take_output};
+pub use fixture::{root, simulate, Workdir};
+pub use run::{arg, Bin, Run};
