@@ -2,7 +2,13 @@
 //!
 //! Every shape reduces, for contact and for flattening, to a few [`ContactPlane`]s: the
 //! tangent plane at the closest surface point, with the normal pointing into the side where
-//! foam is allowed (MODEL.md §1, §3). A new kind needs only that.
+//! foam is allowed (docs/model.md §1, §3). That is all the dynamics needs of a kind. A new
+//! kind also needs, beyond this file ([`Shape::for_each_contact`], [`Shape::translated`]):
+//! its keys in the scene reader (`foam-scene`, and `docs/inputs.md`), its cut in flattening
+//! where the contact plane is not the cut (`foam-geometry`, as for sphere obstacles), its
+//! ray intersection to be drawn (`foam-optics`' objects), its Foxglove primitive
+//! (`foam-formats`' MCAP writer) and its entry in the geometry schema's `objects`
+//! (`schemas/foam.geometry.md`).
 
 use crate::Vec3;
 use serde::{Deserialize, Serialize};
@@ -108,6 +114,10 @@ impl Face {
     pub fn name(self) -> &'static str {
         ["-x", "+x", "-y", "+y", "-z", "+z"][self as usize]
     }
+    /// The face across `axis` (0, 1, 2 for x, y, z) at `max` (or `min`) of the box.
+    pub fn of(axis: usize, max_side: bool) -> Face {
+        Face::ALL[2 * axis + max_side as usize]
+    }
     pub fn parse(s: &str) -> Option<Face> {
         Face::ALL.into_iter().find(|f| f.name() == s)
     }
@@ -121,7 +131,9 @@ pub enum Shape {
     Plane(Plane),
     /// An obstacle: foam lives outside.
     Sphere { center: Vec3, radius: f64 },
-    /// A container: foam lives inside. Open faces exert nothing.
+    /// A container: foam lives inside. Closed, it is the convex container of its six face
+    /// planes; open faces exert nothing, and foam spilling over an open face's rim is free
+    /// of the faces that meet there ([`Shape::for_each_contact`]).
     Box {
         min: Vec3,
         max: Vec3,
@@ -168,7 +180,9 @@ impl Shape {
         }
     }
 
-    /// Is foam allowed at `p` (the signed distance of every surface is positive)?
+    /// Is foam allowed at `p` (the signed distance of every surface that
+    /// [`Shape::for_each_contact`] counts there is positive)? False anywhere outside a
+    /// closed box or a convex container; true over an open box's open rims.
     pub fn allows(&self, p: &Vec3) -> bool {
         let mut ok = true;
         self.for_each_contact(p, f64::INFINITY, |c| ok &= c.distance > 0.0);
@@ -176,9 +190,13 @@ impl Shape {
     }
 
     /// Calls `f` for every surface of this shape whose signed distance from `p` is below
-    /// `reach` (for contacts: the bubble radius). A box's face counts only while `p`
-    /// projects onto the face rectangle, so foam can spill over an open box's rim; a convex
-    /// container's planes are unbounded.
+    /// `reach` (for contacts: the bubble radius), in a fixed order (a box's faces in
+    /// [`Face::ALL`] order, a convex container's planes in theirs).
+    ///
+    /// A closed box face's plane is unbounded, like a convex container's planes: a centre
+    /// pressed past two faces at an edge, or three at a corner, is pushed back by each.
+    /// A face does not count where `p` lies beyond its rectangle across an edge it shares
+    /// with an open face: foam spills over an open box's rim, past the walls' planes.
     pub fn for_each_contact(&self, p: &Vec3, reach: f64, mut f: impl FnMut(ContactPlane)) {
         match self {
             Shape::Plane(pl) => {
@@ -212,8 +230,15 @@ impl Shape {
                         continue;
                     }
                     let a = face.axis();
+                    // Past the face's rectangle across the rim it shares with an open face:
+                    // foam spilling over that rim, which this face does not reach. Past an
+                    // edge it shares with a closed face, its plane still holds the foam in.
                     let (b, c) = ((a + 1) % 3, (a + 2) % 3);
-                    if p[b] < min[b] || p[b] > max[b] || p[c] < min[c] || p[c] > max[c] {
+                    let over_open_rim = |k: usize| {
+                        (p[k] < min[k] && open.contains(&Face::of(k, false)))
+                            || (p[k] > max[k] && open.contains(&Face::of(k, true)))
+                    };
+                    if over_open_rim(b) || over_open_rim(c) {
                         continue;
                     }
                     let (d, sign) = if face.is_max_side() {
@@ -325,6 +350,154 @@ mod tests {
         assert!(contacts(&s, Vec3::new(-0.05, 1.5, 0.5), 0.1).is_empty());
         assert!(s.allows(&Vec3::new(0.5, 0.5, 0.5)));
         assert!(!s.allows(&Vec3::new(0.5, -0.5, 0.5)));
+    }
+
+    /// The 26 directions from a box's centre to its faces (one nonzero component), edges
+    /// (two) and corners (three).
+    fn face_edge_corner_directions() -> Vec<[i32; 3]> {
+        let mut out = vec![];
+        for x in -1..=1 {
+            for y in -1..=1 {
+                for z in -1..=1 {
+                    if [x, y, z] != [0, 0, 0] {
+                        out.push([x, y, z]);
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The point `eps` out of (or, negative, into) the box along each nonzero component of
+    /// `dir`, on the box's mid-plane along the others.
+    fn beside(min: Vec3, max: Vec3, dir: [i32; 3], eps: f64) -> Vec3 {
+        let mut p = (min + max) * 0.5;
+        for a in 0..3 {
+            match dir[a] {
+                1 => p[a] = max[a] + eps,
+                -1 => p[a] = min[a] - eps,
+                _ => {}
+            }
+        }
+        p
+    }
+
+    #[test]
+    fn a_closed_box_pushes_back_from_every_face_edge_and_corner() {
+        // Unequal extents, off the origin: an axis mix-up shows.
+        let (min, max) = (Vec3::new(-1.0, 0.0, 2.0), Vec3::new(1.0, 0.5, 3.0));
+        let s = Shape::Box {
+            min,
+            max,
+            open: vec![],
+        };
+        let dirs = face_edge_corner_directions();
+        assert_eq!(dirs.len(), 6 + 12 + 8);
+        for dir in dirs {
+            for eps in [0.01, -0.01] {
+                let p = beside(min, max, dir, eps);
+                let got = contacts(&s, p, 0.1);
+                let want: Vec<usize> = (0..3).filter(|&a| dir[a] != 0).collect();
+                assert_eq!(got.len(), want.len(), "{dir:?} at {eps}: contacts {got:?}");
+                // Faces come in Face::ALL order, which is axis order.
+                for (c, &a) in got.iter().zip(&want) {
+                    let mut inward = Vec3::zeros();
+                    inward[a] = -dir[a] as f64;
+                    assert_eq!(c.plane.normal, inward, "{dir:?} at {eps}: axis {a}");
+                    assert!((c.distance + eps).abs() < 1e-12, "{dir:?}: {c:?}");
+                    assert!((c.plane.signed_distance(&p) - c.distance).abs() < 1e-12);
+                    let wall = if dir[a] > 0 { max[a] } else { min[a] };
+                    assert_eq!(c.plane.point[a], wall, "{dir:?}: the plane is the face's");
+                }
+                assert_eq!(s.allows(&p), eps < 0.0, "{dir:?} at {eps}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_closed_box_allows_exactly_its_interior() {
+        let (min, max) = (Vec3::new(-1.0, 0.0, 2.0), Vec3::new(1.0, 0.5, 3.0));
+        let s = Shape::Box {
+            min,
+            max,
+            open: vec![],
+        };
+        // A grid reaching well past every face, edge and corner, with points on the faces.
+        let steps = |lo: f64, hi: f64| {
+            let pad = 0.5 * (hi - lo);
+            (0..=16).map(move |k| lo - pad + k as f64 * (hi - lo + 2.0 * pad) / 16.0)
+        };
+        let mut outside = 0;
+        for x in steps(min.x, max.x) {
+            for y in steps(min.y, max.y) {
+                for z in steps(min.z, max.z) {
+                    let p = Vec3::new(x, y, z);
+                    let inside = (0..3).all(|a| min[a] < p[a] && p[a] < max[a]);
+                    assert_eq!(s.allows(&p), inside, "{p:?}");
+                    outside += usize::from(!inside);
+                }
+            }
+        }
+        assert!(outside > 17 * 17 * 17 / 2);
+    }
+
+    #[test]
+    fn foam_spills_over_every_edge_and_corner_of_an_open_face() {
+        let s = Shape::Box {
+            min: Vec3::zeros(),
+            max: Vec3::new(1.0, 1.0, 1.0),
+            open: vec![Face::PosY],
+        };
+        let eps = 0.05;
+        for dir in face_edge_corner_directions() {
+            let over = beside(Vec3::zeros(), Vec3::new(1.0, 1.0, 1.0), dir, eps);
+            if dir[1] == 1 {
+                // Above the open face, past its edge (or corner) with the walls dir names:
+                // nothing holds the foam.
+                assert!(contacts(&s, over, 0.1).is_empty(), "{dir:?}: {over:?}");
+                assert!(s.allows(&over), "{dir:?}: {over:?}");
+                // Just below the rim, the walls do.
+                let below = over - Vec3::y() * (2.0 * eps);
+                let walls = dir[0].abs() + dir[2].abs();
+                assert_eq!(contacts(&s, below, 0.1).len(), walls as usize, "{dir:?}");
+                assert_eq!(s.allows(&below), walls == 0, "{dir:?}");
+            } else {
+                // Every other face, edge and corner is closed.
+                assert!(!s.allows(&over), "{dir:?}: {over:?}");
+                let got = contacts(&s, over, 0.1);
+                assert_eq!(got.len(), dir.iter().filter(|d| **d != 0).count());
+                assert!(got.iter().all(|c| c.distance < 0.0), "{dir:?}: {got:?}");
+            }
+        }
+        // Two open faces meeting at an edge: past that edge nothing holds the foam, and
+        // the closed faces' planes do not reach around it.
+        let s = Shape::Box {
+            min: Vec3::zeros(),
+            max: Vec3::new(1.0, 1.0, 1.0),
+            open: vec![Face::PosY, Face::PosX],
+        };
+        // Out through the open +x face, foam falls freely, past the floor's level too.
+        for p in [
+            Vec3::new(1.05, 1.05, 0.5),
+            Vec3::new(1.05, 0.5, 0.5),
+            Vec3::new(1.05, 0.05, 0.05),
+            Vec3::new(1.05, -0.05, 0.5),
+        ] {
+            assert!(contacts(&s, p, 0.1).is_empty(), "{p:?}");
+            assert!(s.allows(&p), "{p:?}");
+        }
+        // Under the floor, inside the walls' span: the floor's plane counts.
+        assert!(!s.allows(&Vec3::new(0.95, -0.05, 0.5)));
+        // Past the -x wall, just under the open top: the wall holds the foam in.
+        assert_eq!(contacts(&s, Vec3::new(-0.05, 0.95, 0.5), 0.1).len(), 1);
+    }
+
+    #[test]
+    fn faces_name_their_axis_and_side() {
+        for face in Face::ALL {
+            assert_eq!(Face::of(face.axis(), face.is_max_side()), face);
+            assert_eq!(Face::parse(face.name()), Some(face));
+        }
     }
 
     #[test]
