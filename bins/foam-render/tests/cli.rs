@@ -3,75 +3,11 @@
 //! and messages, and a golden image compared by PSNR.
 
 use exr::prelude::{ReadChannels, ReadLayers};
-use foam_core::{Clip, GeomObject, GeometryFrame, Plane, Shape, Vec3};
-use foam_formats::geometry::{write_geometry, GeometryMeta};
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use foam_testkit::fixture::{heap, RenderInputs};
+use foam_testkit::{Bin, Run};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn foam_render(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_foam-render"))
-        .args(args)
-        .output()
-        .expect("foam-render runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-/// A fixed small foam: `count` bubbles in a loose heap on a visible floor (object 0,
-/// `"floor"`), flattened where they reach below it. Not a simulation; a hash of the index
-/// places each bubble, so the frame never changes (the golden image depends on it).
-fn heap(count: usize) -> GeometryFrame {
-    let floor = Plane {
-        point: Vec3::zeros(),
-        normal: Vec3::y(),
-    };
-    let mut g = GeometryFrame {
-        frame: 3,
-        time_s: 0.125,
-        clip_offsets: vec![0],
-        objects: vec![GeomObject {
-            name: "floor".into(),
-            shape: Shape::Plane(floor),
-            visible: true,
-        }],
-        ..Default::default()
-    };
-    let unit = |i: usize, salt: u64| {
-        let mut x = (i as u64 + 1).wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ salt;
-        x ^= x >> 31;
-        x = x.wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        x ^= x >> 29;
-        (x >> 11) as f64 / (1u64 << 53) as f64
-    };
-    let per_layer = 16;
-    for i in 0..count {
-        let (layer, k) = (i / per_layer, i % per_layer);
-        let (gx, gz) = ((k % 4) as f64, (k / 4) as f64);
-        let shift = 0.06 * (layer % 2) as f64;
-        let c = Vec3::new(
-            -0.18 + gx * 0.12 + shift + (unit(i, 1) - 0.5) * 0.03,
-            0.06 + layer as f64 * 0.1 + (unit(i, 2) - 0.5) * 0.02,
-            -0.18 + gz * 0.12 + shift + (unit(i, 3) - 0.5) * 0.03,
-        );
-        let r = 0.07 + 0.02 * unit(i, 4);
-        g.id.push(10 + 2 * i as u64);
-        g.center.push(c);
-        g.radius.push(r);
-        if c.y - r < 0.0 {
-            g.clip.push(Clip {
-                plane: floor,
-                object: 0,
-            });
-        }
-        g.clip_offsets.push(g.clip.len() as u32);
-    }
-    g
+fn foam_render() -> Bin {
+    Bin::new(env!("CARGO_BIN_EXE_foam-render"))
 }
 
 const VIEW: &str = r#"format = "foam.view/1"
@@ -107,50 +43,30 @@ fn shader(model: &str) -> String {
     )
 }
 
-/// A folder with `geom.parquet`, `view.toml` and `shader.toml`, and `out/` for images.
-struct Inputs {
-    dir: tempfile::TempDir,
-}
+/// The 40-bubble [`heap`] with [`VIEW`] and the shader of `model`; images go to `out/`.
+struct Inputs(RenderInputs);
 
 impl Inputs {
     fn new(model: &str) -> Inputs {
-        let dir = tempfile::tempdir().unwrap();
-        let meta = GeometryMeta {
-            producer: "cli test".into(),
-            input_hash: "sha256:00".into(),
-            sim_schema: "foam.bubbles/1".into(),
-            view_hash: String::new(),
-            stats: Default::default(),
-        };
-        write_geometry(&dir.path().join("geom.parquet"), &heap(40), &meta).unwrap();
-        std::fs::write(dir.path().join("view.toml"), VIEW).unwrap();
-        std::fs::write(dir.path().join("shader.toml"), shader(model)).unwrap();
-        Inputs { dir }
+        Inputs(RenderInputs::new(&heap(40), VIEW, &shader(model)))
     }
     fn path(&self, name: &str) -> String {
-        self.dir.path().join(name).display().to_string()
+        self.0.dir.arg(name)
     }
     /// Runs foam-render on the inputs, with `out/<name>` as the PNG, plus `extra`.
-    fn render(&self, name: &str, extra: &[&str]) -> Output {
-        let (g, v, s, o) = (
-            self.path("geom.parquet"),
-            self.path("view.toml"),
-            self.path("shader.toml"),
-            self.path(&format!("out/{name}")),
+    fn render(&self, name: &str, extra: &[&str]) -> Run {
+        let i = &self.0;
+        let mut args = RenderInputs::args(
+            &i.geom(),
+            &i.view(),
+            &i.shader(),
+            &i.dir.join(&format!("out/{name}")),
         );
-        let mut args = vec!["--geom", &g, "--view", &v, "--shader", &s, "--out", &o];
-        args.extend_from_slice(extra);
-        foam_render(&args)
+        args.extend(extra.iter().map(|e| e.to_string()));
+        foam_render().run(args)
     }
     fn out_names(&self) -> Vec<String> {
-        let Ok(rd) = std::fs::read_dir(self.dir.path().join("out")) else {
-            return vec![];
-        };
-        let mut names: Vec<String> = rd
-            .map(|e| e.unwrap().file_name().into_string().unwrap())
-            .collect();
-        names.sort();
-        names
+        foam_testkit::names(&self.0.dir.join("out"))
     }
 }
 
@@ -201,9 +117,8 @@ fn text<'a>(p: &'a Png, key: &str) -> &'a str {
 fn png_and_exr_carry_the_image_its_aovs_and_provenance() {
     let inp = Inputs::new("kueck2002");
     let o = inp.render("0003.png", &["--exr", &inp.path("out/0003.exr")]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let err = stderr(&o);
-    let last = err.lines().last().unwrap_or("");
+    o.assert_ok();
+    let (err, last) = (&o.stderr, o.last_line());
     assert!(
         last.starts_with("foam-render: 160x126, 4 samples/px, 40 bubbles,")
             && last.contains("M camera rays/s")
@@ -322,17 +237,13 @@ fn bytes_do_not_depend_on_the_thread_count() {
                 &inp.path(&format!("out/t{threads}.exr")),
             ],
         );
-        assert!(o.status.success(), "{}", stderr(&o));
-        assert!(
-            o.stderr.is_empty(),
-            "--quiet prints nothing: {}",
-            stderr(&o)
-        );
+        o.assert_ok();
+        assert!(o.stderr.is_empty(), "--quiet prints nothing: {}", o.stderr);
         let o = inp.render(
             &format!("t{threads}-16.png"),
             &["--threads", threads, "--quiet", "--png-depth", "16"],
         );
-        assert!(o.status.success(), "{}", stderr(&o));
+        o.assert_ok();
     }
     for (a, b) in [
         ("t1.png", "t2.png"),
@@ -367,7 +278,7 @@ fn bytes_do_not_depend_on_the_thread_count() {
 fn classify_gives_only_full_on_and_off_values() {
     let inp = Inputs::new("classify");
     let o = inp.render("c.png", &["--quiet"]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    o.assert_ok();
     let p = read_png(&inp.path("out/c.png"));
     assert!(p.data.iter().all(|&v| v == 0 || v == 255));
     assert!(p.data.contains(&255) && p.data.contains(&0));
@@ -376,13 +287,9 @@ fn classify_gives_only_full_on_and_off_values() {
 }
 
 /// The run failed with `code`, said `needles` on stderr, did not panic, wrote nothing.
-fn refused(inp: &Inputs, o: &Output, code: i32, needles: &[&str]) {
-    let err = stderr(o);
-    assert_eq!(o.status.code(), Some(code), "{err}");
-    for n in needles {
-        assert!(err.contains(n), "{n:?} not in: {err}");
-    }
-    assert!(!err.contains("panicked"), "{err}");
+#[track_caller]
+fn refused(inp: &Inputs, o: &Run, code: i32, needles: &[&str]) {
+    o.assert_refused(code, needles);
     assert!(inp.out_names().is_empty(), "{:?}", inp.out_names());
 }
 
@@ -391,15 +298,13 @@ fn an_unknown_geometry_version_exits_3_naming_both_versions() {
     let inp = Inputs::new("kueck2002");
     let p = inp.path("geom.parquet");
     let mut bytes = std::fs::read(&p).unwrap();
-    let (from, to) = (
-        b"\"schema\":\"foam.geometry/1\"",
-        b"\"schema\":\"foam.geometry/2\"",
-    );
+    // The major version digit of the schema entry (any minor version after it stays).
+    let from = b"\"schema\":\"foam.geometry/1";
     let at = bytes
         .windows(from.len())
         .position(|w| w == from)
         .expect("the schema entry is in the footer");
-    bytes[at..at + to.len()].copy_from_slice(to);
+    bytes[at + from.len() - 1] = b'2';
     std::fs::write(&p, bytes).unwrap();
     let o = inp.render("x.png", &[]);
     refused(
@@ -462,7 +367,7 @@ fn bad_inputs_exit_1_naming_file_line_and_key() {
         inp.path("out/x.png"),
     );
     let missing = inp.path("nope.parquet");
-    let o = foam_render(&[
+    let o = foam_render().run([
         "--geom", &missing, "--view", &v, "--shader", &s, "--out", &out,
     ]);
     refused(&inp, &o, 1, &["nope.parquet"]);
@@ -473,31 +378,30 @@ fn bad_inputs_exit_1_naming_file_line_and_key() {
 
 #[test]
 fn usage_errors_exit_2() {
-    let o = foam_render(&["--geom", "g.parquet"]);
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("--view"));
+    let o = foam_render().run(["--geom", "g.parquet"]);
+    o.assert_exit(2);
+    assert!(o.stderr.contains("--view"), "{}", o.stderr);
     let inp = Inputs::new("kueck2002");
-    let o = inp.render("x.png", &["--png-depth", "12"]);
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    inp.render("x.png", &["--png-depth", "12"]).assert_exit(2);
     let o = inp.render("x.png", &["--threads", "0"]);
     refused(&inp, &o, 1, &["--threads"]);
     let same = inp.path("out/x.png");
     let o = inp.render("x.png", &["--exr", &same]);
     refused(&inp, &o, 1, &["same file"]);
-    let o = inp.render("x.png", &["--exr", &inp.dir.path().display().to_string()]);
+    let o = inp.render("x.png", &["--exr", &inp.0.dir.path().display().to_string()]);
     refused(&inp, &o, 1, &["is a directory"]);
     assert!(
-        stderr(&o).lines().count() == 1,
+        o.stderr.lines().count() == 1,
         "refused before rendering: {}",
-        stderr(&o)
+        o.stderr
     );
 }
 
 #[test]
 fn help_explains_flags_outputs_and_exit_codes() {
-    let o = foam_render(&["--help"]);
-    assert!(o.status.success());
-    let help = String::from_utf8_lossy(&o.stdout);
+    let o = foam_render().run(["--help"]);
+    o.assert_ok();
+    let help = &o.stdout;
     for needle in [
         "--geom",
         "--view",
@@ -540,8 +444,8 @@ fn psnr(a: &[u8], b: &[u8]) -> f64 {
 fn golden_image_matches_by_psnr() {
     let inp = Inputs::new("kueck2002");
     let o = inp.render("golden.png", &["--quiet"]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let golden = root().join("tests/golden/foam-render-heap.png");
+    o.assert_ok();
+    let golden = foam_testkit::root().join("tests/golden/foam-render-heap.png");
     if std::env::var_os("FOAM_REGENERATE_GOLDEN").is_some() {
         std::fs::copy(inp.path("out/golden.png"), &golden).unwrap();
         eprintln!("regenerated {}", golden.display());
