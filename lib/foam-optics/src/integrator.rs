@@ -22,17 +22,22 @@ pub const WEIGHT_CUTOFF: f64 = 1e-3;
 /// direction and `ω` the direction to the light. A film is a perfect mirror, so a point or
 /// directional light would be a single point in it; the lobe gives that point a small
 /// size (half the peak at about 3°) and a peak of `R_film * I`, like a light source of
-/// small angular size. A power of two, computed by squaring.
+/// small angular size. A power of two, so that [`highlight_lobe`] computes it by squaring.
 pub const HIGHLIGHT_EXPONENT: u32 = 512;
 
-/// The lobe `max(0, x)^512`.
+const _: () = assert!(
+    HIGHLIGHT_EXPONENT.is_power_of_two(),
+    "highlight_lobe squares: the exponent must be a power of two"
+);
+
+/// The lobe `max(0, x)^HIGHLIGHT_EXPONENT`, by squaring `log2(HIGHLIGHT_EXPONENT)` times.
 #[inline]
 pub fn highlight_lobe(x: f64) -> f64 {
     if x <= 0.0 {
         return 0.0;
     }
     let mut y = x.min(1.0);
-    for _ in 0..9 {
+    for _ in 0..HIGHLIGHT_EXPONENT.trailing_zeros() {
         y *= y;
     }
     y
@@ -485,13 +490,17 @@ mod tests {
     use super::*;
 
     #[test]
-    fn highlight_lobe_is_x_to_the_512() {
+    fn highlight_lobe_is_x_to_the_highlight_exponent() {
         for x in [0.0, 0.5, 0.99, 0.999, 1.0] {
-            assert!((highlight_lobe(x) - f64::powi(x, 512)).abs() < 1e-12);
+            let want = f64::powi(x, HIGHLIGHT_EXPONENT as i32);
+            assert!((highlight_lobe(x) - want).abs() < 1e-12);
         }
         assert_eq!(highlight_lobe(-0.3), 0.0);
-        // Half the peak near 3 degrees.
-        let half = (0.5f64.ln() / 512.0).exp().acos().to_degrees();
+        // Half the peak near 3 degrees, as the constant's doc says.
+        let half = (0.5f64.ln() / HIGHLIGHT_EXPONENT as f64)
+            .exp()
+            .acos()
+            .to_degrees();
         assert!((2.5..4.0).contains(&half), "{half}");
     }
 }
