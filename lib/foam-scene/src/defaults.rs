@@ -85,6 +85,8 @@ mod tests {
             ("foam.plateau_opacity", PLATEAU_OPACITY.to_string()),
             ("foam.plateau_color", fmt3(PLATEAU_COLOR)),
             ("foam.film_tint", fmt3(FILM_TINT)),
+            ("foam.interference", INTERFERENCE.to_string()),
+            ("foam.film_thickness_nm", FILM_THICKNESS_NM.to_string()),
             ("material.NAME.color", fmt3(MATERIAL_COLOR)),
         ];
         for (key, want) in rows {

@@ -3,10 +3,15 @@
 //! Every value is read through a [`Table`] that knows the file, the key path and the line,
 //! so each error names all three and what was expected. Keys a table does not ask for are
 //! reported as unknown when the table is [`Table::finish`]ed.
+//!
+//! So the keys a reader accepts are exactly the keys it asks for: there is no list of
+//! them besides the reading code itself. A [`Doc::with_key_log`] records what was asked
+//! ([`KeyLog`]), which is how the tests keep `docs/inputs.md` equal to the readers.
 
 use crate::{InputError, InputErrorKind};
 use foam_core::Vec3;
 use std::cell::RefCell;
+use std::collections::{BTreeMap, BTreeSet};
 use std::ops::Range;
 use toml::de::{DeTable, DeValue};
 use toml::Spanned;
@@ -15,6 +20,45 @@ use toml::Spanned;
 pub struct Doc<'s> {
     pub file: String,
     pub src: &'s str,
+    /// What the reader asked of this document, when recording ([`Doc::with_key_log`]).
+    log: Option<RefCell<KeyLog>>,
+}
+
+/// The keys a reader asked of a document, as key patterns: the key path with every array
+/// index written `[i]` and every free table name (`[material.NAME]`) written `NAME`, e.g.
+/// `source[i].radius.value`, `material.NAME.color`.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct KeyLog {
+    /// Every key the reader looked up (tables and arrays of tables included), present in
+    /// the document or not: the keys it accepts where it looked.
+    pub asked: BTreeSet<String>,
+    /// The asked keys that the document held.
+    pub present: BTreeSet<String>,
+    /// For each key read as one of a fixed set of strings (`kind`, `model`, ...): the
+    /// options, and those the document chose.
+    pub choices: BTreeMap<String, ChoiceLog>,
+}
+
+/// The options of one choice key and those met.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct ChoiceLog {
+    pub options: Vec<String>,
+    pub chosen: BTreeSet<String>,
+}
+
+impl KeyLog {
+    /// Adds what `other` recorded.
+    pub fn merge(&mut self, other: KeyLog) {
+        self.asked.extend(other.asked);
+        self.present.extend(other.present);
+        for (key, c) in other.choices {
+            let mine = self.choices.entry(key).or_default();
+            if mine.options.is_empty() {
+                mine.options = c.options;
+            }
+            mine.chosen.extend(c.chosen);
+        }
+    }
 }
 
 impl<'s> Doc<'s> {
@@ -22,6 +66,26 @@ impl<'s> Doc<'s> {
         Doc {
             file: file.into(),
             src,
+            log: None,
+        }
+    }
+
+    /// A document that records every key a reader asks of it (see [`Doc::key_log`]).
+    pub fn with_key_log(file: impl Into<String>, src: &'s str) -> Self {
+        Doc {
+            log: Some(RefCell::new(KeyLog::default())),
+            ..Doc::new(file, src)
+        }
+    }
+
+    /// What was asked so far; `None` unless made by [`Doc::with_key_log`].
+    pub fn key_log(&self) -> Option<KeyLog> {
+        self.log.as_ref().map(|l| l.borrow().clone())
+    }
+
+    fn record(&self, f: impl FnOnce(&mut KeyLog)) {
+        if let Some(l) = &self.log {
+            f(&mut l.borrow_mut());
         }
     }
 
@@ -77,6 +141,8 @@ impl<'s> Doc<'s> {
 pub struct Table<'d, 's> {
     doc: &'d Doc<'s>,
     path: String,
+    /// `path` as a [`KeyLog`] pattern.
+    pattern: String,
     table: &'d DeTable<'s>,
     span: Range<usize>,
     used: RefCell<Vec<String>>,
@@ -87,6 +153,8 @@ pub struct Table<'d, 's> {
 pub struct Value<'d, 's> {
     pub doc: &'d Doc<'s>,
     pub path: String,
+    /// `path` as a [`KeyLog`] pattern.
+    pattern: String,
     pub value: &'d DeValue<'s>,
     pub span: Range<usize>,
 }
@@ -116,6 +184,7 @@ impl<'d, 's> Table<'d, 's> {
         Table {
             doc,
             path: String::new(),
+            pattern: String::new(),
             table: root.get_ref(),
             span: root.span(),
             used: RefCell::new(vec![]),
@@ -144,14 +213,23 @@ impl<'d, 's> Table<'d, 's> {
         )
     }
 
-    /// The raw value at `key`, if present (marks it used).
+    /// The raw value at `key`, if present (marks it used). Asking is what makes a key
+    /// known: [`Table::finish`] refuses the keys never asked for.
     pub fn get(&self, key: &str) -> Option<Value<'d, 's>> {
-        let (k, v) = self.table.iter().find(|(k, _)| k.get_ref() == key)?;
+        let pattern = join(&self.pattern, key);
+        let found = self.table.iter().find(|(k, _)| k.get_ref() == key);
+        self.doc.record(|log| {
+            if found.is_some() {
+                log.present.insert(pattern.clone());
+            }
+            log.asked.insert(pattern.clone());
+        });
+        let (_, v) = found?;
         self.used.borrow_mut().push(key.to_string());
-        let _ = k;
         Some(Value {
             doc: self.doc,
             path: join(&self.path, key),
+            pattern,
             value: v.get_ref(),
             span: v.span(),
         })
@@ -210,8 +288,16 @@ impl<'d, 's> Table<'d, 's> {
         }
     }
 
-    /// Every key of this table that is also a table (for `[material.NAME]`).
+    /// Every key of this table, each a free name (for `[material.NAME]`): all are
+    /// accepted, and their pattern is `NAME`.
     pub fn entries(&self) -> Vec<(String, Value<'d, 's>)> {
+        let pattern = join(&self.pattern, "NAME");
+        self.doc.record(|log| {
+            if !self.table.is_empty() {
+                log.present.insert(pattern.clone());
+            }
+            log.asked.insert(pattern.clone());
+        });
         let mut out: Vec<_> = self
             .table
             .iter()
@@ -221,6 +307,7 @@ impl<'d, 's> Table<'d, 's> {
                     Value {
                         doc: self.doc,
                         path: join(&self.path, k.get_ref()),
+                        pattern: pattern.clone(),
                         value: v.get_ref(),
                         span: v.span(),
                     },
@@ -276,6 +363,7 @@ impl<'d, 's> Value<'d, 's> {
             DeValue::Table(t) => Ok(Table {
                 doc: self.doc,
                 path: self.path.clone(),
+                pattern: self.pattern.clone(),
                 table: t,
                 span: self.span.clone(),
                 used: RefCell::new(vec![]),
@@ -292,6 +380,7 @@ impl<'d, 's> Value<'d, 's> {
                 .map(|(i, e)| Value {
                     doc: self.doc,
                     path: format!("{}[{i}]", self.path),
+                    pattern: format!("{}[i]", self.pattern),
                     value: e.get_ref(),
                     span: e.span(),
                 })
@@ -416,16 +505,20 @@ impl<'d, 's> Value<'d, 's> {
         let s = self
             .str()
             .map_err(|_| self.expected(&format!("one of {}", names.join(", "))))?;
-        options
-            .iter()
-            .find(|(n, _)| *n == s)
-            .map(|(_, t)| *t)
-            .ok_or_else(|| {
-                self.error(format!(
-                    "expected one of {}, found \"{s}\"",
-                    names.join(", ")
-                ))
-            })
+        let found = options.iter().find(|(n, _)| *n == s);
+        self.doc.record(|log| {
+            let c = log.choices.entry(self.pattern.clone()).or_default();
+            c.options = options.iter().map(|(n, _)| n.to_string()).collect();
+            if found.is_some() {
+                c.chosen.insert(s.to_string());
+            }
+        });
+        found.map(|(_, t)| *t).ok_or_else(|| {
+            self.error(format!(
+                "expected one of {}, found \"{s}\"",
+                names.join(", ")
+            ))
+        })
     }
 }
 

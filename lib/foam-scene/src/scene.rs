@@ -156,9 +156,14 @@ impl Scene {
     /// Parses scene text. `file` names it in errors; `base_dir` resolves relative source
     /// files (`None` keeps them as written).
     pub fn parse(text: &str, file: &str, base_dir: Option<&Path>) -> Result<Scene, InputError> {
-        let doc = Doc::new(file, text);
+        Scene::read(&Doc::new(file, text), base_dir)
+    }
+
+    /// Reads a scene from `doc` (see [`Scene::parse`]); a [`Doc::with_key_log`] records
+    /// the keys asked.
+    pub fn read(doc: &Doc<'_>, base_dir: Option<&Path>) -> Result<Scene, InputError> {
         let root_span = doc.parse()?;
-        let root = Table::root(&doc, &root_span);
+        let root = Table::root(doc, &root_span);
         check_format(&root, FORMAT)?;
         let seed = root.opt("seed", |v| v.u64())?.unwrap_or(d::SEED);
         let time = read_time(&root)?;

@@ -57,9 +57,13 @@ impl Shader {
     }
 
     pub fn parse(text: &str, file: &str) -> Result<Shader, InputError> {
-        let doc = Doc::new(file, text);
+        Shader::read(&Doc::new(file, text))
+    }
+
+    /// Reads a shader from `doc`; a [`Doc::with_key_log`] records the keys asked.
+    pub fn read(doc: &Doc<'_>) -> Result<Shader, InputError> {
         let root_span = doc.parse()?;
-        let root = Table::root(&doc, &root_span);
+        let root = Table::root(doc, &root_span);
         check_format(&root, FORMAT)?;
         let model = root
             .opt("model", |v| {
@@ -134,7 +138,7 @@ impl Shader {
             model,
             foam,
             materials,
-            file: file.to_string(),
+            file: doc.file.clone(),
             material_lines,
         })
     }

@@ -94,9 +94,13 @@ impl View {
     }
 
     pub fn parse(text: &str, file: &str) -> Result<View, InputError> {
-        let doc = Doc::new(file, text);
+        View::read(&Doc::new(file, text))
+    }
+
+    /// Reads a view from `doc`; a [`Doc::with_key_log`] records the keys asked.
+    pub fn read(doc: &Doc<'_>) -> Result<View, InputError> {
         let root_span = doc.parse()?;
-        let root = Table::root(&doc, &root_span);
+        let root = Table::root(doc, &root_span);
         check_format(&root, FORMAT)?;
         let cam = root
             .table("camera")?
