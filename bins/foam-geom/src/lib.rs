@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 /// write; with --frames, OUT is a folder that receives NNNN.parquet per frame
 /// (foam.geometry/1, see schemas/foam.geometry.md).
 ///
-/// Exit codes: 0 ok, 1 failure, 2 usage, 3 unsupported file version.
+/// Exit codes: 0 ok, 1 failure, 2 usage, 3 unsupported file version, 130 interrupted.
 #[derive(Debug, Parser)]
 #[command(name = "foam-geom", version)]
 pub struct Args {

@@ -46,7 +46,8 @@ const TOOL: &str = "foam-render";
 ///
 /// Exit codes: 0 ok; 1 failure (an input that cannot be read or is invalid, named as
 /// file:line: `key`; an output that cannot be written); 2 usage; 3 unsupported file
-/// version (a geometry file or a TOML `format` of another major version).
+/// version (a geometry file or a TOML `format` of another major version); 130
+/// interrupted (SIGINT or SIGTERM; temporary files removed).
 #[derive(Debug, Parser)]
 #[command(name = "foam-render", version)]
 pub struct Args {

@@ -5,13 +5,27 @@ use std::io::IsTerminal;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-/// Exit codes of every stage (PIPELINE.md).
+/// The exit codes of every program (`foam-sim`, `foam-geom`, `foam-render`,
+/// `foam-sheet`, `foam-export`): each exits with one of these and no other. The README
+/// and each program's `--help` list the same codes.
 pub mod exit {
+    /// Done (also `--help` and `--version`).
     pub const OK: i32 = 0;
+    /// Any other failure: an input that cannot be read or is invalid (a TOML error names
+    /// `file:line: `key``), a damaged stage file, an output that cannot be written, a
+    /// simulation that went numerically wrong, an option value refused after parsing
+    /// (`--threads 0`).
     pub const FAILURE: i32 = 1;
+    /// A command line that does not parse: an unknown or missing option, a value of the
+    /// wrong type. clap prints the usage and exits with this code itself (its usage errors
+    /// exit 2); the constant names it for tests and scripts.
     pub const USAGE: i32 = 2;
+    /// A stage file (`foam.bubbles`, `foam.geometry`) or an input's `format` of a major
+    /// version this build does not read. `foam-sheet` reads only PNGs and never returns it.
     pub const UNSUPPORTED_VERSION: i32 = 3;
-    /// Stopped by SIGINT or SIGTERM (128 + SIGINT, as shells report it).
+    /// Stopped by SIGINT or SIGTERM (128 + SIGINT, as shells report it), temporary files
+    /// removed. `foam-sim` first finishes the frame it is on, saves a checkpoint and keeps
+    /// the frames done (`--resume` goes on from there); a second signal stops it at once.
     pub const INTERRUPTED: i32 = 130;
 }
 
@@ -58,7 +72,10 @@ impl std::fmt::Display for Interrupted {
 
 impl std::error::Error for Interrupted {}
 
-/// The exit code for an error: 3 when any cause is an unsupported file version, else 1.
+/// The exit code for an error, from the first of its causes (outermost first) that is an
+/// [`Interrupted`] (130), a `foam_formats::FormatError` (3 for an unsupported version,
+/// else 1) or a `foam_scene::InputError` (3 for an unsupported `format` version, else 1);
+/// 1 when none is.
 pub fn exit_code(e: &anyhow::Error) -> i32 {
     for cause in e.chain() {
         if cause.downcast_ref::<Interrupted>().is_some() {
