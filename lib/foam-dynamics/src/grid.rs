@@ -13,7 +13,8 @@ use foam_core::Vec3;
 use rayon::prelude::*;
 
 /// Cells are `1/SPAN` of the largest reach wide and the search scans `SPAN` cells each
-/// way: two (a 5×5×5 block) tests 42 % fewer bubbles than one (3×3×3 of wider cells).
+/// way: two (a 5×5×5 block) tests fewer bubbles than one (3×3×3 of wider cells), whose
+/// corners lie farther out of reach.
 const SPAN: usize = 2;
 
 #[derive(Default)]
@@ -163,14 +164,8 @@ impl CandidateList {
             radius.len() == pos.len() && g.members.iter().all(|&j| (j as usize) < pos.len()),
             "binned another foam"
         );
-        self.pairs.build_with(
-            pos.len(),
-            &mut Vec::<()>::new(),
-            #[inline(always)]
-            |i, out| {
-                // Slices copied into the row's frame, so that the compiler keeps them in
-                // registers across the stores below.
-                let (pos, radius, members): (&[Vec3], &[f64], &[u32]) = (pos, radius, &g.members);
+        self.pairs
+            .build_with(pos.len(), &mut Vec::<()>::new(), |i, out| {
                 let p = pos[i];
                 let reach_i = radius[i] + skin;
                 let c = g.cell_of(&p);
@@ -201,7 +196,7 @@ impl CandidateList {
                     // Branch-free, as in the contact pass: most bubbles scanned are out
                     // of reach. The bubble itself is among them, and kept: it is
                     // dropped below, out of this loop.
-                    for &j in &members[a..b] {
+                    for &j in &g.members[a..b] {
                         // SAFETY: every member is below `pos.len() == radius.len()`
                         // (asserted above), and `end` counts at most the members seen,
                         // fewer than the `total` slots. This is the search's inner loop.
@@ -225,8 +220,7 @@ impl CandidateList {
                 if !out[first..].is_sorted() {
                     out[first..].sort_unstable();
                 }
-            },
-        );
+            });
     }
 
     /// The bubble just appended at the end of `pos` joins the lists without a rebuild.
@@ -346,7 +340,7 @@ impl Displacement {
     /// Adds one bubble's displacement (a bubble just placed at its reference adds zero).
     #[inline(always)]
     pub fn add(&mut self, d: Vec3) {
-        // Plain comparisons (a few instructions a bubble, in the integration pass): a NaN
+        // Plain comparisons, cheaper than NaN-aware ones in the integration pass: a NaN
         // in `d` leaves the box alone but makes `max2` NaN, and a NaN `max2` stays.
         let d2 = d.norm_squared();
         if d2 > self.max2 || d2.is_nan() {

@@ -54,9 +54,7 @@ impl Csr {
     /// Builds rows `0..n` in parallel blocks: `fill(i, out)` pushes row `i`'s entries and
     /// returns one value for the row, stored in `extra[i]`. `out` holds the earlier rows
     /// of the block; `fill` may rewrite its own row's entries but not shorten `out` below
-    /// the length it was given (checked: it panics). Blocks run through
-    /// [`isa_run`](crate::isa_run): mark a hot `fill` `#[inline(always)]`, so that it is
-    /// compiled into both versions.
+    /// the length it was given (checked: it panics).
     pub fn build_with<T, F>(&mut self, n: usize, extra: &mut Vec<T>, fill: F)
     where
         T: Send + Default + Clone,
@@ -78,18 +76,16 @@ impl Csr {
             .zip(extra.par_chunks_mut(BLOCK))
             .enumerate()
             .for_each(|(b, ((buf, ends), ex))| {
-                crate::isa_run!({
-                    buf.clear();
-                    let mut last = 0;
-                    for (k, (end, e)) in ends.iter_mut().zip(ex.iter_mut()).enumerate() {
-                        *e = fill(b * BLOCK + k, buf);
-                        // `row` trusts the offsets to ascend: a `fill` that took back
-                        // entries of earlier rows would break that.
-                        assert!(buf.len() >= last, "a row removed entries of earlier rows");
-                        last = buf.len();
-                        *end = buf.len() as u32;
-                    }
-                })
+                buf.clear();
+                let mut last = 0;
+                for (k, (end, e)) in ends.iter_mut().zip(ex.iter_mut()).enumerate() {
+                    *e = fill(b * BLOCK + k, buf);
+                    // `row` trusts the offsets to ascend: a `fill` that took back entries
+                    // of earlier rows would break that.
+                    assert!(buf.len() >= last, "a row removed entries of earlier rows");
+                    last = buf.len();
+                    *end = buf.len() as u32;
+                }
             });
         let total: usize = self.blocks.iter().map(Vec::len).sum();
         assert!(
@@ -116,8 +112,7 @@ impl Csr {
             .map(|(((dst, base), buf), ends)| {
                 dst.copy_from_slice(buf);
                 ends.iter_mut().for_each(|e| *e += base);
-                // The largest u32 first: a 64-bit maximum has no SSE2 instruction and
-                // costs about ten a entry.
+                // The largest u32, widened after: SSE2 has no 64-bit maximum.
                 buf.iter().max().map_or(0, |&j| j as usize + 1)
             })
             .max()
