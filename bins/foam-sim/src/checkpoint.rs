@@ -1,38 +1,63 @@
 //! Checkpoints for `--resume`: at frame boundaries, the frames done since the last
-//! checkpoint go into a segment file (a complete foam.bubbles/1 Parquet) and the whole
-//! simulation state into `state.json`, both written atomically under `DIR/.resume/`. A
-//! resumed run re-encodes the segments' frames and continues from the state, so its
+//! checkpoint go into a segment file (a complete foam.bubbles/1 Parquet) and the
+//! simulation's [`State`] into `state.json`, both written atomically under `DIR/.resume/`.
+//! A resumed run re-encodes the segments' frames and continues from the state, so its
 //! output is byte-identical to an uninterrupted run's.
+//!
+//! A checkpoint belongs to one run of one build: its format changes with the state's
+//! fields (version 1 held the state's fields under other names, before the state was one
+//! type). A checkpoint of these inputs in another format is an error that says so, not a
+//! reason to throw the work away; one of other inputs is of no use to this run.
 
 use anyhow::{bail, Context, Result};
 use foam_core::BubbleFrame;
-use foam_dynamics::Snapshot;
+use foam_dynamics::State;
 use foam_formats::atomic::write_atomic;
 use foam_formats::bubbles::{BubblesMeta, BubblesReader, FrameInfo, ParquetFrameWriter, SCHEMA};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// What `state.json` holds.
+/// What `state.json` holds: `S` is the simulation state (borrowed to save, owned once
+/// loaded).
 #[derive(Serialize, Deserialize)]
-pub struct State {
-    /// `foam-sim-checkpoint/1`.
+pub struct Checkpoint<S> {
+    /// [`FORMAT`].
     pub format: String,
-    /// The run's input hash: a resume with another scene is refused.
+    /// The run's input hash: a checkpoint of other inputs is never continued.
     pub input_hash: String,
-    /// Segment files in frame order, relative to the checkpoint folder.
+    /// Segment files in frame order, relative to the checkpoint folder: together they
+    /// hold frames `0..state.next_frame`.
     pub segments: Vec<String>,
-    pub frames_done: u32,
-    pub snapshot: Snapshot,
+    pub state: S,
 }
 
-const FORMAT: &str = "foam-sim-checkpoint/1";
+/// The two fields every checkpoint format has, read before the rest.
+#[derive(Deserialize)]
+struct Header {
+    format: String,
+    input_hash: String,
+}
+
+pub const FORMAT: &str = "foam-sim-checkpoint/2";
 
 pub fn dir(out: &Path) -> PathBuf {
     out.join(".resume")
 }
 
-/// Saves `pending` frames as a new segment, then the state that follows them.
-pub fn save(out: &Path, state: &mut State, pending: &[BubbleFrame]) -> Result<()> {
+/// Where the checkpoint's state is.
+pub fn state_path(out: &Path) -> PathBuf {
+    dir(out).join("state.json")
+}
+
+/// Saves `pending` frames as a new segment, then `state`, the state that follows them;
+/// `segments` grows by the new segment.
+pub fn save(
+    out: &Path,
+    input_hash: &str,
+    segments: &mut Vec<String>,
+    state: &State,
+    pending: &[BubbleFrame],
+) -> Result<()> {
     let d = dir(out);
     std::fs::create_dir_all(&d)
         .with_context(|| format!("cannot create the checkpoint folder {}", d.display()))?;
@@ -46,7 +71,7 @@ pub fn save(out: &Path, state: &mut State, pending: &[BubbleFrame]) -> Result<()
         let meta = BubblesMeta {
             schema: SCHEMA.into(),
             producer: foam_formats::meta::producer("foam-sim"),
-            input_hash: state.input_hash.clone(),
+            input_hash: input_hash.into(),
             substeps: 0,
             complete: false,
             error: Some("a checkpoint segment, not a whole run".into()),
@@ -56,76 +81,83 @@ pub fn save(out: &Path, state: &mut State, pending: &[BubbleFrame]) -> Result<()
             stats: serde_json::Value::Null,
         };
         w.finish(&meta, &path)?;
-        state.segments.push(name);
+        segments.push(name);
     }
-    let json = serde_json::to_vec(state).context("cannot encode the checkpoint")?;
-    write_atomic(&d.join("state.json"), &json)?;
+    let checkpoint = Checkpoint {
+        format: FORMAT.into(),
+        input_hash: input_hash.into(),
+        segments: segments.clone(),
+        state,
+    };
+    let json = serde_json::to_vec(&checkpoint).context("cannot encode the checkpoint")?;
+    write_atomic(&state_path(out), &json)?;
     Ok(())
 }
 
-/// Loads the checkpoint of `out` and every frame it holds, in order.
-pub fn load(out: &Path, input_hash: &str) -> Result<(State, Vec<BubbleFrame>)> {
+/// What `DIR/.resume` holds for a run of the inputs hashed `input_hash`.
+pub enum Found {
+    /// No checkpoint.
+    Nothing,
+    /// A checkpoint of other inputs (another scene, other source files).
+    OtherInputs,
+    /// A checkpoint of this run, with every frame it holds, in order.
+    Resumable(Box<Checkpoint<State>>, Vec<BubbleFrame>),
+}
+
+/// Reads the checkpoint of `out`. A checkpoint of these inputs that cannot be continued
+/// (damaged, or of another format) is an error naming the file.
+pub fn load(out: &Path, input_hash: &str) -> Result<Found> {
     let d = dir(out);
-    let path = d.join("state.json");
+    let path = state_path(out);
     let bytes = match std::fs::read(&path) {
         Ok(b) => b,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            bail!(
-                "nothing to resume in {}: no checkpoint ({} is missing); run without --resume",
-                out.display(),
-                path.display()
-            )
-        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Found::Nothing),
         Err(e) => return Err(e).with_context(|| format!("cannot read {}", path.display())),
     };
-    let state: State = serde_json::from_slice(&bytes)
-        .with_context(|| format!("{} is not a foam-sim checkpoint", path.display()))?;
-    if state.format != FORMAT {
-        bail!(
-            "{}: checkpoint format \"{}\", this build reads \"{FORMAT}\"",
+    let damaged = || {
+        format!(
+            "{} is not a readable foam-sim checkpoint (damaged?): remove {} to start over",
             path.display(),
-            state.format
+            d.display()
+        )
+    };
+    let header: Header = serde_json::from_slice(&bytes).with_context(damaged)?;
+    if header.input_hash != input_hash {
+        return Ok(Found::OtherInputs);
+    }
+    if header.format != FORMAT {
+        bail!(
+            "{}: a checkpoint of this run in format \"{}\", but this foam-sim reads \"{FORMAT}\": \
+             finish the run with the foam-sim that started it, or remove {} to start over",
+            path.display(),
+            header.format,
+            d.display()
         );
     }
-    if state.input_hash != input_hash {
-        bail!("{}: the checkpoint is of another scene (or other source files): resume needs the same inputs; run without --resume to start over", path.display());
-    }
-    // `frames_done` is read from a file: reserve only a little up front.
-    let mut frames = Vec::with_capacity((state.frames_done as usize).min(1 << 12));
-    for seg in &state.segments {
+    let checkpoint: Checkpoint<State> = serde_json::from_slice(&bytes).with_context(damaged)?;
+    let done = checkpoint.state.next_frame;
+    // `done` is read from a file: reserve only a little up front.
+    let mut frames = Vec::with_capacity((done as usize).min(1 << 12));
+    for seg in &checkpoint.segments {
         let r = BubblesReader::open(&d.join(seg))?;
         for info in &r.meta().frames {
             frames.push(r.read_frame(info.frame)?);
         }
     }
-    if frames.len() != state.frames_done as usize
+    if frames.len() != done as usize
         || frames
             .iter()
             .enumerate()
             .any(|(k, f)| f.frame as usize != k)
     {
         bail!(
-            "{}: the checkpoint's segments do not hold frames 0..{}",
+            "{}: the checkpoint's segments do not hold frames 0..{} before its state (damaged?): remove {} to start over",
             path.display(),
-            state.frames_done
+            done,
+            d.display()
         );
     }
-    Ok((state, frames))
-}
-
-pub fn state(
-    input_hash: &str,
-    frames_done: u32,
-    snapshot: Snapshot,
-    segments: Vec<String>,
-) -> State {
-    State {
-        format: FORMAT.into(),
-        input_hash: input_hash.into(),
-        segments,
-        frames_done,
-        snapshot,
-    }
+    Ok(Found::Resumable(Box::new(checkpoint), frames))
 }
 
 /// Removes the checkpoint folder (after a complete run, or before a fresh one).

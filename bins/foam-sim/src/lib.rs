@@ -5,7 +5,8 @@ use clap::{Parser, ValueEnum};
 use foam_core::{BubbleFrame, GeomObject};
 use foam_dynamics::{Seeded, SimError, Simulation};
 use foam_formats::bubbles::{
-    read_seed_table, BubblesMeta, FrameInfo, McapFrameWriter, ParquetFrameWriter, SCHEMA,
+    read_seed_table, BubblesMeta, BubblesReader, FrameInfo, McapFrameWriter, ParquetFrameWriter,
+    SCHEMA,
 };
 use foam_formats::meta::{content_hash, producer};
 use foam_scene::{Scene, SourceKind};
@@ -45,12 +46,19 @@ pub struct Args {
     /// depend on it.
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
-    /// No progress and no summary line.
+    /// No progress and no summary line (a --resume that starts from frame 0 still says
+    /// why, in one line).
     #[arg(long)]
     pub quiet: bool,
-    /// Continue a run that was stopped (killed, interrupted, out of power) from its last
-    /// checkpoint in DIR/.resume; the result is byte-identical to an uninterrupted run.
-    /// Needs the same scene and source files.
+    /// Make the outputs reusing what DIR holds, as a make recipe wants: if DIR already
+    /// holds complete outputs of these inputs (the scene text and source files, by the
+    /// input hash in the files' `foam` metadata) in every --format asked for, do nothing
+    /// and exit 0, leaving them untouched. Else continue from the checkpoint in
+    /// DIR/.resume that a stopped run (killed, interrupted, out of power) left, to the
+    /// bytes an uninterrupted run gives; with no checkpoint, or one of other inputs
+    /// (another scene or other source files: it is discarded), start from frame 0 and say
+    /// so on stderr, even with --quiet. A checkpoint of these inputs that cannot be
+    /// continued (damaged, or written by another foam-sim version) is an error.
     #[arg(long)]
     pub resume: bool,
     /// Seconds of wall time between checkpoints (0: after every frame). A checkpoint
@@ -94,6 +102,18 @@ fn load_seeds(scene: &Scene) -> Result<Seeds> {
     Ok((seeds, hashes))
 }
 
+/// Whether DIR holds every output `exts` asks for, complete and made from the inputs
+/// hashed `input_hash`: then a resume has nothing to do. An output that cannot be read
+/// is not done.
+fn already_done(out: &Path, exts: &[&str], input_hash: &str, frames: u32) -> bool {
+    exts.iter().all(|ext| {
+        BubblesReader::open(&names(out, ext).0).is_ok_and(|r| {
+            let m = r.meta();
+            m.complete && m.input_hash == input_hash && m.frames.len() == frames as usize
+        })
+    })
+}
+
 enum Writer {
     Parquet(Box<ParquetFrameWriter>),
     Mcap(Box<McapFrameWriter>),
@@ -112,15 +132,27 @@ pub fn run(args: &Args) -> Result<()> {
         hash_input.extend_from_slice(h.as_bytes());
     }
     let input_hash = content_hash(&hash_input);
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create the output folder {}", args.out.display()))?;
-    foam_formats::atomic::remove_stale_temps(&args.out);
-
     let exts: &[&str] = match args.format {
         Format::Parquet => &["parquet"],
         Format::Mcap => &["mcap"],
         Format::Both => &["parquet", "mcap"],
     };
+    if args.resume && already_done(&args.out, exts, &input_hash, scene.time.frames) {
+        if !args.quiet {
+            let done: Vec<String> = exts
+                .iter()
+                .map(|ext| names(&args.out, ext).0.display().to_string())
+                .collect();
+            eprintln!(
+                "foam-sim: nothing to do: {} already complete for these inputs",
+                done.join(", ")
+            );
+        }
+        return Ok(());
+    }
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create the output folder {}", args.out.display()))?;
+    foam_formats::atomic::remove_stale_temps(&args.out);
     let mut writers = vec![];
     for ext in exts {
         let (final_path, _) = names(&args.out, ext);
@@ -135,20 +167,43 @@ pub fn run(args: &Args) -> Result<()> {
     // Grown as frames are made: `time.frames` may be up to 2^32 - 1, and reserving for all
     // of them up front aborted the process (96 GB for 4e9 frames).
     let mut frames: Vec<FrameInfo> = Vec::with_capacity((total as usize).min(1 << 12));
-    let (mut sim, mut state) = if args.resume {
-        let (state, done) = checkpoint::load(&args.out, &input_hash)?;
-        for f in &done {
-            write_frame(&mut writers, f, &scene)?;
-            frames.push(FrameInfo::of(f));
-        }
-        let sim = Simulation::restore(&scene, seeds, state.snapshot.clone())
-            .map_err(anyhow::Error::new)?;
-        (sim, state)
+    let found = if args.resume {
+        checkpoint::load(&args.out, &input_hash)?
     } else {
-        checkpoint::clear(&args.out)?;
-        let sim = Simulation::new(&scene, seeds).map_err(anyhow::Error::new)?;
-        let state = checkpoint::state(&input_hash, 0, sim.snapshot(), vec![]);
-        (sim, state)
+        checkpoint::Found::Nothing
+    };
+    // The checkpoint's segments, to which each new checkpoint adds one.
+    let (mut sim, mut segments) = match found {
+        checkpoint::Found::Resumable(saved, done) => {
+            let saved = *saved;
+            for f in &done {
+                write_frame(&mut writers, f, &scene)?;
+                frames.push(FrameInfo::of(f));
+            }
+            let sim = Simulation::restore(&scene, seeds, saved.state)
+                .map_err(anyhow::Error::new)
+                .with_context(|| {
+                    format!(
+                        "cannot continue the checkpoint {}",
+                        checkpoint::state_path(&args.out).display()
+                    )
+                })?;
+            (sim, saved.segments)
+        }
+        start_over @ (checkpoint::Found::Nothing | checkpoint::Found::OtherInputs) => {
+            if args.resume {
+                let d = checkpoint::dir(&args.out).display().to_string();
+                let why = if matches!(start_over, checkpoint::Found::OtherInputs) {
+                    format!("the checkpoint in {d} is of other inputs (another scene or other source files): discarding it")
+                } else {
+                    format!("no checkpoint in {d}")
+                };
+                eprintln!("foam-sim: --resume: {why}; starting from frame 0");
+            }
+            checkpoint::clear(&args.out)?;
+            let sim = Simulation::new(&scene, seeds).map_err(anyhow::Error::new)?;
+            (sim, vec![])
+        }
     };
     let steps_before = sim.stats().bubble_steps;
     let mut pending: Vec<foam_core::BubbleFrame> = vec![];
@@ -175,9 +230,7 @@ pub fn run(args: &Args) -> Result<()> {
         interrupted = foam_cli::interrupted();
         let due = last_checkpoint.elapsed().as_secs_f64() >= args.checkpoint_s;
         if (due || interrupted) && !sim.is_done() {
-            state.frames_done = frames.len() as u32;
-            state.snapshot = sim.snapshot();
-            checkpoint::save(&args.out, &mut state, &pending)?;
+            checkpoint::save(&args.out, &input_hash, &mut segments, sim.state(), &pending)?;
             pending.clear();
             last_checkpoint = std::time::Instant::now();
         }

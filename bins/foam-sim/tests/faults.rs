@@ -1,107 +1,18 @@
 //! foam-sim killed, interrupted and resumed: nothing final-named is ever wrong, finished
 //! work is kept, and a resumed run gives the same bytes as an uninterrupted one.
 
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
+mod common;
 
-fn long_scene() -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tests/scenes/long.toml")
-        .display()
-        .to_string()
-}
-
-fn start(out: &Path, extra: &[&str]) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_foam-sim"))
-        .args([
-            "--scene",
-            &long_scene(),
-            "--out",
-            out.to_str().unwrap(),
-            "--quiet",
-        ])
-        .args(extra)
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("foam-sim starts")
-}
-
-/// Waits until the run has saved a checkpoint with at least `frames` frames.
-fn wait_for_checkpoint(out: &Path, frames: u64, child: &mut Child) {
-    let state = out.join(".resume/state.json");
-    let t0 = Instant::now();
-    loop {
-        if let Ok(b) = std::fs::read(&state) {
-            let v: serde_json::Value = serde_json::from_slice(&b).unwrap();
-            if v["frames_done"].as_u64().unwrap() >= frames {
-                return;
-            }
-        }
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "the run ended before it could be stopped"
-        );
-        assert!(
-            t0.elapsed() < Duration::from_secs(60),
-            "no checkpoint appeared"
-        );
-        std::thread::sleep(Duration::from_millis(5));
-    }
-}
-
-fn signal(child: &Child, sig: &str) {
-    let ok = Command::new("kill")
-        .args([sig, &child.id().to_string()])
-        .status()
-        .unwrap()
-        .success();
-    assert!(ok, "kill {sig}");
-}
-
-fn names(dir: &Path) -> Vec<String> {
-    let mut v: Vec<_> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().into_string().unwrap())
-        .collect();
-    v.sort();
-    v
-}
-
-fn reference(dir: &Path) -> PathBuf {
-    let out = dir.join("reference");
-    let o = start(&out, &[]).wait_with_output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    out
-}
-
-fn assert_same_outputs(a: &Path, b: &Path) {
-    for name in ["bubbles.parquet", "bubbles.mcap"] {
-        let (x, y) = (
-            std::fs::read(a.join(name)).unwrap(),
-            std::fs::read(b.join(name)).unwrap(),
-        );
-        assert!(
-            x == y,
-            "{name}: the resumed run differs from the uninterrupted one"
-        );
-    }
-    assert_eq!(
-        names(b),
-        ["bubbles.mcap", "bubbles.parquet"],
-        "no temp files, no checkpoint left"
-    );
-}
+use common::*;
+use foam_testkit::names;
+use std::process::Command;
 
 #[test]
 fn sigkill_leaves_no_final_file_and_resume_gives_the_same_bytes() {
     let dir = tempfile::tempdir().unwrap();
     let want = reference(dir.path());
     let out = dir.path().join("killed");
-    let mut child = start(&out, &["--checkpoint-s", "0"]);
-    wait_for_checkpoint(&out, 30, &mut child);
-    signal(&child, "-KILL");
-    child.wait().unwrap();
+    killed_at(&out, 30);
     let left = names(&out);
     assert!(
         !left
@@ -142,44 +53,6 @@ fn sigint_and_sigterm_stop_cleanly_keeping_the_frames_done() {
         std::fs::remove_file(out.join("bubbles.partial.mcap")).unwrap();
         assert_same_outputs(&want, &out);
     }
-}
-
-#[test]
-fn resume_needs_a_checkpoint_of_the_same_scene() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("none");
-    let o = start(&out, &["--resume"]).wait_with_output().unwrap();
-    assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("nothing to resume"));
-    // A checkpoint of another scene is refused.
-    let mut child = start(&out, &["--checkpoint-s", "0"]);
-    wait_for_checkpoint(&out, 2, &mut child);
-    signal(&child, "-KILL");
-    child.wait().unwrap();
-    let other = dir.path().join("other.toml");
-    std::fs::write(
-        &other,
-        std::fs::read_to_string(long_scene())
-            .unwrap()
-            .replace("seed = 4", "seed = 5"),
-    )
-    .unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_foam-sim"))
-        .args([
-            "--scene",
-            other.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--resume",
-        ])
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(1));
-    assert!(
-        String::from_utf8_lossy(&o.stderr).contains("another scene"),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
 }
 
 #[test]

@@ -87,7 +87,7 @@ fn measure(name: &str, scene: &Scene, seeds: BTreeMap<usize, Vec<Seeded>>) -> Ro
     let solves = (st.solves - before.solves).max(1);
     Row {
         name: name.to_string(),
-        bubbles: sim.bubbles.len(),
+        bubbles: sim.bubbles().len(),
         frames,
         substeps: st.substeps - before.substeps,
         cg_per_solve: (st.cg_iterations - before.cg_iterations) as f64 / solves as f64,

@@ -2,8 +2,12 @@
 //!
 //! [`Simulation::next_frame`] advances to the next frame in substeps, each in the order
 //! neighbour search → forces → velocity solve → integrate → rupture and creation.
-//! State lives in plain arrays ([`Bubbles`]); the simulation object owns only those, the
-//! schedule, the generator and scratch buffers.
+//! A simulation is its inputs (the scene, the file sources' bubbles), one [`State`] (the
+//! bubbles in plain arrays, [`Bubbles`], the time, the generator, the event schedule, the
+//! candidate lists' reference positions, the counters: everything that decides the rest
+//! of the run, serialisable for checkpoints) and a scratch workspace (cell grid, candidate
+//! lists, contact rows, solver vectors) that between frames can be dropped and rebuilt
+//! from the state without changing any result.
 
 pub mod forces;
 pub mod grid;
@@ -15,5 +19,7 @@ pub mod sources;
 mod sim;
 
 pub use forces::{ObjectState, PairCoefficients};
-pub use sim::{Bubbles, Phase, PhaseTimes, RunStats, Seeded, SimError, Simulation, Snapshot};
+pub use sim::{
+    Bubbles, ListOrigin, Phase, PhaseTimes, RunStats, Seeded, SimError, Simulation, State,
+};
 pub use solver::{SolveStats, SolverParams};

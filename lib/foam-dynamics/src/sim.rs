@@ -49,7 +49,7 @@ impl Drop for Stop<'_> {
 }
 
 /// Wall time spent in each [`Phase`] since the simulation started (for benchmarks and
-/// profiling; not part of the state, so not saved in a [`Snapshot`]).
+/// profiling; no part of the [`State`], so never saved).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct PhaseTimes(pub [Duration; 3]);
 
@@ -155,35 +155,97 @@ pub enum SimError {
         what: String,
         cause: String,
     },
-    #[error("a file source gave bad bubbles: {0}")]
-    BadSeed(String),
+    /// A file source's table holds a bubble the simulation cannot start from.
+    #[error("file source \"{source_name}\" row {row}: expected a finite position and a finite radius > 0, found ({}, {}, {}) radius {radius}", .pos.x, .pos.y, .pos.z)]
+    InvalidSourceBubble {
+        source_name: String,
+        row: usize,
+        pos: Vec3,
+        radius: f64,
+    },
+    /// A [`State`] given to [`Simulation::restore`] that this scene cannot go on from.
+    #[error(
+        "the saved simulation state does not fit this scene: expected {expected}, found {found}"
+    )]
+    StateMismatch { expected: String, found: String },
 }
 
-/// Everything a simulation needs to go on bit for bit from a frame boundary: the foam in
-/// its internal order, the neighbour lists' reference positions (rebuild timing and the
-/// cell reordering it does change summation order), the cached velocities, the schedule
-/// and the generator. Scratch buffers are rebuilt from it.
+/// Where the Verlet candidate lists were last built: their reference positions, in the
+/// bubbles' current order, and their skin. The next rebuild comes when the bubbles have
+/// moved far enough from these positions, and a rebuild reorders the bubbles (which
+/// changes every later sum's order), so the reference decides the run's future as much
+/// as the positions do.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Snapshot {
-    pub t: f64,
-    pub next_frame: u32,
-    pub rng: [u64; 4],
-    pub next_id: u64,
-    /// The schedule's next event times; `None` = never (JSON has no infinity).
-    pub next_place: Vec<Option<f64>>,
-    pub next_emit: Vec<Option<f64>>,
-    pub next_rupture: Option<f64>,
-    pub bubbles: Bubbles,
-    pub candidates_valid: bool,
+pub struct ListOrigin {
     pub ref_pos: Vec<Vec3>,
     pub skin: f64,
-    pub velocities_valid: bool,
-    pub vmax: f64,
+}
+
+/// Everything that decides the rest of a run, and nothing else. Between frames (whenever
+/// [`Simulation::next_frame`] has returned) it is the whole run: [`Simulation::restore`]
+/// from a copy goes on bit for bit as the simulation it came from, which is how `foam-sim`
+/// checkpoints resume. What a step computes for speed lives in the simulation's scratch
+/// workspace, which can be dropped and rebuilt from this between frames without changing
+/// any result ([`Simulation::reset_workspace`]).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct State {
+    /// Simulated time.
+    pub time_s: f64,
+    /// The frame the next [`Simulation::next_frame`] returns.
+    pub next_frame: u32,
+    /// The one generator of every random choice (creation, rupture, their schedule).
+    pub rng: Rng,
+    /// The id the next created bubble gets.
+    pub next_id: u64,
+    /// The next time of each source's placement and emission and of the next rupture.
+    pub schedule: Schedule,
+    /// The foam, in its internal order (cell order after each neighbour rebuild).
+    pub bubbles: Bubbles,
+    /// Where the candidate lists were built; `None`: search anew before their next use
+    /// (at the start, and after many bubbles came or went at once).
+    pub lists: Option<ListOrigin>,
+    /// `Some(largest speed)` while `bubbles.vel` holds the velocities solved for the
+    /// current positions and time (those of the frame just returned, which the next step
+    /// reuses); `None` once anything moved, came or went.
+    pub solved_speed: Option<f64>,
     pub stats: RunStats,
 }
 
-fn finite(t: f64) -> Option<f64> {
-    t.is_finite().then_some(t)
+/// Scratch: what a step computes and keeps only for speed. Between frames none of it
+/// decides a result: dropped and rebuilt from the [`State`] ([`Workspace::for_state`]),
+/// the run goes on with the same bits. Within a frame the candidate lists may also hold
+/// patched-in creations and ruptures, which a frame boundary folds into a rebuild.
+#[derive(Default)]
+struct Workspace {
+    /// The candidate lists of `State::lists` (with their own copy of its reference
+    /// positions, which the staleness tests read), and their cell grid.
+    candidates: CandidateList,
+    /// The overlapping neighbours, contact counts and rows of the velocity system of the
+    /// last evaluation (the frame table's `neighbours` and `contacts` come from here).
+    contacts: Contacts,
+    solver: Solver,
+    last_solve: SolveStats,
+    /// The displacements from the candidate lists' reference positions, as the last
+    /// integration pass measured them, for the next staleness check (which takes them;
+    /// `None`: measure anew). A patched-in bubble adds its zero displacement; a removed
+    /// one leaves a bound on the others.
+    moved: Option<Displacement>,
+    spare: Spare,
+}
+
+impl Workspace {
+    /// A workspace for `state` as it stands between frames: the candidate lists built
+    /// again at their reference positions, which in the current order gives the very
+    /// lists the run had (frame boundaries fold patches into a rebuild); everything else
+    /// is filled by the next evaluation.
+    fn for_state(state: &State) -> Workspace {
+        let mut work = Workspace::default();
+        if let Some(lists) = &state.lists {
+            work.candidates
+                .build(&lists.ref_pos, &state.bubbles.radius, lists.skin);
+        }
+        work
+    }
 }
 
 /// Substeps allowed between two frames before the run is called runaway.
@@ -238,49 +300,115 @@ fn move_bubbles(
     fits.then_some(moved)
 }
 
+impl State {
+    /// A new bubble, with the next id.
+    fn add_bubble(&mut self, pos: Vec3, radius: f64, vel: Vec3) {
+        self.bubbles.push(self.next_id, pos, radius, vel);
+        self.next_id += 1;
+        self.stats.created += 1;
+    }
+}
+
+/// Whether to patch one more created or removed bubble into the candidate lists: then
+/// their reference positions, for the caller to patch along with the workspace's lists;
+/// if not, marks them for a new search. Each patch rewrites all the lists (a linear copy,
+/// without the rebuild's search), so [`MAX_PATCHES`] bounds that work between builds.
+fn patchable<'a>(
+    lists: &'a mut Option<ListOrigin>,
+    candidates: &CandidateList,
+) -> Option<&'a mut ListOrigin> {
+    if candidates.patches >= MAX_PATCHES {
+        *lists = None;
+    }
+    lists.as_mut()
+}
+
+/// Checks every file source's bubbles before a run starts from them.
+fn check_seeds(scene: &Scene, seeds: &BTreeMap<usize, Vec<Seeded>>) -> Result<(), SimError> {
+    for (&k, s) in seeds {
+        if let Some((row, b)) = s.iter().enumerate().find(|(_, b)| {
+            !(b.pos.iter().all(|x| x.is_finite()) && b.radius.is_finite() && b.radius > 0.0)
+        }) {
+            return Err(SimError::InvalidSourceBubble {
+                source_name: scene
+                    .sources
+                    .get(k)
+                    .map_or_else(|| format!("#{k}"), |s| s.name.clone()),
+                row,
+                pos: b.pos,
+                radius: b.radius,
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Whether `state` can be the state of a run of `scene`: the checks that keep a damaged
+/// or foreign state from reaching an index out of bounds.
+fn check_state(scene: &Scene, state: &State) -> Result<(), SimError> {
+    let mismatch =
+        |expected: String, found: String| Err(SimError::StateMismatch { expected, found });
+    let b = &state.bubbles;
+    let n = b.len();
+    if [b.pos.len(), b.radius.len(), b.vel.len()] != [n; 3] {
+        return mismatch(
+            format!("{n} positions, radii and velocities (one per bubble id)"),
+            format!(
+                "{} positions, {} radii, {} velocities",
+                b.pos.len(),
+                b.radius.len(),
+                b.vel.len()
+            ),
+        );
+    }
+    if let Some(lists) = &state.lists {
+        if lists.ref_pos.len() != n {
+            return mismatch(
+                format!("{n} reference positions of the candidate lists (one per bubble)"),
+                lists.ref_pos.len().to_string(),
+            );
+        }
+    }
+    let sources = scene.sources.len();
+    let (place, emit) = (state.schedule.place.len(), state.schedule.emit.len());
+    if place != sources || emit != sources {
+        return mismatch(
+            format!("the schedules of the scene's {sources} sources"),
+            format!("{place} placement and {emit} emission times"),
+        );
+    }
+    if let Some(i) = b.id.iter().position(|&id| id >= state.next_id) {
+        return mismatch(
+            format!("bubble ids below the next id {}", state.next_id),
+            format!("id {}", b.id[i]),
+        );
+    }
+    let frames = scene.time.frames;
+    if state.next_frame > frames {
+        return mismatch(
+            format!("a next frame of at most time.frames = {frames}"),
+            state.next_frame.to_string(),
+        );
+    }
+    Ok(())
+}
+
+/// A simulation: the scene and its file sources (inputs), the [`State`], and a scratch
+/// workspace that only makes it fast.
 pub struct Simulation {
     scene: Scene,
-    pub bubbles: Bubbles,
-    t: f64,
-    next_frame: u32,
-    rng: Rng,
-    next_id: u64,
-    schedule: Schedule,
     seeds: BTreeMap<usize, Vec<Seeded>>,
-    // Scratch, rebuilt as needed.
-    candidates: CandidateList,
-    candidates_valid: bool,
-    velocities_valid: bool,
-    contacts: Contacts,
-    solver: Solver,
-    stats: RunStats,
-    last_solve: SolveStats,
-    /// The largest speed of the last evaluation (valid with `velocities_valid`).
-    vmax: f64,
-    /// The displacements from the candidate lists' reference positions, as the last
-    /// integration pass measured them, for the next staleness check (which takes them;
-    /// `None`: measure anew). A patched-in bubble adds its zero displacement; a removed
-    /// one leaves a bound on the others.
-    moved: Option<Displacement>,
+    state: State,
+    work: Workspace,
+    /// Measured, never read back: no part of the state.
     phases: PhaseTimes,
-    spare: Spare,
 }
 
 impl Simulation {
     /// A simulation at `t = 0`, with every source that starts at 0 already placed.
     /// `seeds` holds the bubbles of each file source, by source index.
     pub fn new(scene: &Scene, seeds: BTreeMap<usize, Vec<Seeded>>) -> Result<Simulation, SimError> {
-        for (k, s) in &seeds {
-            for (i, b) in s.iter().enumerate() {
-                if !(b.pos.iter().all(|x| x.is_finite()) && b.radius.is_finite() && b.radius > 0.0)
-                {
-                    return Err(SimError::BadSeed(format!(
-                        "source \"{}\" row {i}: position must be finite and radius > 0, found ({}, {}, {}) radius {}",
-                        scene.sources[*k].name, b.pos.x, b.pos.y, b.pos.z, b.radius
-                    )));
-                }
-            }
-        }
+        check_seeds(scene, &seeds)?;
         let mut rng = Rng::seed_from_u64(scene.seed);
         let place: Vec<f64> = scene
             .sources
@@ -310,10 +438,8 @@ impl Simulation {
         } else {
             f64::INFINITY
         };
-        let mut sim = Simulation {
-            scene: scene.clone(),
-            bubbles: Bubbles::default(),
-            t: 0.0,
+        let state = State {
+            time_s: 0.0,
             next_frame: 0,
             rng,
             next_id: 0,
@@ -322,118 +448,84 @@ impl Simulation {
                 emit,
                 rupture,
             },
-            seeds,
-            candidates: CandidateList::default(),
-            candidates_valid: false,
-            velocities_valid: false,
-            contacts: Contacts::default(),
-            solver: Solver::default(),
+            bubbles: Bubbles::default(),
+            lists: None,
+            solved_speed: None,
             stats: RunStats::default(),
-            last_solve: SolveStats::default(),
-            vmax: 0.0,
-            moved: None,
+        };
+        let mut sim = Simulation {
+            scene: scene.clone(),
+            seeds,
+            state,
+            work: Workspace::default(),
             phases: PhaseTimes::default(),
-            spare: Spare::default(),
         };
         sim.run_events(0.0);
         Ok(sim)
     }
 
-    /// The state at the last frame boundary, for saving (see [`Snapshot`]).
-    pub fn snapshot(&self) -> Snapshot {
-        Snapshot {
-            t: self.t,
-            next_frame: self.next_frame,
-            rng: self.rng.state(),
-            next_id: self.next_id,
-            next_place: self.schedule.place.iter().map(|&t| finite(t)).collect(),
-            next_emit: self.schedule.emit.iter().map(|&t| finite(t)).collect(),
-            next_rupture: finite(self.schedule.rupture),
-            bubbles: self.bubbles.clone(),
-            // Frame boundaries rebuild patched lists, so this holds at every snapshot; were
-            // it not so, the restored run would search anew (correct, not bit-identical).
-            candidates_valid: self.candidates_valid && self.candidates.patches == 0,
-            ref_pos: self.candidates.ref_pos.clone(),
-            skin: self.candidates.skin,
-            velocities_valid: self.velocities_valid,
-            vmax: self.vmax,
-            stats: self.stats,
-        }
+    /// The state: between frames, all that decides the rest of the run (see [`State`]).
+    pub fn state(&self) -> &State {
+        &self.state
     }
 
-    /// A simulation that goes on from `snap` exactly as the one that took it would have.
+    /// A simulation that goes on from `state`, taken between frames of a run of this
+    /// scene with these file sources, exactly as that run would have.
     pub fn restore(
         scene: &Scene,
         seeds: BTreeMap<usize, Vec<Seeded>>,
-        snap: Snapshot,
+        state: State,
     ) -> Result<Simulation, SimError> {
-        let n = snap.bubbles.len();
-        let b = &snap.bubbles;
-        if [b.pos.len(), b.radius.len(), b.vel.len()]
-            .iter()
-            .any(|&l| l != n)
-            || (snap.candidates_valid && snap.ref_pos.len() != n)
-            || snap.next_place.len() != scene.sources.len()
-            || snap.next_emit.len() != scene.sources.len()
-        {
-            return Err(SimError::BadSeed(
-                "the saved state does not fit this scene".into(),
-            ));
-        }
-        let mut sim = Simulation::new(scene, seeds)?;
-        sim.t = snap.t;
-        sim.next_frame = snap.next_frame;
-        sim.rng = Rng::from_state(snap.rng);
-        sim.next_id = snap.next_id;
-        let never = |t: &Option<f64>| t.unwrap_or(f64::INFINITY);
-        sim.schedule = Schedule {
-            place: snap.next_place.iter().map(never).collect(),
-            emit: snap.next_emit.iter().map(never).collect(),
-            rupture: never(&snap.next_rupture),
-        };
-        sim.bubbles = snap.bubbles;
-        sim.candidates_valid = snap.candidates_valid;
-        if snap.candidates_valid {
-            // The lists were built at ref_pos in the current order: building them again
-            // there gives the same lists.
-            sim.candidates
-                .build(&snap.ref_pos, &sim.bubbles.radius, snap.skin);
-        }
-        sim.velocities_valid = snap.velocities_valid;
-        sim.vmax = snap.vmax;
-        sim.stats = snap.stats;
-        Ok(sim)
+        check_seeds(scene, &seeds)?;
+        check_state(scene, &state)?;
+        Ok(Simulation {
+            scene: scene.clone(),
+            seeds,
+            work: Workspace::for_state(&state),
+            state,
+            phases: PhaseTimes::default(),
+        })
+    }
+
+    /// Drops every scratch buffer (cell grid, candidate lists, contact rows, solver
+    /// vectors) and rebuilds what the state needs: the run goes on bit for bit, with the
+    /// memory of a fresh start. What [`Simulation::restore`] does, without the copy.
+    pub fn reset_workspace(&mut self) {
+        self.work = Workspace::for_state(&self.state);
     }
 
     pub fn scene(&self) -> &Scene {
         &self.scene
     }
+    pub fn bubbles(&self) -> &Bubbles {
+        &self.state.bubbles
+    }
     pub fn time(&self) -> f64 {
-        self.t
+        self.state.time_s
     }
     pub fn stats(&self) -> RunStats {
-        self.stats
+        self.state.stats
     }
     pub fn phase_times(&self) -> PhaseTimes {
         self.phases
     }
     pub fn last_solve(&self) -> SolveStats {
-        self.last_solve
+        self.work.last_solve
     }
     /// The frame the next [`Simulation::next_frame`] returns.
     pub fn frame_index(&self) -> u32 {
-        self.next_frame
+        self.state.next_frame
     }
     pub fn is_done(&self) -> bool {
-        self.next_frame >= self.scene.time.frames
+        self.state.next_frame >= self.scene.time.frames
     }
 
     /// Applies every scheduled event at or before `t`, in time order.
     fn run_events(&mut self, t: f64) {
-        while let Some((when, kind)) = self.schedule.next_until(t) {
+        while let Some((when, kind)) = self.state.schedule.next_until(t) {
             match kind {
                 EventKind::Place(k) => {
-                    self.schedule.place[k] = f64::INFINITY;
+                    self.state.schedule.place[k] = f64::INFINITY;
                     match &self.scene.sources[k].kind {
                         SourceKind::Random {
                             count,
@@ -449,15 +541,13 @@ impl Simulation {
                             }
                         }
                         SourceKind::File { .. } => {
-                            for b in self.seeds.get(&k).cloned().unwrap_or_default() {
-                                let id = self.take_id();
-                                self.bubbles.push(id, b.pos, b.radius, b.vel);
-                                self.stats.created += 1;
+                            for b in self.seeds.get(&k).map_or(&[][..], |s| &s[..]) {
+                                self.state.add_bubble(b.pos, b.radius, b.vel);
                             }
                         }
                     }
                     // Many bubbles at once: search anew.
-                    self.candidates_valid = false;
+                    self.state.lists = None;
                 }
                 EventKind::Emit(k) => {
                     let src = &self.scene.sources[k];
@@ -471,52 +561,37 @@ impl Simulation {
                     {
                         let stop = src.stop_s.unwrap_or(f64::INFINITY);
                         self.create(&region, &radius, velocity);
-                        if self.patch_or_invalidate() {
-                            let b = &self.bubbles;
-                            self.candidates.add_last(&b.pos, &b.radius);
+                        let (st, w) = (&mut self.state, &mut self.work);
+                        if let Some(lists) = patchable(&mut st.lists, &w.candidates) {
+                            let b = &st.bubbles;
+                            w.candidates.add_last(&b.pos, &b.radius);
+                            lists.ref_pos.push(b.pos[b.len() - 1]);
                             // At its reference position: a zero displacement, which the
                             // measure of the last integration pass has to include.
-                            if let Some(moved) = &mut self.moved {
+                            if let Some(moved) = &mut w.moved {
                                 moved.add(Vec3::zeros());
                             }
                         }
-                        let next = when + self.rng.exponential(rate);
-                        self.schedule.emit[k] = if next < stop { next } else { f64::INFINITY };
+                        let next = when + st.rng.exponential(rate);
+                        st.schedule.emit[k] = if next < stop { next } else { f64::INFINITY };
                     }
                 }
                 EventKind::Rupture => {
-                    if !self.bubbles.is_empty() {
-                        let victim = self.rng.below(self.bubbles.len() as u64) as usize;
-                        self.bubbles.swap_remove(victim);
-                        if self.patch_or_invalidate() {
-                            self.candidates.swap_remove(victim);
+                    let (st, w) = (&mut self.state, &mut self.work);
+                    if !st.bubbles.is_empty() {
+                        let victim = st.rng.below(st.bubbles.len() as u64) as usize;
+                        st.bubbles.swap_remove(victim);
+                        st.stats.ruptured += 1;
+                        if let Some(lists) = patchable(&mut st.lists, &w.candidates) {
+                            lists.ref_pos.swap_remove(victim);
+                            w.candidates.swap_remove(victim);
                         }
-                        self.stats.ruptured += 1;
                     }
-                    self.schedule.rupture = when + self.rng.exponential(self.scene.rupture_rate);
+                    st.schedule.rupture = when + st.rng.exponential(self.scene.rupture_rate);
                 }
             }
-            self.velocities_valid = false;
+            self.state.solved_speed = None;
         }
-    }
-
-    /// Whether to patch one more created or removed bubble into the candidate lists;
-    /// if not, marks them for a new search. Each patch rewrites all the lists (a linear
-    /// copy, without the rebuild's search), so [`MAX_PATCHES`] bounds that work between
-    /// builds.
-    fn patch_or_invalidate(&mut self) -> bool {
-        if self.candidates_valid && self.candidates.patches < MAX_PATCHES {
-            true
-        } else {
-            self.candidates_valid = false;
-            false
-        }
-    }
-
-    fn take_id(&mut self) -> u64 {
-        let id = self.next_id;
-        self.next_id += 1;
-        id
     }
 
     fn create(
@@ -525,11 +600,10 @@ impl Simulation {
         radius: &foam_scene::RadiusDist,
         velocity: Vec3,
     ) {
-        let pos = sample_region(&mut self.rng, region);
-        let r = sample_radius(&mut self.rng, radius);
-        let id = self.take_id();
-        self.bubbles.push(id, pos, r, velocity);
-        self.stats.created += 1;
+        let st = &mut self.state;
+        let pos = sample_region(&mut st.rng, region);
+        let r = sample_radius(&mut st.rng, radius);
+        st.add_bubble(pos, r, velocity);
     }
 
     fn objects_at(&self, t: f64) -> Vec<ObjectState> {
@@ -547,7 +621,8 @@ impl Simulation {
     }
 
     fn r_min(&self) -> f64 {
-        self.bubbles
+        self.state
+            .bubbles
             .radius
             .iter()
             .cloned()
@@ -556,36 +631,45 @@ impl Simulation {
 
     /// Neighbour search: rebuilds the candidate lists if any bubble moved more than half
     /// the skin, reordering the bubbles by cell when `when` allows it. At a frame
-    /// boundary patched lists are rebuilt too, so that the state a [`Snapshot`] saves
-    /// holds lists that a fresh build at the reference positions reproduces.
+    /// boundary patched lists are rebuilt too, so that between frames the lists are what
+    /// a fresh build at [`State::lists`] gives.
     fn refresh_candidates(&mut self, when: Evaluation) {
-        let patched = when == Evaluation::FrameBoundary && self.candidates.patches > 0;
-        let n = self.bubbles.len();
-        let stale = match self.moved.take() {
-            Some(moved) => self.candidates.is_stale_after(n, &moved),
-            None => self.candidates.is_stale(&self.bubbles.pos),
+        let w = &mut self.work;
+        let patched = when == Evaluation::FrameBoundary && w.candidates.patches > 0;
+        let n = self.state.bubbles.len();
+        let stale = match w.moved.take() {
+            Some(moved) => w.candidates.is_stale_after(n, &moved),
+            None => w.candidates.is_stale(&self.state.bubbles.pos),
         };
-        if self.candidates_valid && !patched && !stale {
+        if self.state.lists.is_some() && !patched && !stale {
             return;
         }
         let reorder = when != Evaluation::HalfStep;
         // An empty foam has no smallest radius: no skin (nor an infinite one, which would
         // never go stale and cannot be saved in a checkpoint).
-        let skin = if self.bubbles.is_empty() {
+        let skin = if self.state.bubbles.is_empty() {
             0.0
         } else {
             SKIN_FRACTION * self.r_min()
         };
-        let b = &mut self.bubbles;
+        let st = &mut self.state;
+        let w = &mut self.work;
+        let b = &mut st.bubbles;
         if reorder {
-            let order = self.candidates.cell_order(&b.pos, &b.radius, skin);
-            b.permute(order, &mut self.spare);
-            self.candidates.build_sorted(&b.pos, &b.radius);
+            let order = w.candidates.cell_order(&b.pos, &b.radius, skin);
+            b.permute(order, &mut w.spare);
+            w.candidates.build_sorted(&b.pos, &b.radius);
         } else {
-            self.candidates.build(&b.pos, &b.radius, skin);
+            w.candidates.build(&b.pos, &b.radius, skin);
         }
-        self.candidates_valid = true;
-        self.stats.neighbour_builds += 1;
+        // The reference positions are the positions now; the allocation is reused.
+        let lists = st.lists.get_or_insert_with(|| ListOrigin {
+            ref_pos: Vec::new(),
+            skin,
+        });
+        lists.ref_pos.clone_from(&b.pos);
+        lists.skin = skin;
+        st.stats.neighbour_builds += 1;
     }
 
     /// Forces and the velocity solve at the current positions and time `t`; leaves the
@@ -596,11 +680,13 @@ impl Simulation {
         let t0 = self.phases.add(Phase::NeighbourSearch, t0);
         let objects = self.objects_at(t);
         let f = &self.scene.foam;
-        let b = &self.bubbles;
-        self.contacts.update(
+        let st = &mut self.state;
+        let w = &mut self.work;
+        let b = &mut st.bubbles;
+        w.contacts.update(
             &b.pos,
             &b.radius,
-            &self.candidates.pairs,
+            &w.candidates.pairs,
             &objects,
             PairCoefficients {
                 k_r: f.k_r,
@@ -612,36 +698,33 @@ impl Simulation {
                 gravity: f.gravity,
             },
             &b.vel,
-            self.solver.warm_start(),
+            w.solver.warm_start(),
         );
         let t0 = self.phases.add(Phase::Contacts, t0);
-        let c = &self.contacts;
+        let c = &w.contacts;
         let sys = System::new(&c.neighbours, &c.diag, &c.inv_diag, f.k_v);
         let params = SolverParams {
             tolerance: self.scene.solver.tolerance,
             max_iterations: self.scene.solver.max_iterations,
         };
-        let st = self
-            .solver
-            .solve_started(&sys, &c.rhs, &mut self.bubbles.vel, params);
+        let solve = w.solver.solve_started(&sys, &c.rhs, &mut b.vel, params);
         self.phases.add(Phase::Solve, t0);
-        self.stats.solves += 1;
-        self.stats.cg_iterations += st.iterations as u64;
-        self.stats.worst_relative_residual =
-            self.stats.worst_relative_residual.max(st.relative_residual);
-        if !st.converged {
-            self.stats.unconverged_solves += 1;
+        let stats = &mut st.stats;
+        stats.solves += 1;
+        stats.cg_iterations += solve.iterations as u64;
+        stats.worst_relative_residual = stats.worst_relative_residual.max(solve.relative_residual);
+        if !solve.converged {
+            stats.unconverged_solves += 1;
         }
-        self.last_solve = st;
-        self.velocities_valid = true;
-        self.vmax = st.max_norm;
-        self.vmax
+        w.last_solve = solve;
+        st.solved_speed = Some(solve.max_norm);
+        solve.max_norm
     }
 
     fn diverged(&self, what: String, cause: &str) -> SimError {
         SimError::Diverged {
-            frame: self.next_frame,
-            time_s: self.t,
+            frame: self.state.next_frame,
+            time_s: self.state.time_s,
             what,
             cause: cause.to_string(),
         }
@@ -651,57 +734,60 @@ impl Simulation {
     /// integrate → rupture and creation. Returns the step taken.
     fn step(&mut self, dt_max: f64) -> Result<f64, SimError> {
         // The frame just written already solved for these positions: reuse it.
-        let vmax = if self.velocities_valid {
-            self.vmax
-        } else {
-            self.evaluate(self.t, Evaluation::StepStart)
+        let vmax = match self.state.solved_speed {
+            Some(vmax) => vmax,
+            None => self.evaluate(self.state.time_s, Evaluation::StepStart),
         };
         if !vmax.is_finite() {
             return Err(self.diverged(
                 format!(
                     "non-finite velocity (solver residual {:.3e})",
-                    self.last_solve.relative_residual
+                    self.work.last_solve.relative_residual
                 ),
                 "a coefficient far out of scale (k_air too small next to k_r, k_a or gravity)",
             ));
         }
         let tm = &self.scene.time;
         let mut dt = dt_max.min(tm.max_step_s);
-        if vmax > 0.0 && !self.bubbles.is_empty() {
+        if vmax > 0.0 && !self.state.bubbles.is_empty() {
             dt = dt.min(tm.cfl * self.r_min() / vmax);
         }
-        let n = self.bubbles.len();
-        let reference = &self.candidates.ref_pos;
-        match tm.integrator {
+        let integrator = tm.integrator;
+        let n = self.state.bubbles.len();
+        let b = &mut self.state.bubbles;
+        let w = &mut self.work;
+        match integrator {
             Integrator::Euler => {
-                let vel = &self.bubbles.vel;
-                self.moved = move_bubbles(&mut self.bubbles.pos, reference, |i, p| p + vel[i] * dt);
+                let vel = &b.vel;
+                w.moved = move_bubbles(&mut b.pos, &w.candidates.ref_pos, |i, p| p + vel[i] * dt);
             }
             Integrator::Midpoint => {
-                let start = self.bubbles.pos.clone();
-                let vel = &self.bubbles.vel;
-                self.moved = move_bubbles(&mut self.bubbles.pos, reference, |i, p| {
+                let start = b.pos.clone();
+                let vel = &b.vel;
+                w.moved = move_bubbles(&mut b.pos, &w.candidates.ref_pos, |i, p| {
                     p + vel[i] * (0.5 * dt)
                 });
-                let v_half = self.evaluate(self.t + 0.5 * dt, Evaluation::HalfStep);
+                let v_half = self.evaluate(self.state.time_s + 0.5 * dt, Evaluation::HalfStep);
                 if !v_half.is_finite() {
                     return Err(self.diverged(
                         "non-finite velocity at a half step".into(),
                         "k_air too small",
                     ));
                 }
-                let vel = &self.bubbles.vel;
-                let reference = &self.candidates.ref_pos;
-                self.moved = move_bubbles(&mut self.bubbles.pos, reference, |i, _| {
+                let b = &mut self.state.bubbles;
+                let w = &mut self.work;
+                let vel = &b.vel;
+                w.moved = move_bubbles(&mut b.pos, &w.candidates.ref_pos, |i, _| {
                     start[i] + vel[i] * dt
                 });
             }
         }
-        self.velocities_valid = false;
-        self.t += dt;
-        self.stats.substeps += 1;
-        self.stats.bubble_steps += n as u64;
-        self.run_events(self.t);
+        let st = &mut self.state;
+        st.solved_speed = None;
+        st.time_s += dt;
+        st.stats.substeps += 1;
+        st.stats.bubble_steps += n as u64;
+        self.run_events(self.state.time_s);
         Ok(dt)
     }
 
@@ -724,18 +810,19 @@ impl Simulation {
     }
 
     fn advance_frame(&mut self) -> Result<BubbleFrame, SimError> {
-        let index = self.next_frame;
+        let index = self.state.next_frame;
         let target = self.scene.time.frame_time(index);
         let mut substeps = 0u64;
-        while self.t < target {
-            let remaining = target - self.t;
+        while self.state.time_s < target {
+            let remaining = target - self.state.time_s;
             let dt = self.step(remaining)?;
             if remaining - dt <= remaining * 1e-12 {
-                self.t = target; // land exactly on the frame time
+                self.state.time_s = target; // land exactly on the frame time
             }
             substeps += 1;
             if substeps > MAX_SUBSTEPS_PER_FRAME {
                 let vmax = self
+                    .state
                     .bubbles
                     .vel
                     .iter()
@@ -748,8 +835,8 @@ impl Simulation {
             }
         }
         // The velocities belonging to the frame's positions.
-        if !self.velocities_valid {
-            let vmax = self.evaluate(self.t, Evaluation::FrameBoundary);
+        if self.state.solved_speed.is_none() {
+            let vmax = self.evaluate(self.state.time_s, Evaluation::FrameBoundary);
             if !vmax.is_finite() {
                 return Err(self.diverged(
                     "non-finite velocity".into(),
@@ -757,27 +844,33 @@ impl Simulation {
                 ));
             }
         }
-        if let Some(i) = self
-            .bubbles
-            .pos
-            .iter()
-            .position(|p| !p.iter().all(|x| x.is_finite()))
-        {
+        let b = &self.state.bubbles;
+        if let Some(i) = b.pos.iter().position(|p| !p.iter().all(|x| x.is_finite())) {
             return Err(self.diverged(
-                format!("bubble {} has a non-finite position", self.bubbles.id[i]),
+                format!("bubble {} has a non-finite position", b.id[i]),
                 "a step too large (lower time.cfl or time.max_step_s)",
             ));
         }
-        self.next_frame += 1;
+        debug_assert!(
+            self.work.candidates.patches == 0
+                && self
+                    .state
+                    .lists
+                    .as_ref()
+                    .is_none_or(|l| l.ref_pos == self.work.candidates.ref_pos),
+            "between frames the workspace's lists are a fresh build at State::lists"
+        );
+        self.state.next_frame += 1;
         Ok(self.frame_table(index))
     }
 
     /// The current state as a frame table, rows sorted by id.
     fn frame_table(&mut self, index: u32) -> BubbleFrame {
-        let b = &self.bubbles;
+        let b = &self.state.bubbles;
+        let w = &mut self.work;
         // The order changes only when the bubbles are reordered, created or removed: most
         // frames reuse the last sort.
-        let spare = &mut self.spare;
+        let spare = &mut w.spare;
         if spare.sorted_ids != b.id {
             spare.by_id.clear();
             spare.by_id.extend(0..b.len());
@@ -785,18 +878,16 @@ impl Simulation {
             spare.sorted_ids.clone_from(&b.id);
         }
         let order = &spare.by_id;
+        let contacts = &w.contacts;
         BubbleFrame {
             frame: index,
-            time_s: self.t,
+            time_s: self.state.time_s,
             id: order.iter().map(|&i| b.id[i]).collect(),
             pos: order.iter().map(|&i| b.pos[i]).collect(),
             radius: order.iter().map(|&i| b.radius[i]).collect(),
             vel: order.iter().map(|&i| b.vel[i]).collect(),
-            neighbours: order
-                .iter()
-                .map(|&i| self.contacts.neighbour_count(i))
-                .collect(),
-            contacts: order.iter().map(|&i| self.contacts.contacts[i]).collect(),
+            neighbours: order.iter().map(|&i| contacts.neighbour_count(i)).collect(),
+            contacts: order.iter().map(|&i| contacts.contacts[i]).collect(),
         }
     }
 }

@@ -46,12 +46,44 @@ pub enum EventKind {
     Rupture,
 }
 
-/// The next time of each kind of event; `INFINITY` = never again.
-#[derive(Clone, Debug, PartialEq)]
+/// The next time of each kind of event; `INFINITY` = never again (`null` in JSON, which
+/// has no infinity).
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Schedule {
+    /// Per source, when it places its `count` (or its file).
+    #[serde(with = "never_each")]
     pub place: Vec<f64>,
+    /// Per source, when its rate adds the next bubble.
+    #[serde(with = "never_each")]
     pub emit: Vec<f64>,
+    /// When the next film ruptures.
+    #[serde(with = "never")]
     pub rupture: f64,
+}
+
+/// An event time as JSON: a number, or `null` for never.
+mod never {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(t: &f64, s: S) -> Result<S::Ok, S::Error> {
+        t.is_finite().then_some(*t).serialize(s)
+    }
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
+    }
+}
+
+/// [`never`] for each of a list of event times.
+mod never_each {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(ts: &[f64], s: S) -> Result<S::Ok, S::Error> {
+        s.collect_seq(ts.iter().map(|t| t.is_finite().then_some(*t)))
+    }
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+        let ts = Vec::<Option<f64>>::deserialize(d)?;
+        Ok(ts.into_iter().map(|t| t.unwrap_or(f64::INFINITY)).collect())
+    }
 }
 
 impl Schedule {

@@ -1,7 +1,7 @@
 //! Each test checks a number that the model's equations imply (MODEL.md §2–7).
 
 use foam_core::{BubbleFrame, Vec3};
-use foam_dynamics::{Seeded, Simulation};
+use foam_dynamics::{Seeded, SimError, Simulation};
 use foam_scene::Scene;
 use std::collections::BTreeMap;
 
@@ -353,12 +353,25 @@ fn the_same_scene_gives_the_same_bits_on_1_and_2_threads_and_either_instruction_
     assert!(b == c, "the instruction set changed the result");
 }
 
-#[test]
-fn a_run_restored_from_a_snapshot_goes_on_bit_for_bit() {
-    let scene = "seed = 8\n[time]\nframes = 16\n[rupture]\nrate = 20\n[foam]\ngravity = [0, -0.3, 0]\n\
+/// 800 bubbles on a floor, with rupture and a tap that starts late: rebuilds, reordering,
+/// patched lists and every kind of event.
+const RESTORE_SCENE: &str = "seed = 8\n[time]\nframes = 16\n[rupture]\nrate = 20\n[foam]\ngravity = [0, -0.3, 0]\n\
          [[source]]\ncount = 800\nregion = { kind = \"box\", min = [0, 0, 0], max = [1, 0.6, 1] }\nradius = { kind = \"lognormal\", mean = 0.04, sigma = 0.3 }\n\
          [[source]]\nrate = 40\nstart_s = 0.2\nregion = { kind = \"sphere\", center = [0.5, 0.2, 0.5], radius = 0.2 }\nradius = { kind = \"uniform\", min = 0.02, max = 0.05 }\n\
          [[object]]\nname = \"floor\"\nkind = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 1, 0]";
+
+fn parsed(scene: &str) -> Scene {
+    Scene::parse(
+        &format!("format = \"foam.scene/1\"\n{scene}\n"),
+        "test.toml",
+        None,
+    )
+    .unwrap()
+}
+
+#[test]
+fn a_run_restored_from_a_snapshot_goes_on_bit_for_bit() {
+    let scene = RESTORE_SCENE;
     let mut a = sim(scene, &[]);
     let mut all = vec![];
     while !a.is_done() {
@@ -368,16 +381,10 @@ fn a_run_restored_from_a_snapshot_goes_on_bit_for_bit() {
     for _ in 0..7 {
         b.next_frame().unwrap();
     }
-    let json = serde_json::to_string(&b.snapshot()).unwrap();
+    let json = serde_json::to_string(b.state()).unwrap();
     drop(b);
-    let snap: foam_dynamics::Snapshot = serde_json::from_str(&json).unwrap();
-    let parsed = Scene::parse(
-        &format!("format = \"foam.scene/1\"\n{scene}\n"),
-        "test.toml",
-        None,
-    )
-    .unwrap();
-    let mut c = Simulation::restore(&parsed, BTreeMap::new(), snap).unwrap();
+    let snap: foam_dynamics::State = serde_json::from_str(&json).unwrap();
+    let mut c = Simulation::restore(&parsed(scene), BTreeMap::new(), snap).unwrap();
     for want in &all[7..] {
         let got = c.next_frame().unwrap();
         assert!(got == *want, "frame {} differs after restore", want.frame);
@@ -392,12 +399,7 @@ fn a_foam_that_empties_and_refills_saves_and_restores_at_every_frame() {
     let scene = "seed = 5\n[time]\nframes = 12\n[rupture]\nrate = 200\n\
          [[source]]\ncount = 6\nregion = { kind = \"box\", min = [0, 0, 0], max = [0.2, 0.2, 0.2] }\nradius = { kind = \"fixed\", value = 0.05 }\n\
          [[source]]\nrate = 60\nregion = { kind = \"box\", min = [0, 0, 0], max = [0.2, 0.2, 0.2] }\nradius = { kind = \"fixed\", value = 0.05 }";
-    let parsed = Scene::parse(
-        &format!("format = \"foam.scene/1\"\n{scene}\n"),
-        "test.toml",
-        None,
-    )
-    .unwrap();
+    let parsed = parsed(scene);
     let mut a = sim(scene, &[]);
     let mut frames = vec![];
     let mut snaps = vec![];
@@ -406,11 +408,11 @@ fn a_foam_that_empties_and_refills_saves_and_restores_at_every_frame() {
         let f = a.next_frame().unwrap();
         emptied |= f.id.is_empty();
         frames.push(f);
-        snaps.push(serde_json::to_string(&a.snapshot()).unwrap());
+        snaps.push(serde_json::to_string(a.state()).unwrap());
     }
     assert!(emptied, "the scene should empty the foam at some frame");
     for (k, json) in snaps.iter().enumerate() {
-        let snap: foam_dynamics::Snapshot = serde_json::from_str(json)
+        let snap: foam_dynamics::State = serde_json::from_str(json)
             .unwrap_or_else(|e| panic!("snapshot after frame {k} does not load: {e}"));
         let mut c = Simulation::restore(&parsed, BTreeMap::new(), snap).unwrap();
         for want in &frames[k + 1..] {
@@ -421,4 +423,103 @@ fn a_foam_that_empties_and_refills_saves_and_restores_at_every_frame() {
             );
         }
     }
+}
+
+#[test]
+fn dropping_the_workspace_between_frames_changes_nothing() {
+    // Everything that decides the future is in the state: a simulation whose scratch is
+    // thrown away after every frame gives the same frames and counters, bit for bit.
+    let mut a = sim(RESTORE_SCENE, &[]);
+    let mut b = sim(RESTORE_SCENE, &[]);
+    b.reset_workspace(); // before frame 0 too, with the lists not yet built
+    while !a.is_done() {
+        let want = a.next_frame().unwrap();
+        let got = b.next_frame().unwrap();
+        assert!(got == want, "frame {} differs", want.frame);
+        assert!(b.state() == a.state(), "state after frame {}", want.frame);
+        b.reset_workspace();
+    }
+    assert!(a.stats().neighbour_builds > 2 && a.stats().ruptured > 0 && a.stats().created > 800);
+}
+
+#[test]
+fn a_state_that_does_not_fit_the_scene_is_refused_saying_what_was_expected() {
+    let mut a = sim(RESTORE_SCENE, &[]);
+    for _ in 0..3 {
+        a.next_frame().unwrap();
+    }
+    let scene = parsed(RESTORE_SCENE);
+    let refused = |state: foam_dynamics::State, scene: &Scene| match Simulation::restore(
+        scene,
+        BTreeMap::new(),
+        state,
+    ) {
+        Err(e @ SimError::StateMismatch { .. }) => e.to_string(),
+        Err(e) => panic!("another error: {e}"),
+        Ok(_) => panic!("a state that does not fit was accepted"),
+    };
+    // A scene with one source fewer.
+    let (tap, floor) = (
+        RESTORE_SCENE.find("[[source]]\nrate = 40").unwrap(),
+        RESTORE_SCENE.find("[[object]]").unwrap(),
+    );
+    let one_source = parsed(&format!(
+        "{}{}",
+        &RESTORE_SCENE[..tap],
+        &RESTORE_SCENE[floor..]
+    ));
+    assert_eq!(one_source.sources.len(), 1);
+    let msg = refused(a.state().clone(), &one_source);
+    assert!(
+        msg.contains("expected the schedules of the scene's 1 sources, found 2 placement and 2 emission times"),
+        "{msg}"
+    );
+    let mut s = a.state().clone();
+    s.bubbles.radius.pop();
+    let n = s.bubbles.len();
+    let msg = refused(s, &scene);
+    assert!(
+        msg.contains(&format!("expected {n} positions, radii and velocities"))
+            && msg.contains(&format!("{} radii", n - 1)),
+        "{msg}"
+    );
+    let mut s = a.state().clone();
+    s.lists
+        .as_mut()
+        .expect("lists built by frame 2")
+        .ref_pos
+        .push(Vec3::zeros());
+    assert!(refused(s, &scene).contains("reference positions of the candidate lists"));
+    let mut s = a.state().clone();
+    s.next_id = 10;
+    assert!(refused(s, &scene).contains("expected bubble ids below the next id 10"));
+    let mut s = a.state().clone();
+    s.next_frame = 17;
+    assert!(
+        refused(s, &scene).contains("expected a next frame of at most time.frames = 16, found 17")
+    );
+    // What fits is taken.
+    assert!(Simulation::restore(&scene, BTreeMap::new(), a.state().clone()).is_ok());
+}
+
+#[test]
+fn a_file_source_bubble_without_a_size_is_refused_naming_source_and_row() {
+    let text =
+        "format = \"foam.scene/1\"\n[[source]]\nname = \"given\"\nfile = \"unused.parquet\"\n";
+    let scene = Scene::parse(text, "test.toml", None).unwrap();
+    let bubble = |radius: f64| Seeded {
+        pos: Vec3::new(0.0, 1.0, 2.0),
+        radius,
+        vel: Vec3::zeros(),
+    };
+    let seeds = BTreeMap::from([(0, vec![bubble(0.1), bubble(0.0)])]);
+    let e = Simulation::new(&scene, seeds).err().expect("refused");
+    assert!(
+        matches!(e, SimError::InvalidSourceBubble { row: 1, .. }),
+        "{e:?}"
+    );
+    assert_eq!(
+        e.to_string(),
+        "file source \"given\" row 1: expected a finite position and a finite radius > 0, found (0, 1, 2) radius 0"
+    );
 }
