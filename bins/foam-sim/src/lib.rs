@@ -29,7 +29,8 @@ pub enum Format {
 /// completes; a run that fails keeps the frames done so far in
 /// DIR/bubbles.partial.parquet / .partial.mcap and exits 1.
 ///
-/// Exit codes: 0 ok, 1 failure, 2 usage, 3 unsupported file version.
+/// Exit codes: 0 ok, 1 failure, 2 usage, 3 unsupported file version, 130 interrupted
+/// (the frames done so far kept, as above; continue with --resume).
 #[derive(Debug, Parser)]
 #[command(name = "foam-sim", version)]
 pub struct Args {
