@@ -4,6 +4,11 @@
 //! - [`bubbles`]: `foam.bubbles/1`, the simulation's frames, as Parquet and as MCAP.
 //! - [`geometry`]: `foam.geometry/1`, one frame of flattened, culled render geometry.
 //! - [`atomic`]: temp file → sync → rename, so no final-named file is ever partial.
+//! - [`version`]: schema ids (`foam.bubbles/1`, `foam.geometry/1.1`) and the versioning
+//!   policy: unknown columns and fields are ignored, a newer minor version reads with a
+//!   warning, another major version is refused (exit code 3).
+//! - [`table`]: columns declared once (name, type, optional since which minor version)
+//!   and the Parquet helpers both formats read and write them with.
 
 pub mod atomic;
 pub mod bubbles;
@@ -11,10 +16,14 @@ pub mod geometry;
 mod guard;
 pub mod meta;
 mod pages;
+pub mod table;
+pub mod version;
 
 use std::path::{Path, PathBuf};
 
 pub use atomic::AtomicFile;
+pub use table::{Column, ColumnType, OptionalColumns, Values};
+pub use version::{check_schema, Version};
 
 /// Everything that can go wrong reading or writing a stage file. Each variant names the
 /// file; [`FormatError::exit_code`] maps it to the pipeline's exit codes.
@@ -73,28 +82,4 @@ pub fn chain(e: &dyn std::error::Error) -> String {
         cur = c.source();
     }
     s
-}
-
-/// Checks a schema id found in a file against the one this build reads: the same id is
-/// fine; the same family with another major version is [`FormatError::UnsupportedVersion`];
-/// anything else is not a file of this kind.
-pub fn check_schema(path: &Path, found: &str, supported: &str) -> Result<(), FormatError> {
-    if found == supported {
-        return Ok(());
-    }
-    let family = |s: &str| {
-        s.rsplit_once('/')
-            .map(|(f, v)| (f.to_string(), v.parse::<u32>().is_ok()))
-    };
-    match (family(found), family(supported)) {
-        (Some((f, true)), Some((g, _))) if f == g => Err(FormatError::UnsupportedVersion {
-            path: path.to_path_buf(),
-            found: found.to_string(),
-            supported: supported.to_string(),
-        }),
-        _ => Err(FormatError::invalid(
-            path,
-            format!("not a {supported} file (its schema is \"{found}\")"),
-        )),
-    }
 }
