@@ -9,6 +9,7 @@
 //! [`BubblesReader`] reads either, one frame at a time, touching only that frame's row
 //! group or chunk. `schemas/foam.bubbles.md` is the readable schema.
 
+pub mod frame_msg;
 mod mcap_io;
 mod parquet_io;
 pub mod proto;
@@ -18,28 +19,179 @@ pub use mcap_io::McapFrameWriter;
 pub use parquet_io::ParquetFrameWriter;
 pub use seed::{read_seed_table, SeedTable};
 
-use crate::{check_schema, FormatError};
-use foam_core::BubbleFrame;
+use crate::table::{Column, ColumnType::*, OptionalColumns, Values};
+use crate::{check_schema, FormatError, Version};
+use foam_core::{BubbleFrame, Vec3};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+/// The schema id this build writes and reads (with every older minor version of it, and
+/// newer ones with a warning): see `schemas/README.md`.
 pub const SCHEMA: &str = "foam.bubbles/1";
 
-/// The column names, in file order (the contract of PIPELINE.md and the issue).
-pub const COLUMNS: [&str; 12] = [
-    "frame",
-    "time_s",
-    "id",
-    "x",
-    "y",
-    "z",
-    "radius",
-    "vx",
-    "vy",
-    "vz",
-    "neighbours",
-    "contacts",
+/// The columns, in file order: the one place they are declared. The Parquet schema, the
+/// protobuf message (field number = position + 1) and its descriptor, the readers and
+/// the test of `schemas/foam.bubbles.md` all follow this list. A new column goes at the
+/// end as `Column::optional(name, type, minor)` with the minor version of [`SCHEMA`] that
+/// adds it; writers take its values and readers return them in [`OptionalColumns`].
+pub const COLUMNS: &[Column] = &[
+    Column::required("frame", UInt32),
+    Column::required("time_s", Float64),
+    Column::required("id", UInt64),
+    Column::required("x", Float64),
+    Column::required("y", Float64),
+    Column::required("z", Float64),
+    Column::required("radius", Float64),
+    Column::required("vx", Float64),
+    Column::required("vy", Float64),
+    Column::required("vz", Float64),
+    Column::required("neighbours", UInt32),
+    Column::required("contacts", UInt32),
 ];
+
+/// The values of a required column of `f` (`frame` and `time_s` once per row).
+fn required_values(f: &BubbleFrame, name: &str) -> Values {
+    let n = f.len();
+    let of = |v: &[Vec3], k: usize| Values::Float64(v.iter().map(|p| p[k]).collect());
+    match name {
+        "frame" => Values::UInt32(vec![f.frame; n]),
+        "time_s" => Values::Float64(vec![f.time_s; n]),
+        "id" => Values::UInt64(f.id.clone()),
+        "x" => of(&f.pos, 0),
+        "y" => of(&f.pos, 1),
+        "z" => of(&f.pos, 2),
+        "radius" => Values::Float64(f.radius.clone()),
+        "vx" => of(&f.vel, 0),
+        "vy" => of(&f.vel, 1),
+        "vz" => of(&f.vel, 2),
+        "neighbours" => Values::UInt32(f.neighbours.clone()),
+        "contacts" => Values::UInt32(f.contacts.clone()),
+        _ => unreachable!("`{name}` is not a required column of {SCHEMA}"),
+    }
+}
+
+/// Every column of a frame to write, by position in `declared`: the required ones from
+/// `f`, the optional ones in `optional` from `extra` (checked by the writer), `None` for
+/// the rest.
+fn frame_columns(
+    declared: &[Column],
+    f: &BubbleFrame,
+    optional: &[&Column],
+    extra: &OptionalColumns,
+) -> Vec<Option<Values>> {
+    declared
+        .iter()
+        .map(|c| {
+            if !c.is_optional() {
+                Some(required_values(f, c.name))
+            } else if optional.iter().any(|o| o.name == c.name) {
+                extra.values(c.name).cloned()
+            } else {
+                None
+            }
+        })
+        .collect()
+}
+
+/// The declared optional columns a writer is created with, by name, in declaration order.
+fn optional_columns(
+    path: &Path,
+    declared: &'static [Column],
+    names: &[&str],
+) -> Result<Vec<&'static Column>, FormatError> {
+    if let Some(n) = names
+        .iter()
+        .find(|n| !declared.iter().any(|c| c.name == **n && c.is_optional()))
+    {
+        return Err(FormatError::invalid(
+            path,
+            format!("`{n}` is not an optional column of {SCHEMA}"),
+        ));
+    }
+    Ok(declared
+        .iter()
+        .filter(|c| names.contains(&c.name))
+        .collect())
+}
+
+/// Checks that the optional columns given for a frame are those its writer declared.
+fn check_optional(
+    declared: &'static [Column],
+    optional: &[&'static Column],
+    f: &BubbleFrame,
+    extra: &OptionalColumns,
+) -> Result<(), String> {
+    let given = extra.check(declared, f.len())?;
+    if given != optional {
+        let names = |v: &[&Column]| v.iter().map(|c| c.name).collect::<Vec<_>>();
+        return Err(format!(
+            "frame {}: optional columns {:?} given, the file was created with {:?}",
+            f.frame,
+            names(&given),
+            names(optional)
+        ));
+    }
+    Ok(())
+}
+
+/// A frame from decoded columns (`columns[k]`: the column at position `k >= 2` of
+/// `declared`, `None` where the file has none): the required ones make the frame, the
+/// optional ones go to the [`OptionalColumns`]. Every column must hold one value per id.
+fn assemble(
+    declared: &[Column],
+    frame: u32,
+    time_s: f64,
+    columns: Vec<Option<Values>>,
+) -> Result<(BubbleFrame, OptionalColumns), String> {
+    let mut named: std::collections::BTreeMap<&str, Values> = declared
+        .iter()
+        .zip(columns)
+        .skip(2)
+        .filter_map(|(c, v)| Some((c.name, v?)))
+        .collect();
+    let n = named.get("id").map_or(0, Values::len);
+    if let Some((name, v)) = named.iter().find(|(_, v)| v.len() != n) {
+        return Err(format!(
+            "columns of unequal length: `{name}` has {} values for {n} ids",
+            v.len()
+        ));
+    }
+    let mut take = |name: &str| {
+        named
+            .remove(name)
+            .ok_or_else(|| format!("column `{name}` missing"))
+    };
+    let (Values::UInt64(id), Values::Float64(x), Values::Float64(y), Values::Float64(z)) =
+        (take("id")?, take("x")?, take("y")?, take("z")?)
+    else {
+        return Err("columns of other types".into());
+    };
+    let (Values::Float64(r), Values::Float64(vx), Values::Float64(vy), Values::Float64(vz)) =
+        (take("radius")?, take("vx")?, take("vy")?, take("vz")?)
+    else {
+        return Err("columns of other types".into());
+    };
+    let (Values::UInt32(neighbours), Values::UInt32(contacts)) =
+        (take("neighbours")?, take("contacts")?)
+    else {
+        return Err("columns of other types".into());
+    };
+    let mut extra = OptionalColumns::new();
+    for (name, v) in named {
+        extra.insert_values(name, v);
+    }
+    let f = BubbleFrame {
+        frame,
+        time_s,
+        id,
+        pos: (0..n).map(|i| Vec3::new(x[i], y[i], z[i])).collect(),
+        radius: r,
+        vel: (0..n).map(|i| Vec3::new(vx[i], vy[i], vz[i])).collect(),
+        neighbours,
+        contacts,
+    };
+    Ok((f, extra))
+}
 
 /// Frames a reader accepts in one file, and rows in one frame: a header claiming more is
 /// refused before anything is allocated.
@@ -89,12 +241,13 @@ pub struct BubblesMeta {
 }
 
 impl BubblesMeta {
-    fn from_json(path: &Path, json: &str) -> Result<BubblesMeta, FormatError> {
+    /// Parses the `foam` entry; returns it with the file's schema version.
+    fn from_json(path: &Path, json: &str) -> Result<(BubblesMeta, Version), FormatError> {
         let v: serde_json::Value = serde_json::from_str(json).map_err(|e| {
             FormatError::invalid(path, format!("the `foam` metadata is not valid JSON ({e})"))
         })?;
         let schema = v.get("schema").and_then(|s| s.as_str()).unwrap_or("");
-        check_schema(path, schema, SCHEMA)?;
+        let version = check_schema(path, schema, SCHEMA)?;
         let meta: BubblesMeta = serde_json::from_value(v).map_err(|e| {
             FormatError::invalid(
                 path,
@@ -108,7 +261,7 @@ impl BubblesMeta {
                 "the `foam` metadata claims more frames or rows than a reader accepts",
             ));
         }
-        Ok(meta)
+        Ok((meta, version))
     }
 }
 
@@ -189,16 +342,24 @@ impl BubblesReader {
     /// Opens a file of either encoding; reads only its metadata. A damaged file is an
     /// error naming it, never a panic (the decoders run under [`crate::guard::catch`]).
     pub fn open(path: &Path) -> Result<BubblesReader, FormatError> {
+        Self::open_as(path, COLUMNS)
+    }
+
+    /// Opens a file as one of a schema with the columns `declared`.
+    pub(crate) fn open_as(
+        path: &Path,
+        declared: &'static [Column],
+    ) -> Result<BubblesReader, FormatError> {
         let encoding = sniff(path)?;
         let (meta, inner) =
             crate::guard::catch(path, "not a readable foam.bubbles/1 file", || {
                 Ok(match encoding {
                     Encoding::Parquet => {
-                        let (m, r) = parquet_io::Reader::open(path)?;
+                        let (m, r) = parquet_io::Reader::open(path, declared)?;
                         (m, Inner::Parquet(r))
                     }
                     Encoding::Mcap => {
-                        let (m, r) = mcap_io::Reader::open(path)?;
+                        let (m, r) = mcap_io::Reader::open(path, declared)?;
                         (m, Inner::Mcap(Box::new(r)))
                     }
                 })
@@ -237,6 +398,16 @@ impl BubblesReader {
 
     /// Reads one frame (by frame number).
     pub fn read_frame(&self, frame: u32) -> Result<BubbleFrame, FormatError> {
+        self.read_frame_with_optional(frame).map(|(f, _)| f)
+    }
+
+    /// Reads one frame and its optional columns: those the file has (each with one value
+    /// per row); a column the file does not have is absent (`None` from
+    /// [`OptionalColumns::get`]).
+    pub fn read_frame_with_optional(
+        &self,
+        frame: u32,
+    ) -> Result<(BubbleFrame, OptionalColumns), FormatError> {
         let first = self.first_frame();
         let info = frame
             .checked_sub(first)
@@ -251,15 +422,14 @@ impl BubblesReader {
                     ),
                 )
             })?;
-        let f =
-            crate::guard::catch(
-                &self.path,
-                &format!("frame {frame}: cannot decode"),
-                || match &self.inner {
-                    Inner::Parquet(r) => r.read_frame(&self.path, (frame - first) as usize, info),
-                    Inner::Mcap(r) => r.read_frame(&self.path, info),
-                },
-            )?;
+        let (f, extra) = crate::guard::catch(
+            &self.path,
+            &format!("frame {frame}: cannot decode"),
+            || match &self.inner {
+                Inner::Parquet(r) => r.read_frame(&self.path, (frame - first) as usize, info),
+                Inner::Mcap(r) => r.read_frame(&self.path, info),
+            },
+        )?;
         if f.len() as u64 != info.rows {
             return Err(FormatError::invalid(
                 &self.path,
@@ -273,10 +443,10 @@ impl BubblesReader {
         check_frame(&f).map_err(|e| {
             FormatError::invalid(
                 &self.path,
-                format!("frame {frame} is damaged or not foam.bubbles/1: {e}"),
+                format!("frame {frame} is damaged or not {SCHEMA}: {e}"),
             )
         })?;
-        Ok(f)
+        Ok((f, extra))
     }
 }
 
@@ -398,6 +568,98 @@ mod tests {
         std::fs::write(&junk, &bytes[..bytes.len() / 2]).unwrap();
         assert_eq!(BubblesReader::open(&junk).err().unwrap().exit_code(), 1);
         assert!(BubblesReader::open(dir.path()).is_err());
+    }
+
+    /// [`COLUMNS`] with an optional column added in 1.1, as the next one will be.
+    fn with_thickness() -> &'static [Column] {
+        let mut v = COLUMNS.to_vec();
+        v.push(Column::optional("film_thickness_nm", Float32, 1));
+        Box::leak(v.into_boxed_slice())
+    }
+
+    #[test]
+    fn an_optional_column_reads_as_absent_in_older_files_and_is_ignored_by_older_readers() {
+        let dir = tempfile::tempdir().unwrap();
+        let newer = with_thickness();
+        let frames = vec![frame(5, 0), frame(0, 1), frame(3, 2)];
+        let thickness = |f: &BubbleFrame| {
+            let mut o = OptionalColumns::new();
+            o.insert(
+                "film_thickness_nm",
+                (0..f.len()).map(|i| 100.0 + i as f32).collect(),
+            );
+            o
+        };
+        let mut m = meta(&frames);
+        m.schema = "foam.bubbles/1.1".into();
+        let (pq, mc) = (dir.path().join("new.parquet"), dir.path().join("new.mcap"));
+        let mut w = ParquetFrameWriter::create_as(&pq, newer, &["film_thickness_nm"]).unwrap();
+        let mut w2 = McapFrameWriter::create_as(&mc, newer, &["film_thickness_nm"]).unwrap();
+        for f in &frames {
+            w.write_frame_with_optional(f, &thickness(f)).unwrap();
+            w2.write_frame_with_optional(f, &[], &thickness(f)).unwrap();
+        }
+        // Every frame must give the file's optional columns, of their type and length.
+        assert!(w.write_frame(&frames[0]).is_err());
+        let mut short = thickness(&frames[0]);
+        short.insert("film_thickness_nm", vec![1.0f32]);
+        assert!(w2
+            .write_frame_with_optional(&frames[0], &[], &short)
+            .is_err());
+        w.finish(&m, &pq).unwrap();
+        w2.finish(&m, &mc).unwrap();
+        for p in [&pq, &mc] {
+            // A reader that knows the column returns it.
+            let r = BubblesReader::open_as(p, newer).unwrap();
+            for f in &frames {
+                let (back, mut extra) = r.read_frame_with_optional(f.frame).unwrap();
+                assert_eq!(&back, f);
+                let want = thickness(f).take::<f32>("film_thickness_nm");
+                assert_eq!(
+                    extra.take::<f32>("film_thickness_nm"),
+                    want,
+                    "{}",
+                    p.display()
+                );
+            }
+            // This build's reader (1.0) reads the newer file (with a warning) and ignores
+            // the unknown trailing column / protobuf field 13.
+            let r = BubblesReader::open(p).unwrap();
+            assert!(crate::version::warned(p));
+            for f in &frames {
+                let (back, extra) = r.read_frame_with_optional(f.frame).unwrap();
+                assert_eq!((&back, extra.is_empty()), (f, true));
+            }
+        }
+        // A file without the column (written by a 1.0 writer) reads as absent.
+        let (old_pq, old_mc) = (dir.path().join("old.parquet"), dir.path().join("old.mcap"));
+        let mut w = ParquetFrameWriter::create(&old_pq).unwrap();
+        let mut w2 = McapFrameWriter::create(&old_mc).unwrap();
+        for f in &frames {
+            w.write_frame(f).unwrap();
+            w2.write_frame(f, &[]).unwrap();
+        }
+        w.finish(&meta(&frames), &old_pq).unwrap();
+        w2.finish(&meta(&frames), &old_mc).unwrap();
+        for p in [&old_pq, &old_mc] {
+            let r = BubblesReader::open_as(p, newer).unwrap();
+            let (back, extra) = r.read_frame_with_optional(2).unwrap();
+            assert_eq!(&back, &frames[2]);
+            assert_eq!(
+                extra.get::<f32>("film_thickness_nm"),
+                None,
+                "{}",
+                p.display()
+            );
+        }
+        // Naming a column that is not declared optional is refused at creation.
+        let e = ParquetFrameWriter::create_with_optional(&old_pq, &["id"])
+            .err()
+            .unwrap();
+        assert!(
+            e.to_string().contains("`id` is not an optional column"),
+            "{e}"
+        );
     }
 
     /// schemas/foam.bubbles.md lists the columns the writer writes, with their types.

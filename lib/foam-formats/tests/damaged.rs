@@ -367,7 +367,10 @@ fn foreign_wrong_schema_future_and_non_files_are_refused_naming_the_file() {
         Some(entry.clone()),
     );
     refused_quickly(&p, "bubbles: other columns", bubbles);
-    let names = foam_formats::bubbles::COLUMNS;
+    let names: Vec<&str> = foam_formats::bubbles::COLUMNS
+        .iter()
+        .map(|c| c.name)
+        .collect();
     let fields: Vec<Field> = names
         .iter()
         .map(|n| {

@@ -1,10 +1,10 @@
 //! The MCAP encoding of `foam.bubbles/1`, for Foxglove and other robotics tools.
 
 use super::proto::{
-    self, BubbleFrameMsg, Color, Pose, Primitive, Quaternion, SceneEntity, SceneUpdate, Timestamp,
-    Vector3,
+    self, Color, Pose, Primitive, Quaternion, SceneEntity, SceneUpdate, Timestamp, Vector3,
 };
-use super::{BubblesMeta, FrameInfo};
+use super::{assemble, check_optional, frame_columns, frame_msg, BubblesMeta, FrameInfo};
+use crate::table::{Column, OptionalColumns};
 use crate::{AtomicFile, FormatError};
 use foam_core::{BubbleFrame, GeomObject, Shape, Vec3};
 use prost::Message;
@@ -29,10 +29,30 @@ pub struct McapFrameWriter {
     writer: mcap::Writer<AtomicFile>,
     bubbles: u16,
     scene: u16,
+    declared: &'static [Column],
+    optional: Vec<&'static Column>,
 }
 
 impl McapFrameWriter {
+    /// A file with the required columns.
     pub fn create(path: &Path) -> Result<Self, FormatError> {
+        Self::create_with_optional(path, &[])
+    }
+
+    /// A file with the required columns and the optional columns named in `optional`
+    /// (declared in [`super::COLUMNS`], and in the file's `foam.BubbleFrame` schema); every
+    /// frame must then give their values
+    /// ([`write_frame_with_optional`](Self::write_frame_with_optional)).
+    pub fn create_with_optional(path: &Path, optional: &[&str]) -> Result<Self, FormatError> {
+        Self::create_as(path, super::COLUMNS, optional)
+    }
+
+    pub(crate) fn create_as(
+        path: &Path,
+        declared: &'static [Column],
+        optional: &[&str],
+    ) -> Result<Self, FormatError> {
+        let optional = super::optional_columns(path, declared, optional)?;
         let file = AtomicFile::create(path)?;
         let mut writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
@@ -43,9 +63,9 @@ impl McapFrameWriter {
             .map_err(|e| mcap_err(path, e))?;
         let s1 = writer
             .add_schema(
-                "foam.BubbleFrame",
+                frame_msg::MESSAGE,
                 "protobuf",
-                &proto::bubble_frame_descriptor(),
+                &frame_msg::descriptor(declared, &optional),
             )
             .map_err(|e| mcap_err(path, e))?;
         let s2 = writer
@@ -66,6 +86,8 @@ impl McapFrameWriter {
             writer,
             bubbles,
             scene,
+            declared,
+            optional,
         })
     }
 
@@ -75,21 +97,25 @@ impl McapFrameWriter {
         f: &BubbleFrame,
         objects: &[GeomObject],
     ) -> Result<(), FormatError> {
+        self.write_frame_with_optional(f, objects, &OptionalColumns::new())
+    }
+
+    /// Appends one frame with the values of the file's optional columns.
+    pub fn write_frame_with_optional(
+        &mut self,
+        f: &BubbleFrame,
+        objects: &[GeomObject],
+        extra: &OptionalColumns,
+    ) -> Result<(), FormatError> {
+        check_optional(self.declared, &self.optional, f, extra)
+            .map_err(|e| FormatError::invalid(&self.path, e))?;
         let t = log_time_ns(f.time_s);
-        let table = BubbleFrameMsg {
-            frame: f.frame,
-            time_s: f.time_s,
-            id: f.id.clone(),
-            x: f.pos.iter().map(|p| p.x).collect(),
-            y: f.pos.iter().map(|p| p.y).collect(),
-            z: f.pos.iter().map(|p| p.z).collect(),
-            radius: f.radius.clone(),
-            vx: f.vel.iter().map(|p| p.x).collect(),
-            vy: f.vel.iter().map(|p| p.y).collect(),
-            vz: f.vel.iter().map(|p| p.z).collect(),
-            neighbours: f.neighbours.clone(),
-            contacts: f.contacts.clone(),
-        };
+        let mut columns = frame_columns(self.declared, f, &self.optional, extra);
+        // `frame` and `time_s` are the message's scalar fields 1 and 2.
+        columns[0] = None;
+        columns[1] = None;
+        let refs: Vec<_> = columns.iter().map(Option::as_ref).collect();
+        let table = frame_msg::encode(f.frame, f.time_s, &refs);
         let header = |channel_id| mcap::records::MessageHeader {
             channel_id,
             sequence: f.frame,
@@ -97,7 +123,7 @@ impl McapFrameWriter {
             publish_time: t,
         };
         self.writer
-            .write_to_known_channel(&header(self.bubbles), &table.encode_to_vec())
+            .write_to_known_channel(&header(self.bubbles), &table)
             .map_err(|e| mcap_err(&self.path, e))?;
         let scene = scene_update(f, objects);
         self.writer
@@ -279,6 +305,9 @@ fn scene_update(f: &BubbleFrame, objects: &[GeomObject]) -> SceneUpdate {
 /// limit ([`Reader::chunk_limit`]), so no chunk or record size can ask for more memory than
 /// that.
 pub struct Reader {
+    declared: &'static [Column],
+    /// Which declared columns the file's `foam.BubbleFrame` schema has.
+    present: Vec<bool>,
     map: memmap2::Mmap,
     summary: mcap::Summary,
     /// The largest chunk (compressed or not) and record the reader decodes.
@@ -382,7 +411,10 @@ fn metadata_record(
 }
 
 impl Reader {
-    pub fn open(path: &Path) -> Result<(BubblesMeta, Reader), FormatError> {
+    pub fn open(
+        path: &Path,
+        declared: &'static [Column],
+    ) -> Result<(BubblesMeta, Reader), FormatError> {
         let file =
             std::fs::File::open(path).map_err(|e| FormatError::io("cannot open", path, e))?;
         // SAFETY: the file is only read; a concurrent writer would at worst give a decode
@@ -411,12 +443,22 @@ impl Reader {
         let json = md
             .get("json")
             .ok_or_else(|| bad("the `foam` metadata record has no `json` entry".into()))?;
-        let meta = BubblesMeta::from_json(path, json)?;
-        if !summary.channels.values().any(|c| c.topic == BUBBLES_TOPIC) {
-            return Err(bad(format!(
-                "MCAP file without the {BUBBLES_TOPIC} channel"
-            )));
-        }
+        let (meta, version) = BubblesMeta::from_json(path, json)?;
+        let channel = summary
+            .channels
+            .values()
+            .find(|c| c.topic == BUBBLES_TOPIC)
+            .ok_or_else(|| bad(format!("MCAP file without the {BUBBLES_TOPIC} channel")))?;
+        let schema = channel
+            .schema
+            .as_ref()
+            .filter(|s| s.encoding == "protobuf")
+            .ok_or_else(|| {
+                bad(format!(
+                    "the {BUBBLES_TOPIC} channel has no protobuf schema"
+                ))
+            })?;
+        let present = frame_msg::declared_in(declared, version.minor, &schema.data).map_err(bad)?;
         let chunk_limit = Reader::chunk_limit(map.len());
         for c in &summary.chunk_indexes {
             let fits = c
@@ -442,6 +484,8 @@ impl Reader {
         Ok((
             meta,
             Reader {
+                declared,
+                present,
                 map,
                 summary,
                 chunk_limit,
@@ -457,7 +501,11 @@ impl Reader {
         file_len.saturating_mul(64).max(64 << 20)
     }
 
-    pub fn read_frame(&self, path: &Path, info: &FrameInfo) -> Result<BubbleFrame, FormatError> {
+    pub fn read_frame(
+        &self,
+        path: &Path,
+        info: &FrameInfo,
+    ) -> Result<(BubbleFrame, OptionalColumns), FormatError> {
         use mcap::sans_io::{IndexedReadEvent, IndexedReader, IndexedReaderOptions};
         use std::sync::atomic::Ordering::Relaxed;
         let t = log_time_ns(info.time_s);
@@ -486,42 +534,12 @@ impl Reader {
                     if header.sequence != info.frame {
                         continue;
                     }
-                    let msg = BubbleFrameMsg::decode(data)
-                        .map_err(|e| bad(format!("cannot decode foam.BubbleFrame ({e})")))?;
-                    return from_msg(msg).map_err(bad);
+                    let d = frame_msg::decode(self.declared, &self.present, data)
+                        .map_err(|e| bad(format!("cannot decode {} ({e})", frame_msg::MESSAGE)))?;
+                    return assemble(self.declared, d.frame, d.time_s, d.columns).map_err(bad);
                 }
             }
         }
         Err(bad("no /bubbles message for it".into()))
     }
-}
-
-fn from_msg(m: BubbleFrameMsg) -> Result<BubbleFrame, String> {
-    let n = m.id.len();
-    let lens = [
-        m.x.len(),
-        m.y.len(),
-        m.z.len(),
-        m.radius.len(),
-        m.vx.len(),
-        m.vy.len(),
-        m.vz.len(),
-        m.neighbours.len(),
-        m.contacts.len(),
-    ];
-    if lens.iter().any(|&l| l != n) {
-        return Err(format!("columns of unequal length {lens:?} for {n} ids"));
-    }
-    Ok(BubbleFrame {
-        frame: m.frame,
-        time_s: m.time_s,
-        pos: (0..n).map(|i| Vec3::new(m.x[i], m.y[i], m.z[i])).collect(),
-        vel: (0..n)
-            .map(|i| Vec3::new(m.vx[i], m.vy[i], m.vz[i]))
-            .collect(),
-        id: m.id,
-        radius: m.radius,
-        neighbours: m.neighbours,
-        contacts: m.contacts,
-    })
 }

@@ -1,57 +1,31 @@
 //! The Parquet encoding of `foam.bubbles/1`.
 
-use super::{BubblesMeta, FrameInfo, COLUMNS, MAX_ROWS_PER_FRAME};
+use super::{
+    assemble, check_optional, frame_columns, BubblesMeta, FrameInfo, COLUMNS, MAX_ROWS_PER_FRAME,
+};
+use crate::table::{self, Column, FileColumns, OptionalColumns, Values};
 use crate::{AtomicFile, FormatError};
-use arrow_array::{Array, ArrayRef, Float64Array, RecordBatch, UInt32Array, UInt64Array};
-use arrow_schema::{DataType, Field, Schema, SchemaRef};
-use foam_core::{BubbleFrame, Vec3};
+use arrow_array::{ArrayRef, RecordBatch};
+use arrow_schema::SchemaRef;
+use foam_core::BubbleFrame;
 use parquet::arrow::arrow_reader::{ArrowReaderMetadata, ParquetRecordBatchReaderBuilder};
 use parquet::arrow::ArrowWriter;
-use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
-use parquet::file::properties::WriterProperties;
 use parquet::file::reader::{ChunkReader, Length};
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
+/// The Arrow schema of a file with the required columns only.
+#[cfg(test)]
 pub fn schema() -> SchemaRef {
-    let t = |i: usize| match COLUMNS[i] {
-        "frame" | "neighbours" | "contacts" => DataType::UInt32,
-        "id" => DataType::UInt64,
-        _ => DataType::Float64,
-    };
-    Arc::new(Schema::new(
-        (0..COLUMNS.len())
-            .map(|i| Field::new(COLUMNS[i], t(i), false))
-            .collect::<Vec<_>>(),
-    ))
+    table::arrow_schema(COLUMNS, &[])
 }
 
-fn batch(f: &BubbleFrame) -> RecordBatch {
-    let n = f.len();
-    let col = |k: usize| -> ArrayRef {
-        Arc::new(Float64Array::from_iter_values(f.pos.iter().map(|p| p[k])))
-    };
-    let vcol = |k: usize| -> ArrayRef {
-        Arc::new(Float64Array::from_iter_values(f.vel.iter().map(|p| p[k])))
-    };
-    let columns: Vec<ArrayRef> = vec![
-        Arc::new(UInt32Array::from(vec![f.frame; n])),
-        Arc::new(Float64Array::from(vec![f.time_s; n])),
-        Arc::new(UInt64Array::from(f.id.clone())),
-        col(0),
-        col(1),
-        col(2),
-        Arc::new(Float64Array::from(f.radius.clone())),
-        vcol(0),
-        vcol(1),
-        vcol(2),
-        Arc::new(UInt32Array::from(f.neighbours.clone())),
-        Arc::new(UInt32Array::from(f.contacts.clone())),
-    ];
-    RecordBatch::try_new(schema(), columns).expect("columns match the schema by construction")
+fn batch(schema: &SchemaRef, columns: Vec<Option<Values>>) -> RecordBatch {
+    let arrays: Vec<ArrayRef> = columns.iter().flatten().map(Values::to_array).collect();
+    RecordBatch::try_new(schema.clone(), arrays).expect("columns match the schema by construction")
 }
 
 /// Streams frames into a Parquet file under a temporary name; [`finish`](Self::finish)
@@ -59,6 +33,9 @@ fn batch(f: &BubbleFrame) -> RecordBatch {
 pub struct ParquetFrameWriter {
     path: PathBuf,
     writer: ArrowWriter<AtomicFile>,
+    declared: &'static [Column],
+    optional: Vec<&'static Column>,
+    schema: SchemaRef,
 }
 
 fn pq_err(path: &Path, e: parquet::errors::ParquetError) -> FormatError {
@@ -66,30 +43,57 @@ fn pq_err(path: &Path, e: parquet::errors::ParquetError) -> FormatError {
 }
 
 impl ParquetFrameWriter {
+    /// A file with the required columns.
     pub fn create(path: &Path) -> Result<Self, FormatError> {
+        Self::create_with_optional(path, &[])
+    }
+
+    /// A file with the required columns and the optional columns named in `optional`
+    /// (declared in [`COLUMNS`]); every frame must then give their values
+    /// ([`write_frame_with_optional`](Self::write_frame_with_optional)).
+    pub fn create_with_optional(path: &Path, optional: &[&str]) -> Result<Self, FormatError> {
+        Self::create_as(path, COLUMNS, optional)
+    }
+
+    pub(crate) fn create_as(
+        path: &Path,
+        declared: &'static [Column],
+        optional: &[&str],
+    ) -> Result<Self, FormatError> {
+        let optional = super::optional_columns(path, declared, optional)?;
+        let schema = table::arrow_schema(declared, &optional);
         let file = AtomicFile::create(path)?;
-        let props = WriterProperties::builder()
-            .set_compression(Compression::ZSTD(
-                ZstdLevel::try_new(3).expect("valid level"),
-            ))
-            .set_created_by(crate::meta::producer("foam-formats"))
-            .set_max_row_group_row_count(Some(usize::MAX))
-            .build();
+        let props = table::writer_properties(crate::meta::producer("foam-formats"), usize::MAX);
         let writer =
-            ArrowWriter::try_new(file, schema(), Some(props)).map_err(|e| pq_err(path, e))?;
+            ArrowWriter::try_new(file, schema.clone(), Some(props)).map_err(|e| pq_err(path, e))?;
         Ok(ParquetFrameWriter {
             path: path.to_path_buf(),
             writer,
+            declared,
+            optional,
+            schema,
         })
     }
 
     /// Appends one frame as its own row group (nothing for an empty frame).
     pub fn write_frame(&mut self, f: &BubbleFrame) -> Result<(), FormatError> {
+        self.write_frame_with_optional(f, &OptionalColumns::new())
+    }
+
+    /// Appends one frame with the values of the file's optional columns.
+    pub fn write_frame_with_optional(
+        &mut self,
+        f: &BubbleFrame,
+        extra: &OptionalColumns,
+    ) -> Result<(), FormatError> {
+        check_optional(self.declared, &self.optional, f, extra)
+            .map_err(|e| FormatError::invalid(&self.path, e))?;
         if f.is_empty() {
             return Ok(());
         }
+        let columns = frame_columns(self.declared, f, &self.optional, extra);
         self.writer
-            .write(&batch(f))
+            .write(&batch(&self.schema, columns))
             .map_err(|e| pq_err(&self.path, e))?;
         self.writer.flush().map_err(|e| pq_err(&self.path, e))
     }
@@ -109,6 +113,9 @@ impl ParquetFrameWriter {
 }
 
 pub struct Reader {
+    declared: &'static [Column],
+    /// The declared columns the file has.
+    columns: FileColumns,
     /// Row group of each frame (`None` for empty frames).
     row_group: Vec<Option<usize>>,
     pub bytes_read: Arc<AtomicU64>,
@@ -182,48 +189,22 @@ fn open_builder(
 }
 
 impl Reader {
-    pub fn open(path: &Path) -> Result<(BubblesMeta, Reader), FormatError> {
+    pub fn open(
+        path: &Path,
+        declared: &'static [Column],
+    ) -> Result<(BubblesMeta, Reader), FormatError> {
         let bytes_read = Arc::new(AtomicU64::new(0));
         let (b, metadata) = open_builder(path, &bytes_read)?;
         let md = b.metadata();
-        let json = md
-            .file_metadata()
-            .key_value_metadata()
-            .and_then(|kv| kv.iter().find(|k| k.key == "foam"))
-            .and_then(|k| k.value.clone())
-            .ok_or_else(|| {
-                FormatError::invalid(
-                    path,
-                    "Parquet file without the `foam` metadata entry: not a foam.bubbles/1 file",
-                )
-            })?;
-        let meta = BubblesMeta::from_json(path, &json)?;
-        let names: Vec<&str> = b
-            .schema()
-            .fields()
-            .iter()
-            .map(|f| f.name().as_str())
-            .collect();
-        if names != COLUMNS {
-            return Err(FormatError::invalid(
+        let json = table::key_value(md, "foam").ok_or_else(|| {
+            FormatError::invalid(
                 path,
-                format!("columns are {names:?}, expected {COLUMNS:?}"),
-            ));
-        }
-        let want = schema();
-        for (f, w) in b.schema().fields().iter().zip(want.fields()) {
-            if f.data_type() != w.data_type() {
-                return Err(FormatError::invalid(
-                    path,
-                    format!(
-                        "column `{}` is {}, expected {}",
-                        f.name(),
-                        f.data_type(),
-                        w.data_type()
-                    ),
-                ));
-            }
-        }
+                "Parquet file without the `foam` metadata entry: not a foam.bubbles/1 file",
+            )
+        })?;
+        let (meta, version) = BubblesMeta::from_json(path, json)?;
+        let columns = table::match_columns(b.schema(), declared, version.minor)
+            .map_err(|e| FormatError::invalid(path, e))?;
         let mut row_group = Vec::with_capacity(meta.frames.len());
         let mut next = 0usize;
         let first = meta.frames.first().map_or(0, |f| f.frame as usize);
@@ -238,15 +219,18 @@ impl Reader {
                 row_group.push(None);
                 continue;
             }
-            let rg = md.row_groups().get(next).ok_or_else(|| {
-                FormatError::invalid(path, "fewer row groups than frames: truncated?")
-            })?;
-            if rg.num_rows() as u64 != f.rows || f.rows > MAX_ROWS_PER_FRAME {
+            if next >= md.num_row_groups() {
+                return Err(FormatError::invalid(
+                    path,
+                    "fewer row groups than frames: truncated?",
+                ));
+            }
+            let rows = table::group_rows(md, next).map_err(|e| FormatError::invalid(path, e))?;
+            if rows != f.rows || f.rows > MAX_ROWS_PER_FRAME {
                 return Err(FormatError::invalid(
                     path,
                     format!(
-                        "row group {next} holds {} rows, the frame index says {}",
-                        rg.num_rows(),
+                        "row group {next} holds {rows} rows, the frame index says {}",
                         f.rows
                     ),
                 ));
@@ -260,6 +244,8 @@ impl Reader {
         Ok((
             meta,
             Reader {
+                declared,
+                columns,
                 row_group,
                 bytes_read,
                 metadata,
@@ -273,22 +259,22 @@ impl Reader {
         path: &Path,
         index: usize,
         info: &FrameInfo,
-    ) -> Result<BubbleFrame, FormatError> {
-        let empty = BubbleFrame {
-            frame: info.frame,
-            time_s: info.time_s,
-            ..Default::default()
-        };
+    ) -> Result<(BubbleFrame, OptionalColumns), FormatError> {
         let Some(rg) = self.row_group[index] else {
-            return Ok(empty);
+            let columns = self.empty_columns();
+            return assemble(self.declared, info.frame, info.time_s, columns)
+                .map_err(|e| FormatError::invalid(path, e));
         };
         let bad = |e: String| FormatError::invalid(path, format!("frame {}: {e}", info.frame));
         let file =
             std::fs::File::open(path).map_err(|e| FormatError::io("cannot open", path, e))?;
-        // The page headers first: a damaged one must not make the decoder reserve what it
-        // claims (the check reads the row group once more, from the page cache; it is not
-        // counted in `bytes_read`).
-        crate::pages::check_pages(&file, self.metadata.metadata(), [rg], None)
+        // The page headers of the columns to decode first: a damaged one must not make the
+        // decoder reserve what it claims (the check reads them once more, from the page
+        // cache; it is not counted in `bytes_read`). Columns this build does not know are
+        // neither checked nor decoded.
+        let md = self.metadata.metadata();
+        let leaves = self.columns.leaves(md);
+        crate::pages::check_pages(&file, md, [rg], Some(&leaves))
             .map_err(|e| bad(format!("damaged Parquet file: {e}")))?;
         let input = CountingFile {
             file,
@@ -297,51 +283,36 @@ impl Reader {
         let reader =
             ParquetRecordBatchReaderBuilder::new_with_metadata(input, self.metadata.clone())
                 .with_row_groups(vec![rg])
+                .with_projection(self.columns.mask(md))
                 .with_batch_size(info.rows as usize)
                 .build()
                 .map_err(|e| bad(e.to_string()))?;
-        let mut f = empty;
+        let mut columns = self.empty_columns();
         for batch in reader {
             let batch = batch.map_err(|e| bad(format!("cannot decode ({e})")))?;
-            append(&mut f, &batch).map_err(bad)?;
+            for (c, v) in self.declared.iter().zip(columns.iter_mut()) {
+                if let Some(v) = v {
+                    let a = batch
+                        .column_by_name(c.name)
+                        .ok_or_else(|| bad(format!("column `{}` missing", c.name)))?;
+                    v.extend_from(a.as_ref(), c.name).map_err(bad)?;
+                }
+            }
         }
-        Ok(f)
+        assemble(self.declared, info.frame, info.time_s, columns).map_err(bad)
     }
-}
 
-fn column<'a, T: 'static>(b: &'a RecordBatch, name: &str) -> Result<&'a T, String> {
-    b.column_by_name(name)
-        .and_then(|c| c.as_any().downcast_ref::<T>())
-        .ok_or_else(|| format!("column `{name}` missing or of the wrong type"))
-}
-
-fn append(f: &mut BubbleFrame, b: &RecordBatch) -> Result<(), String> {
-    let f64c = |n: &str| column::<Float64Array>(b, n);
-    let (x, y, z) = (f64c("x")?, f64c("y")?, f64c("z")?);
-    let (vx, vy, vz) = (f64c("vx")?, f64c("vy")?, f64c("vz")?);
-    let r = f64c("radius")?;
-    let id = column::<UInt64Array>(b, "id")?;
-    let nb = column::<UInt32Array>(b, "neighbours")?;
-    let co = column::<UInt32Array>(b, "contacts")?;
-    if [
-        x.null_count(),
-        y.null_count(),
-        z.null_count(),
-        r.null_count(),
-        id.null_count(),
-    ]
-    .iter()
-    .any(|&n| n > 0)
-    {
-        return Err("null values in a non-nullable column".into());
+    /// Empty values for each per-bubble column the file has (`frame` and `time_s` come
+    /// from the frame index).
+    fn empty_columns(&self) -> Vec<Option<Values>> {
+        self.declared
+            .iter()
+            .enumerate()
+            .map(|(k, c)| {
+                let has =
+                    !c.is_optional() || self.columns.optional.iter().any(|o| o.name == c.name);
+                (k >= 2 && has).then(|| Values::empty(c.ty)).flatten()
+            })
+            .collect()
     }
-    for i in 0..b.num_rows() {
-        f.id.push(id.value(i));
-        f.pos.push(Vec3::new(x.value(i), y.value(i), z.value(i)));
-        f.radius.push(r.value(i));
-        f.vel.push(Vec3::new(vx.value(i), vy.value(i), vz.value(i)));
-        f.neighbours.push(nb.value(i));
-        f.contacts.push(co.value(i));
-    }
-    Ok(())
 }

@@ -1,9 +1,11 @@
 //! Protobuf messages of the MCAP encoding, and their self-describing schemas
 //! (`FileDescriptorSet`s built here, so no `protoc` is needed).
 //!
-//! `foam.BubbleFrame` is the bubble table of one frame, column by column. The `foxglove.*`
-//! messages are the subset of Foxglove's schemas that a sphere scene needs, with Foxglove's
-//! field numbers; fields we never set are left out of the descriptor.
+//! `foam.BubbleFrame` (the bubble table of one frame, column by column) is encoded and
+//! decoded from the column list `bubbles::COLUMNS` in [`super::frame_msg`]; its descriptor
+//! is built there too. The `foxglove.*` messages are the subset of Foxglove's schemas that
+//! a sphere scene needs, with Foxglove's field numbers; fields we never set are left out of
+//! the descriptor.
 
 use prost::Message;
 use prost_types::field_descriptor_proto::{Label, Type};
@@ -11,34 +13,6 @@ use prost_types::{
     DescriptorProto, EnumDescriptorProto, EnumValueDescriptorProto, FieldDescriptorProto,
     FileDescriptorProto, FileDescriptorSet,
 };
-
-#[derive(Clone, PartialEq, Message)]
-pub struct BubbleFrameMsg {
-    #[prost(uint32, tag = "1")]
-    pub frame: u32,
-    #[prost(double, tag = "2")]
-    pub time_s: f64,
-    #[prost(uint64, repeated, tag = "3")]
-    pub id: Vec<u64>,
-    #[prost(double, repeated, tag = "4")]
-    pub x: Vec<f64>,
-    #[prost(double, repeated, tag = "5")]
-    pub y: Vec<f64>,
-    #[prost(double, repeated, tag = "6")]
-    pub z: Vec<f64>,
-    #[prost(double, repeated, tag = "7")]
-    pub radius: Vec<f64>,
-    #[prost(double, repeated, tag = "8")]
-    pub vx: Vec<f64>,
-    #[prost(double, repeated, tag = "9")]
-    pub vy: Vec<f64>,
-    #[prost(double, repeated, tag = "10")]
-    pub vz: Vec<f64>,
-    #[prost(uint32, repeated, tag = "11")]
-    pub neighbours: Vec<u32>,
-    #[prost(uint32, repeated, tag = "12")]
-    pub contacts: Vec<u32>,
-}
 
 #[derive(Clone, PartialEq, Message)]
 pub struct Timestamp {
@@ -138,7 +112,7 @@ pub struct SceneUpdate {
     pub entities: Vec<SceneEntity>,
 }
 
-fn field(
+pub(crate) fn field(
     name: &str,
     number: i32,
     ty: Type,
@@ -160,7 +134,7 @@ fn field(
     }
 }
 
-fn message(name: &str, fields: Vec<FieldDescriptorProto>) -> DescriptorProto {
+pub(crate) fn message(name: &str, fields: Vec<FieldDescriptorProto>) -> DescriptorProto {
     DescriptorProto {
         name: Some(name.into()),
         field: fields,
@@ -168,7 +142,7 @@ fn message(name: &str, fields: Vec<FieldDescriptorProto>) -> DescriptorProto {
     }
 }
 
-fn file(
+pub(crate) fn file(
     name: &str,
     package: &str,
     deps: &[&str],
@@ -182,34 +156,6 @@ fn file(
         syntax: Some("proto3".into()),
         ..Default::default()
     }
-}
-
-/// The schema of `/bubbles`: `foam.BubbleFrame`.
-pub fn bubble_frame_descriptor() -> Vec<u8> {
-    use Type::*;
-    let fields = vec![
-        field("frame", 1, Uint32, false, None),
-        field("time_s", 2, Double, false, None),
-        field("id", 3, Uint64, true, None),
-        field("x", 4, Double, true, None),
-        field("y", 5, Double, true, None),
-        field("z", 6, Double, true, None),
-        field("radius", 7, Double, true, None),
-        field("vx", 8, Double, true, None),
-        field("vy", 9, Double, true, None),
-        field("vz", 10, Double, true, None),
-        field("neighbours", 11, Uint32, true, None),
-        field("contacts", 12, Uint32, true, None),
-    ];
-    FileDescriptorSet {
-        file: vec![file(
-            "foam/BubbleFrame.proto",
-            "foam",
-            &[],
-            vec![message("BubbleFrame", fields)],
-        )],
-    }
-    .encode_to_vec()
 }
 
 /// The schema of `/foam/scene`: `foxglove.SceneUpdate` and what it uses.
