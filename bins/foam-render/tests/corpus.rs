@@ -215,13 +215,14 @@ fn damaged_foreign_future_and_lying_geometry_files_are_refused() {
     // Another version of the schema: exit 3, naming both (the checksum is over the entry
     // text, so the version is edited before the checksum is made: written by a writer of
     // that version).
-    assert!(text.contains("\"schema\":\"foam.geometry/1\""));
+    let schema = format!("\"schema\":\"{}\"", foam_formats::geometry::SCHEMA);
+    let at = bytes
+        .windows(schema.len())
+        .position(|w| w == schema.as_bytes())
+        .expect("the schema in the foam entry")
+        + schema.find('/').unwrap();
     let mut b = bytes.clone();
-    let at = b
-        .windows(16)
-        .position(|w| w == b"foam.geometry/1\"")
-        .unwrap();
-    b[at + 14] = b'2';
+    b[at + 1] = b'2';
     std::fs::write(&p, &b).unwrap();
     let o = inp.render(&p, &view, &shader);
     let err = String::from_utf8_lossy(&o.stderr);

@@ -1,0 +1,72 @@
+//! What a well-formed geometry frame is: checked before writing and after reading.
+
+use super::MAX_CLIPS;
+use foam_core::{GeometryFrame, Vec3};
+
+/// Checks that a frame is internally consistent (what [`GeometryFrame::clips`] relies on)
+/// and well-formed (finite values, positive radii, unit normals, clips naming objects).
+pub fn check_frame(g: &GeometryFrame) -> Result<(), String> {
+    let n = g.id.len();
+    if g.center.len() != n || g.radius.len() != n {
+        return Err(format!(
+            "columns of unequal length (id {n}, center {}, radius {})",
+            g.center.len(),
+            g.radius.len()
+        ));
+    }
+    if g.clip_offsets.len() != n + 1 || g.clip_offsets[0] != 0 {
+        return Err(format!(
+            "clip_offsets must have {} entries starting at 0",
+            n + 1
+        ));
+    }
+    if g.clip_offsets.windows(2).any(|w| w[0] > w[1]) {
+        return Err("clip_offsets decrease".into());
+    }
+    if g.clip_offsets[n] as usize != g.clip.len() {
+        return Err(format!(
+            "clip_offsets end at {}, there are {} clips",
+            g.clip_offsets[n],
+            g.clip.len()
+        ));
+    }
+    if g.clip.len() as u64 > MAX_CLIPS {
+        return Err(format!(
+            "{} clipping planes, at most {MAX_CLIPS} fit",
+            g.clip.len()
+        ));
+    }
+    if let Some(c) = g.clip.iter().find(|c| c.object as usize >= g.objects.len()) {
+        return Err(format!(
+            "a clip names object {}, there are {}",
+            c.object,
+            g.objects.len()
+        ));
+    }
+    let finite = |v: &Vec3| v.iter().all(|x| x.is_finite());
+    if let Some(i) =
+        (0..n).find(|&i| !(finite(&g.center[i]) && g.radius[i].is_finite() && g.radius[i] > 0.0))
+    {
+        return Err(format!(
+            "bubble {} has a non-finite centre or a radius that is not positive and finite",
+            g.id[i]
+        ));
+    }
+    let unit = |v: &Vec3| (v.norm() - 1.0).abs() < 1e-9;
+    if let Some(k) = g
+        .clip
+        .iter()
+        .position(|c| !finite(&c.plane.point) || !unit(&c.plane.normal))
+    {
+        return Err(format!(
+            "clipping plane {k} has a non-finite point or a normal that is not of unit length"
+        ));
+    }
+    if let Some(w) = g.id.windows(2).find(|w| w[0] >= w[1]) {
+        return Err(format!(
+            "ids not strictly increasing ({} then {})",
+            w[0], w[1]
+        ));
+    }
+    Ok(())
+}

@@ -1,0 +1,161 @@
+//! A geometry frame as a Parquet file's bytes: the table, the `foam` entry and the
+//! checksum under its own key.
+
+use super::check::check_frame;
+use super::checksum::checksum;
+use super::{
+    Entry, GeometryMeta, ObjectEntry, Provenance, CHECKSUM_KEY, META_KEY, ROW_GROUP_ROWS, SCHEMA,
+};
+use crate::table::{self, Column, ColumnType, OptionalColumns};
+use crate::FormatError;
+use arrow_array::builder::OffsetBufferBuilder;
+use arrow_array::{
+    ArrayRef, Float64Array, ListArray, RecordBatch, StructArray, UInt32Array, UInt64Array,
+};
+use arrow_schema::SchemaRef;
+use foam_core::{GeometryFrame, Plane};
+use parquet::arrow::ArrowWriter;
+use parquet::file::metadata::KeyValue;
+use std::path::Path;
+use std::sync::Arc;
+
+fn f64s(it: impl Iterator<Item = f64>) -> ArrayRef {
+    Arc::new(Float64Array::from_iter_values(it))
+}
+
+/// The `clip` column: a list of the planes of each row.
+fn clips(g: &GeometryFrame, fields: &'static [Column]) -> ArrayRef {
+    let planes = |k: fn(&Plane) -> f64| f64s(g.clip.iter().map(|c| k(&c.plane)));
+    let item = |name: &str| -> ArrayRef {
+        match name {
+            "px" => planes(|p| p.point.x),
+            "py" => planes(|p| p.point.y),
+            "pz" => planes(|p| p.point.z),
+            "nx" => planes(|p| p.normal.x),
+            "ny" => planes(|p| p.normal.y),
+            "nz" => planes(|p| p.normal.z),
+            "object" => Arc::new(UInt32Array::from_iter_values(
+                g.clip.iter().map(|c| c.object),
+            )),
+            _ => unreachable!("`{name}` is not a clip field of {SCHEMA}"),
+        }
+    };
+    let values = StructArray::new(
+        table::struct_fields(fields),
+        fields.iter().map(|f| item(f.name)).collect(),
+        None,
+    );
+    // check_frame bounds the offsets by MAX_CLIPS = i32::MAX.
+    let mut offsets = OffsetBufferBuilder::<i32>::new(g.len());
+    for w in g.clip_offsets.windows(2) {
+        offsets.push_length((w[1] - w[0]) as usize);
+    }
+    Arc::new(ListArray::new(
+        table::list_item(fields),
+        offsets.finish(),
+        Arc::new(values),
+        None,
+    ))
+}
+
+/// A required column of `g`.
+fn required(g: &GeometryFrame, c: &'static Column) -> ArrayRef {
+    match (c.name, c.ty) {
+        ("id", _) => Arc::new(UInt64Array::from(g.id.clone())),
+        ("x", _) => f64s(g.center.iter().map(|c| c.x)),
+        ("y", _) => f64s(g.center.iter().map(|c| c.y)),
+        ("z", _) => f64s(g.center.iter().map(|c| c.z)),
+        ("radius", _) => Arc::new(Float64Array::from(g.radius.clone())),
+        ("clip", ColumnType::List(fields)) => clips(g, fields),
+        (name, _) => unreachable!("`{name}` is not a required column of {SCHEMA}"),
+    }
+}
+
+fn batch(
+    schema: &SchemaRef,
+    declared: &'static [Column],
+    g: &GeometryFrame,
+    extra: &OptionalColumns,
+) -> RecordBatch {
+    let columns: Vec<ArrayRef> = declared
+        .iter()
+        .filter_map(|c| {
+            if c.is_optional() {
+                extra.values(c.name).map(|v| v.to_array())
+            } else {
+                Some(required(g, c))
+            }
+        })
+        .collect();
+    RecordBatch::try_new(schema.clone(), columns).expect("columns match the schema by construction")
+}
+
+/// The file's bytes; `edit` may change the `foam` entry before its checksum is taken (for
+/// tests that need a file written by a writer whose entry lies).
+pub(super) fn encode(
+    path: &Path,
+    declared: &'static [Column],
+    geom: &GeometryFrame,
+    meta: &GeometryMeta,
+    extra: &OptionalColumns,
+    edit: &dyn Fn(&mut serde_json::Value),
+) -> Result<Vec<u8>, FormatError> {
+    let inconsistent = |e: String| {
+        FormatError::invalid(
+            path,
+            format!("cannot write an inconsistent geometry frame: {e}"),
+        )
+    };
+    check_frame(geom).map_err(inconsistent)?;
+    let optional = extra.check(declared, geom.len()).map_err(inconsistent)?;
+    let pq = |e: parquet::errors::ParquetError| {
+        FormatError::invalid(path, format!("Parquet write failed ({e})"))
+    };
+    let schema = table::arrow_schema(declared, &optional);
+    let props = table::writer_properties(
+        format!("{} (parquet-rs)", crate::meta::producer("foam-formats")),
+        ROW_GROUP_ROWS,
+    );
+    let mut w = ArrowWriter::try_new(Vec::new(), schema.clone(), Some(props)).map_err(pq)?;
+    if !geom.is_empty() {
+        w.write(&batch(&schema, declared, geom, extra))
+            .map_err(pq)?;
+    }
+    w.flush().map_err(pq)?;
+    w.sync()
+        .map_err(|e| FormatError::io("cannot encode", path, e))?;
+    let data = &w.inner()[..w.bytes_written()];
+    let entry = Entry {
+        schema: SCHEMA.to_string(),
+        producer: meta.producer.clone(),
+        frame: geom.frame,
+        time_s: geom.time_s,
+        rows: geom.len() as u64,
+        clips: geom.clip.len() as u64,
+        objects: geom
+            .objects
+            .iter()
+            .map(|o| ObjectEntry {
+                name: o.name.clone(),
+                visible: o.visible,
+                shape: o.shape.clone(),
+            })
+            .collect(),
+        provenance: Provenance {
+            input_hash: meta.input_hash.clone(),
+            sim_schema: meta.sim_schema.clone(),
+            view_hash: meta.view_hash.clone(),
+        },
+        stats: meta.stats.clone(),
+        data_bytes: data.len() as u64,
+    };
+    let mut json = serde_json::to_value(&entry).map_err(|e| {
+        FormatError::invalid(path, format!("cannot encode the `foam` metadata ({e})"))
+    })?;
+    edit(&mut json);
+    let text = json.to_string();
+    let sum = checksum(data, &text);
+    w.append_key_value_metadata(KeyValue::new(META_KEY.to_string(), text));
+    w.append_key_value_metadata(KeyValue::new(CHECKSUM_KEY.to_string(), sum));
+    w.into_inner().map_err(pq)
+}

@@ -1,0 +1,168 @@
+//! `foam.geometry/1`: one frame of render geometry (a [`GeometryFrame`]) as a Parquet file.
+//!
+//! One row per bubble: the columns of [`COLUMNS`] (`id`, `x, y, z, radius` and `clip`,
+//! the bubble's clipping planes as a list of structs `{px, py, pz, nx, ny, nz: f64,
+//! object: u32}`: a point on the plane, its unit normal pointing to the kept side, and the
+//! index of the object that made the cut). The frame number and time, the objects as placed
+//! at that time, provenance and the geometry stage's counters are JSON in the file's
+//! key-value metadata under `foam`; the checksum of data and entry under `foam.checksum`.
+//! zstd; the same frame gives the same bytes. `schemas/foam.geometry.md` is the readable
+//! schema.
+//!
+//! - [`check`]: what a well-formed frame is (written and read);
+//! - [`encode`]: the table and the file's bytes;
+//! - [`checksum`]: the checksum over data and entry, in both of its places (1.0, 1.1);
+//! - [`decode`]: reading, with every guard against damaged and foreign files.
+
+mod check;
+mod checksum;
+mod decode;
+mod encode;
+#[cfg(test)]
+mod tests;
+
+use crate::table::{Column, ColumnType::*, OptionalColumns};
+use crate::FormatError;
+use foam_core::{GeometryFrame, Shape};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// The schema id this build writes and reads (with every older minor version, and newer
+/// ones with a warning). 1.1: the checksum moved from the end of the `foam` entry's text to
+/// its own key ([`CHECKSUM_KEY`]).
+pub const SCHEMA: &str = "foam.geometry/1.1";
+
+/// The key of the JSON entry in the Parquet key-value metadata.
+pub const META_KEY: &str = "foam";
+
+/// The key of the checksum (from version 1.1).
+pub const CHECKSUM_KEY: &str = "foam.checksum";
+
+/// The fields of one `clip` list item, in order.
+pub const CLIP_FIELDS: &[Column] = &[
+    Column::required("px", Float64),
+    Column::required("py", Float64),
+    Column::required("pz", Float64),
+    Column::required("nx", Float64),
+    Column::required("ny", Float64),
+    Column::required("nz", Float64),
+    Column::required("object", UInt32),
+];
+
+/// The top-level columns, in file order: the one place they are declared (the Arrow
+/// schema, the reader and the test of `schemas/foam.geometry.md` follow it). A new column
+/// goes at the end as `Column::optional(name, type, minor)`, with the minor version of
+/// [`SCHEMA`] that adds it; [`write_geometry_with_optional`] takes its values and
+/// [`read_geometry_with_optional`] returns them.
+pub const COLUMNS: &[Column] = &[
+    Column::required("id", UInt64),
+    Column::required("x", Float64),
+    Column::required("y", Float64),
+    Column::required("z", Float64),
+    Column::required("radius", Float64),
+    Column::required("clip", List(CLIP_FIELDS)),
+];
+
+/// Rows a reader accepts: a file claiming more is refused before anything is decoded.
+pub const MAX_ROWS: u64 = 100_000_000;
+
+/// Clipping planes a file may hold (the list column's 32-bit offsets).
+pub const MAX_CLIPS: u64 = i32::MAX as u64;
+
+/// Rows per Parquet row group.
+const ROW_GROUP_ROWS: usize = 1 << 20;
+
+/// Rows decoded per batch when reading.
+const READ_BATCH_ROWS: usize = 1 << 16;
+
+/// What a `foam.geometry/1` file says about itself besides the frame: who made it, from
+/// what, and the geometry stage's counters.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct GeometryMeta {
+    /// The producing tool, e.g. `foam-geom 0.1.0` ([`crate::meta::producer`]).
+    pub producer: String,
+    /// Content hash of the simulation file the frame was read from.
+    pub input_hash: String,
+    /// The schema of that file, e.g. `foam.bubbles/1`.
+    pub sim_schema: String,
+    /// Content hash of the `view.toml` used for culling.
+    pub view_hash: String,
+    /// Counters of the geometry stage by name (`input`, `kept`, `culled_frustum`, ...),
+    /// informational.
+    pub stats: BTreeMap<String, u64>,
+}
+
+/// The `foam` entry as it is written (a 1.0 file also ends its text with the checksum
+/// member, which is not a field here: see [`checksum`]).
+#[derive(Serialize, Deserialize)]
+struct Entry {
+    schema: String,
+    producer: String,
+    frame: u32,
+    time_s: f64,
+    rows: u64,
+    clips: u64,
+    objects: Vec<ObjectEntry>,
+    provenance: Provenance,
+    #[serde(default)]
+    stats: BTreeMap<String, u64>,
+    /// How many of the file's first bytes (the magic and the row groups) the checksum
+    /// covers.
+    data_bytes: u64,
+}
+
+#[derive(Serialize, Deserialize)]
+struct ObjectEntry {
+    name: String,
+    visible: bool,
+    shape: Shape,
+}
+
+#[derive(Serialize, Deserialize)]
+struct Provenance {
+    input_hash: String,
+    sim_schema: String,
+    view_hash: String,
+}
+
+/// Writes one frame to `path` atomically (a temporary file, synced, renamed): zstd, one
+/// row group per 2^20 rows, no timestamps, so the same frame and metadata give the same
+/// bytes.
+pub fn write_geometry(
+    path: &Path,
+    geom: &GeometryFrame,
+    meta: &GeometryMeta,
+) -> Result<(), FormatError> {
+    write_geometry_with_optional(path, geom, meta, &OptionalColumns::new())
+}
+
+/// [`write_geometry`] with optional columns (declared in [`COLUMNS`], one value per row).
+pub fn write_geometry_with_optional(
+    path: &Path,
+    geom: &GeometryFrame,
+    meta: &GeometryMeta,
+    extra: &OptionalColumns,
+) -> Result<(), FormatError> {
+    let bytes = encode::encode(path, COLUMNS, geom, meta, extra, &|_| {})?;
+    crate::atomic::write_atomic(path, &bytes)
+}
+
+/// Reads a `foam.geometry/1` file of any minor version (a newer one with a warning).
+/// Refuses, naming the file: another major version ([`FormatError::UnsupportedVersion`]),
+/// a directory, an empty, truncated or non-Parquet file, a missing or malformed `foam`
+/// entry, missing or mistyped columns, data that does not match its checksum, row or clip
+/// counts that disagree with the entry, nulls, and geometry that is not well-formed
+/// (non-finite or non-positive radii, normals not of unit length, clips naming no object,
+/// ids not increasing). Columns and keys this build does not know are ignored.
+pub fn read_geometry(path: &Path) -> Result<(GeometryFrame, GeometryMeta), FormatError> {
+    read_geometry_with_optional(path).map(|(g, m, _)| (g, m))
+}
+
+/// [`read_geometry`], with the optional columns the file has (a column it does not have
+/// is absent: `None` from [`OptionalColumns::get`]).
+pub fn read_geometry_with_optional(
+    path: &Path,
+) -> Result<(GeometryFrame, GeometryMeta, OptionalColumns), FormatError> {
+    decode::read(path, COLUMNS)
+}

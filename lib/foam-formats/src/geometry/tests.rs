@@ -1,0 +1,441 @@
+use super::*;
+use crate::table::{self, Column, ColumnType::*};
+use arrow_array::{RecordBatch, UInt64Array};
+use arrow_schema::{DataType, Field, Schema};
+use foam_core::{Clip, Face, GeomObject, Plane, Vec3};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::arrow::ArrowWriter;
+use parquet::file::metadata::KeyValue;
+use std::sync::Arc;
+
+/// The bytes of a file of `g`, its `foam` entry changed by `edit` before the checksum.
+fn encode(
+    p: &Path,
+    g: &GeometryFrame,
+    m: &GeometryMeta,
+    edit: &dyn Fn(&mut serde_json::Value),
+) -> Result<Vec<u8>, FormatError> {
+    super::encode::encode(p, COLUMNS, g, m, &OptionalColumns::new(), edit)
+}
+
+fn frame() -> GeometryFrame {
+    let up = Plane {
+        point: Vec3::new(0.1, 0.0, -0.3),
+        normal: Vec3::y(),
+    };
+    let s = (1.0f64 / 3.0).sqrt();
+    GeometryFrame {
+        frame: 42,
+        time_s: 42.0 / 24.0,
+        id: vec![2, 3, 10, 11],
+        center: vec![
+            Vec3::new(0.1, 0.02, 0.3),
+            Vec3::new(-0.7, 0.5, 1e-300),
+            Vec3::new(1.0 / 3.0, 2.0, -5.5),
+            Vec3::new(0.0, 0.0, 0.0),
+        ],
+        radius: vec![0.03, 0.1, std::f64::consts::PI, 0.2],
+        clip_offsets: vec![0, 1, 1, 3, 3],
+        clip: vec![
+            Clip {
+                plane: up,
+                object: 0,
+            },
+            Clip {
+                plane: Plane {
+                    point: Vec3::new(0.1, 0.2, 0.3),
+                    normal: Vec3::new(s, -s, s),
+                },
+                object: 1,
+            },
+            Clip {
+                plane: Plane {
+                    point: Vec3::new(-0.0, 7.0, 1.0 / 7.0),
+                    normal: -Vec3::z(),
+                },
+                object: 2,
+            },
+        ],
+        objects: vec![
+            GeomObject {
+                name: "floor".into(),
+                shape: Shape::Plane(up),
+                visible: true,
+            },
+            GeomObject {
+                name: "rock".into(),
+                shape: Shape::Sphere {
+                    center: Vec3::new(0.1, 0.2, 0.3 + 1e-9),
+                    radius: 0.15,
+                },
+                visible: false,
+            },
+            GeomObject {
+                name: "tank ✓".into(),
+                shape: Shape::Box {
+                    min: Vec3::new(-1.0, -0.5, -1.0),
+                    max: Vec3::new(1.0, 2.0, 1.0),
+                    open: vec![Face::PosY],
+                },
+                visible: true,
+            },
+            GeomObject {
+                name: "glass".into(),
+                shape: Shape::Convex {
+                    planes: vec![up, up],
+                },
+                visible: true,
+            },
+        ],
+    }
+}
+
+fn meta() -> GeometryMeta {
+    GeometryMeta {
+        producer: crate::meta::producer("foam-geom"),
+        input_hash: crate::meta::content_hash(b"sim"),
+        sim_schema: "foam.bubbles/1".into(),
+        view_hash: crate::meta::content_hash(b"view"),
+        stats: [("input".to_string(), 9u64), ("kept".to_string(), 4)]
+            .into_iter()
+            .collect(),
+    }
+}
+
+#[test]
+fn round_trip_and_same_bytes_twice() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (
+        dir.path().join("0042.parquet"),
+        dir.path().join("again.parquet"),
+    );
+    let g = frame();
+    write_geometry(&a, &g, &meta()).unwrap();
+    write_geometry(&b, &g, &meta()).unwrap();
+    let (back, m) = read_geometry(&a).unwrap();
+    assert_eq!(back, g);
+    assert_eq!(m, meta());
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    // Only the final files are left.
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 2);
+    // An empty frame too.
+    let empty = GeometryFrame {
+        clip_offsets: vec![0],
+        objects: g.objects.clone(),
+        ..Default::default()
+    };
+    write_geometry(&a, &empty, &meta()).unwrap();
+    assert_eq!(read_geometry(&a).unwrap().0, empty);
+}
+
+/// schemas/foam.geometry.md lists the columns, the clip fields and the `foam` keys the
+/// writer writes, with their types.
+#[test]
+fn the_schema_page_matches_the_writer() {
+    let doc = include_str!("../../../../schemas/foam.geometry.md");
+    let rows: Vec<(String, String)> = doc
+        .lines()
+        .filter(|l| l.starts_with("| `"))
+        .map(|l| {
+            let c: Vec<_> = l.split('|').map(str::trim).collect();
+            (c[1].to_string(), c[2].to_string())
+        })
+        .collect();
+    let ty = |d: &DataType| match d {
+        DataType::List(_) => "list\\<struct\\>".to_string(),
+        d => d.to_string().to_lowercase(),
+    };
+    let mut written: Vec<(String, String)> = table::arrow_schema(COLUMNS, &[])
+        .fields()
+        .iter()
+        .map(|f| (format!("`{}`", f.name()), ty(f.data_type())))
+        .collect();
+    written.extend(
+        table::struct_fields(CLIP_FIELDS)
+            .iter()
+            .map(|f| (format!("`{}`", f.name()), ty(f.data_type()))),
+    );
+    assert_eq!(rows[..written.len()], written[..]);
+    // Every key of the `foam` entry is described.
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("keys.parquet");
+    let b = encode(&p, &frame(), &meta(), &|_| {}).unwrap();
+    let b = ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(b)).unwrap();
+    let kv = b.metadata().file_metadata().key_value_metadata().unwrap();
+    let json = kv
+        .iter()
+        .find(|k| k.key == META_KEY)
+        .unwrap()
+        .value
+        .clone()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let keys = &rows[written.len()..];
+    for k in v.as_object().unwrap().keys() {
+        assert!(
+            keys.iter()
+                .any(|(name, _)| name.split(", ").any(|n| n == format!("`{k}`"))),
+            "key `{k}` is not in the page"
+        );
+    }
+}
+
+#[test]
+fn large_frames_span_row_groups_and_batches() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("big.parquet");
+    let mut g = frame();
+    let n = ROW_GROUP_ROWS + 3 * READ_BATCH_ROWS / 2;
+    g.id = (0..n as u64).collect();
+    g.center = (0..n)
+        .map(|i| Vec3::new(i as f64, 0.5, -(i as f64)))
+        .collect();
+    g.radius = vec![0.01; n];
+    g.clip = (0..n / 3)
+        .map(|i| Clip {
+            plane: Plane {
+                point: Vec3::new(i as f64, 0.0, 0.0),
+                normal: Vec3::y(),
+            },
+            object: 0,
+        })
+        .collect();
+    g.clip_offsets = (0..=n).map(|i| (i / 3).min(n / 3) as u32).collect();
+    write_geometry(&p, &g, &meta()).unwrap();
+    assert_eq!(read_geometry(&p).unwrap().0, g);
+}
+
+#[test]
+fn another_major_version_is_refused_with_exit_code_3() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("v2.parquet");
+    let bump = |v: &mut serde_json::Value| v["schema"] = "foam.geometry/2".into();
+    std::fs::write(&p, encode(&p, &frame(), &meta(), &bump).unwrap()).unwrap();
+    let e = read_geometry(&p).unwrap_err();
+    assert_eq!(e.exit_code(), 3, "{e}");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("foam.geometry/2")
+            && msg.contains("foam.geometry/1")
+            && msg.contains("v2.parquet"),
+        "{msg}"
+    );
+    // Another family altogether is not a version question.
+    let other = |v: &mut serde_json::Value| v["schema"] = "foam.bubbles/1".into();
+    std::fs::write(&p, encode(&p, &frame(), &meta(), &other).unwrap()).unwrap();
+    let e = read_geometry(&p).unwrap_err();
+    assert_eq!(e.exit_code(), 1, "{e}");
+    assert!(
+        e.to_string().contains("not a foam.geometry/1.1 file"),
+        "{e}"
+    );
+}
+
+fn refused(p: &Path, what: &str) {
+    match read_geometry(p) {
+        Ok(_) => panic!("{what}: read as valid"),
+        Err(e) => {
+            assert_eq!(e.exit_code(), 1, "{what}: {e}");
+            assert!(
+                e.to_string().contains(&p.display().to_string()),
+                "{what}: the error names the file: {e}"
+            );
+        }
+    }
+}
+
+#[test]
+fn garbage_is_refused_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("bad.parquet");
+    refused(dir.path(), "a directory");
+    refused(&dir.path().join("missing.parquet"), "a missing file");
+    std::fs::write(&p, b"").unwrap();
+    refused(&p, "an empty file");
+    std::fs::write(&p, b"format = \"foam.view/1\"\n").unwrap();
+    refused(&p, "a text file");
+    std::fs::write(&p, b"PAR1 and then nothing PAR1").unwrap();
+    refused(&p, "a fake Parquet file");
+    // Truncated anywhere, and bytes flipped: an error, never a panic.
+    let good = dir.path().join("good.parquet");
+    write_geometry(&good, &frame(), &meta()).unwrap();
+    let bytes = std::fs::read(&good).unwrap();
+    for cut in (0..bytes.len()).step_by(7) {
+        std::fs::write(&p, &bytes[..cut]).unwrap();
+        refused(&p, &format!("truncated at {cut}"));
+    }
+    // Any flipped bit: refused, or (only past the checksummed data, in parts of the
+    // footer the reader does not use: statistics, the embedded Arrow schema) read back
+    // unchanged; never different data. (parquet-rs panics on some damaged footers: the
+    // reader turns that into an error, and the panic is not printed.)
+    let data_bytes = {
+        let b =
+            ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(bytes.clone())).unwrap();
+        let kv = b.metadata().file_metadata().key_value_metadata().unwrap();
+        let json = kv
+            .iter()
+            .find(|k| k.key == META_KEY)
+            .unwrap()
+            .value
+            .clone()
+            .unwrap();
+        serde_json::from_str::<serde_json::Value>(&json).unwrap()["data_bytes"]
+            .as_u64()
+            .unwrap() as usize
+    };
+    assert!(
+        data_bytes > 100 && data_bytes < bytes.len(),
+        "{data_bytes} of {} bytes are data",
+        bytes.len()
+    );
+    let mut rng = foam_core::Rng::seed_from_u64(3);
+    for k in 0..bytes.len() {
+        let mut b = bytes.clone();
+        b[k] ^= 1 << rng.below(8);
+        std::fs::write(&p, &b).unwrap();
+        if let Ok(back) = read_geometry(&p) {
+            assert_eq!(
+                back,
+                (frame(), meta()),
+                "flip at byte {k} read as other data"
+            );
+            assert!(
+                k >= data_bytes,
+                "a flip in the data at byte {k} went unnoticed"
+            );
+        }
+    }
+    // A Parquet file that is not ours: no `foam` entry, or other columns.
+    let batch = RecordBatch::try_new(
+        Arc::new(Schema::new(vec![Field::new("id", DataType::UInt64, false)])),
+        vec![Arc::new(UInt64Array::from(vec![1u64, 2]))],
+    )
+    .unwrap();
+    let mut w =
+        ArrowWriter::try_new(std::fs::File::create(&p).unwrap(), batch.schema(), None).unwrap();
+    w.write(&batch).unwrap();
+    w.close().unwrap();
+    refused(&p, "no foam entry");
+    let entry = serde_json::to_string(&serde_json::json!({
+        "schema": SCHEMA, "producer": "x", "frame": 0, "time_s": 0.0, "rows": 2, "clips": 0, "objects": [],
+        "provenance": {"input_hash": "", "sim_schema": "", "view_hash": ""}, "data_bytes": 4
+    }))
+    .unwrap();
+    let mut w =
+        ArrowWriter::try_new(std::fs::File::create(&p).unwrap(), batch.schema(), None).unwrap();
+    w.write(&batch).unwrap();
+    w.append_key_value_metadata(KeyValue::new(META_KEY.into(), entry));
+    w.close().unwrap();
+    refused(&p, "other columns");
+}
+
+#[test]
+fn entries_that_disagree_with_the_table_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("lies.parquet");
+    let g = frame();
+    let rewrite = |edit: &dyn Fn(&mut serde_json::Value)| {
+        std::fs::write(&p, encode(&p, &g, &meta(), edit).unwrap()).unwrap()
+    };
+    rewrite(&|v| v["rows"] = 5.into());
+    refused(&p, "more rows claimed");
+    rewrite(&|v| v["rows"] = (MAX_ROWS + 1).into());
+    refused(&p, "absurd row count");
+    rewrite(&|v| v["clips"] = 2.into());
+    refused(&p, "fewer clips claimed");
+    rewrite(&|v| v["objects"].as_array_mut().unwrap().truncate(2));
+    refused(&p, "a clip naming a missing object");
+    rewrite(&|v| v["time_s"] = "soon".into());
+    refused(&p, "a malformed entry");
+    rewrite(&|v| v["data_bytes"] = 5.into());
+    refused(&p, "a checksum over other bytes");
+    rewrite(&|v| v["data_bytes"] = u64::MAX.into());
+    refused(&p, "a checksum over more bytes than the file has");
+    rewrite(&|v| {
+        v.as_object_mut()
+            .unwrap()
+            .insert("added_in_1_1".into(), 1.into());
+    });
+    assert_eq!(
+        read_geometry(&p).unwrap().0,
+        g,
+        "unknown keys are a compatible addition"
+    );
+}
+
+#[test]
+fn inconsistent_frames_are_not_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("x.parquet");
+    let mut g = frame();
+    g.clip_offsets[2] = 9;
+    assert!(write_geometry(&p, &g, &meta()).is_err());
+    let mut g = frame();
+    g.center[1].y = f64::NAN;
+    let e = write_geometry(&p, &g, &meta()).unwrap_err();
+    assert!(
+        e.to_string().contains("bubble 3 has a non-finite centre"),
+        "{e}"
+    );
+    let mut g = frame();
+    g.clip[1].plane.normal *= 2.0;
+    assert!(write_geometry(&p, &g, &meta()).is_err());
+    assert!(!p.exists());
+}
+
+#[test]
+fn an_optional_column_reads_as_absent_in_older_files_and_is_ignored_by_older_readers() {
+    let mut v = COLUMNS.to_vec();
+    v.push(Column::optional("film_thickness_nm", Float64, 2));
+    let newer: &'static [Column] = Box::leak(v.into_boxed_slice());
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("new.parquet");
+    let g = frame();
+    let mut extra = OptionalColumns::new();
+    extra.insert("film_thickness_nm", vec![310.0, 290.5, 120.0, 1e3]);
+    let v1_2 = |v: &mut serde_json::Value| v["schema"] = "foam.geometry/1.2".into();
+    let bytes = super::encode::encode(&p, newer, &g, &meta(), &extra, &v1_2).unwrap();
+    std::fs::write(&p, bytes).unwrap();
+    assert!(!crate::version::warned(&p));
+    let (back, m, got) = super::decode::read(&p, newer).unwrap();
+    assert!(crate::version::warned(&p), "a newer minor version is warned about");
+    assert_eq!((back, m, got.clone()), (g.clone(), meta(), extra));
+    // This build (1.1) reads the 1.2 file, ignoring the unknown column.
+    let (back, _, got) = read_geometry_with_optional(&p).unwrap();
+    assert_eq!((&back, got.is_empty()), (&g, true));
+    // A file without the column reads as absent.
+    write_geometry(&p, &g, &meta()).unwrap();
+    let (back, _, got) = super::decode::read(&p, newer).unwrap();
+    assert_eq!(
+        (back, got.get::<f64>("film_thickness_nm")),
+        (g.clone(), None)
+    );
+    // Values of another length or an undeclared column are not written.
+    let mut bad = OptionalColumns::new();
+    bad.insert("film_thickness_nm", vec![1.0]);
+    assert!(super::encode::encode(&p, newer, &g, &meta(), &bad, &|_| {}).is_err());
+    assert!(write_geometry_with_optional(&p, &g, &meta(), &bad).is_err());
+}
+
+#[test]
+fn the_checksum_has_its_own_key_and_covers_the_whole_entry() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("sum.parquet");
+    write_geometry(&p, &frame(), &meta()).unwrap();
+    let bytes = std::fs::read(&p).unwrap();
+    let b = ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(bytes.clone())).unwrap();
+    let text = table::key_value(b.metadata(), META_KEY).unwrap();
+    assert!(
+        !text.contains("checksum"),
+        "not spliced into the JSON: {text}"
+    );
+    let v: serde_json::Value = serde_json::from_str(text).unwrap();
+    assert_eq!(v["schema"], SCHEMA);
+    let data = &bytes[..v["data_bytes"].as_u64().unwrap() as usize];
+    let mut covered = data.to_vec();
+    covered.extend_from_slice(text.as_bytes());
+    assert_eq!(
+        table::key_value(b.metadata(), CHECKSUM_KEY),
+        Some(crate::meta::content_hash(&covered).as_str())
+    );
+}
