@@ -1,0 +1,184 @@
+//! The compat corpus (`tests/compat/`): frozen files of every schema version released so
+//! far, written by the programs of that release. Every later build must read each of them
+//! and get exactly the results recorded in `tests/compat/expected.txt`: a reader that stops
+//! reading an old file, or reads it differently, fails here.
+
+use foam_core::{BubbleFrame, GeometryFrame};
+use foam_formats::bubbles::BubblesReader;
+use foam_formats::geometry::read_geometry;
+use sha2::{Digest, Sha256};
+use std::path::{Path, PathBuf};
+
+fn dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/compat")
+}
+
+fn hex(d: impl AsRef<[u8]>) -> String {
+    d.as_ref().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The frame as foam-export (at the release that wrote the corpus) laid out its PLY vertices.
+fn ply_digest(f: &BubbleFrame) -> String {
+    let mut h = Sha256::new();
+    for i in 0..f.len() {
+        let p = f.pos[i];
+        for x in [p.x, p.y, p.z, f.radius[i], f.radius[i]] {
+            h.update((x as f32).to_le_bytes());
+        }
+        h.update(u32::try_from(f.id[i]).unwrap().to_le_bytes());
+        for x in f.vel[i].iter() {
+            h.update((*x as f32).to_le_bytes());
+        }
+        h.update(f.neighbours[i].to_le_bytes());
+        h.update(f.contacts[i].to_le_bytes());
+    }
+    hex(h.finalize())
+}
+
+fn exact_digest(f: &BubbleFrame) -> String {
+    let mut h = Sha256::new();
+    for i in 0..f.len() {
+        h.update(f.id[i].to_le_bytes());
+        let (p, v) = (f.pos[i], f.vel[i]);
+        for x in [p.x, p.y, p.z, f.radius[i], v.x, v.y, v.z] {
+            h.update(x.to_le_bytes());
+        }
+        h.update(f.neighbours[i].to_le_bytes());
+        h.update(f.contacts[i].to_le_bytes());
+    }
+    hex(h.finalize())
+}
+
+fn geometry_digest(g: &GeometryFrame) -> String {
+    let mut h = Sha256::new();
+    for i in 0..g.len() {
+        h.update(g.id[i].to_le_bytes());
+        let c = g.center[i];
+        for x in [c.x, c.y, c.z, g.radius[i]] {
+            h.update(x.to_le_bytes());
+        }
+        let clips = g.clips(i);
+        h.update((clips.len() as u32).to_le_bytes());
+        for k in clips {
+            let (p, n) = (k.plane.point, k.plane.normal);
+            for x in [p.x, p.y, p.z, n.x, n.y, n.z] {
+                h.update(x.to_le_bytes());
+            }
+            h.update(k.object.to_le_bytes());
+        }
+    }
+    hex(h.finalize())
+}
+
+#[test]
+fn every_frozen_file_reads_and_gives_its_recorded_results() {
+    let expected = std::fs::read_to_string(dir().join("expected.txt")).unwrap();
+    let mut wrong = vec![];
+    let mut checked = 0;
+    let mut frames_read: Vec<(String, BubbleFrame)> = vec![];
+    for line in expected
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+    {
+        let w: Vec<&str> = line.split_whitespace().collect();
+        let path = dir().join(w[1]);
+        match w[0] {
+            "bubbles" => {
+                let r = BubblesReader::open(&path)
+                    .unwrap_or_else(|e| panic!("{} no longer reads: {e}", w[1]));
+                let frame: u32 = w[2].parse().unwrap();
+                let f = r
+                    .read_frame(frame)
+                    .unwrap_or_else(|e| panic!("{} frame {frame} no longer reads: {e}", w[1]));
+                let got = [
+                    f.len().to_string(),
+                    f.time_s.to_string(),
+                    ply_digest(&f),
+                    exact_digest(&f),
+                ];
+                for (k, g) in got.iter().enumerate() {
+                    if *g != w[3 + k] {
+                        wrong.push(format!(
+                            "{} frame {frame}: field {} is {g}, expected {}",
+                            w[1],
+                            3 + k,
+                            w[3 + k]
+                        ));
+                    }
+                }
+                let (_, extra) = r.read_frame_with_optional(frame).unwrap();
+                assert!(extra.is_empty(), "a 1.0 file has no optional columns");
+                frames_read.push((w[1].to_string(), f));
+            }
+            "geometry" => {
+                let (g, m) = read_geometry(&path)
+                    .unwrap_or_else(|e| panic!("{} no longer reads: {e}", w[1]));
+                let got = [
+                    g.frame.to_string(),
+                    g.time_s.to_string(),
+                    g.len().to_string(),
+                    g.clip.len().to_string(),
+                    g.objects.len().to_string(),
+                    geometry_digest(&g),
+                ];
+                for (k, v) in got.iter().enumerate() {
+                    if *v != w[2 + k] {
+                        wrong.push(format!(
+                            "{}: field {} is {v}, expected {}",
+                            w[1],
+                            2 + k,
+                            w[2 + k]
+                        ));
+                    }
+                }
+                assert_eq!(m.sim_schema, "foam.bubbles/1");
+                // Made from frame 5 of the bubbles file, nothing culled: the same bubbles.
+                let (_, f) = frames_read
+                    .iter()
+                    .find(|(n, f)| n.ends_with(".parquet") && f.frame == g.frame)
+                    .expect("the bubbles lines come first");
+                assert_eq!((&g.id, &g.center, &g.radius), (&f.id, &f.pos, &f.radius));
+            }
+            other => panic!("expected.txt: unknown kind {other}"),
+        }
+        checked += 1;
+    }
+    assert!(wrong.is_empty(), "{}", wrong.join("\n"));
+    assert_eq!(
+        checked, 13,
+        "six frames in each bubbles encoding and one geometry file"
+    );
+    // Both encodings hold the same frames.
+    let (pq, mc): (Vec<_>, Vec<_>) = frames_read
+        .iter()
+        .partition(|(n, _)| n.ends_with(".parquet"));
+    assert_eq!(
+        pq.iter().map(|p| &p.1).collect::<Vec<_>>(),
+        mc.iter().map(|p| &p.1).collect::<Vec<_>>()
+    );
+}
+
+#[test]
+fn the_frozen_files_carry_their_versions_and_a_damaged_one_is_still_refused() {
+    let r = BubblesReader::open(&dir().join("foam.bubbles-1.parquet")).unwrap();
+    assert_eq!(r.meta().schema, "foam.bubbles/1");
+    assert_eq!(r.frame_count(), 6);
+    assert!(r.meta().complete);
+    let r = BubblesReader::open(&dir().join("foam.bubbles-1.mcap")).unwrap();
+    assert_eq!(r.meta().schema, "foam.bubbles/1");
+    // The 1.0 geometry file's checksum (at the end of its `foam` text) is still checked:
+    // a flip in its data is refused.
+    let bytes = std::fs::read(dir().join("foam.geometry-1.parquet")).unwrap();
+    let text = String::from_utf8_lossy(&bytes).into_owned();
+    assert!(text.contains("\"schema\":\"foam.geometry/1\""));
+    assert!(text.contains(",\"checksum\":\"sha256:"));
+    let tmp = tempfile::tempdir().unwrap();
+    let p = tmp.path().join("flipped.parquet");
+    for at in [4, 100, 1000] {
+        let mut b = bytes.clone();
+        b[at] ^= 0x10;
+        std::fs::write(&p, &b).unwrap();
+        let e = read_geometry(&p).unwrap_err();
+        assert!(e.to_string().contains("checksum"), "flip at {at}: {e}");
+    }
+}
