@@ -257,8 +257,10 @@ struct Matrix32 {
     /// `1 / diag`: `M⁻¹`.
     inv_diag: Vec<f32>,
     /// `diag_i - k_v |NB_i|`, the bubble's own damping: the part of the diagonal that the
-    /// neighbour differences of [`Cg32::directions`] leave.
+    /// neighbour differences of [`Cg32::directions`] leave (at least
+    /// [`OWN_DIAGONAL_FLOOR`] of the diagonal).
     own: Vec<f32>,
+    /// The off-diagonal coefficient `k_v`, scaled like the rest.
     k_v: f32,
 }
 
