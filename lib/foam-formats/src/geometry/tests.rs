@@ -398,7 +398,10 @@ fn an_optional_column_reads_as_absent_in_older_files_and_is_ignored_by_older_rea
     std::fs::write(&p, bytes).unwrap();
     assert!(!crate::version::warned(&p));
     let (back, m, got) = super::decode::read(&p, newer).unwrap();
-    assert!(crate::version::warned(&p), "a newer minor version is warned about");
+    assert!(
+        crate::version::warned(&p),
+        "a newer minor version is warned about"
+    );
     assert_eq!((back, m, got.clone()), (g.clone(), meta(), extra));
     // This build (1.1) reads the 1.2 file, ignoring the unknown column.
     let (back, _, got) = read_geometry_with_optional(&p).unwrap();
