@@ -7,6 +7,8 @@
 //! - [`fixture`]: the repository's test scenes, a small simulation run through a test's own
 //!   foam-sim ([`simulate`]), hand-made bubble and geometry frames written as stage files,
 //!   a folder of render inputs, a scratch folder ([`Workdir`]).
+//! - [`corpus`]: the `# expect:` headers of the broken-input corpus (`tests/corpus/inputs/`)
+//!   and the check of a binary's run on each file.
 //! - [`files`]: what a folder holds ([`names`]), whether an output appeared
 //!   ([`take_output`]), and damaged copies of a file (truncations, bit flips, foreign bytes).
 //!
@@ -17,6 +19,7 @@
 //!
 //! Dev-only: a `[dev-dependencies]` entry of the binaries, never published.
 
+pub mod corpus;
 pub mod files;
 pub mod fixture;
 pub mod run;

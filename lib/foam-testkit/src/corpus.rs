@@ -1,5 +1,5 @@
 //! The expectations of the broken-input corpus (`tests/corpus/inputs/`), shared by the
-//! corpus tests of the three binaries (each includes this file with `#[path]`).
+//! corpus tests of the three binaries (`bins/*/tests/corpus.rs`).
 //!
 //! Every corpus file starts with one header line:
 //!
@@ -13,10 +13,8 @@
 //! `PATH:LINE: `KEY`: MSG` (PIPELINE.md: `file:line: `key.path`: message`) and no
 //! "panicked".
 
-#![allow(dead_code)]
-
+use crate::Run;
 use std::path::{Path, PathBuf};
-use std::process::Output;
 
 #[derive(Debug)]
 pub struct Expect {
@@ -83,8 +81,8 @@ pub fn parse(path: &Path) -> Expect {
 
 /// The corpus files of one kind (`scene`, `view`, `shader`), sorted by name.
 pub fn files(kind: &str) -> Vec<PathBuf> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../tests/corpus/inputs")
+    let dir = crate::root()
+        .join("tests/corpus/inputs")
         .join(kind)
         .canonicalize()
         .unwrap_or_else(|e| panic!("tests/corpus/inputs/{kind}: {e}"));
@@ -119,20 +117,15 @@ pub fn needle(path: &Path, e: &Expect) -> String {
 
 /// Checks one run of a binary on corpus file `path`; returns a description of what is
 /// wrong, or `None`.
-pub fn check(path: &Path, o: &Output) -> Option<String> {
+pub fn check(path: &Path, o: &Run) -> Option<String> {
     let e = parse(path);
-    let err = String::from_utf8_lossy(&o.stderr);
-    let want = needle(path, &e);
-    let mut wrong = vec![];
-    if o.status.code() != Some(e.exit) {
-        wrong.push(format!("exit {:?}, expected {}", o.status.code(), e.exit));
-    }
-    if !err.contains(&want) {
-        wrong.push(format!("stderr lacks `{want}`"));
-    }
-    if err.contains("panicked") {
-        wrong.push("stderr says panicked".into());
-    }
-    (!wrong.is_empty())
-        .then(|| format!("{}: {}\n  stderr: {err}", path.display(), wrong.join("; ")))
+    let wrong = o.refusal_faults(&[e.exit], &[&needle(path, &e)]);
+    (!wrong.is_empty()).then(|| {
+        format!(
+            "{}: {}\n  stderr: {}",
+            path.display(),
+            wrong.join("; "),
+            o.stderr
+        )
+    })
 }
