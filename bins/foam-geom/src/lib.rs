@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 /// Build render geometry for frames of a simulation: bubbles flattened where they meet
 /// objects (a clipping plane per contact), culled where no camera ray can reach them,
-/// and the scene's objects placed at the frame's time (MODEL.md §8).
+/// and the scene's objects placed at the frame's time (docs/model.md §8).
 ///
 /// Reads either encoding of foam.bubbles/1 (Parquet or MCAP), only the frames asked for,
 /// and takes the scene from the simulation file itself. With --frame, OUT is the file to

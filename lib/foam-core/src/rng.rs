@@ -1,4 +1,4 @@
-//! The one seeded generator behind everything random in a simulation (MODEL.md §7).
+//! The one seeded generator behind everything random in a simulation (docs/model.md §7).
 //!
 //! xoshiro256++ seeded through SplitMix64: small, fast, and its whole state is four words,
 //! so a run can save it at a frame boundary and resume bit for bit. Written here rather

@@ -1,4 +1,4 @@
-//! The position-only forces of MODEL.md §2–3, and from them the rows of the velocity
+//! The position-only forces of docs/model.md §2–3, and from them the rows of the velocity
 //! system of §5.
 //!
 //! Two passes. The first finds each bubble's overlapping neighbours `NB_i` among its
@@ -45,8 +45,8 @@ pub struct ObjectTerms {
 
 /// The force on a bubble of radius `ri` from one overlapping neighbour at distance `d`
 /// along the unit direction `u` (towards the neighbour): repulsion plus attraction,
-/// MODEL.md §2. Positive along `u` attracts.
-/// This is the equation as MODEL.md writes it; the contact pass evaluates the same force
+/// docs/model.md §2. Positive along `u` attracts.
+/// This is the equation as docs/model.md writes it; the contact pass evaluates the same force
 /// over `d` (`Pair::force_over_distance`), which needs fewer divisions.
 #[inline]
 pub fn pair_force_along(c: PairCoefficients, ri: f64, rj: f64, d: f64, c_nb: f64) -> f64 {
@@ -86,7 +86,7 @@ impl Pair {
     }
 }
 
-/// The object contact forces on one bubble (MODEL.md §3) given `|NB_i|`.
+/// The object contact forces on one bubble (docs/model.md §3) given `|NB_i|`.
 #[inline]
 pub fn object_terms(p: &Vec3, r: f64, neighbours: u32, objects: &[ObjectState]) -> ObjectTerms {
     // Attraction carries c^o_nb = 1 / (|NB_i| + |NO_i|), known only once every contact is
@@ -123,7 +123,7 @@ unsafe fn bubble_at(pos: &[Vec3], radius: &[f64], j: u32) -> (Vec3, f64) {
     unsafe { (*pos.get_unchecked(j), *radius.get_unchecked(j)) }
 }
 
-/// The coefficients of the velocity system that are not per object (MODEL.md §4–5).
+/// The coefficients of the velocity system that are not per object (docs/model.md §4–5).
 #[derive(Clone, Copy, Debug)]
 pub struct SystemCoefficients {
     pub k_v: f64,
@@ -140,7 +140,7 @@ struct Reciprocals {
 }
 
 /// Output of the contact passes for the whole foam: the neighbour lists and, row `i` of
-/// the velocity system multiplied by `w_i = max(|NB_i|, 1)` (MODEL.md §5):
+/// the velocity system multiplied by `w_i = max(|NB_i|, 1)` (docs/model.md §5):
 /// `diag_i v_i - k_v sum_{j in NB_i} v_j = rhs_i` with `diag_i = w_i (k_v [NB_i≠∅] + kof_i
 /// + k_air)` and `rhs_i = w_i (F^ra_i + F^g + f_i)`.
 #[derive(Default)]
@@ -355,7 +355,7 @@ mod tests {
 
     #[test]
     fn equal_pair_force_vanishes_at_the_predicted_distance() {
-        // MODEL.md §2: d*/r = (k_r + k_a) / (k_a + k_r/2) for c_nb = 1.
+        // docs/model.md §2: d*/r = (k_r + k_a) / (k_a + k_r/2) for c_nb = 1.
         let c = PairCoefficients { k_r: 1.0, k_a: 0.3 };
         let r = 0.5;
         let d_star = r * (c.k_r + c.k_a) / (c.k_a + c.k_r / 2.0);

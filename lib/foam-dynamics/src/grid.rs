@@ -3,7 +3,7 @@
 //! Candidates of bubble `i` are all `j` with `|p_i - p_j| < r_i + r_j + skin` at build
 //! time. While no bubble has moved more than `skin / 2` since, every overlapping pair is
 //! still among the candidates, so the list is reused (the modern form of the paper's
-//! temporal coherence, MODEL.md §6); more generally while every displacement lies within
+//! temporal coherence, docs/model.md §6); more generally while every displacement lies within
 //! `skin / 2` of one common vector, which keeps the lists of a foam that moves as a whole
 //! ([`Displacement`]). Building also yields a cell order of the bubbles, which
 //! the simulation applies to its arrays so that neighbours sit close in memory.

@@ -1,4 +1,4 @@
-//! The bubble dynamics of Kück, Vogelgsang and Greiner (2002) §4, as MODEL.md §1–7 state it.
+//! The bubble dynamics of Kück, Vogelgsang and Greiner (2002) §4, as docs/model.md §1–7 state it.
 //!
 //! [`Simulation::next_frame`] advances to the next frame in substeps, each in the order
 //! neighbour search → forces → velocity solve → integrate → rupture and creation.

@@ -1,4 +1,4 @@
-//! Bubble creation and film rupture (MODEL.md §7): sampling and the Poisson schedule.
+//! Bubble creation and film rupture (docs/model.md §7): sampling and the Poisson schedule.
 
 use foam_core::{Rng, Vec3};
 use foam_scene::{RadiusDist, Region};

@@ -1,4 +1,4 @@
-//! Each test checks a number that the model's equations imply (MODEL.md §2–7).
+//! Each test checks a number that the model's equations imply (docs/model.md §2–7).
 
 use foam_core::{BubbleFrame, Vec3};
 use foam_dynamics::{Seeded, SimError, Simulation};
@@ -170,7 +170,7 @@ fn a_moving_object_drags_a_touching_bubble_by_friction() {
     );
 }
 
-/// An independent evaluation of the velocity balance (MODEL.md §5) for a frame, brute
+/// An independent evaluation of the velocity balance (docs/model.md §5) for a frame, brute
 /// force over all pairs: returns |residual| / |rhs| over all bubbles.
 fn balance_residual(f: &BubbleFrame, k_r: f64, k_a: f64, k_v: f64, k_air: f64, g: Vec3) -> f64 {
     let n = f.len();

@@ -1,6 +1,6 @@
 //! Atomic output files: written under a temporary name in the target folder, synced, then
 //! renamed. Dropped without [`AtomicFile::commit`], the temporary file is removed, so a
-//! failed stage leaves no final-named file and no litter (PIPELINE.md, conventions).
+//! failed stage leaves no final-named file and no litter (docs/robustness.md, "Outputs").
 
 use crate::FormatError;
 use std::fs::File;

@@ -46,7 +46,7 @@ pub enum FormatError {
 }
 
 impl FormatError {
-    /// 3 for an unsupported version, else 1 (PIPELINE.md).
+    /// 3 for an unsupported version, else 1: the exit codes every program uses (README).
     pub fn exit_code(&self) -> i32 {
         match self {
             FormatError::UnsupportedVersion { .. } => 3,

@@ -1,4 +1,4 @@
-//! Flattening (MODEL.md §8): where a bubble penetrates an object it is cut by a plane, and
+//! Flattening (docs/model.md §8): where a bubble penetrates an object it is cut by a plane, and
 //! the cut face is a film against the object.
 //!
 //! - A plane object, a box face or a convex container's plane cuts by the object's own

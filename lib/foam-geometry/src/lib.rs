@@ -1,4 +1,4 @@
-//! The geometry stage (MODEL.md §8): per frame, each bubble becomes a sphere plus the
+//! The geometry stage (docs/model.md §8): per frame, each bubble becomes a sphere plus the
 //! clipping half-spaces that flatten it against the objects it penetrates ([`flatten`]),
 //! and spheres no camera ray can reach are culled ([`Frustum`], and empty flattened
 //! bodies).

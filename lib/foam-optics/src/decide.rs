@@ -1,4 +1,4 @@
-//! What is shaded at each sphere event (MODEL.md §9, rules 1–4): a pure function of the ray
+//! What is shaded at each sphere event (docs/model.md §9, rules 1–4): a pure function of the ray
 //! state and the events around it, testable without rendering.
 
 use crate::event::{Event, EventKind};

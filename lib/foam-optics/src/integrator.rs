@@ -227,7 +227,7 @@ impl<'a> Scene<'a> {
         }
     }
 
-    /// The paper's shader (MODEL.md §9).
+    /// The paper's shader (docs/model.md §9).
     fn trace_kueck(&self, ray: &Ray, s: &mut Scratch) -> SampleResult {
         let obj = self.gather(ray, s);
         let Scratch {

@@ -1,4 +1,4 @@
-//! The ray tracer and the foam shader of Kück, Vogelgsang & Greiner 2002, §5 (MODEL.md §9).
+//! The ray tracer and the foam shader of Kück, Vogelgsang & Greiner 2002, §5 (docs/model.md §9).
 //!
 //! [`render`] draws one [`GeometryFrame`] (bubbles: spheres clipped by half-spaces; scene
 //! objects) through a [`View`] with a [`Shader`] into an in-memory [`RenderOutput`]: linear

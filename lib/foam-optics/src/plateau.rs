@@ -1,4 +1,4 @@
-//! Plateau-border geometry and lighting (MODEL.md §9, paper §5.2).
+//! Plateau-border geometry and lighting (docs/model.md §9, paper §5.2).
 //!
 //! A Plateau border is the liquid channel where films meet. Seen from far away it is a thin
 //! cylinder along its principal direction `d`; light scattered by a cylinder leaves on the

@@ -55,7 +55,7 @@ pub fn fresnel_dielectric(cos_theta_i: f64, eta: f64) -> f64 {
 
 /// Reflectance of a film with two faces from the single-interface reflectance `r`,
 /// summing all inter-reflections incoherently: `R + T²R + T²R³ + ... = 2R / (1 + R)` with
-/// `T = 1 - R` (MODEL.md §9 choice). The film's transmittance is `1 -` this: a film absorbs
+/// `T = 1 - R` (docs/model.md §9 choice). The film's transmittance is `1 -` this: a film absorbs
 /// nothing.
 pub fn film_reflectance(r: f64) -> f64 {
     2.0 * r / (1.0 + r)

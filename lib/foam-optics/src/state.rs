@@ -1,5 +1,5 @@
 //! The foam shader's ray state: the spheres a ray is inside, in the order it entered them
-//! (MODEL.md §9). A small fixed-size type: no allocation per ray.
+//! (docs/model.md §9). A small fixed-size type: no allocation per ray.
 
 use crate::event::{Event, EventKind};
 use foam_core::Vec3;

@@ -55,7 +55,7 @@ pub enum Integrator {
     Midpoint,
 }
 
-/// Bubble–bubble coefficients (MODEL.md §2, §4).
+/// Bubble–bubble coefficients (docs/model.md §2, §4).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FoamParams {
     pub k_r: f64,
@@ -320,7 +320,7 @@ fn read_foam(root: &Table<'_, '_>) -> Result<FoamParams, InputError> {
                     Ok(k)
                 } else {
                     Err(v.error(format!(
-                        "expected k_air > 0, found {k}: without air resistance a free cluster under gravity has no finite velocity (MODEL.md §5)"
+                        "expected k_air > 0, found {k}: without air resistance a free cluster under gravity has no finite velocity (docs/model.md §5)"
                     )))
                 }
             })?

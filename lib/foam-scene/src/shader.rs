@@ -10,7 +10,7 @@ pub const FORMAT: &str = "foam.shader/1";
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ShaderModel {
-    /// The paper's foam shader (§5, MODEL.md §9).
+    /// The paper's foam shader (§5, docs/model.md §9).
     Kueck2002,
     /// Debug: per pixel, red/green/blue = the primary ray met a Plateau border / film /
     /// separating film.

@@ -10,7 +10,7 @@
 //! `exit` is the exit code; `line` the 1-based line the error names (`-`: none, for errors
 //! about the file as a whole); `key` the key path (`-`: none, for syntax errors); `msg` the
 //! start of the message (`\"` for a quote). The binary's stderr must contain exactly
-//! `PATH:LINE: `KEY`: MSG` (PIPELINE.md: `file:line: `key.path`: message`) and no
+//! `PATH:LINE: `KEY`: MSG` (the error form docs/robustness.md promises: `file:line: `key.path`: message`) and no
 //! "panicked".
 
 use crate::Run;
