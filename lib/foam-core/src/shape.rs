@@ -278,7 +278,7 @@ impl Shape {
     }
 }
 
-/// How an object moves: a function of time shared by every stage (PIPELINE.md).
+/// How an object moves: a function of time shared by every stage (docs/model.md §1).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Motion {
     /// Translation at a constant velocity from its scene-file pose at `t = 0`.
