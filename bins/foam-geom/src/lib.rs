@@ -38,13 +38,13 @@ pub struct Args {
     )]
     pub frame: Option<u32>,
     /// A range of frames A..B, both ends included (A..=B is accepted too); OUT is a folder.
-    #[arg(long, value_name = "A..B")]
-    pub frames: Option<String>,
+    #[arg(long, value_name = "A..B", value_parser = foam_cli::parse_frame_range)]
+    pub frames: Option<(u32, u32)>,
     /// Output file (--frame) or folder (--frames).
     #[arg(long, value_name = "PATH")]
     pub out: PathBuf,
     /// Worker threads (default: all cores). Output bytes do not depend on it.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = foam_cli::parse_threads)]
     pub threads: Option<usize>,
     /// No progress and no summary line.
     #[arg(long)]
@@ -69,7 +69,7 @@ pub fn run(args: &Args) -> Result<()> {
     let view = View::from_file(&args.view)?;
     let sel = foam_cli::FrameSelection::resolve(
         args.frame,
-        args.frames.as_deref(),
+        args.frames,
         reader.frame_count(),
         &sim_path,
     )?;

@@ -232,5 +232,19 @@ fn bad_inputs_are_named_and_nothing_is_written() {
     foam_geom()
         .run(["--sim", arg(&sim), "--view", &view(), "--out", arg(&out)])
         .assert_exit(2);
+    // Values that parse as text but mean nothing are usage errors too, found before work.
+    for (flag, value, says) in [
+        ("--frames", "5..2", "the range is empty"),
+        ("--frames", "2-5", "expected A..B"),
+        ("--threads", "0", ">= 1"),
+    ] {
+        let v = view();
+        let mut argv = vec!["--sim", arg(&sim), "--view", &v, "--out", arg(&out)];
+        argv.extend([flag, value]);
+        if flag == "--threads" {
+            argv.extend(["--frame", "0"]);
+        }
+        foam_geom().run(argv).assert_refused(2, &[flag, says]);
+    }
     assert!(!out.exists());
 }

@@ -70,7 +70,7 @@ pub struct Args {
     pub exr: Option<PathBuf>,
     /// Worker threads (default: all cores, or RAYON_NUM_THREADS). Output bytes do not
     /// depend on it.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = foam_cli::parse_threads)]
     pub threads: Option<usize>,
     /// No progress and no summary line (errors are still printed).
     #[arg(long)]

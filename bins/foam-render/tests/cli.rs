@@ -384,7 +384,7 @@ fn usage_errors_exit_2() {
     let inp = Inputs::new("kueck2002");
     inp.render("x.png", &["--png-depth", "12"]).assert_exit(2);
     let o = inp.render("x.png", &["--threads", "0"]);
-    refused(&inp, &o, 1, &["--threads"]);
+    refused(&inp, &o, 2, &["--threads", ">= 1"]);
     let same = inp.path("out/x.png");
     let o = inp.render("x.png", &["--exr", &same]);
     refused(&inp, &o, 1, &["same file"]);

@@ -45,7 +45,7 @@ pub struct Args {
     pub format: Format,
     /// Worker threads (default: all cores, or RAYON_NUM_THREADS). Output bytes do not
     /// depend on it.
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = foam_cli::parse_threads)]
     pub threads: Option<usize>,
     /// No progress and no summary line (a --resume that starts from frame 0 still says
     /// why, in one line).
@@ -64,8 +64,16 @@ pub struct Args {
     pub resume: bool,
     /// Seconds of wall time between checkpoints (0: after every frame). A checkpoint
     /// holds the frames done since the last one and the whole state.
-    #[arg(long, value_name = "SECONDS", default_value_t = 10.0)]
+    #[arg(long, value_name = "SECONDS", default_value_t = 10.0, value_parser = parse_seconds)]
     pub checkpoint_s: f64,
+}
+
+/// The `--checkpoint-s` value parser: a finite number of seconds >= 0 (else exit 2).
+fn parse_seconds(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() && x >= 0.0 => Ok(x),
+        _ => Err(format!("expected a number of seconds >= 0, found {s:?}")),
+    }
 }
 
 /// The final and partial names of an output.
@@ -122,9 +130,6 @@ enum Writer {
 
 pub fn run(args: &Args) -> Result<()> {
     foam_cli::init_threads(args.threads)?;
-    if args.checkpoint_s.is_nan() || args.checkpoint_s < 0.0 {
-        anyhow::bail!("--checkpoint-s must be a number of seconds >= 0");
-    }
     let scene_text = foam_scene::read_text(&args.scene)?;
     let scene = Scene::from_file(&args.scene)?;
     let (seeds, seed_hashes) = load_seeds(&scene)?;

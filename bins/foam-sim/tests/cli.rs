@@ -101,6 +101,21 @@ fn bad_scene_files_get_errors_that_name_file_key_and_line() {
 #[test]
 fn usage_errors_exit_2_and_help_explains() {
     foam_sim().run(["--out", "x"]).assert_exit(2);
+    for (flag, value, says) in [
+        ("--checkpoint-s", "-1", ">= 0"),
+        ("--checkpoint-s", "nan", ">= 0"),
+        ("--threads", "0", ">= 1"),
+    ] {
+        foam_sim()
+            .run([
+                "--scene",
+                "s.toml",
+                "--out",
+                "x",
+                &format!("{flag}={value}"),
+            ])
+            .assert_refused(2, &[flag, says]);
+    }
     let help = foam_sim().run(["--help"]).stdout;
     assert!(
         help.contains("--scene") && help.contains("bubbles.partial") && help.contains("Exit codes"),

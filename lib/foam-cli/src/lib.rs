@@ -109,7 +109,8 @@ pub fn main_with(tool: &str, on_signal: OnSignal, run: impl FnOnce() -> anyhow::
     }
 }
 
-/// Parses a frame range `A..B` or `A..=B`, both ends included.
+/// Parses a frame range `A..B` or `A..=B`, both ends included. Used as the `--frames`
+/// value parser, so a bad range is a usage error (exit 2) found before any work.
 pub fn parse_frame_range(s: &str) -> anyhow::Result<(u32, u32)> {
     use anyhow::Context;
     let (a, b) = s
@@ -143,7 +144,7 @@ pub struct FrameSelection {
 impl FrameSelection {
     pub fn resolve(
         frame: Option<u32>,
-        frames: Option<&str>,
+        frames: Option<(u32, u32)>,
         count: u32,
         file: &std::path::Path,
     ) -> anyhow::Result<FrameSelection> {
@@ -153,14 +154,11 @@ impl FrameSelection {
                 last: f,
                 folder: false,
             },
-            (None, Some(r)) => {
-                let (first, last) = parse_frame_range(r)?;
-                FrameSelection {
-                    first,
-                    last,
-                    folder: true,
-                }
-            }
+            (None, Some((first, last))) => FrameSelection {
+                first,
+                last,
+                folder: true,
+            },
             (None, None) => anyhow::bail!("give --frame N or --frames A..B"),
         };
         if sel.last >= count {
@@ -182,6 +180,17 @@ impl FrameSelection {
 /// `NNNN.ext`: the frame number in four digits (more when needed), for Make and globs.
 pub fn frame_file_name(frame: u32, ext: &str) -> String {
     format!("{frame:04}.{ext}")
+}
+
+/// The `--threads` value parser: a whole number of at least 1, so that `--threads 0` is a
+/// usage error (exit 2).
+pub fn parse_threads(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(n) if n >= 1 => Ok(n),
+        _ => Err(format!(
+            "expected a whole number of threads >= 1, found {s:?}"
+        )),
+    }
 }
 
 /// Sets the global thread pool: `threads` if given, else rayon's default (all cores, or
