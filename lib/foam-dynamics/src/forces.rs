@@ -184,8 +184,11 @@ impl Contacts {
         // SAFETY (of every `at` below): every candidate, hence every neighbour, is below
         // `candidates.bound() <= n` (asserted above), the length of `pos` and `radius`.
         // Pass 1: overlapping neighbours, and the reciprocals pass 2 gathers.
-        self.neighbours
-            .build_with(n, &mut self.reciprocals, |i, out| {
+        self.neighbours.build_with(
+            n,
+            &mut self.reciprocals,
+            #[inline(always)]
+            |i, out| {
                 let at = |j| unsafe { bubble_at(pos, radius, j) };
                 let (p, ri) = (pos[i], radius[i]);
                 let first = out.len();
@@ -208,7 +211,8 @@ impl Contacts {
                     neighbours: 1.0 / end.max(1) as f64,
                     radius: 1.0 / ri,
                 }
-            });
+            },
+        );
         // Pass 2: pair forces (needing every neighbour's count), object contacts, and the
         // bubble's row of the velocity system.
         let (nb, rec) = (&self.neighbours, &self.reciprocals);

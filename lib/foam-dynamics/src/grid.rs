@@ -164,8 +164,11 @@ impl CandidateList {
             radius.len() == pos.len() && g.members.iter().all(|&j| (j as usize) < pos.len()),
             "binned another foam"
         );
-        self.pairs
-            .build_with(pos.len(), &mut Vec::<()>::new(), |i, out| {
+        self.pairs.build_with(
+            pos.len(),
+            &mut Vec::<()>::new(),
+            #[inline(always)]
+            |i, out| {
                 let p = pos[i];
                 let reach_i = radius[i] + skin;
                 let c = g.cell_of(&p);
@@ -220,7 +223,8 @@ impl CandidateList {
                 if !out[first..].is_sorted() {
                     out[first..].sort_unstable();
                 }
-            });
+            },
+        );
     }
 
     /// The bubble just appended at the end of `pos` joins the lists without a rebuild.

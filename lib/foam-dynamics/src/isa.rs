@@ -1,8 +1,8 @@
 //! Runtime choice of instruction set for the inner loops.
 //!
 //! The binaries are built for baseline x86-64 so that they run on any x86-64 machine.
-//! The hot per-block loops (the solver's sweeps, the contact force pass, integration) run
-//! through
+//! The hot per-block loops (the solver's sweeps, the contact passes, the candidate
+//! search, integration) run through
 //! [`isa_run`](crate::isa_run), which calls them from a function compiled for AVX2 (the
 //! x86-64-v3 level, less FMA) when the CPU has it. The loop bodies are inlined into that
 //! function, so they get three-operand VEX encodings and wider registers, from one source.
@@ -44,7 +44,9 @@ pub fn uses_avx2() -> bool {
 /// A macro, not a function taking a closure: the body is expanded twice, once inside a
 /// closure that only the AVX2 function calls, so that the compiler inlines it there (a
 /// closure called from two places is too large to be inlined into either). What the body
-/// calls is compiled for AVX2 only where it is inlined into it.
+/// calls is compiled for AVX2 only where it is inlined into it: a body that calls a
+/// caller's closure (as `Csr::build_with` calls its `fill`) gains nothing unless that
+/// closure is marked `#[inline(always)]`.
 #[macro_export]
 macro_rules! isa_run {
     ($body:expr) => {{

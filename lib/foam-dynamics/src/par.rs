@@ -54,7 +54,9 @@ impl Csr {
     /// Builds rows `0..n` in parallel blocks: `fill(i, out)` pushes row `i`'s entries and
     /// returns one value for the row, stored in `extra[i]`. `out` holds the earlier rows
     /// of the block; `fill` may rewrite its own row's entries but not shorten `out` below
-    /// the length it was given (checked: it panics).
+    /// the length it was given (checked: it panics). Blocks run through
+    /// [`isa_run`](crate::isa_run): mark a hot `fill` `#[inline(always)]`, so that it is
+    /// compiled into both versions (else it stays one baseline-code call from both).
     pub fn build_with<T, F>(&mut self, n: usize, extra: &mut Vec<T>, fill: F)
     where
         T: Send + Default + Clone,
@@ -76,16 +78,18 @@ impl Csr {
             .zip(extra.par_chunks_mut(BLOCK))
             .enumerate()
             .for_each(|(b, ((buf, ends), ex))| {
-                buf.clear();
-                let mut last = 0;
-                for (k, (end, e)) in ends.iter_mut().zip(ex.iter_mut()).enumerate() {
-                    *e = fill(b * BLOCK + k, buf);
-                    // `row` trusts the offsets to ascend: a `fill` that took back entries
-                    // of earlier rows would break that.
-                    assert!(buf.len() >= last, "a row removed entries of earlier rows");
-                    last = buf.len();
-                    *end = buf.len() as u32;
-                }
+                crate::isa_run!({
+                    buf.clear();
+                    let mut last = 0;
+                    for (k, (end, e)) in ends.iter_mut().zip(ex.iter_mut()).enumerate() {
+                        *e = fill(b * BLOCK + k, buf);
+                        // `row` trusts the offsets to ascend: a `fill` that took back
+                        // entries of earlier rows would break that.
+                        assert!(buf.len() >= last, "a row removed entries of earlier rows");
+                        last = buf.len();
+                        *end = buf.len() as u32;
+                    }
+                })
             });
         let total: usize = self.blocks.iter().map(Vec::len).sum();
         assert!(

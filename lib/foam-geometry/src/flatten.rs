@@ -16,8 +16,9 @@
 //!   are those of [`Shape::Convex`] with the same planes, which are exactly the box's
 //!   bounded faces whenever the bubble's centre is inside the box, and outside it (an
 //!   escaped bubble, near an edge) keep only the part inside the box. A box with open
-//!   faces keeps bounded faces, so foam spilling over an open rim is not cut by the
-//!   walls' planes.
+//!   faces cuts with its closed faces' planes, each unbounded except across a rim it
+//!   shares with an open face ([`Shape::for_each_contact`]), so foam spilling over an
+//!   open rim is not cut by the walls' planes.
 //!
 //! A bubble's geometry is its sphere intersected with the kept half-spaces of its cuts; the
 //! fate of a bubble whose geometry is certainly empty is decided here too.
