@@ -275,10 +275,12 @@ pub fn run(args: &Args) -> Result<()> {
             Writer::Parquet(w) => w.finish(&meta, dest)?,
             Writer::Mcap(w) => w.finish(&meta, dest)?,
         }
-        if stopped && final_path.exists() {
-            // A final-named file of an earlier run would now describe another scene.
-            std::fs::remove_file(&final_path)
-                .with_context(|| format!("cannot remove the stale {}", final_path.display()))?;
+        // The other name's file is of an earlier run: a final-named one would now describe
+        // another scene, a partial one is superseded by the complete file.
+        let stale = if stopped { &final_path } else { &partial_path };
+        if stale.exists() {
+            std::fs::remove_file(stale)
+                .with_context(|| format!("cannot remove the stale {}", stale.display()))?;
         }
         written.push(dest.display().to_string());
     }

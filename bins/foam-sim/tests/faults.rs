@@ -42,8 +42,12 @@ fn sigint_and_sigterm_stop_cleanly_keeping_the_frames_done() {
             "{sig}: no temp files, no final names"
         );
         Run::from(start(&out, &["--resume"]).wait_with_output().unwrap()).assert_ok();
-        std::fs::remove_file(out.join("bubbles.partial.parquet")).unwrap();
-        std::fs::remove_file(out.join("bubbles.partial.mcap")).unwrap();
+        // The completed run replaces the partial files the interrupted one kept.
+        assert_eq!(
+            names(&out),
+            ["bubbles.mcap", "bubbles.parquet"],
+            "{sig}: after the resumed run"
+        );
         assert_same_outputs(&want, &out);
     }
 }
