@@ -355,8 +355,8 @@ impl<'a> Scene<'a> {
         if let Some(d) = principal_direction(normals) {
             for l in &self.lights {
                 let la = light_at(l, point);
-                // The lobe is written for the direction the light travels.
-                let lobe = border_lobe(&-la.to_light, &ray.dir, &d, p.plateau_exponent);
+                // The light travels along -to_light; the camera lies back along the ray.
+                let lobe = border_lobe(&-la.to_light, &-ray.dir, &d, p.plateau_exponent);
                 for (acc, i) in light.iter_mut().zip(la.intensity) {
                     *acc += i * lobe;
                 }
@@ -488,6 +488,62 @@ impl<'a> Scene<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use foam_scene::Camera;
+
+    /// The border's lobe as the renderer computes it, on a hand-worked case: a border
+    /// along z (between spheres whose normals there are x and y), a directional light
+    /// travelling down at 45° to the axis. The light goes on along the cone 135° from +z,
+    /// so a camera below the border on that cone sees the whole lobe and one above, on the
+    /// light's side, sees none (with opacity 1, no diffusion and a white border, what the
+    /// ray takes is the lobe itself).
+    #[test]
+    fn a_border_sends_the_light_on_towards_a_camera_on_its_cone() {
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        let view = View {
+            camera: Camera {
+                position: Vec3::new(0.0, 0.0, 10.0),
+                look_at: Vec3::zeros(),
+                up: Vec3::y(),
+                fov_y_deg: 20.0,
+            },
+            width: 1,
+            height: 1,
+            samples: 1,
+            lights: vec![Light::Directional {
+                direction: Vec3::new(1.0, 0.0, -1.0),
+                intensity: [1.0, 1.0, 1.0],
+            }],
+            environment: [0.0; 3],
+        };
+        let shader = Shader::parse(
+            "format = \"foam.shader/1\"\n[foam]\nplateau_opacity = 1.0\ndiffusion = 0.0\nplateau_exponent = 30\n",
+            "test-shader.toml",
+        )
+        .unwrap();
+        let geom = GeometryFrame {
+            clip_offsets: vec![0],
+            ..GeometryFrame::default()
+        };
+        let scene = Scene::new(&geom, &view, &shader);
+        let seen_from = |camera: Vec3| {
+            let ray = Ray::new(camera, -camera);
+            let (mut rgb, mut weight) = ([0.0; 3], [1.0; 3]);
+            scene.border(
+                &Vec3::zeros(),
+                &[Vec3::x(), Vec3::y()],
+                &ray,
+                &mut rgb,
+                &mut weight,
+            );
+            rgb
+        };
+        let below = seen_from(Vec3::new(0.0, h, -h) * 5.0);
+        let above = seen_from(Vec3::new(0.0, h, h) * 5.0);
+        for k in 0..3 {
+            assert!((below[k] - 1.0).abs() < 1e-9, "below: {below:?}");
+            assert!(above[k].abs() < 1e-9, "above: {above:?}");
+        }
+    }
 
     #[test]
     fn highlight_lobe_is_x_to_the_highlight_exponent() {

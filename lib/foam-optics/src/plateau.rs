@@ -58,7 +58,8 @@ pub fn cone_cos_theta(l: &Vec3, c: &Vec3, d: &Vec3) -> f64 {
     ld * cd + ((1.0 - ld * ld) * (1.0 - cd * cd)).sqrt()
 }
 
-/// The lobe `cos^n(theta)` of one light, 0 when `theta >= 90°`.
+/// The lobe `cos^n(theta)` of one light, 0 when `theta >= 90°`: `l` the direction the
+/// light travels, `c` the direction from the border to the camera (docs/model.md §9).
 pub fn border_lobe(l: &Vec3, c: &Vec3, d: &Vec3, exponent: f64) -> f64 {
     let ct = cone_cos_theta(l, c, d);
     if ct > 0.0 {
@@ -71,6 +72,22 @@ pub fn border_lobe(l: &Vec3, c: &Vec3, d: &Vec3, exponent: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Hand-worked: a border along z, lit by a light that travels down at 45° to the axis
+    /// (`l·d = -cos 45°`). Scattering keeps the component along the axis, so the light
+    /// leaves on the cone of directions 135° from +z: a camera below the border, seen
+    /// along a direction on that cone, gets the full lobe; one above, on the light's side,
+    /// sees the cone at 90° and gets nothing.
+    #[test]
+    fn the_lobe_points_the_way_the_light_goes_on() {
+        let d = Vec3::z();
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        let l = Vec3::new(h, 0.0, -h);
+        let to_camera_below = Vec3::new(0.0, h, -h);
+        let to_camera_above = Vec3::new(0.0, h, h);
+        assert!((border_lobe(&l, &to_camera_below, &d, 30.0) - 1.0).abs() < 1e-12);
+        assert!(border_lobe(&l, &to_camera_above, &d, 30.0) < 1e-12);
+    }
 
     #[test]
     fn two_normals_give_the_perpendicular() {
