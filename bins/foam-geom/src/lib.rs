@@ -2,7 +2,7 @@
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use foam_formats::bubbles::{resolve_sim_path, BubblesReader, SCHEMA as SIM_SCHEMA};
+use foam_formats::bubbles::{resolve_sim_path, BubblesReader};
 use foam_formats::geometry::{write_geometry, GeometryMeta};
 use foam_formats::meta::{content_hash, producer};
 use foam_geometry::{build_geometry, GeomStats};
@@ -96,7 +96,7 @@ pub fn run(args: &Args) -> Result<()> {
         let gm = GeometryMeta {
             producer: producer("foam-geom"),
             input_hash: meta.input_hash.clone(),
-            sim_schema: SIM_SCHEMA.to_string(),
+            sim_schema: meta.schema.clone(),
             view_hash: view_hash.clone(),
             stats: stats_map(&stats),
         };
