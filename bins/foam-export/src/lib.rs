@@ -28,17 +28,8 @@ pub struct Args {
     /// The simulation: a bubbles.parquet or bubbles.mcap file, or the folder holding one.
     #[arg(long, value_name = "DIR|FILE")]
     pub sim: PathBuf,
-    /// One frame; OUT is the PLY file.
-    #[arg(
-        long,
-        value_name = "N",
-        conflicts_with = "frames",
-        required_unless_present = "frames"
-    )]
-    pub frame: Option<u32>,
-    /// A range A..B, both ends included; OUT is a folder.
-    #[arg(long, value_name = "A..B", value_parser = foam_cli::parse_frame_range)]
-    pub frames: Option<(u32, u32)>,
+    #[command(flatten)]
+    pub frames: foam_cli::FrameArgs,
     /// Output file (--frame) or folder (--frames).
     #[arg(long, value_name = "PATH")]
     pub out: PathBuf,
@@ -80,8 +71,7 @@ pub fn ply(frame: &BubbleFrame, source: &str) -> Result<Vec<u8>> {
 pub fn run(args: &Args) -> Result<()> {
     let path = resolve_sim_path(&args.sim)?;
     let reader = BubblesReader::open(&path)?;
-    let sel =
-        foam_cli::FrameSelection::resolve(args.frame, args.frames, reader.frame_count(), &path)?;
+    let sel = foam_cli::FrameSelection::resolve(&args.frames, reader.frame_count(), &path)?;
     let (first, last, folder) = (sel.first, sel.last, sel.folder);
     if folder {
         std::fs::create_dir_all(&args.out)

@@ -29,17 +29,8 @@ pub struct Args {
     /// The view (TOML, format = "foam.view/1"): its camera decides what is culled.
     #[arg(long, value_name = "FILE")]
     pub view: PathBuf,
-    /// One frame; OUT is the output file.
-    #[arg(
-        long,
-        value_name = "N",
-        conflicts_with = "frames",
-        required_unless_present = "frames"
-    )]
-    pub frame: Option<u32>,
-    /// A range of frames A..B, both ends included (A..=B is accepted too); OUT is a folder.
-    #[arg(long, value_name = "A..B", value_parser = foam_cli::parse_frame_range)]
-    pub frames: Option<(u32, u32)>,
+    #[command(flatten)]
+    pub frames: foam_cli::FrameArgs,
     /// Output file (--frame) or folder (--frames).
     #[arg(long, value_name = "PATH")]
     pub out: PathBuf,
@@ -67,12 +58,7 @@ pub fn run(args: &Args) -> Result<()> {
     )?;
     let view_text = foam_scene::read_text(&args.view)?;
     let view = View::from_file(&args.view)?;
-    let sel = foam_cli::FrameSelection::resolve(
-        args.frame,
-        args.frames,
-        reader.frame_count(),
-        &sim_path,
-    )?;
+    let sel = foam_cli::FrameSelection::resolve(&args.frames, reader.frame_count(), &sim_path)?;
     let (first, last, folder) = (sel.first, sel.last, sel.folder);
     if folder {
         std::fs::create_dir_all(&args.out)

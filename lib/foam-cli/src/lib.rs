@@ -131,8 +131,25 @@ pub fn parse_frame_range(s: &str) -> anyhow::Result<(u32, u32)> {
     Ok((a, b))
 }
 
-/// The frames a `--frame N` / `--frames A..B` pair of options asks for, checked against
-/// the `count` frames of `file`.
+/// The `--frame N` / `--frames A..B` pair of options of the programs that read frames of
+/// a simulation (flattened into their `Args`).
+#[derive(Clone, Copy, Debug, clap::Args)]
+pub struct FrameArgs {
+    /// One frame; OUT is then the output file.
+    #[arg(
+        long,
+        value_name = "N",
+        conflicts_with = "frames",
+        required_unless_present = "frames"
+    )]
+    pub frame: Option<u32>,
+    /// A range of frames A..B, both ends included (A..=B is accepted too); OUT is then a
+    /// folder of NNNN-numbered files.
+    #[arg(long, value_name = "A..B", value_parser = parse_frame_range)]
+    pub frames: Option<(u32, u32)>,
+}
+
+/// The frames a [`FrameArgs`] asks for, checked against the `count` frames of `file`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct FrameSelection {
     pub first: u32,
@@ -143,12 +160,11 @@ pub struct FrameSelection {
 
 impl FrameSelection {
     pub fn resolve(
-        frame: Option<u32>,
-        frames: Option<(u32, u32)>,
+        args: &FrameArgs,
         count: u32,
         file: &std::path::Path,
     ) -> anyhow::Result<FrameSelection> {
-        let sel = match (frame, frames) {
+        let sel = match (args.frame, args.frames) {
             (Some(f), _) => FrameSelection {
                 first: f,
                 last: f,
