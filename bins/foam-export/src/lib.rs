@@ -73,13 +73,7 @@ pub fn run(args: &Args) -> Result<()> {
     let reader = BubblesReader::open(&path)?;
     let sel = foam_cli::FrameSelection::resolve(&args.frames, reader.frame_count(), &path)?;
     let (first, last, folder) = (sel.first, sel.last, sel.folder);
-    if folder {
-        std::fs::create_dir_all(&args.out)
-            .with_context(|| format!("cannot create the output folder {}", args.out.display()))?;
-    } else if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("cannot create the output folder {}", dir.display()))?;
-    }
+    sel.create_output_folder(&args.out)?;
     let mut rows = 0;
     for f in first..=last {
         let frame = reader.read_frame(f)?;

@@ -1,6 +1,6 @@
 //! `foam-geom`: one or more frames of a `foam.bubbles/1` file → `foam.geometry/1` files.
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Parser;
 use foam_formats::bubbles::{resolve_sim_path, BubblesReader};
 use foam_formats::geometry::{write_geometry, GeometryMeta};
@@ -60,13 +60,7 @@ pub fn run(args: &Args) -> Result<()> {
     let view = View::from_file(&args.view)?;
     let sel = foam_cli::FrameSelection::resolve(&args.frames, reader.frame_count(), &sim_path)?;
     let (first, last, folder) = (sel.first, sel.last, sel.folder);
-    if folder {
-        std::fs::create_dir_all(&args.out)
-            .with_context(|| format!("cannot create the output folder {}", args.out.display()))?;
-    } else if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("cannot create the output folder {}", dir.display()))?;
-    }
+    sel.create_output_folder(&args.out)?;
     let view_hash = content_hash(view_text.as_bytes());
     let mut progress =
         foam_cli::Progress::new("foam-geom", (last - first + 1) as u64, "frames", args.quiet);

@@ -188,6 +188,21 @@ impl FrameSelection {
         Ok(sel)
     }
 
+    /// Creates the folder the output goes in: `out` itself for `--frames`, else its parent.
+    pub fn create_output_folder(&self, out: &std::path::Path) -> anyhow::Result<()> {
+        use anyhow::Context;
+        let dir = if self.folder {
+            Some(out)
+        } else {
+            out.parent().filter(|d| !d.as_os_str().is_empty())
+        };
+        if let Some(dir) = dir {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create the output folder {}", dir.display()))?;
+        }
+        Ok(())
+    }
+
     pub fn frames(&self) -> std::ops::RangeInclusive<u32> {
         self.first..=self.last
     }
