@@ -1,0 +1,146 @@
+#!/usr/bin/env python3
+"""Reads foam.geometry/1 files with an independent reader (pyarrow) and checks them against
+schemas/foam.geometry.md: columns and types, the `foam` entry, the checksum computed as the
+page says, and the rows against the simulation frame they were made from.
+
+Usage: check_geometry.py BIN_DIR SCENE.toml VIEW.toml COMPAT_DIR
+Simulates SCENE with BIN_DIR/foam-sim, makes geometry of every frame with BIN_DIR/foam-geom,
+then checks; COMPAT_DIR holds the frozen 1.0 file whose checksum is checked the 1.0 way.
+Prints 'N passed, N failed'.
+"""
+import hashlib
+import json
+import math
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+
+CLIP = [(f, pa.float64()) for f in ["px", "py", "pz", "nx", "ny", "nz"]] + [("object", pa.uint32())]
+SCHEMA = {
+    "id": pa.uint64(),
+    "x": pa.float64(),
+    "y": pa.float64(),
+    "z": pa.float64(),
+    "radius": pa.float64(),
+}
+
+results = []
+
+
+def check(name, fn):
+    try:
+        fn()
+        results.append((name, None))
+        print(f"ok   {name}")
+    except Exception as e:  # noqa: BLE001 - a check runner reports everything
+        results.append((name, e))
+        print(f"FAIL {name}: {e!r}")
+
+
+def sha256(data):
+    return "sha256:" + hashlib.sha256(data).hexdigest()
+
+
+def main():
+    bin_dir, scene, view, compat = (Path(a) for a in sys.argv[1:5])
+    out = Path(tempfile.mkdtemp(prefix="foam-check-geom-"))
+    subprocess.run([bin_dir / "foam-sim", "--scene", scene, "--out", out / "sim", "--quiet"], check=True)
+    bubbles_pf = pq.ParquetFile(out / "sim" / "bubbles.parquet")
+    bubbles_meta = json.loads(bubbles_pf.metadata.metadata[b"foam"])
+    bubbles = bubbles_pf.read()
+    last = bubbles_meta["frames"][-1]["frame"]
+    subprocess.run(
+        [bin_dir / "foam-geom", "--sim", out / "sim", "--view", view, "--frames", f"0..{last}",
+         "--out", out / "geom", "--quiet"],
+        check=True,
+    )
+    files = sorted((out / "geom").glob("*.parquet"))
+
+    def one_file_per_frame():
+        assert [p.name for p in files] == [f"{f:04}.parquet" for f in range(last + 1)], files
+
+    def columns_and_types():
+        for p in files:
+            schema = pq.read_schema(p)
+            assert schema.names[:6] == ["id", "x", "y", "z", "radius", "clip"], (p, schema.names)
+            for name, ty in SCHEMA.items():
+                assert schema.field(name).type == ty, (p, name, schema.field(name).type)
+            clip = schema.field("clip").type
+            assert pa.types.is_list(clip) and pa.types.is_struct(clip.value_type), (p, clip)
+            item = clip.value_type
+            assert [(f.name, f.type) for f in item] == CLIP, (p, item)
+            # Non-nullable, as the page says: the columns, the list items and their fields.
+            assert not any(f.nullable for f in schema), (p, schema)
+            assert not clip.value_field.nullable and not any(f.nullable for f in item), (p, clip)
+
+    def checksum_as_the_schema_page_computes_it():
+        for p in files:
+            raw = p.read_bytes()
+            kv = pq.ParquetFile(p).metadata.metadata
+            text = kv[b"foam"]
+            covered = raw[: json.loads(text)["data_bytes"]] + text
+            assert kv[b"foam.checksum"].decode() == sha256(covered), p
+
+    def foam_entry_describes_the_file():
+        for p in files:
+            meta = json.loads(pq.ParquetFile(p).metadata.metadata[b"foam"])
+            table = pq.read_table(p)
+            assert meta["schema"] == "foam.geometry/1.1", meta["schema"]
+            assert meta["producer"].startswith("foam-geom "), meta["producer"]
+            assert meta["frame"] == int(p.stem), (p, meta["frame"])
+            assert meta["rows"] == table.num_rows, (p, meta["rows"], table.num_rows)
+            assert meta["clips"] == sum(len(c) for c in table.column("clip").to_pylist()), p
+            prov = meta["provenance"]
+            assert prov["sim_schema"] == bubbles_meta["schema"], prov
+            assert prov["input_hash"] == bubbles_meta["input_hash"], prov
+            assert prov["view_hash"].startswith("sha256:"), prov
+            names = [o["name"] for o in meta["objects"]]
+            assert len(names) == len(set(names)), names
+            for clips in table.column("clip").to_pylist():
+                for c in clips:
+                    assert c["object"] < len(names), c
+                    assert abs(math.hypot(c["nx"], c["ny"], c["nz"]) - 1.0) < 1e-12, c
+
+    def rows_are_the_frames_bubbles():
+        for p in files:
+            table = pq.read_table(p)
+            frame = bubbles.filter(pc.equal(bubbles.column("frame"), int(p.stem)))
+            by_id = {i: k for k, i in enumerate(frame.column("id").to_pylist())}
+            ids = table.column("id").to_pylist()
+            assert all(a < b for a, b in zip(ids, ids[1:])), f"{p}: ids not strictly increasing"
+            assert 0 < len(ids) <= frame.num_rows, (p, len(ids), frame.num_rows)
+            for c in ["x", "y", "z", "radius"]:
+                got, want = table.column(c).to_pylist(), frame.column(c).to_pylist()
+                for i, v in zip(ids, got):
+                    assert v == want[by_id[i]], (p, c, i)
+
+    def a_version_1_0_file_checks_the_1_0_way():
+        p = compat / "foam.geometry-1.parquet"
+        raw = p.read_bytes()
+        kv = pq.ParquetFile(p).metadata.metadata
+        assert b"foam.checksum" not in kv
+        text = kv[b"foam"].decode()
+        meta = json.loads(text)
+        assert meta["schema"] == "foam.geometry/1", meta["schema"]
+        head = text.rpartition(',"checksum":"')[0]
+        covered = raw[: meta["data_bytes"]] + (head + "}").encode()
+        assert meta["checksum"] == sha256(covered)
+
+    check("one geometry file per frame", one_file_per_frame)
+    check("columns and types as schemas/foam.geometry.md says, no nulls", columns_and_types)
+    check("foam.checksum is sha256 of the data and the foam entry", checksum_as_the_schema_page_computes_it)
+    check("the foam entry describes the file and its simulation", foam_entry_describes_the_file)
+    check("rows are bubbles of the frame they came from, unchanged", rows_are_the_frames_bubbles)
+    check("the frozen 1.0 file's checksum checks the 1.0 way", a_version_1_0_file_checks_the_1_0_way)
+    failed = sum(1 for _, e in results if e is not None)
+    print(f"{len(results) - failed} passed, {failed} failed")
+    sys.exit(1 if failed else 0)
+
+
+if __name__ == "__main__":
+    main()
