@@ -6,7 +6,7 @@ VENV := .venv
 PYTHON := $(VENV)/bin/python
 BIN := $(or $(CARGO_TARGET_DIR),target)/release
 
-.PHONY: all build test test-rust test-python check fmt clippy demo bench venv clean
+.PHONY: all build test test-rust test-python check fmt clippy doc demo bench venv clean
 
 all: build
 
@@ -28,14 +28,18 @@ test-python: build $(VENV)/ok
 test-pipeline: build
 	tests/pipeline/test_make.sh $(BIN)
 
-## What CI runs: formatting, lints with warnings denied, all tests.
-check: fmt clippy test
+## What CI runs: formatting, lints and API docs with warnings denied, all tests.
+check: fmt clippy doc test
 
 fmt:
 	$(CARGO) fmt --all -- --check
 
 clippy:
 	$(CARGO) clippy --release --workspace --all-targets -- -D warnings
+
+## The API docs, with broken or private intra-doc links as errors.
+doc:
+	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --no-deps --workspace
 
 ## The Python packages the checks read files with (pyarrow, mcap), in .venv.
 venv: $(VENV)/ok

@@ -340,7 +340,7 @@ enum Inner {
 
 impl BubblesReader {
     /// Opens a file of either encoding; reads only its metadata. A damaged file is an
-    /// error naming it, never a panic (the decoders run under [`crate::guard::catch`]).
+    /// error naming it, never a panic (the decoders run under `guard::catch`).
     pub fn open(path: &Path) -> Result<BubblesReader, FormatError> {
         Self::open_as(path, COLUMNS)
     }

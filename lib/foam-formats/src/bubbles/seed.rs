@@ -88,7 +88,7 @@ fn numbers(b: &RecordBatch, name: &str) -> Result<Option<Vec<f64>>, String> {
 /// largest frame present); without one, `frame` must be `None`.
 ///
 /// A damaged file is an error naming it, never a panic (parquet-rs panics on some damaged
-/// footers and pages: the decoding runs under [`crate::guard::catch`]).
+/// footers and pages: the decoding runs under `guard::catch`).
 pub fn read_seed_table(path: &Path, frame: Option<u64>) -> Result<SeedTable, FormatError> {
     if path.is_dir() {
         return Err(FormatError::invalid(

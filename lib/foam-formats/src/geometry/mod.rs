@@ -9,10 +9,10 @@
 //! zstd; the same frame gives the same bytes. `schemas/foam.geometry.md` is the readable
 //! schema.
 //!
-//! - [`check`]: what a well-formed frame is (written and read);
-//! - [`encode`]: the table and the file's bytes;
-//! - [`checksum`]: the checksum over data and entry, in both of its places (1.0, 1.1);
-//! - [`decode`]: reading, with every guard against damaged and foreign files.
+//! - `check`: what a well-formed frame is (written and read);
+//! - `encode`: the table and the file's bytes;
+//! - `checksum`: the checksum over data and entry, in both of its places (1.0, 1.1);
+//! - `decode`: reading, with every guard against damaged and foreign files.
 
 mod check;
 mod checksum;
