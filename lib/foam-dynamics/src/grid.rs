@@ -19,9 +19,10 @@ const SPAN: usize = 2;
 
 #[derive(Default)]
 pub struct CandidateList {
+    /// One row per bubble. The positions the rows were built at (their reference, which
+    /// the staleness tests measure from) are the caller's: the simulation keeps them in
+    /// its state, patched along with the lists.
     pub pairs: Csr,
-    /// Positions at build time.
-    pub ref_pos: Vec<Vec3>,
     pub skin: f64,
     /// Bubbles created or removed since the last build, patched into the lists (see
     /// [`CandidateList::add_last`]) instead of searched anew.
@@ -156,8 +157,6 @@ impl CandidateList {
     /// ascending.
     fn search(&mut self, pos: &[Vec3], radius: &[f64]) {
         self.patches = 0;
-        self.ref_pos.clear();
-        self.ref_pos.extend_from_slice(pos);
         let skin = self.skin;
         let g = &self.bins;
         assert!(
@@ -230,7 +229,8 @@ impl CandidateList {
     /// The bubble just appended at the end of `pos` joins the lists without a rebuild.
     ///
     /// Its candidates are every bubble within `r_b + r_j + 2 skin` now (a brute-force
-    /// scan, far cheaper than a rebuild), and its reference position is its position now.
+    /// scan, far cheaper than a rebuild), and its reference position (the caller's to
+    /// append) is its position now.
     /// The doubled skin keeps the Verlet guarantee. Bubbles are created between a step's
     /// integration and the next staleness check, which sees these very positions (the new
     /// bubble with a zero displacement: the caller adds it to the integration's
@@ -259,7 +259,6 @@ impl CandidateList {
                 out.push(b as u32);
             }
         });
-        self.ref_pos.push(p);
         self.patches += 1;
     }
 
@@ -282,20 +281,19 @@ impl CandidateList {
             );
         });
         self.moved = moved;
-        self.ref_pos.swap_remove(v);
         self.patches += 1;
     }
 
-    /// True when the bubbles have moved, relative to one another, far enough since the
-    /// last build that a pair might overlap without being a candidate (see
-    /// [`Displacement`]).
-    pub fn is_stale(&self, pos: &[Vec3]) -> bool {
-        if self.ref_pos.len() != pos.len() {
+    /// True when the bubbles at `pos` have moved from the lists' reference positions
+    /// `ref_pos`, relative to one another, far enough that a pair might overlap without
+    /// being a candidate (see [`Displacement`]).
+    pub fn is_stale(&self, ref_pos: &[Vec3], pos: &[Vec3]) -> bool {
+        if ref_pos.len() != pos.len() {
             return true;
         }
         let moved = pos
             .par_chunks(BLOCK)
-            .zip(self.ref_pos.par_chunks(BLOCK))
+            .zip(ref_pos.par_chunks(BLOCK))
             .map(|(p, r)| {
                 let mut d = Displacement::default();
                 p.iter().zip(r).for_each(|(p, r)| d.add(p - r));
@@ -309,7 +307,7 @@ impl CandidateList {
     /// reference positions `moved` summarises (as an integration pass measured them).
     pub fn is_stale_after(&self, n: usize, moved: &Displacement) -> bool {
         let spread2 = moved.spread2();
-        self.ref_pos.len() != n || spread2.is_nan() || spread2 > 0.25 * self.skin * self.skin
+        self.pairs.rows() != n || spread2.is_nan() || spread2 > 0.25 * self.skin * self.skin
     }
 }
 
@@ -422,7 +420,6 @@ mod tests {
     fn assert_covers(cl: &CandidateList, pos: &[Vec3], radius: &[f64], what: &str) {
         let n = pos.len();
         assert_eq!(cl.pairs.rows(), n, "{what}");
-        assert_eq!(cl.ref_pos.len(), n, "{what}");
         for i in 0..n {
             let row = cl.pairs.row(i);
             let mut sorted = row.to_vec();
@@ -448,6 +445,8 @@ mod tests {
         let skin = 0.02;
         let mut cl = CandidateList::default();
         cl.build(&pos, &radius, skin);
+        // The reference positions, patched along with the lists as the simulation does.
+        let mut refs = pos.clone();
         let mut patches = 0;
         for round in 0..200 {
             // Move every bubble a little, as far as the lists stay fresh.
@@ -455,8 +454,9 @@ mod tests {
                 .map(|_| Vec3::new(rng.normal(), rng.normal(), rng.normal()) * 0.002)
                 .collect();
             let moved: Vec<Vec3> = pos.iter().zip(&step).map(|(p, s)| p + s).collect();
-            if cl.is_stale(&moved) {
+            if cl.is_stale(&refs, &moved) {
                 cl.build(&pos, &radius, skin);
+                refs.clone_from(&pos);
                 patches = 0;
             } else {
                 pos = moved;
@@ -469,11 +469,13 @@ mod tests {
                 ));
                 radius.push(rng.uniform(0.02, 0.05));
                 cl.add_last(&pos, &radius);
+                refs.push(pos[pos.len() - 1]);
             } else {
                 let v = rng.below(pos.len() as u64) as usize;
                 pos.swap_remove(v);
                 radius.swap_remove(v);
                 cl.swap_remove(v);
+                refs.swap_remove(v);
             }
             patches += 1;
             assert_eq!(cl.patches, patches);
@@ -500,13 +502,13 @@ mod tests {
         // Carried ten skins along with a little jitter: not stale, and every contact is
         // covered.
         let carried = shifted(0.0005, &mut rng);
-        assert!(!cl.is_stale(&carried));
+        assert!(!cl.is_stale(&pos, &carried));
         assert_covers(&cl, &carried, &radius, "carried");
         // Whenever the test says fresh, every contact is covered, whatever the jitter.
         let mut fresh = 0;
         for round in 0..40 {
             let moved = shifted(0.0002 * round as f64, &mut rng);
-            if !cl.is_stale(&moved) {
+            if !cl.is_stale(&pos, &moved) {
                 fresh += 1;
                 assert_covers(&cl, &moved, &radius, &format!("round {round}"));
             }
@@ -518,7 +520,7 @@ mod tests {
         // One bubble moved by 1.2 skins against the others: stale.
         let mut deformed = carried.clone();
         deformed[17] += Vec3::new(1.2 * skin, 0.0, 0.0);
-        assert!(cl.is_stale(&deformed));
+        assert!(cl.is_stale(&pos, &deformed));
         // The measure of an integration pass agrees; a created bubble's zero displacement
         // counts (a carried foam with a new bubble at its reference is stale), and so does
         // a NaN.

@@ -217,8 +217,8 @@ pub struct State {
 /// patched-in creations and ruptures, which a frame boundary folds into a rebuild.
 #[derive(Default)]
 struct Workspace {
-    /// The candidate lists of `State::lists` (with their own copy of its reference
-    /// positions, which the staleness tests read), and their cell grid.
+    /// The candidate lists built at `State::lists`' reference positions, and their cell
+    /// grid.
     candidates: CandidateList,
     /// The overlapping neighbours, contact counts and rows of the velocity system of the
     /// last evaluation (the frame table's `neighbours` and `contacts` come from here).
@@ -298,6 +298,12 @@ fn move_bubbles(
         })
         .reduce(Displacement::default, Displacement::merge);
     fits.then_some(moved)
+}
+
+/// The candidate lists' reference positions (none while the lists are to be searched
+/// anew).
+fn reference(lists: &Option<ListOrigin>) -> &[Vec3] {
+    lists.as_ref().map_or(&[], |l| &l.ref_pos)
 }
 
 impl State {
@@ -639,7 +645,9 @@ impl Simulation {
         let n = self.state.bubbles.len();
         let stale = match w.moved.take() {
             Some(moved) => w.candidates.is_stale_after(n, &moved),
-            None => w.candidates.is_stale(&self.state.bubbles.pos),
+            None => w
+                .candidates
+                .is_stale(reference(&self.state.lists), &self.state.bubbles.pos),
         };
         if self.state.lists.is_some() && !patched && !stale {
             return;
@@ -754,19 +762,18 @@ impl Simulation {
         }
         let integrator = tm.integrator;
         let n = self.state.bubbles.len();
-        let b = &mut self.state.bubbles;
+        let st = &mut self.state;
+        let (b, refs) = (&mut st.bubbles, reference(&st.lists));
         let w = &mut self.work;
         match integrator {
             Integrator::Euler => {
                 let vel = &b.vel;
-                w.moved = move_bubbles(&mut b.pos, &w.candidates.ref_pos, |i, p| p + vel[i] * dt);
+                w.moved = move_bubbles(&mut b.pos, refs, |i, p| p + vel[i] * dt);
             }
             Integrator::Midpoint => {
                 let start = b.pos.clone();
                 let vel = &b.vel;
-                w.moved = move_bubbles(&mut b.pos, &w.candidates.ref_pos, |i, p| {
-                    p + vel[i] * (0.5 * dt)
-                });
+                w.moved = move_bubbles(&mut b.pos, refs, |i, p| p + vel[i] * (0.5 * dt));
                 let v_half = self.evaluate(self.state.time_s + 0.5 * dt, Evaluation::HalfStep);
                 if !v_half.is_finite() {
                     return Err(self.diverged(
@@ -774,12 +781,10 @@ impl Simulation {
                         "k_air too small",
                     ));
                 }
-                let b = &mut self.state.bubbles;
-                let w = &mut self.work;
+                let st = &mut self.state;
+                let (b, refs) = (&mut st.bubbles, reference(&st.lists));
                 let vel = &b.vel;
-                w.moved = move_bubbles(&mut b.pos, &w.candidates.ref_pos, |i, _| {
-                    start[i] + vel[i] * dt
-                });
+                self.work.moved = move_bubbles(&mut b.pos, refs, |i, _| start[i] + vel[i] * dt);
             }
         }
         let st = &mut self.state;
@@ -852,12 +857,7 @@ impl Simulation {
             ));
         }
         debug_assert!(
-            self.work.candidates.patches == 0
-                && self
-                    .state
-                    .lists
-                    .as_ref()
-                    .is_none_or(|l| l.ref_pos == self.work.candidates.ref_pos),
+            self.work.candidates.patches == 0,
             "between frames the workspace's lists are a fresh build at State::lists"
         );
         self.state.next_frame += 1;
