@@ -18,21 +18,10 @@ import pyarrow.parquet as pq
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
+from checks import check, finish
+
 COLUMNS = ["frame", "time_s", "id", "x", "y", "z", "radius", "vx", "vy", "vz", "neighbours", "contacts"]
 TYPES = {"frame": pa.uint32(), "id": pa.uint64(), "neighbours": pa.uint32(), "contacts": pa.uint32()}
-
-results = []
-
-
-def check(name, fn):
-    try:
-        fn()
-        results.append((name, None))
-        print(f"ok   {name}")
-    except Exception as e:  # noqa: BLE001 - a check runner reports everything
-        results.append((name, e))
-        print(f"FAIL {name}: {e!r}")
-
 
 def main():
     foam_sim, scene = sys.argv[1], sys.argv[2]
@@ -120,9 +109,7 @@ def main():
     check("one row group per frame, rows sorted by id", one_row_group_per_frame)
     check("frame times are frame / fps", frame_times_are_frame_over_fps)
     check("mcap decodes (protobuf) and matches the parquet table", mcap_matches_parquet)
-    failed = sum(1 for _, e in results if e is not None)
-    print(f"{len(results) - failed} passed, {failed} failed")
-    sys.exit(1 if failed else 0)
+    finish()
 
 
 if __name__ == "__main__":

@@ -20,6 +20,8 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
+from checks import check, finish
+
 CLIP = [(f, pa.float64()) for f in ["px", "py", "pz", "nx", "ny", "nz"]] + [("object", pa.uint32())]
 SCHEMA = {
     "id": pa.uint64(),
@@ -28,19 +30,6 @@ SCHEMA = {
     "z": pa.float64(),
     "radius": pa.float64(),
 }
-
-results = []
-
-
-def check(name, fn):
-    try:
-        fn()
-        results.append((name, None))
-        print(f"ok   {name}")
-    except Exception as e:  # noqa: BLE001 - a check runner reports everything
-        results.append((name, e))
-        print(f"FAIL {name}: {e!r}")
-
 
 def sha256(data):
     return "sha256:" + hashlib.sha256(data).hexdigest()
@@ -137,9 +126,7 @@ def main():
     check("the foam entry describes the file and its simulation", foam_entry_describes_the_file)
     check("rows are bubbles of the frame they came from, unchanged", rows_are_the_frames_bubbles)
     check("the frozen 1.0 file's checksum checks the 1.0 way", a_version_1_0_file_checks_the_1_0_way)
-    failed = sum(1 for _, e in results if e is not None)
-    print(f"{len(results) - failed} passed, {failed} failed")
-    sys.exit(1 if failed else 0)
+    finish()
 
 
 if __name__ == "__main__":
