@@ -12,18 +12,16 @@
 //!   tangent plane when the centres coincide, leaves nothing); an obstacle entirely inside
 //!   the bubble (`|c - C| + R <= r`) makes no cut: no circle, and the radical plane would
 //!   not touch the bubble.
-//! - A closed box (no open face) is the convex container of its six face planes: its cuts
-//!   are those of [`Shape::Convex`] with the same planes, which are exactly the box's
-//!   bounded faces whenever the bubble's centre is inside the box, and outside it (an
-//!   escaped bubble, near an edge) keep only the part inside the box. A box with open
-//!   faces cuts with its closed faces' planes, each unbounded except across a rim it
-//!   shares with an open face ([`Shape::for_each_contact`]), so foam spilling over an
-//!   open rim is not cut by the walls' planes.
+//! - A box cuts with its closed faces' planes, each unbounded except across a rim it
+//!   shares with an open face ([`Shape::for_each_contact`]): a closed box cuts as the
+//!   convex container of its six planes (an escaped bubble, near an edge, keeps only the
+//!   part inside the box), and foam spilling over an open rim is not cut by the walls'
+//!   planes.
 //!
 //! A bubble's geometry is its sphere intersected with the kept half-spaces of its cuts; the
 //! fate of a bubble whose geometry is certainly empty is decided here too.
 
-use foam_core::{Clip, Face, Plane, Shape, Vec3};
+use foam_core::{Clip, Plane, Shape, Vec3};
 
 /// What flattening found for one bubble.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -38,7 +36,7 @@ pub enum Fate {
     Empty,
 }
 
-/// An object as it cuts bubbles: its shape at the frame's time, closed boxes as convex.
+/// An object as it cuts bubbles: its shape at the frame's time.
 #[derive(Clone, Debug)]
 pub struct Cutter {
     shape: Shape,
@@ -46,32 +44,15 @@ pub struct Cutter {
 
 impl Cutter {
     pub fn new(shape: &Shape) -> Cutter {
-        let shape = match shape {
-            Shape::Box { min, max, open } if open.is_empty() => Shape::Convex {
-                planes: box_planes(min, max).to_vec(),
-            },
-            s => s.clone(),
-        };
-        Cutter { shape }
+        Cutter {
+            shape: shape.clone(),
+        }
     }
 
     /// Planes and spheres swallow; containers leave bubbles outside.
     fn is_container(&self) -> bool {
         self.shape.is_container()
     }
-}
-
-/// The six face planes of a box, normals inward, in [`Face::ALL`] order.
-pub fn box_planes(min: &Vec3, max: &Vec3) -> [Plane; 6] {
-    Face::ALL.map(|face| {
-        let a = face.axis();
-        let mut normal = Vec3::zeros();
-        normal[a] = if face.is_max_side() { -1.0 } else { 1.0 };
-        Plane {
-            point: if face.is_max_side() { *max } else { *min },
-            normal,
-        }
-    })
 }
 
 /// The cut of bubble `(c, r)` by a sphere obstacle `(center, radius)` it touches, given the
@@ -224,12 +205,64 @@ fn nalgebra_rows(a: &Vec3, b: &Vec3, c: &Vec3) -> foam_core::nalgebra::Matrix3<f
 #[cfg(test)]
 mod tests {
     use super::*;
+    use foam_core::Face;
+
+    /// The six face planes of a box, normals inward, in [`Face::ALL`] order.
+    fn box_planes(min: &Vec3, max: &Vec3) -> [Plane; 6] {
+        Face::ALL.map(|face| {
+            let a = face.axis();
+            let mut normal = Vec3::zeros();
+            normal[a] = if face.is_max_side() { -1.0 } else { 1.0 };
+            Plane {
+                point: if face.is_max_side() { *max } else { *min },
+                normal,
+            }
+        })
+    }
 
     fn flat(c: Vec3, r: f64, shapes: &[Shape]) -> (Fate, Vec<Clip>) {
         let cutters: Vec<Cutter> = shapes.iter().map(Cutter::new).collect();
         let mut clips = vec![];
         let fate = flatten_bubble(&c, r, &cutters, &mut clips);
         (fate, clips)
+    }
+
+    /// A closed box cuts exactly as the convex container of its six planes, inside it and
+    /// outside, at its faces, edges and corners: the same fates and the same planes
+    /// (normal and offset; the point on a plane may differ).
+    #[test]
+    fn a_closed_box_cuts_as_the_convex_container_of_its_planes() {
+        let (min, max) = (Vec3::new(-1.0, 0.0, 2.0), Vec3::new(1.0, 3.0, 2.5));
+        let closed = Shape::Box {
+            min,
+            max,
+            open: vec![],
+        };
+        let convex = Shape::Convex {
+            planes: box_planes(&min, &max).to_vec(),
+        };
+        let mut tried = 0;
+        for i in 0..=12 {
+            for j in 0..=12 {
+                for k in 0..=12 {
+                    let t =
+                        |n: usize, lo: f64, hi: f64| lo - 0.3 + (hi - lo + 0.6) * n as f64 / 12.0;
+                    let c = Vec3::new(t(i, min.x, max.x), t(j, min.y, max.y), t(k, min.z, max.z));
+                    for r in [0.1, 0.4] {
+                        let (fa, ca) = flat(c, r, std::slice::from_ref(&closed));
+                        let (fb, cb) = flat(c, r, std::slice::from_ref(&convex));
+                        assert_eq!(fa, fb, "fate at {c:?}, r {r}");
+                        assert_eq!(ca.len(), cb.len(), "clips at {c:?}, r {r}");
+                        for (a, b) in ca.iter().zip(&cb) {
+                            assert_eq!(a.plane.normal, b.plane.normal, "at {c:?}");
+                            assert_eq!(a.plane.offset(), b.plane.offset(), "at {c:?}");
+                        }
+                        tried += 1;
+                    }
+                }
+            }
+        }
+        assert_eq!(tried, 2 * 13 * 13 * 13);
     }
 
     #[test]
