@@ -25,6 +25,7 @@
 pub mod bvh;
 pub mod camera;
 pub mod decide;
+pub mod environment;
 pub mod event;
 pub mod integrator;
 pub mod objects;
