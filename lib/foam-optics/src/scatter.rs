@@ -1,7 +1,8 @@
 //! Pure scattering math, separate from the shading models and from the integrator that
 //! walks a ray (pbrt-v4's `scattering.h`): mirror reflection, refraction, the dielectric
 //! Fresnel reflectance, and the two reflectances of a soap film (incoherent two-face sum
-//! and coherent thin-film interference).
+//! and coherent thin-film interference at one wavelength) with the Fresnel coefficients of
+//! its faces, which `spectral` shares.
 
 use foam_core::Vec3;
 
@@ -81,18 +82,41 @@ pub const RGB_WAVELENGTHS_NM: [f64; 3] = [700.0, 546.1, 435.8];
 /// so `T = 1 - R`. A film much thinner than the wavelength reflects nothing (the black
 /// film of a bursting bubble); averaged over `delta` this is [`film_reflectance`].
 pub fn thin_film_reflectance(cos_theta: f64, ior: f64, thickness_nm: f64, lambda_nm: f64) -> f64 {
-    let cos_i = cos_theta.abs().min(1.0);
-    let sin2_t = (1.0 - cos_i * cos_i) / (ior * ior);
-    let cos_t = (1.0 - sin2_t).sqrt();
+    let FilmInterface { cos_t, r_s, r_p } = film_interface(cos_theta, ior);
     let delta = 4.0 * std::f64::consts::PI * ior * thickness_nm * cos_t / lambda_nm;
     let c = delta.cos();
     let airy = |r: f64| {
         let r2 = r * r;
         2.0 * r2 * (1.0 - c) / (1.0 - 2.0 * r2 * c + r2 * r2)
     };
-    let r_s = (cos_i - ior * cos_t) / (cos_i + ior * cos_t);
-    let r_p = (ior * cos_i - cos_t) / (ior * cos_i + cos_t);
     0.5 * (airy(r_s) + airy(r_p))
+}
+
+/// The faces of a film of index `ior` (at least 1) in air, for light arriving from the
+/// air: what the coherent film reflectances ([`thin_film_reflectance`] and
+/// `spectral::film_reflectance_rgb`) share.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FilmInterface {
+    /// Cosine of the refracted angle inside the film.
+    pub cos_t: f64,
+    /// Fresnel amplitude reflection coefficient of one face, s (perpendicular) polarisation.
+    pub r_s: f64,
+    /// The same for p (parallel) polarisation.
+    pub r_p: f64,
+}
+
+/// [`FilmInterface`] at `cos_theta` (either sign: both faces of a film are alike). The two
+/// faces reflect with amplitudes `r` and `-r`, so each polarisation's Airy sum needs only
+/// `r²`.
+pub fn film_interface(cos_theta: f64, ior: f64) -> FilmInterface {
+    let cos_i = cos_theta.abs().min(1.0);
+    let sin2_t = (1.0 - cos_i * cos_i) / (ior * ior);
+    let cos_t = (1.0 - sin2_t).sqrt();
+    FilmInterface {
+        cos_t,
+        r_s: (cos_i - ior * cos_t) / (cos_i + ior * cos_t),
+        r_p: (ior * cos_i - cos_t) / (ior * cos_i + cos_t),
+    }
 }
 
 /// [`thin_film_reflectance`] at the three [`RGB_WAVELENGTHS_NM`].
@@ -164,6 +188,38 @@ mod tests {
         // Out of water at 60 degrees: total internal reflection.
         let d = Vec3::new(60f64.to_radians().sin(), 60f64.to_radians().cos(), 0.0);
         assert!(refract(&d, &-Vec3::y(), 1.0 / 1.33).is_none());
+    }
+
+    #[test]
+    fn airy_values_for_a_water_film() {
+        // Quarter-wave film at normal incidence: the peak 4R/(1+R)² with R = (0.33/2.33)².
+        let lambda = 550.0;
+        let peak = thin_film_reflectance(1.0, 1.33, lambda / (4.0 * 1.33), lambda);
+        assert!((peak - 0.0771).abs() < 5e-5, "{peak}");
+        // The black film: R vanishes with the thickness, quadratically (R ≈ R₁δ²/(1-R₁)² for
+        // a small round-trip phase δ).
+        assert_eq!(thin_film_reflectance(1.0, 1.33, 0.0, lambda), 0.0);
+        let r1 = fresnel_dielectric(1.0, 1.33);
+        let mut previous = 0.0;
+        for h in [0.01, 0.1, 1.0, 5.0, 20.0] {
+            let r = thin_film_reflectance(1.0, 1.33, h, lambda);
+            let delta = 4.0 * std::f64::consts::PI * 1.33 * h / lambda;
+            let small_phase = r1 * delta * delta / (1.0 - r1).powi(2);
+            assert!(r > previous, "R grows with h from 0: {r} at {h} nm");
+            if h <= 1.0 {
+                assert!((r / small_phase - 1.0).abs() < 1e-3, "{r} vs {small_phase}");
+            }
+            previous = r;
+        }
+        assert!(thin_film_reflectance(1.0, 1.33, 0.1, lambda) < 1e-5);
+        // Averaged over one period of the phase: the incoherent 2R/(1+R) = 0.0393.
+        let period = lambda / (2.0 * 1.33);
+        let n = 1000;
+        let mean = (0..n)
+            .map(|k| thin_film_reflectance(1.0, 1.33, period * (k as f64 + 0.5) / n as f64, lambda))
+            .sum::<f64>()
+            / n as f64;
+        assert!((mean - 0.0393).abs() < 5e-5, "{mean}");
     }
 
     #[test]
