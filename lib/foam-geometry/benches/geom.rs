@@ -82,6 +82,7 @@ fn foam(n: usize) -> (BubbleFrame, Scene, View) {
         samples: 1,
         lights: vec![],
         environment: [0.0; 3],
+        environment_map: None,
     };
     (f, scene, view)
 }

@@ -312,6 +312,7 @@ fn a_bubble_around_the_camera_is_kept() {
         samples: 1,
         lights: vec![],
         environment: [0.0; 3],
+        environment_map: None,
     };
     let frame = BubbleFrame {
         frame: 0,

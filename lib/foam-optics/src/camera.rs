@@ -97,6 +97,7 @@ mod tests {
             samples: 1,
             lights: vec![],
             environment: [0.0; 3],
+            environment_map: None,
         }
     }
 

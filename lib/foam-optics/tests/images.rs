@@ -44,6 +44,7 @@ fn axis_view(size: u32, samples: u32, environment: [f64; 3], lights: Vec<Light>)
         samples,
         lights,
         environment,
+        environment_map: None,
     }
 }
 
@@ -268,6 +269,7 @@ fn lambertian_floor_with_a_shadow() {
             intensity: [1.0, 0.5, 0.25],
         }],
         environment: ENV,
+        environment_map: None,
     };
     let sh = shader("[material.floor]\ncolor = [0.5, 0.5, 0.5]\n");
     let out = render(&g, &view, &sh, &|_, _| {});

@@ -30,6 +30,8 @@ pub const WIDTH: u32 = 800;
 pub const HEIGHT: u32 = 630;
 pub const SAMPLES: u32 = 1;
 pub const ENVIRONMENT: [f64; 3] = [0.05, 0.06, 0.08];
+pub const ENVIRONMENT_INTENSITY: f64 = 1.0;
+pub const ENVIRONMENT_ROTATION_DEG: f64 = 0.0;
 
 // shader.toml
 pub const IOR: f64 = 1.33;
@@ -78,6 +80,11 @@ mod tests {
             ("image.height", HEIGHT.to_string()),
             ("image.samples", SAMPLES.to_string()),
             ("environment.color", fmt3(ENVIRONMENT)),
+            ("environment.intensity", ENVIRONMENT_INTENSITY.to_string()),
+            (
+                "environment.rotation_deg",
+                ENVIRONMENT_ROTATION_DEG.to_string(),
+            ),
             ("foam.ior", IOR.to_string()),
             ("foam.plateau_width", PLATEAU_WIDTH.to_string()),
             ("foam.plateau_exponent", PLATEAU_EXPONENT.to_string()),

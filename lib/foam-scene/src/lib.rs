@@ -16,7 +16,7 @@ pub use scene::{
     SolverSettings, Source, SourceKind, TimeParams,
 };
 pub use shader::{Material, Shader, ShaderModel, ShadingParams};
-pub use view::{Camera, CameraFrame, Light, View};
+pub use view::{Camera, CameraFrame, EnvironmentMap, Light, View};
 
 use std::fmt;
 use std::path::Path;

@@ -4,7 +4,7 @@
 use crate::reader::{check_format, Doc, Table};
 use crate::{defaults as d, InputError};
 use foam_core::Vec3;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 pub const FORMAT: &str = "foam.view/1";
 
@@ -16,8 +16,26 @@ pub struct View {
     /// Samples per pixel.
     pub samples: u32,
     pub lights: Vec<Light>,
-    /// Linear RGB seen where rays leave the scene.
+    /// Linear RGB seen where rays leave the scene (`environment.color`); the default,
+    /// and unused, when `environment_map` is set.
     pub environment: [f64; 3],
+    /// A latitude-longitude HDR image seen where rays leave the scene instead of
+    /// `environment`. Only named here: this crate never opens it (foam-geom reads the same
+    /// view and has no use for it); the renderer loads it.
+    pub environment_map: Option<EnvironmentMap>,
+}
+
+/// `environment.map` with its `intensity` and `rotation_deg`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnvironmentMap {
+    /// The EXR file, resolved: a relative `map` is taken from the folder of the view file
+    /// that names it.
+    pub path: PathBuf,
+    /// Multiplies the map's texels (>= 0).
+    pub intensity: f64,
+    /// Turns the map about +y (the up axis), degrees; positive is counter-clockwise seen
+    /// from above (+x towards -z).
+    pub rotation_deg: f64,
 }
 
 /// A pinhole camera.
@@ -93,11 +111,16 @@ impl View {
         View::parse(&text, &path.display().to_string())
     }
 
+    /// Parses view text. `file` names it in errors, and a relative `environment.map` is
+    /// taken from `file`'s folder (none for a bare file name: the map path stays as
+    /// written).
     pub fn parse(text: &str, file: &str) -> Result<View, InputError> {
         View::read(&Doc::new(file, text))
     }
 
-    /// Reads a view from `doc`; a [`Doc::with_key_log`] records the keys asked.
+    /// Reads a view from `doc`; a [`Doc::with_key_log`] records the keys asked. The
+    /// document's file name is the folder a relative `environment.map` is taken from, as in
+    /// [`View::parse`].
     pub fn read(doc: &Doc<'_>) -> Result<View, InputError> {
         let root_span = doc.parse()?;
         let root = Table::root(doc, &root_span);
@@ -192,13 +215,9 @@ impl View {
             });
             t.finish()?;
         }
-        let environment = match root.table("environment")? {
-            Some(t) => {
-                let c = t.opt("color", |v| v.rgb())?.unwrap_or(d::ENVIRONMENT);
-                t.finish()?;
-                c
-            }
-            None => d::ENVIRONMENT,
+        let (environment, environment_map) = match root.table("environment")? {
+            Some(t) => read_environment(&t, Path::new(&doc.file).parent())?,
+            None => (d::ENVIRONMENT, None),
         };
         root.finish()?;
         Ok(View {
@@ -208,8 +227,64 @@ impl View {
             samples,
             lights,
             environment,
+            environment_map,
         })
     }
+}
+
+/// The `[environment]` table: a constant `color`, or a `map` with its `intensity` and
+/// `rotation_deg`. `base` is the folder of the view file, for a relative `map`.
+fn read_environment(
+    t: &Table<'_, '_>,
+    base: Option<&Path>,
+) -> Result<([f64; 3], Option<EnvironmentMap>), InputError> {
+    // Every key is asked before any is judged, so each is known to the key log and
+    // `finish` reports a misspelt key first.
+    let color = t.opt("color", |v| v.rgb())?;
+    let map = t.opt("map", |v| {
+        let s = v.str()?;
+        if s.is_empty() {
+            Err(v.error("expected the path of a latitude-longitude EXR file, found \"\""))
+        } else {
+            Ok(PathBuf::from(s))
+        }
+    })?;
+    let intensity = t.opt("intensity", |v| v.non_negative())?;
+    let rotation_deg = t.opt("rotation_deg", |v| v.f64())?;
+    t.finish()?;
+    let Some(map) = map else {
+        for (key, given) in [
+            ("intensity", intensity.is_some()),
+            ("rotation_deg", rotation_deg.is_some()),
+        ] {
+            if given {
+                return Err(t.error_at(
+                    key,
+                    format!("`environment.{key}` needs `environment.map`: it applies to the map's texels"),
+                ));
+            }
+        }
+        return Ok((color.unwrap_or(d::ENVIRONMENT), None));
+    };
+    if color.is_some() {
+        return Err(t.error_at(
+            "map",
+            "`environment.color` and `environment.map` do not go together: the map is seen \
+             in every direction (scale it with `environment.intensity`); keep one of the two",
+        ));
+    }
+    let path = match base {
+        Some(b) if map.is_relative() => b.join(map),
+        _ => map,
+    };
+    Ok((
+        d::ENVIRONMENT,
+        Some(EnvironmentMap {
+            path,
+            intensity: intensity.unwrap_or(d::ENVIRONMENT_INTENSITY),
+            rotation_deg: rotation_deg.unwrap_or(d::ENVIRONMENT_ROTATION_DEG),
+        }),
+    ))
 }
 
 #[cfg(test)]
@@ -248,5 +323,109 @@ mod tests {
             e.to_string(),
             "v.toml:3: `camera.look_at`: missing required key `look_at` (the point the camera looks at [x, y, z])"
         );
+    }
+
+    const CAMERA: &str =
+        "format = \"foam.view/1\"\n[camera]\nposition = [0, 0, 1]\nlook_at = [0, 0, 0]\n";
+
+    fn with_environment(table: &str, file: &str) -> Result<View, InputError> {
+        View::parse(&format!("{CAMERA}[environment]\n{table}"), file)
+    }
+
+    #[test]
+    fn a_map_takes_the_defaults_and_the_constant_colour_stays_without_one() {
+        let v = View::parse(CAMERA, "v.toml").unwrap();
+        assert_eq!((v.environment, v.environment_map), (d::ENVIRONMENT, None));
+        let v = with_environment("color = [1, 2, 3]\n", "v.toml").unwrap();
+        assert_eq!((v.environment, v.environment_map), ([1.0, 2.0, 3.0], None));
+        let v = with_environment("map = \"sky.exr\"\n", "v.toml").unwrap();
+        assert_eq!(
+            v.environment_map,
+            Some(EnvironmentMap {
+                path: PathBuf::from("sky.exr"),
+                intensity: 1.0,
+                rotation_deg: 0.0
+            })
+        );
+        let v = with_environment(
+            "map = \"sky.exr\"\nintensity = 2.5\nrotation_deg = -90\n",
+            "v.toml",
+        )
+        .unwrap();
+        let m = v.environment_map.unwrap();
+        assert_eq!((m.intensity, m.rotation_deg), (2.5, -90.0));
+        // Intensity 0 is allowed: a black map (the lights alone).
+        let v = with_environment("map = \"sky.exr\"\nintensity = 0\n", "v.toml").unwrap();
+        assert_eq!(v.environment_map.unwrap().intensity, 0.0);
+    }
+
+    #[test]
+    fn a_relative_map_is_taken_from_the_folder_of_its_view_file() {
+        let map = |table: &str, file: &str| {
+            with_environment(table, file)
+                .unwrap()
+                .environment_map
+                .unwrap()
+                .path
+        };
+        let rel = "map = \"hdri/studio.exr\"\n";
+        assert_eq!(
+            map(rel, "/shots/a/view.toml"),
+            Path::new("/shots/a/hdri/studio.exr")
+        );
+        assert_eq!(
+            map(rel, "shots/a/view.toml"),
+            Path::new("shots/a/hdri/studio.exr")
+        );
+        // A bare file name has no folder: the path stays as written.
+        assert_eq!(map(rel, "view.toml"), Path::new("hdri/studio.exr"));
+        let abs = "map = \"/maps/studio.exr\"\n";
+        assert_eq!(
+            map(abs, "/shots/a/view.toml"),
+            Path::new("/maps/studio.exr")
+        );
+        // from_file resolves against the file's own folder, and does not open the map.
+        let dir = std::env::temp_dir().join(format!("foam-view-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("view.toml");
+        std::fs::write(&file, format!("{CAMERA}[environment]\n{rel}")).unwrap();
+        let v = View::from_file(&file);
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(
+            v.unwrap().environment_map.unwrap().path,
+            dir.join("hdri/studio.exr")
+        );
+    }
+
+    #[test]
+    fn environment_keys_that_do_not_go_together_are_named() {
+        let e = with_environment("color = [1, 1, 1]\nmap = \"sky.exr\"\n", "v.toml").unwrap_err();
+        assert_eq!((e.key.as_str(), e.line), ("environment.map", Some(7)));
+        assert!(
+            e.message.contains("`environment.color`") && e.message.contains("`environment.map`"),
+            "{e}"
+        );
+        for key in ["intensity", "rotation_deg"] {
+            let e =
+                with_environment(&format!("color = [1, 1, 1]\n{key} = 2\n"), "v.toml").unwrap_err();
+            assert_eq!(e.key, format!("environment.{key}"), "{e}");
+            assert!(e.message.contains("needs `environment.map`"), "{e}");
+            assert_eq!(e.line, Some(7), "{e}");
+            // Also with no other key in the table.
+            let e = with_environment(&format!("{key} = 2\n"), "v.toml").unwrap_err();
+            assert!(e.message.contains("needs `environment.map`"), "{e}");
+        }
+        let e = with_environment("map = \"sky.exr\"\nintensity = -1\n", "v.toml").unwrap_err();
+        assert_eq!(e.key, "environment.intensity");
+        assert!(e.message.contains(">= 0"), "{e}");
+        let e = with_environment("map = \"\"\n", "v.toml").unwrap_err();
+        assert_eq!(e.key, "environment.map");
+        assert!(e.message.contains("EXR"), "{e}");
+        let e = with_environment("map = 3\n", "v.toml").unwrap_err();
+        assert!(e.message.contains("expected a string"), "{e}");
+        let e = with_environment("map = \"a.exr\"\nrotation_deg = nan\n", "v.toml").unwrap_err();
+        assert!(e.message.contains("finite"), "{e}");
+        let e = with_environment("map = \"a.exr\"\nrotation = 90\n", "v.toml").unwrap_err();
+        assert!(e.message.contains("unknown key `rotation`"), "{e}");
     }
 }

@@ -14,7 +14,7 @@
 //! the reader, and the test checks that they do: every option of every choice key is met,
 //! and every key asked is set in some document (so every table is opened and the keys
 //! inside it are asked too). The documents are the repository's own inputs
-//! (`pipelines/`, `tests/scenes/`) and the three below, which set every key.
+//! (`pipelines/`, `tests/scenes/`) and those below, which together set every key.
 
 use foam_scene::reader::{Doc, KeyLog};
 use foam_scene::{Scene, Shader, View};
@@ -115,6 +115,19 @@ direction = [0, -1, 0]
 intensity = [0.5, 0.5, 0.5]
 [environment]
 color = [0.1, 0.1, 0.1]
+"#;
+
+/// The environment keys that go with a map instead of `color` (the reader refuses both at
+/// once, so they need a view of their own).
+const EVERY_VIEW_MAP_KEY: &str = r#"
+format = "foam.view/1"
+[camera]
+position = [0, 1, 4]
+look_at = [0, 0, 0]
+[environment]
+map = "studio.exr"
+intensity = 2
+rotation_deg = 90
 "#;
 
 /// Shaders that together set every key and meet every choice.
@@ -222,7 +235,7 @@ fn asked(kind: Kind) -> KeyLog {
     }
     let own: Vec<&str> = match kind {
         Kind::Scene => vec![EVERY_SCENE_KEY],
-        Kind::View => vec![EVERY_VIEW_KEY],
+        Kind::View => vec![EVERY_VIEW_KEY, EVERY_VIEW_MAP_KEY],
         Kind::Shader => EVERY_SHADER_KEY.to_vec(),
     };
     for text in own {
