@@ -2,6 +2,7 @@
 //! with [`foam_optics::render`] and writes an sRGB PNG and, optionally, a linear EXR with
 //! AOVs. The encoders are [`png_out`] and [`exr_out`]; [`run`] is read → render → write.
 
+pub mod env_map;
 pub mod exr_out;
 pub mod png_out;
 
