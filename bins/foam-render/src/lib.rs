@@ -24,9 +24,15 @@ const TOOL: &str = "foam-render";
 ///
 /// Reads GEOM, a foam.geometry/1 file from foam-geom (the bubbles as clipped spheres and
 /// the frame's objects), VIEW (view.toml: camera, image size, samples per pixel, lights,
-/// environment) and SHADER (shader.toml: the shading model "kueck2002", "classify" or
-/// "normals", its parameters, and a material per object; every material must name an
-/// object of the geometry file). See docs/inputs.md for every key.
+/// environment, optionally a latitude-longitude HDR map in EXR) and SHADER (shader.toml:
+/// the shading model, its parameters, and a material per object; every material must
+/// name an object of the geometry file). See docs/inputs.md for every key.
+///
+/// Models: "kueck2002" (the paper's local shader, default), "physical" (a Monte Carlo
+/// path tracer: films reflect or transmit by their reflectance, Plateau borders scatter
+/// light like a liquid prism, objects are diffuse; dense foam turns white, films with
+/// `interference = true` show soap-film colours; noise falls with image.samples), and
+/// the debug views "classify" and "normals".
 ///
 /// The shader is applied only here: to try another shader.toml, or other lights, run
 /// foam-render again on the same geometry file; nothing is re-simulated. (The geometry is
@@ -39,7 +45,7 @@ const TOOL: &str = "foam-render";
 ///            foam:producer, foam:geometry_hash, foam:view_hash, foam:shader_hash,
 ///            foam:sim_hash, foam:frame, foam:time_s, foam:model, foam:samples, ...
 ///   IMG.exr  (--exr) linear half floats R, G, B, A (coverage), N.X, N.Y, N.Z (normal),
-///            events (shaded events per sample), and Z (32-bit float distance from the
+///            events (shaded events per sample; for "physical", along the whole path), and Z (32-bit float distance from the
 ///            camera; +inf where nothing was met); the same provenance as string
 ///            attributes.
 /// Files appear under their final names only when complete (temporary file, then
@@ -97,6 +103,7 @@ fn model_name(m: ShaderModel) -> &'static str {
         ShaderModel::Kueck2002 => "kueck2002",
         ShaderModel::Classify => "classify",
         ShaderModel::Normals => "normals",
+        ShaderModel::Physical => "physical",
     }
 }
 
@@ -170,6 +177,7 @@ pub fn run(args: &Args) -> Result<()> {
             .with_context(|| format!("cannot read {}", args.geom.display()))?,
     );
     shader.check_materials(geom.objects.iter().map(|o| o.name.as_str()))?;
+    let environment = env_map::load_environment(&view)?;
 
     let (w, h) = (view.width, view.height);
     let tiles = (w.div_ceil(TILE) * h.div_ceil(TILE)) as u64;
@@ -177,16 +185,17 @@ pub fn run(args: &Args) -> Result<()> {
         foam_cli::Progress::new(TOOL, tiles, "tiles", args.quiet),
         0usize,
     ));
-    let img: RenderOutput = foam_optics::render(&geom, &view, &shader, &|done, total| {
-        if let Ok(mut p) = progress.lock() {
-            let (bar, shown) = &mut *p;
-            // Tiles finish on several threads: report only forward steps.
-            if done > *shown {
-                *shown = done;
-                bar.set(done as u64, &format!("{}%", done * 100 / total.max(1)));
+    let img: RenderOutput =
+        foam_optics::render_in(&geom, &view, &shader, environment, &|done, total| {
+            if let Ok(mut p) = progress.lock() {
+                let (bar, shown) = &mut *p;
+                // Tiles finish on several threads: report only forward steps.
+                if done > *shown {
+                    *shown = done;
+                    bar.set(done as u64, &format!("{}%", done * 100 / total.max(1)));
+                }
             }
-        }
-    });
+        });
     let (progress, _) = progress
         .into_inner()
         .map_err(|_| anyhow::anyhow!("the progress report failed"))?;
@@ -232,9 +241,18 @@ pub fn run(args: &Args) -> Result<()> {
     let st = &img.stats;
     let secs = render_s.max(1e-9);
     let all_s = started.elapsed().as_secs_f64();
+    let paths = if shader.model == ShaderModel::Physical {
+        format!(
+            ", {:.1} scatterings/path, {} paths cut by max_depth",
+            st.scatterings as f64 / st.primary_rays.max(1) as f64,
+            st.paths_cut
+        )
+    } else {
+        String::new()
+    };
     progress.finish(&format!(
         "{w}x{h}, {samples} samples/px, {} bubbles, {:.2} s render ({:.2} s in all), \
-         {:.2} M camera rays/s, {:.1} M sphere events/s -> {}",
+         {:.2} M camera rays/s, {:.1} M sphere events/s{paths} -> {}",
         geom.len(),
         render_s,
         all_s,

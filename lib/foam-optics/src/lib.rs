@@ -28,13 +28,18 @@ pub mod decide;
 pub mod environment;
 pub mod event;
 pub mod integrator;
+pub mod materials;
 pub mod objects;
 pub mod plateau;
+pub mod prism;
 pub mod scatter;
+pub mod slab;
+pub mod spectral;
 pub mod state;
 pub mod synthetic;
 
 use camera::{sample_offset, PinholeCamera};
+use environment::Environment;
 use foam_core::GeometryFrame;
 use foam_scene::{Shader, ShaderModel, View};
 use integrator::{Scene, Scratch};
@@ -51,7 +56,10 @@ pub const TILE: u32 = 16;
 pub struct RenderStats {
     /// Camera rays traced (pixels × samples).
     pub primary_rays: u64,
-    /// Sphere-surface events collected along camera rays (entries and exits).
+    /// Rays walked through the foam: camera rays, the physical model's further path
+    /// segments and its shadow rays.
+    pub rays_walked: u64,
+    /// Sphere-surface events collected along the walked rays (entries and exits).
     pub sphere_events: u64,
     /// Events that were shaded (films, separating films, borders).
     pub shaded_events: u64,
@@ -64,6 +72,11 @@ pub struct RenderStats {
     pub shadow_rays: u64,
     /// Rays stopped because their weight fell below [`WEIGHT_CUTOFF`].
     pub early_exits: u64,
+    /// Physical model: scatterings (film reflections, border scatterings, diffuse
+    /// bounces) over all paths.
+    pub scatterings: u64,
+    /// Physical model: paths stopped by `[physical] max_depth` (their light is lost).
+    pub paths_cut: u64,
     pub bvh_nodes_visited: u64,
     pub spheres_tested: u64,
 }
@@ -71,6 +84,9 @@ pub struct RenderStats {
 impl RenderStats {
     pub fn add(&mut self, o: &RenderStats) {
         self.primary_rays += o.primary_rays;
+        self.rays_walked += o.rays_walked;
+        self.scatterings += o.scatterings;
+        self.paths_cut += o.paths_cut;
         self.sphere_events += o.sphere_events;
         self.shaded_events += o.shaded_events;
         self.films += o.films;
@@ -131,7 +147,24 @@ pub fn render(
     shader: &Shader,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> RenderOutput {
-    let scene = Scene::new(geom, view, shader);
+    render_in(
+        geom,
+        view,
+        shader,
+        Environment::uniform(view.environment),
+        progress,
+    )
+}
+
+/// [`render`] under a given environment (an HDR map the caller has loaded, say).
+pub fn render_in(
+    geom: &GeometryFrame,
+    view: &View,
+    shader: &Shader,
+    environment: Environment,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> RenderOutput {
+    let scene = Scene::new(geom, view, shader, environment);
     let camera = PinholeCamera::new(view);
     let (w, h) = (view.width, view.height);
     let samples = if shader.model == ShaderModel::Classify {
@@ -186,6 +219,12 @@ pub fn render(
     out
 }
 
+/// The seed of sample `k` of `pixel`'s random numbers (the physical model's): one stream
+/// per sample, so a pixel's value does not depend on which thread renders it.
+fn sample_stream(pixel: u64, k: u32) -> u64 {
+    (pixel << 16) | k as u64
+}
+
 #[allow(clippy::too_many_arguments)]
 fn render_tile(
     scene: &Scene,
@@ -222,7 +261,7 @@ fn render_tile(
             for k in 0..samples {
                 let (dx, dy) = sample_offset(pixel, k, samples);
                 let ray = camera.ray(x as f64 + dx, y as f64 + dy);
-                let r = scene.trace(&ray, scratch);
+                let r = scene.trace(&ray, sample_stream(pixel, k), scratch);
                 for (acc, v) in rgb.iter_mut().zip(r.rgb) {
                     *acc += v;
                 }

@@ -119,6 +119,17 @@ pub fn film_interface(cos_theta: f64, ior: f64) -> FilmInterface {
     }
 }
 
+/// A film's reflectance summing its inter-reflections incoherently **per polarisation**
+/// (`2R/(1+R)` for s and for p, then averaged): the exact thick-film limit of the Airy sum
+/// (its average over the phase), which the physically based model uses. The paper's
+/// shader's [`film_reflectance_at`] averages the polarisations first; the two agree at
+/// normal incidence and differ by about 0.01 towards grazing.
+pub fn film_reflectance_polarised(cos_theta: f64, ior: f64) -> f64 {
+    let f = film_interface(cos_theta, ior);
+    let (a_s, a_p) = (f.r_s * f.r_s, f.r_p * f.r_p);
+    0.5 * (film_reflectance(a_s) + film_reflectance(a_p))
+}
+
 /// [`thin_film_reflectance`] at the three [`RGB_WAVELENGTHS_NM`].
 pub fn thin_film_rgb(cos_theta: f64, ior: f64, thickness_nm: f64) -> [f64; 3] {
     RGB_WAVELENGTHS_NM.map(|l| thin_film_reflectance(cos_theta, ior, thickness_nm, l))
@@ -173,6 +184,27 @@ mod tests {
         assert_eq!(fresnel_dielectric(-cos, 1.33), 1.0);
         // Outside at the same angle: partial.
         assert!(fresnel_dielectric(cos, 1.33) < 0.1);
+    }
+
+    #[test]
+    fn the_polarised_incoherent_film_is_the_phase_average_of_the_airy_sum() {
+        for cos in [1.0, 0.7, 0.3, 0.1] {
+            let lambda = 550.0;
+            let f = film_interface(cos, 1.33);
+            let period = lambda / (2.0 * 1.33 * f.cos_t);
+            let n = 4000;
+            let mean = (0..n)
+                .map(|k| {
+                    let h = 3000.0 + period * (k as f64 + 0.5) / n as f64;
+                    thin_film_reflectance(cos, 1.33, h, lambda)
+                })
+                .sum::<f64>()
+                / n as f64;
+            let got = film_reflectance_polarised(cos, 1.33);
+            assert!((mean - got).abs() < 1e-6, "cos {cos}: {mean} vs {got}");
+        }
+        let normal = film_reflectance_polarised(1.0, 1.33);
+        assert!((normal - film_reflectance_at(1.0, 1.33)).abs() < 1e-15);
     }
 
     #[test]

@@ -44,6 +44,8 @@ pub const FILM_TINT: [f64; 3] = [1.0, 1.0, 1.0];
 pub const INTERFERENCE: bool = false;
 pub const FILM_THICKNESS_NM: f64 = 500.0;
 pub const MATERIAL_COLOR: [f64; 3] = [0.7, 0.7, 0.7];
+pub const ABSORPTION: [f64; 3] = [0.0, 0.0, 0.0];
+pub const MAX_DEPTH: u32 = 1000;
 
 #[cfg(test)]
 mod tests {
@@ -95,6 +97,8 @@ mod tests {
             ("foam.interference", INTERFERENCE.to_string()),
             ("foam.film_thickness_nm", FILM_THICKNESS_NM.to_string()),
             ("material.NAME.color", fmt3(MATERIAL_COLOR)),
+            ("physical.absorption", fmt3(ABSORPTION)),
+            ("physical.max_depth", MAX_DEPTH.to_string()),
         ];
         for (key, want) in rows {
             let row = doc

@@ -15,7 +15,7 @@ pub use scene::{
     FoamParams, Integrator, ObjectCoefficients, RadiusDist, Region, Scene, SceneObject,
     SolverSettings, Source, SourceKind, TimeParams,
 };
-pub use shader::{Material, Shader, ShaderModel, ShadingParams};
+pub use shader::{Material, PhysicalParams, Shader, ShaderModel, ShadingParams};
 pub use view::{Camera, CameraFrame, EnvironmentMap, Light, View};
 
 use std::fmt;

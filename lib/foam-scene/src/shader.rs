@@ -17,6 +17,19 @@ pub enum ShaderModel {
     Classify,
     /// Debug: the first shaded event's normal as colour.
     Normals,
+    /// The physically based model: a Monte Carlo path tracer over the same reconstructed
+    /// films and borders (docs/model.md §10).
+    Physical,
+}
+
+/// The physically based model's own parameters (`[physical]`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PhysicalParams {
+    /// Absorption coefficient of the liquid per scene unit of path length, per channel.
+    pub absorption: [f64; 3],
+    /// Scattering events (film reflections, border scatterings, diffuse bounces) after
+    /// which a path stops.
+    pub max_depth: u32,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -44,6 +57,7 @@ pub struct Material {
 pub struct Shader {
     pub model: ShaderModel,
     pub foam: ShadingParams,
+    pub physical: PhysicalParams,
     /// By object name.
     pub materials: BTreeMap<String, Material>,
     file: String,
@@ -71,6 +85,7 @@ impl Shader {
                     ("kueck2002", ShaderModel::Kueck2002),
                     ("classify", ShaderModel::Classify),
                     ("normals", ShaderModel::Normals),
+                    ("physical", ShaderModel::Physical),
                 ])
             })?
             .unwrap_or(ShaderModel::Kueck2002);
@@ -122,6 +137,28 @@ impl Shader {
                 .unwrap_or(foam.film_thickness_nm);
             t.finish()?;
         }
+        let mut physical = PhysicalParams {
+            absorption: d::ABSORPTION,
+            max_depth: d::MAX_DEPTH,
+        };
+        if let Some(t) = root.table("physical")? {
+            physical.absorption = t
+                .opt("absorption", |v| v.rgb())?
+                .unwrap_or(physical.absorption);
+            physical.max_depth = t
+                .opt("max_depth", |v| {
+                    let n = v.u32()?;
+                    if (1..=1_000_000).contains(&n) {
+                        Ok(n)
+                    } else {
+                        Err(v.error(format!(
+                            "expected 1 to 1000000 scattering events, found {n}"
+                        )))
+                    }
+                })?
+                .unwrap_or(physical.max_depth);
+            t.finish()?;
+        }
         let mut materials = BTreeMap::new();
         let mut material_lines = BTreeMap::new();
         if let Some(m) = root.table("material")? {
@@ -137,6 +174,7 @@ impl Shader {
         Ok(Shader {
             model,
             foam,
+            physical,
             materials,
             file: doc.file.clone(),
             material_lines,

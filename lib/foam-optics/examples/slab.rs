@@ -1,0 +1,115 @@
+//! Measures the light diffusion of foam slabs with the physical model's path tracer
+//! (`foam_optics::slab`): reflectance and transmittance against thickness, and the
+//! transport mean free path `l*` read off `1/T` against `L`, for a dry and a wet foam.
+//!
+//! `cargo run --release -p foam-optics --example slab -- [--paths N] [--quick]`
+
+use foam_optics::slab::{fit_transport, measure, SlabFoam};
+use foam_scene::Shader;
+
+struct Foam {
+    name: &'static str,
+    foam: SlabFoam,
+    /// Border width, in units of the lattice spacing.
+    plateau_width: f64,
+}
+
+fn shader(plateau_width: f64) -> Shader {
+    Shader::parse(
+        &format!(
+            "format = \"foam.shader/1\"\nmodel = \"physical\"\n[foam]\nplateau_width = {plateau_width}\n[physical]\nmax_depth = 1000000\n"
+        ),
+        "slab-shader.toml",
+    )
+    .expect("a valid shader")
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let quick = args.iter().any(|a| a == "--quick");
+    let paths: u64 = args
+        .iter()
+        .position(|a| a == "--paths")
+        .and_then(|i| args.get(i + 1))
+        .map(|v| v.parse().expect("--paths takes a number"))
+        .unwrap_or(if quick { 2000 } else { 20000 });
+    let base = SlabFoam {
+        spacing: 1.0,
+        radius: 0.6,
+        polydispersity: 0.1,
+        jitter: 0.08,
+        thickness: 1.0,
+        width: 1.0,
+        seed: 1,
+    };
+    let foams = [
+        Foam {
+            name: "dry",
+            foam: SlabFoam {
+                radius: 0.62,
+                ..base
+            },
+            plateau_width: 0.01,
+        },
+        Foam {
+            name: "wet",
+            foam: SlabFoam {
+                radius: 0.52,
+                ..base
+            },
+            plateau_width: 0.08,
+        },
+    ];
+    let thicknesses: &[f64] = if quick {
+        &[2.0, 4.0, 8.0]
+    } else {
+        &[4.0, 8.0, 16.0, 32.0, 64.0, 128.0]
+    };
+    println!("foam slabs, {paths} paths each (FCC spacing 1, laterally periodic cell of 8 d)");
+    for f in &foams {
+        let d = f.foam.diameter();
+        let sh = shader(f.plateau_width * f.foam.spacing);
+        println!(
+            "\n{} foam: bubble diameter d = {d:.3}, border width {:.3}",
+            f.name, f.plateau_width
+        );
+        println!("| L/d | bubbles | R | T | R + T | 1/T | scatterings/path | borders/path | films/path |");
+        println!("|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+        let mut pts = vec![];
+        for &l in thicknesses {
+            let slab = SlabFoam {
+                thickness: l * d,
+                width: 8.0 * d,
+                ..f.foam
+            };
+            let geom = slab.geometry();
+            let m = measure(&slab, &sh, paths, 7);
+            let extent = slab.extent();
+            println!(
+                "| {:.2} | {} | {:.4} ± {:.4} | {:.4} ± {:.4} | {:.4} | {:.3} | {:.1} | {:.1} | {:.1} |",
+                extent / d,
+                geom.len(),
+                m.reflectance,
+                m.reflectance_error,
+                m.transmittance,
+                m.transmittance_error,
+                m.reflectance + m.transmittance,
+                1.0 / m.transmittance,
+                m.scatterings_per_path,
+                m.borders_per_path,
+                m.films_per_path
+            );
+            pts.push((extent, m.transmittance, m.transmittance_error));
+        }
+        let fit = fit_transport(&pts);
+        println!(
+            "1/T = {:.4} L + {:.3} (r² = {:.4}): l* = {:.3} = {:.2} d (with z_e = 2/3 l*); intercept's z_e = {:.3} d",
+            fit.slope,
+            fit.intercept,
+            fit.r_squared,
+            fit.l_star,
+            fit.l_star / d,
+            fit.z_e / d
+        );
+    }
+}

@@ -1,0 +1,285 @@
+//! The physically based model (docs/model.md §10): a Monte Carlo path tracer over the
+//! films and borders the decision reconstructs.
+//!
+//! A path starts at the camera and is walked like any ray. At a film it is reflected or
+//! goes straight on, chosen by the film's reflectance (a transmission continues the same
+//! walk); at a Plateau border it scatters by the border's phase function; at an opaque
+//! object it bounces diffusely. Where it scatters off a border or an object, each light
+//! is sampled directly (next-event estimation: a shadow ray through the foam's films,
+//! stopped by borders and objects); where it leaves the scene it takes the environment's
+//! radiance. Point and directional lights are reached only by those shadow rays (they
+//! are points), the environment only by paths that leave, so nothing is counted twice.
+//! Russian roulette by the path's weight after [`ROULETTE_DEPTH`] scatterings, and a hard
+//! stop at `[physical] max_depth`.
+
+use super::{add_scaled, light_at, LightAt, SampleResult, Scene, Scratch};
+use crate::decide::Shade;
+use crate::materials::{sample_film, sample_lambert};
+use crate::scatter::reflect;
+use crate::state::RayState;
+use foam_core::{Ray, Rng, Vec3};
+
+/// Scatterings before Russian roulette may end a path.
+pub const ROULETTE_DEPTH: u32 = 8;
+
+/// How a path segment takes the decisions along it, given where it starts. A segment that
+/// starts where the path scattered must not meet that same liquid again:
+///
+/// - After a Plateau border it starts in that border's liquid, which the decision sees as
+///   the region inside three spheres (rule PB2): every exit of the oldest of them would be
+///   "a border" again, though the border's scattering, the whole prism, is done. Until
+///   the ray is first inside fewer than three spheres, border decisions are ignored.
+/// - A separating film's point is the middle of the lens two spheres share along the ray;
+///   a segment reflected there starts at that point, and along the mirrored direction
+///   the lens's middle is the same point again. A separating film counts only when its
+///   point lies ahead of the segment's origin.
+///
+/// (docs/model.md §10.) A camera ray starts outside the foam's liquid: nothing is ignored.
+struct Departure {
+    in_border: bool,
+    origin: Vec3,
+    dir: Vec3,
+    /// Points closer than this ahead of the origin are taken to be at it.
+    eps: f64,
+}
+
+impl Departure {
+    fn new(ray: &Ray, from_border: bool, eps: f64) -> Self {
+        Departure {
+            in_border: from_border,
+            origin: ray.origin,
+            dir: ray.dir,
+            eps,
+        }
+    }
+
+    /// The decision as this segment takes it, given the state before the event.
+    fn filter(&mut self, shade: Shade, state: &RayState) -> Shade {
+        if self.in_border && state.len() < 3 {
+            self.in_border = false;
+        }
+        match shade {
+            Shade::PlateauBorder(_) if self.in_border => Shade::Nothing,
+            Shade::SeparatingFilm { point, .. }
+                if (point - self.origin).dot(&self.dir) <= self.eps =>
+            {
+                Shade::Nothing
+            }
+            other => other,
+        }
+    }
+}
+
+/// Where a path segment scattered.
+enum Vertex {
+    /// A film reflected it: the path goes on from `point` along `dir`.
+    Mirror { point: Vec3, dir: Vec3 },
+    /// A Plateau border at `point`.
+    Border { point: Vec3 },
+}
+
+impl Scene<'_> {
+    pub(super) fn trace_physical(
+        &self,
+        camera_ray: &Ray,
+        stream: u64,
+        s: &mut Scratch,
+    ) -> SampleResult {
+        let m = self
+            .materials
+            .as_ref()
+            .expect("the scene builds its materials for the physical model");
+        let mut rng = Rng::seed_from_u64(stream);
+        let mut radiance = [0.0; 3];
+        let mut beta = [1.0; 3];
+        let mut ray = *camera_ray;
+        // The camera ray's own depth and normal (the AOVs).
+        let mut first: Option<(f64, Option<Vec3>)> = None;
+        let mut first_normal = None;
+        let mut shaded = 0;
+        let mut scatterings = 0u32;
+        let mut from_border = false;
+        loop {
+            let mut vertex = None;
+            let on_camera_ray = first.is_none();
+            let side = self.to_cell_side(&mut ray);
+            let mut departure = Departure::new(&ray, from_border, 4.0 * self.eps);
+            let walked = self.walk_ray(&ray, side, s, |ev, shade, st| {
+                let (point, n) = match departure.filter(shade, st) {
+                    Shade::Nothing => return true,
+                    Shade::PlateauBorder(_) => {
+                        if on_camera_ray {
+                            first_normal.get_or_insert(ev.normal);
+                        }
+                        vertex = Some(Vertex::Border {
+                            point: ray.at(ev.t),
+                        });
+                        return false;
+                    }
+                    Shade::Film => (ray.at(ev.t), ev.normal),
+                    Shade::SeparatingFilm { point, normal } => (point, normal),
+                };
+                if on_camera_ray {
+                    first_normal.get_or_insert(n);
+                }
+                let r = m.film_reflectance(n.dot(&ray.dir), m.film_thickness_nm);
+                let (reflects, factor) = sample_film(&r, rng.next_f64());
+                for k in 0..3 {
+                    beta[k] *= factor[k];
+                }
+                if reflects {
+                    vertex = Some(Vertex::Mirror {
+                        point,
+                        dir: reflect(&ray.dir, &n),
+                    });
+                }
+                !reflects
+            });
+            shaded += walked.shaded;
+            if on_camera_ray {
+                s.stats.object_hits += u64::from(walked.obj.is_some());
+                first = Some((walked.depth, first_normal.or(walked.obj.map(|h| h.normal))));
+            }
+            from_border = matches!(vertex, Some(Vertex::Border { .. }));
+            let (origin, dir) = match vertex {
+                Some(Vertex::Mirror { point, dir }) => (point, dir),
+                Some(Vertex::Border { point }) => {
+                    let b = &m.border;
+                    for l in &self.lights {
+                        let la = light_at(l, &point);
+                        let p = b.eval(ray.dir.dot(&la.to_light));
+                        let t = self.transmittance(&point, &la, true, s);
+                        // A light of intensity I gives an irradiance of pi * I (the
+                        // convention under which a white plane facing it shows I).
+                        let w = std::f64::consts::PI * p;
+                        for k in 0..3 {
+                            radiance[k] += beta[k] * b.albedo[k] * w * la.intensity[k] * t[k];
+                        }
+                    }
+                    for k in 0..3 {
+                        beta[k] *= b.albedo[k];
+                    }
+                    let dir = b.sample(&ray.dir, rng.next_f64(), rng.next_f64(), rng.next_f64());
+                    (point, dir)
+                }
+                None => match walked.obj {
+                    Some(h) => {
+                        let point = ray.at(h.t);
+                        let albedo = self.objects[h.object].albedo;
+                        let lift = point + h.normal * (self.eps * (1.0 + h.t));
+                        for l in &self.lights {
+                            let la = light_at(l, &point);
+                            let cos = h.normal.dot(&la.to_light);
+                            if cos > 0.0 {
+                                let t = self.transmittance(&lift, &la, false, s);
+                                for k in 0..3 {
+                                    radiance[k] +=
+                                        beta[k] * albedo[k] * la.intensity[k] * cos * t[k];
+                                }
+                            }
+                        }
+                        for k in 0..3 {
+                            beta[k] *= albedo[k];
+                        }
+                        (
+                            lift,
+                            sample_lambert(&h.normal, rng.next_f64(), rng.next_f64()),
+                        )
+                    }
+                    None if side.is_finite() => {
+                        // On through the periodic cell's side: not a scattering.
+                        ray.origin = ray.at(side);
+                        from_border = false;
+                        continue;
+                    }
+                    None => {
+                        add_scaled(&mut radiance, &beta, &self.environment.radiance(&ray.dir));
+                        break;
+                    }
+                },
+            };
+            scatterings += 1;
+            if scatterings >= self.physical.max_depth {
+                s.stats.paths_cut += 1;
+                break;
+            }
+            if scatterings >= ROULETTE_DEPTH {
+                let q = beta.iter().copied().fold(0.0, f64::max).min(1.0);
+                if q < 1.0 {
+                    if rng.next_f64() >= q {
+                        break;
+                    }
+                    beta = beta.map(|b| b / q);
+                }
+            }
+            ray = Ray {
+                origin: origin + dir * self.eps,
+                dir,
+            };
+        }
+        s.stats.scatterings += scatterings as u64;
+        let (depth, normal) = first.unwrap_or((f64::INFINITY, None));
+        SampleResult {
+            rgb: radiance,
+            hit: depth.is_finite(),
+            depth,
+            normal: normal.unwrap_or_else(Vec3::zeros),
+            shaded,
+        }
+    }
+
+    /// The share of a light that reaches `from` straight along `la.to_light`: the product
+    /// of the transmittances of the films on the way; zero when a border or an opaque
+    /// object is in the way (a border scatters what it does not reflect, and that light
+    /// arrives by other paths). `from_border`: `from` is where a border scattered (see
+    /// [`Departure`]).
+    fn transmittance(
+        &self,
+        from: &Vec3,
+        la: &LightAt,
+        from_border: bool,
+        s: &mut Scratch,
+    ) -> [f64; 3] {
+        let m = self
+            .materials
+            .as_ref()
+            .expect("the scene builds its materials for the physical model");
+        s.stats.shadow_rays += 1;
+        let mut ray = Ray {
+            origin: from + la.to_light * self.eps,
+            dir: la.to_light,
+        };
+        let mut t = [1.0; 3];
+        let mut left = la.distance;
+        let mut from_border = from_border;
+        loop {
+            let side = self.to_cell_side(&mut ray);
+            let mut departure = Departure::new(&ray, from_border, 4.0 * self.eps);
+            let walked = self.walk_ray(&ray, left.min(side), s, |ev, shade, st| {
+                let n = match departure.filter(shade, st) {
+                    Shade::Nothing => return true,
+                    Shade::PlateauBorder(_) => {
+                        t = [0.0; 3];
+                        return false;
+                    }
+                    Shade::Film => ev.normal,
+                    Shade::SeparatingFilm { normal, .. } => normal,
+                };
+                let r = m.film_reflectance(n.dot(&ray.dir), m.film_thickness_nm);
+                for k in 0..3 {
+                    t[k] *= 1.0 - r[k];
+                }
+                true
+            });
+            if walked.obj.is_some() || !walked.complete {
+                return [0.0; 3];
+            }
+            if side >= left {
+                return t;
+            }
+            left -= side;
+            ray.origin = ray.at(side);
+            from_border = false;
+        }
+    }
+}

@@ -1,0 +1,230 @@
+//! The physically based model against what its physics implies: energy conservation (the
+//! furnace), absorption, determinism, and the diffusion laws of light in foam slabs.
+
+use foam_core::{GeometryFrame, Vec3};
+use foam_optics::slab::{fit_transport, measure, SlabFoam};
+use foam_optics::synthetic::{foam_view, jammed_foam};
+use foam_optics::{render, RenderOutput};
+use foam_scene::{Light, Shader, View};
+
+fn shader(text: &str) -> Shader {
+    Shader::parse(
+        &format!("format = \"foam.shader/1\"\nmodel = \"physical\"\n{text}"),
+        "test-shader.toml",
+    )
+    .unwrap()
+}
+
+/// The synthetic foam without its floor: bubbles only.
+fn bare_foam(count: usize) -> GeometryFrame {
+    let mut g = jammed_foam(count, 3);
+    g.objects.clear();
+    g.clip.clear();
+    g.clip_offsets = vec![0; g.len() + 1];
+    g
+}
+
+fn furnace_view(size: u32, samples: u32, environment: [f64; 3]) -> View {
+    View {
+        lights: vec![],
+        environment,
+        ..foam_view(size, size, samples)
+    }
+}
+
+fn mean(out: &RenderOutput) -> [f64; 3] {
+    let mut m = [0.0; 3];
+    for p in &out.rgb {
+        for k in 0..3 {
+            m[k] += p[k] as f64 / out.rgb.len() as f64;
+        }
+    }
+    m
+}
+
+/// The furnace: with grey films, no absorption and no lights, every interaction keeps
+/// the path's weight at exactly 1 (a film's choice is drawn by its reflectance, a border's
+/// albedo is 1), so every sample, and so every pixel, is the environment itself. A film,
+/// border or path that lost or made light would show here at once.
+#[test]
+fn furnace_a_foam_vanishes_in_a_uniform_environment() {
+    let env = [0.3, 0.5, 0.8];
+    let g = bare_foam(700);
+    let out = render(&g, &furnace_view(40, 4, env), &shader(""), &|_, _| {});
+    assert!(out.stats.scatterings > 1000, "{:?}", out.stats);
+    assert!(out.stats.plateau_borders > 100 && out.stats.separating_films > 100);
+    assert_eq!(out.stats.paths_cut, 0);
+    let covered = out.alpha.iter().filter(|&&a| a > 0.0).count();
+    assert!(covered > 800, "the foam fills the frame: {covered}");
+    for p in &out.rgb {
+        for k in 0..3 {
+            assert!((p[k] as f64 - env[k]).abs() < 1e-6, "{p:?} vs {env:?}");
+        }
+    }
+}
+
+/// A white Lambertian floor under the foam keeps the furnace: it reflects all it gets.
+#[test]
+fn furnace_holds_with_a_white_diffuse_floor() {
+    let env = [0.4, 0.4, 0.4];
+    let g = jammed_foam(700, 3);
+    let sh = shader("[material.floor]\ncolor = [1.0, 1.0, 1.0]\n");
+    let out = render(&g, &furnace_view(32, 2, env), &sh, &|_, _| {});
+    assert!(out.stats.object_hits > 0);
+    for p in &out.rgb {
+        for k in 0..3 {
+            assert!((p[k] as f64 - env[k]).abs() < 1e-6, "{p:?}");
+        }
+    }
+}
+
+/// With interference the films' reflectance differs per channel: a path's weight changes
+/// at each film, but its expectation does not, so the image's mean is the environment
+/// within the Monte Carlo noise.
+#[test]
+fn furnace_with_coloured_films_holds_on_average() {
+    let env = [0.5, 0.5, 0.5];
+    let g = bare_foam(700);
+    let sh = shader("[foam]\ninterference = true\nfilm_thickness_nm = 350\n");
+    let out = render(&g, &furnace_view(48, 16, env), &sh, &|_, _| {});
+    let m = mean(&out);
+    for k in 0..3 {
+        assert!((m[k] - env[k]).abs() < 0.01 * env[k], "mean {m:?}");
+    }
+}
+
+/// Liquid that absorbs takes light: the foam turns darker than the environment, more so
+/// in the channel that absorbs more, and never brighter anywhere.
+#[test]
+fn absorbing_liquid_darkens_the_foam() {
+    let env = [0.5, 0.5, 0.5];
+    let g = bare_foam(700);
+    let sh = shader("[foam]\nplateau_width = 0.02\n[physical]\nabsorption = [0.0, 20.0, 200.0]\n");
+    let out = render(&g, &furnace_view(32, 4, env), &sh, &|_, _| {});
+    let m = mean(&out);
+    assert!((m[0] - 0.5).abs() < 1e-6, "red does not absorb: {m:?}");
+    assert!(m[1] < m[0] && m[2] < m[1], "{m:?}");
+    for p in &out.rgb {
+        assert!(p.iter().all(|&c| c as f64 <= 0.5 + 1e-6), "{p:?}");
+    }
+}
+
+/// Under a lamp and nothing else, the foam is lit only through next-event estimation at
+/// borders (films are mirrors): it must show light, and no more than energy allows.
+#[test]
+fn a_lamp_lights_the_foam_through_its_borders() {
+    let g = bare_foam(700);
+    let view = View {
+        lights: vec![Light::Directional {
+            direction: Vec3::new(0.0, -1.0, 0.0),
+            intensity: [1.0, 1.0, 1.0],
+        }],
+        environment: [0.0; 3],
+        ..foam_view(32, 32, 4)
+    };
+    let out = render(&g, &view, &shader(""), &|_, _| {});
+    let m = mean(&out);
+    assert!(m[0] > 1e-3, "lit: {m:?}");
+    assert!(out.stats.shadow_rays > 0);
+}
+
+#[test]
+fn the_physical_model_is_bit_identical_for_any_thread_count() {
+    let g = jammed_foam(300, 5);
+    let view = foam_view(40, 24, 3);
+    let sh = shader("[foam]\ninterference = true\n");
+    let run = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| render(&g, &view, &sh, &|_, _| {}))
+    };
+    let one = run(1);
+    assert_eq!(one, run(2));
+    assert_eq!(one, run(3));
+}
+
+/// `R + T = 1` without absorption; with absorption less.
+#[test]
+fn a_slab_reflects_and_transmits_all_it_gets() {
+    let slab = SlabFoam {
+        spacing: 1.0,
+        radius: 0.6,
+        polydispersity: 0.1,
+        jitter: 0.08,
+        thickness: 6.0,
+        width: 6.0,
+        seed: 2,
+    };
+    let clear = measure(&slab, &shader("[foam]\nplateau_width = 0.02\n"), 3000, 1);
+    assert!(
+        clear.reflectance > 0.05 && clear.transmittance > 0.3,
+        "{clear:?}"
+    );
+    assert_eq!(clear.paths_cut, 0);
+    assert!(
+        (clear.reflectance + clear.transmittance - 1.0).abs() < 2e-3,
+        "{clear:?}"
+    );
+    let murky = measure(
+        &slab,
+        &shader("[foam]\nplateau_width = 0.02\n[physical]\nabsorption = [5.0, 5.0, 5.0]\n"),
+        3000,
+        1,
+    );
+    assert!(murky.reflectance + murky.transmittance < 0.99, "{murky:?}");
+}
+
+/// Diffusion: `1/T` is linear in the thickness, and ray optics has no length scale, so
+/// a foam twice the size (bubbles, border width, slab) transmits the same at the same
+/// `L/d`.
+#[test]
+fn transmission_follows_diffusion_and_has_no_length_scale() {
+    let base = SlabFoam {
+        spacing: 1.0,
+        radius: 0.6,
+        polydispersity: 0.1,
+        jitter: 0.08,
+        thickness: 1.0,
+        width: 1.0,
+        seed: 4,
+    };
+    let d = base.diameter();
+    let sh = shader("[foam]\nplateau_width = 0.02\n");
+    let mut pts = vec![];
+    for l in [4.0, 8.0, 16.0, 32.0] {
+        let slab = SlabFoam {
+            thickness: l * d,
+            width: 5.0 * d,
+            ..base
+        };
+        let m = measure(&slab, &sh, 3000, 9);
+        pts.push((slab.extent(), m.transmittance, m.transmittance_error));
+    }
+    let fit = fit_transport(&pts);
+    assert!(fit.slope > 0.0, "{fit:?}");
+    // Linear within the noise: the weighted fit explains nearly all of the variation.
+    assert!(fit.r_squared > 0.98, "{fit:?} {pts:?}");
+    for &(l, t, e) in &pts {
+        let predicted = 1.0 / (fit.slope * l + fit.intercept);
+        assert!(
+            (predicted - t).abs() < 4.0 * e + 0.01,
+            "L {l}: {t} vs {predicted}"
+        );
+    }
+    // Twice the size.
+    let slab = SlabFoam {
+        thickness: 8.0 * d,
+        width: 5.0 * d,
+        ..base
+    };
+    let big_sh = shader("[foam]\nplateau_width = 0.04\n");
+    let small = measure(&slab, &sh, 3000, 11);
+    let big = measure(&slab.scaled(2.0), &big_sh, 3000, 11);
+    let tol = 3.0 * (small.transmittance_error.powi(2) + big.transmittance_error.powi(2)).sqrt();
+    assert!(
+        (small.transmittance - big.transmittance).abs() < tol,
+        "{small:?} vs {big:?}"
+    );
+}
