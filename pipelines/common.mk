@@ -11,6 +11,11 @@
 #   $(OUT)/contact-sheet.png, $(OUT)/shot.mp4 (when ffmpeg is installed)
 # So `touch shader.toml` re-renders only; editing view.toml redoes geometry and frames.
 #
+# Render variants on the same cached geometry: `make SHADER=shader-physical.toml
+# SAMPLES=16` renders with another shader file (here the physically based model) into
+# $(OUT)/frames/shader-physical/ (the shader file's stem), with 16 samples per pixel in
+# place of view.toml's image.samples. The default shader.toml renders into $(OUT)/frames.
+#
 # `make -j N` is safe: every stage process gets THREADS worker threads (default 1 under
 # -j, else 2), so N processes never oversubscribe the cores.
 
@@ -29,15 +34,21 @@ FRAMES := $(or $(FRAMES),50)
 FPS := $(or $(FPS),25)
 IDS := $(shell i=0; while [ $$i -lt $(FRAMES) ]; do printf '%04d ' $$i; i=$$((i+1)); done)
 
+# The shader of the frames, and where they go (see above).
+SHADER ?= shader.toml
+SAMPLES ?=
+VARIANT := $(if $(filter shader.toml,$(SHADER)),,$(basename $(notdir $(SHADER))))
+FRAMES_DIR := $(OUT)/frames$(if $(VARIANT),/$(VARIANT))
+
 SIM := $(OUT)/sim/bubbles.parquet
 GEOMS := $(IDS:%=$(OUT)/geom/%.parquet)
-PNGS := $(IDS:%=$(OUT)/frames/%.png)
-SHEET := $(OUT)/contact-sheet.png
-MP4 := $(if $(shell command -v ffmpeg 2>/dev/null),$(OUT)/shot.mp4)
+PNGS := $(IDS:%=$(FRAMES_DIR)/%.png)
+SHEET := $(OUT)/contact-sheet$(if $(VARIANT),-$(VARIANT)).png
+MP4 := $(if $(shell command -v ffmpeg 2>/dev/null),$(OUT)/shot$(if $(VARIANT),-$(VARIANT)).mp4)
 
 .PHONY: all sim geom frames sheet clean-shot
 all: $(SHEET) $(MP4)
-	@echo "shot done: frames in $(abspath $(OUT))/frames, contact sheet $(abspath $(SHEET))$(if $(MP4), and $(abspath $(MP4)))"
+	@echo "shot done: frames in $(abspath $(FRAMES_DIR)), contact sheet $(abspath $(SHEET))$(if $(MP4), and $(abspath $(MP4)))"
 
 sim: $(SIM)
 geom: $(GEOMS)
@@ -50,15 +61,15 @@ $(SIM): scene.toml $(BIN)/foam-sim
 $(OUT)/geom/%.parquet: $(SIM) view.toml $(BIN)/foam-geom
 	$(BIN)/foam-geom --sim $(SIM) --view view.toml --frame $$(expr $* + 0) --out $@ --threads $(THREADS) --quiet
 
-$(OUT)/frames/%.png: $(OUT)/geom/%.parquet view.toml shader.toml $(BIN)/foam-render
-	@mkdir -p $(OUT)/frames
-	$(BIN)/foam-render --geom $< --view view.toml --shader shader.toml --out $@ --exr $(OUT)/frames/$*.exr --threads $(THREADS) --quiet
+$(FRAMES_DIR)/%.png: $(OUT)/geom/%.parquet view.toml $(SHADER) $(BIN)/foam-render
+	@mkdir -p $(FRAMES_DIR)
+	$(BIN)/foam-render --geom $< --view view.toml --shader $(SHADER) $(if $(SAMPLES),--samples $(SAMPLES)) --out $@ --exr $(FRAMES_DIR)/$*.exr --threads $(THREADS) --quiet
 
 $(SHEET): $(PNGS) $(BIN)/foam-sheet
 	$(BIN)/foam-sheet --out $@ $(PNGS)
 
-$(OUT)/shot.mp4: $(PNGS)
-	ffmpeg -loglevel error -y -framerate $(FPS) -i $(OUT)/frames/%04d.png -pix_fmt yuv420p -vf "pad=ceil(iw/2)*2:ceil(ih/2)*2" $@
+$(OUT)/shot$(if $(VARIANT),-$(VARIANT)).mp4: $(PNGS)
+	ffmpeg -loglevel error -y -framerate $(FPS) -i $(FRAMES_DIR)/%04d.png -pix_fmt yuv420p -vf "pad=ceil(iw/2)*2:ceil(ih/2)*2" $@
 
 clean-shot:
 	rm -rf $(OUT)

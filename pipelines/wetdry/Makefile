@@ -16,6 +16,13 @@ BIN ?= $(ROOT)/target/release
 OUT ?= out
 ABSOUT := $(abspath $(OUT))
 SHOTS := wet medium dry
+# A render variant for all three (see ../common.mk): `make SHADER=shader-physical.toml
+# SAMPLES=16` composes from each sub-shot's frames/shader-physical into side-shader-physical.
+SHADER ?= shader.toml
+SAMPLES ?=
+VARIANT := $(if $(filter shader.toml,$(SHADER)),,$(basename $(notdir $(SHADER))))
+SUB := frames$(if $(VARIANT),/$(VARIANT))
+SIDE := side$(if $(VARIANT),-$(VARIANT))
 
 # The frame count and rate, from wet/scene.toml (the three scenes differ only in foam.k_a).
 FRAMES := $(shell sed -n 's/^[[:space:]]*frames[[:space:]]*=[[:space:]]*\([0-9][0-9]*\).*/\1/p' wet/scene.toml | head -n 1)
@@ -26,9 +33,9 @@ IDS := $(shell i=0; while [ $$i -lt $(FRAMES) ]; do printf '%04d ' $$i; i=$$((i+
 # Six times for the contact sheet: the first frame, four between, the last.
 SHEET_IDS := $(shell n=$(FRAMES); for k in 0 1 2 3 4 5; do printf '%04d ' $$(( k * (n - 1) / 5 )); done)
 
-SIDES := $(IDS:%=$(ABSOUT)/side/%.png)
-SHEET := $(ABSOUT)/contact-sheet.png
-MP4 := $(if $(shell command -v ffmpeg 2>/dev/null),$(ABSOUT)/shot.mp4)
+SIDES := $(IDS:%=$(ABSOUT)/$(SIDE)/%.png)
+SHEET := $(ABSOUT)/contact-sheet$(if $(VARIANT),-$(VARIANT)).png
+MP4 := $(if $(shell command -v ffmpeg 2>/dev/null),$(ABSOUT)/shot$(if $(VARIANT),-$(VARIANT)).mp4)
 
 .PHONY: all shots compose $(SHOTS) clean-shot
 all: shots
@@ -37,21 +44,21 @@ all: shots
 # Phase 1: each sub-shot with its own Make (its caching is common.mk's).
 shots: $(SHOTS)
 $(SHOTS):
-	$(MAKE) -C $@ OUT=$(ABSOUT)/$@ BIN=$(BIN)
+	$(MAKE) -C $@ OUT=$(ABSOUT)/$@ BIN=$(BIN) SHADER=$(SHADER) SAMPLES=$(SAMPLES)
 
 # Phase 2, a second Make run so that it sees the sub-shots' frames as they now are.
 compose: $(SIDES) $(SHEET) $(MP4)
-	@echo "wetdry done: side-by-side frames in $(ABSOUT)/side, contact sheet $(SHEET)$(if $(MP4), and $(MP4))"
+	@echo "wetdry done: side-by-side frames in $(ABSOUT)/$(SIDE), contact sheet $(SHEET)$(if $(MP4), and $(MP4))"
 
-$(ABSOUT)/side/%.png: $(foreach s,$(SHOTS),$(ABSOUT)/$(s)/frames/%.png) $(BIN)/foam-sheet
+$(ABSOUT)/$(SIDE)/%.png: $(foreach s,$(SHOTS),$(ABSOUT)/$(s)/$(SUB)/%.png) $(BIN)/foam-sheet
 	@mkdir -p $(@D)
 	$(BIN)/foam-sheet --columns 3 --thumb-width 400 --out $@ $(filter %.png,$^) >/dev/null
 
-$(SHEET): $(foreach i,$(SHEET_IDS),$(foreach s,$(SHOTS),$(ABSOUT)/$(s)/frames/$(i).png)) $(BIN)/foam-sheet
-	$(BIN)/foam-sheet --columns 3 --thumb-width 300 --max 18 --out $@ $(foreach i,$(SHEET_IDS),$(foreach s,$(SHOTS),$(ABSOUT)/$(s)/frames/$(i).png))
+$(SHEET): $(foreach i,$(SHEET_IDS),$(foreach s,$(SHOTS),$(ABSOUT)/$(s)/$(SUB)/$(i).png)) $(BIN)/foam-sheet
+	$(BIN)/foam-sheet --columns 3 --thumb-width 300 --max 18 --out $@ $(foreach i,$(SHEET_IDS),$(foreach s,$(SHOTS),$(ABSOUT)/$(s)/$(SUB)/$(i).png))
 
-$(ABSOUT)/shot.mp4: $(SIDES)
-	ffmpeg -loglevel error -y -framerate $(FPS) -i $(ABSOUT)/side/%04d.png -pix_fmt yuv420p -vf "pad=ceil(iw/2)*2:ceil(ih/2)*2" $@
+$(ABSOUT)/shot$(if $(VARIANT),-$(VARIANT)).mp4: $(SIDES)
+	ffmpeg -loglevel error -y -framerate $(FPS) -i $(ABSOUT)/$(SIDE)/%04d.png -pix_fmt yuv420p -vf "pad=ceil(iw/2)*2:ceil(ih/2)*2" $@
 
 clean-shot:
 	rm -rf $(ABSOUT)

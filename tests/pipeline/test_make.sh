@@ -119,6 +119,24 @@ for i in $IDS; do cmp -s "out/frames/$i.png" "$TMP/serial/$i.png" || same=0; don
 check "make -j2 frames are byte-identical to the plain make's" test $same -eq 1
 expect_stages "right after make -j2" 0 0 0
 
+# 5b. A render variant on the same geometry: another shader file renders only frames,
+# into out/frames/<its stem>/, with --samples from SAMPLES; the default frames stay.
+sed 's/^model = .*/model = "physical"/' shader.toml | grep -v -E '^(plateau_exponent|diffusion|plateau_opacity|plateau_color|film_tint)' >shader-physical.toml
+out=$($MAKE -n SHADER=shader-physical.toml SAMPLES=2 2>&1)
+check "variant: make -n SHADER=shader-physical.toml runs no foam-sim or foam-geom" test "$(count '/foam-sim ' "$out")$(count '/foam-geom ' "$out")" = "00"
+check "variant: it renders every frame with the variant's shader and --samples 2" test "$(grep -c -- '--shader shader-physical.toml --samples 2 --out out/frames/shader-physical/' <<<"$out")" -eq "$FRAMES"
+build "variant" SHADER=shader-physical.toml SAMPLES=2
+variant_frames() {
+    local i
+    for i in $IDS; do [ -s "out/frames/shader-physical/$i.png" ] || return 1; done
+    [ -s out/contact-sheet-shader-physical.png ]
+}
+check "variant: every frame in out/frames/shader-physical and its contact sheet" variant_frames
+same=1
+for i in $IDS; do cmp -s "out/frames/$i.png" "$TMP/serial/$i.png" || same=0; done
+check "variant: the default frames are untouched" test $same -eq 1
+expect_stages "right after the variant" 0 0 0
+
 # 6. A failing render (unknown key in shader.toml), from scratch: make fails, no frame.
 cp shader.toml "$TMP/shader.good"
 printf '\n[foam.bogus]\nkey = 1\n' >>shader.toml

@@ -79,6 +79,10 @@ pub struct Args {
     /// depend on it.
     #[arg(long, value_name = "N", value_parser = foam_cli::parse_threads)]
     pub threads: Option<usize>,
+    /// Samples per pixel, in place of the view's image.samples (the physical model's noise
+    /// falls as 1/sqrt(N); a view.toml edit would also redo the geometry under Make).
+    #[arg(long, value_name = "N", value_parser = parse_samples)]
+    pub samples: Option<u32>,
     /// No progress and no summary line (errors are still printed).
     #[arg(long)]
     pub quiet: bool,
@@ -95,6 +99,14 @@ fn read_input<T>(
     let text = foam_scene::read_text(path)?;
     let value = parse(&text, &path.display().to_string())?;
     Ok((value, content_hash(text.as_bytes())))
+}
+
+/// `--samples`: 1 to 4096, as image.samples.
+fn parse_samples(s: &str) -> Result<u32, String> {
+    match s.parse::<u32>() {
+        Ok(n) if (1..=4096).contains(&n) => Ok(n),
+        _ => Err(format!("expected 1 to 4096 samples per pixel, found {s:?}")),
+    }
 }
 
 /// The model's name as written in shader.toml.
@@ -169,7 +181,10 @@ pub fn run(args: &Args) -> Result<()> {
         }
     }
     foam_cli::init_threads(args.threads)?;
-    let (view, view_hash) = read_input(&args.view, View::parse)?;
+    let (mut view, view_hash) = read_input(&args.view, View::parse)?;
+    if let Some(n) = args.samples {
+        view.samples = n;
+    }
     let (shader, shader_hash) = read_input(&args.shader, Shader::parse)?;
     let (geom, geom_meta) = read_geometry(&args.geom)?;
     let geometry_hash = content_hash(

@@ -4,7 +4,9 @@
 //!
 //! `cargo run --release -p foam-optics --example slab -- [--paths N] [--quick]`
 
-use foam_optics::slab::{fit_transport, measure, SlabFoam};
+use foam_optics::environment::Environment;
+use foam_optics::slab::{fit_transport, measure, measure_under, SlabFoam};
+use foam_scene::Light;
 use foam_scene::Shader;
 
 struct Foam {
@@ -18,6 +20,16 @@ fn shader(plateau_width: f64) -> Shader {
     Shader::parse(
         &format!(
             "format = \"foam.shader/1\"\nmodel = \"physical\"\n[foam]\nplateau_width = {plateau_width}\n[physical]\nmax_depth = 1000000\n"
+        ),
+        "slab-shader.toml",
+    )
+    .expect("a valid shader")
+}
+
+fn shader_with(plateau_width: f64, absorption: f64) -> Shader {
+    Shader::parse(
+        &format!(
+            "format = \"foam.shader/1\"\nmodel = \"physical\"\n[foam]\nplateau_width = {plateau_width}\n[physical]\nmax_depth = 1000000\nabsorption = [{absorption}, {absorption}, {absorption}]\n"
         ),
         "slab-shader.toml",
     )
@@ -65,6 +77,13 @@ fn main() {
     } else {
         &[4.0, 8.0, 16.0, 32.0, 64.0, 128.0]
     };
+    let phase = foam_optics::prism::BorderPhase::from_prism(1.33, 1.0, [0.0; 3]);
+    println!(
+        "Plateau-border phase function (n = 1.33, orientation-averaged prism): g = <cos θ> = {:.3}, mean path in liquid {:.3} a, forward half {:.3}",
+        phase.mean_cosine,
+        phase.mean_liquid_length,
+        phase.forward_share()
+    );
     println!("foam slabs, {paths} paths each (FCC spacing 1, laterally periodic cell of 8 d)");
     for f in &foams {
         let d = f.foam.diameter();
@@ -111,5 +130,37 @@ fn main() {
             fit.l_star / d,
             fit.z_e / d
         );
+    }
+    // A deep foam under a lamp beside a white diffuse plane: a directional light of
+    // intensity 1 straight down, a black sky, seen from straight above. The plane shows
+    // radiance 1 (foam's light convention), so the foam's radiance is its whiteness.
+    println!("\nUnder a lamp (straight down, intensity 1, black environment), seen from above: radiance, where a white diffuse plane shows 1");
+    println!("| foam | L/d | absorption (per spacing) | radiance |");
+    println!("|---|---:|---:|---:|");
+    let deep: &[f64] = if quick { &[16.0] } else { &[32.0, 64.0, 128.0] };
+    for f in &foams {
+        let d = f.foam.diameter();
+        for &l in deep {
+            for absorption in [0.0, 2.0] {
+                let slab = SlabFoam {
+                    thickness: l * d,
+                    width: 8.0 * d,
+                    ..f.foam
+                };
+                let lamp = vec![Light::Directional {
+                    direction: -foam_core::Vec3::y(),
+                    intensity: [1.0, 1.0, 1.0],
+                }];
+                let sh = shader_with(f.plateau_width * f.foam.spacing, absorption);
+                let m = measure_under(&slab, &sh, lamp, Environment::uniform([0.0; 3]), paths, 5);
+                println!(
+                    "| {} | {:.0} | {absorption} | {:.3} ± {:.3} |",
+                    f.name,
+                    slab.extent() / d,
+                    m.reflectance,
+                    m.reflectance_error
+                );
+            }
+        }
     }
 }

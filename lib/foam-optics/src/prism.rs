@@ -266,6 +266,11 @@ impl BorderPhase {
         }
     }
 
+    /// Share of the light scattered forwards (`cos θ > 0`).
+    pub fn forward_share(&self) -> f64 {
+        self.prob[BINS / 2..].iter().sum()
+    }
+
     /// Phase function value (per steradian) for scattering by `cos θ = mu`.
     pub fn eval(&self, mu: f64) -> f64 {
         let dmu = 2.0 / BINS as f64;
