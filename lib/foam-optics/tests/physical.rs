@@ -228,3 +228,50 @@ fn transmission_follows_diffusion_and_has_no_length_scale() {
         "{small:?} vs {big:?}"
     );
 }
+
+/// Lights are small discs reached both by shadow rays and by paths that bounce into
+/// them; the two share each light by multiple importance sampling. Under a directional
+/// light of intensity `I` at 30° from the vertical, a diffuse floor of albedo `a` must
+/// show `a I cos 30°` (foam's convention: a white plane facing a light shows `I`), neither
+/// twice that (both strategies counted whole) nor less.
+#[test]
+fn a_diffuse_floor_shows_its_albedo_times_the_light_by_both_strategies() {
+    let g = GeometryFrame {
+        clip_offsets: vec![0],
+        objects: vec![foam_core::GeomObject {
+            name: "floor".into(),
+            shape: foam_core::Shape::Plane(foam_core::Plane {
+                point: Vec3::zeros(),
+                normal: Vec3::y(),
+            }),
+            visible: true,
+        }],
+        ..Default::default()
+    };
+    let tilt = 30f64.to_radians();
+    let view = View {
+        lights: vec![Light::Directional {
+            direction: Vec3::new(tilt.sin(), -tilt.cos(), 0.0),
+            intensity: [1.0, 0.5, 0.25],
+        }],
+        environment: [0.0; 3],
+        camera: foam_scene::Camera {
+            position: Vec3::new(0.0, 2.0, 0.0),
+            look_at: Vec3::zeros(),
+            up: Vec3::z(),
+            fov_y_deg: 30.0,
+        },
+        ..foam_view(16, 16, 64)
+    };
+    let sh = shader("[material.floor]\ncolor = [0.8, 0.8, 0.8]\n");
+    let out = render(&g, &view, &sh, &|_, _| {});
+    let m = mean(&out);
+    for (k, i) in [1.0, 0.5, 0.25].iter().enumerate() {
+        let want = 0.8 * i * tilt.cos();
+        assert!(
+            (m[k] - want).abs() < 0.02 * want,
+            "channel {k}: {} vs {want}",
+            m[k]
+        );
+    }
+}

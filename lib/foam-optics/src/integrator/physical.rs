@@ -7,17 +7,22 @@
 //! object it bounces diffusely. Where it scatters off a border or an object, each light
 //! is sampled directly (next-event estimation: a shadow ray through the foam's films,
 //! stopped by borders and objects); where it leaves the scene it takes the environment's
-//! radiance. Point and directional lights are reached only by those shadow rays (they
-//! are points), the environment only by paths that leave, so nothing is counted twice.
-//! Russian roulette by the path's weight after [`ROULETTE_DEPTH`] scatterings, and a hard
-//! stop at `[physical] max_depth`.
+//! radiance, and the radiance of any light it looks into. Lights are small discs
+//! ([`light_angular_radius`]), so a path that reaches one after film reflections, which no
+//! shadow ray can follow, still brings its light; where both strategies could find the
+//! same light they share it by the balance heuristic (Veach 1997). Russian roulette by the
+//! path's weight after [`ROULETTE_DEPTH`] scatterings, and a hard stop at
+//! `[physical] max_depth`.
 
-use super::{add_scaled, light_at, LightAt, SampleResult, Scene, Scratch};
+use super::{add_scaled, SampleResult, Scene, Scratch};
 use crate::decide::Shade;
 use crate::materials::{sample_film, sample_lambert};
+use crate::prism::around;
 use crate::scatter::reflect;
 use crate::state::RayState;
 use foam_core::{Ray, Rng, Vec3};
+use foam_scene::Light;
+use std::f64::consts::FRAC_1_PI;
 
 /// Scatterings before Russian roulette may end a path.
 pub const ROULETTE_DEPTH: u32 = 8;
@@ -99,6 +104,12 @@ impl Scene<'_> {
         let mut shaded = 0;
         let mut scatterings = 0u32;
         let mut from_border = false;
+        // The density (per steradian) with which the last border or object drew the
+        // path's direction, while nothing but straight film transmissions followed: then
+        // next-event estimation could also have found a light this path meets, and the two
+        // share it by multiple importance sampling. `None` from the camera and after a film
+        // reflection (which no shadow ray follows).
+        let mut nee_pdf: Option<f64> = None;
         loop {
             let mut vertex = None;
             let on_camera_ray = first.is_none();
@@ -142,24 +153,27 @@ impl Scene<'_> {
             }
             from_border = matches!(vertex, Some(Vertex::Border { .. }));
             let (origin, dir) = match vertex {
-                Some(Vertex::Mirror { point, dir }) => (point, dir),
+                Some(Vertex::Mirror { point, dir }) => {
+                    nee_pdf = None;
+                    (point, dir)
+                }
                 Some(Vertex::Border { point }) => {
                     let b = &m.border;
                     for l in &self.lights {
-                        let la = light_at(l, &point);
-                        let p = b.eval(ray.dir.dot(&la.to_light));
-                        let t = self.transmittance(&point, &la, true, s);
-                        // A light of intensity I gives an irradiance of pi * I (the
-                        // convention under which a white plane facing it shows I).
-                        let w = std::f64::consts::PI * p;
+                        let cone = ConeLight::at(l, &point);
+                        let w = cone.sample(rng.next_f64(), rng.next_f64());
+                        let p = b.eval(ray.dir.dot(&w));
+                        let t = self.transmittance(&point, &w, cone.distance, true, s);
+                        let f = mis(cone.pdf(), p) / cone.pdf() * p;
                         for k in 0..3 {
-                            radiance[k] += beta[k] * b.albedo[k] * w * la.intensity[k] * t[k];
+                            radiance[k] += beta[k] * b.albedo[k] * f * cone.radiance[k] * t[k];
                         }
                     }
                     for k in 0..3 {
                         beta[k] *= b.albedo[k];
                     }
                     let dir = b.sample(&ray.dir, rng.next_f64(), rng.next_f64(), rng.next_f64());
+                    nee_pdf = Some(b.eval(ray.dir.dot(&dir)));
                     (point, dir)
                 }
                 None => match walked.obj {
@@ -168,23 +182,25 @@ impl Scene<'_> {
                         let albedo = self.objects[h.object].albedo;
                         let lift = point + h.normal * (self.eps * (1.0 + h.t));
                         for l in &self.lights {
-                            let la = light_at(l, &point);
-                            let cos = h.normal.dot(&la.to_light);
+                            let cone = ConeLight::at(l, &point);
+                            let w = cone.sample(rng.next_f64(), rng.next_f64());
+                            let cos = h.normal.dot(&w);
                             if cos > 0.0 {
-                                let t = self.transmittance(&lift, &la, false, s);
+                                let t = self.transmittance(&lift, &w, cone.distance, false, s);
+                                let p = cos * FRAC_1_PI;
+                                let f = mis(cone.pdf(), p) / cone.pdf() * p;
                                 for k in 0..3 {
                                     radiance[k] +=
-                                        beta[k] * albedo[k] * la.intensity[k] * cos * t[k];
+                                        beta[k] * albedo[k] * f * cone.radiance[k] * t[k];
                                 }
                             }
                         }
                         for k in 0..3 {
                             beta[k] *= albedo[k];
                         }
-                        (
-                            lift,
-                            sample_lambert(&h.normal, rng.next_f64(), rng.next_f64()),
-                        )
+                        let dir = sample_lambert(&h.normal, rng.next_f64(), rng.next_f64());
+                        nee_pdf = Some(h.normal.dot(&dir).max(0.0) * FRAC_1_PI);
+                        (lift, dir)
                     }
                     None if side.is_finite() => {
                         // On through the periodic cell's side: not a scattering.
@@ -194,6 +210,17 @@ impl Scene<'_> {
                     }
                     None => {
                         add_scaled(&mut radiance, &beta, &self.environment.radiance(&ray.dir));
+                        // The lights this path looks into: all of their light when only
+                        // mirrors led here, shared with next-event estimation otherwise.
+                        for l in &self.lights {
+                            let cone = ConeLight::at(l, &ray.origin);
+                            if cone.contains(&ray.dir) {
+                                let w = nee_pdf.map_or(1.0, |p| mis(p, cone.pdf()));
+                                for k in 0..3 {
+                                    radiance[k] += beta[k] * w * cone.radiance[k];
+                                }
+                            }
+                        }
                         break;
                     }
                 },
@@ -228,15 +255,16 @@ impl Scene<'_> {
         }
     }
 
-    /// The share of a light that reaches `from` straight along `la.to_light`: the product
-    /// of the transmittances of the films on the way; zero when a border or an opaque
-    /// object is in the way (a border scatters what it does not reflect, and that light
-    /// arrives by other paths). `from_border`: `from` is where a border scattered (see
-    /// [`Departure`]).
+    /// The share of the light arriving at `from` along `-to_light` (unit) from `distance`
+    /// away that comes straight: the product of the transmittances of the films on the way;
+    /// zero when a border or an opaque object is in the way (a border scatters what it
+    /// does not reflect, and that light arrives by other paths). `from_border`: `from` is
+    /// where a border scattered (see [`Departure`]).
     fn transmittance(
         &self,
         from: &Vec3,
-        la: &LightAt,
+        to_light: &Vec3,
+        distance: f64,
         from_border: bool,
         s: &mut Scratch,
     ) -> [f64; 3] {
@@ -246,11 +274,11 @@ impl Scene<'_> {
             .expect("the scene builds its materials for the physical model");
         s.stats.shadow_rays += 1;
         let mut ray = Ray {
-            origin: from + la.to_light * self.eps,
-            dir: la.to_light,
+            origin: from + to_light * self.eps,
+            dir: *to_light,
         };
         let mut t = [1.0; 3];
-        let mut left = la.distance;
+        let mut left = distance;
         let mut from_border = from_border;
         loop {
             let side = self.to_cell_side(&mut ray);
@@ -281,5 +309,86 @@ impl Scene<'_> {
             ray.origin = ray.at(side);
             from_border = false;
         }
+    }
+}
+
+/// The angular radius of every light in the physical model, radians: the half width at
+/// half maximum of the paper's film highlight lobe ([`super::HIGHLIGHT_EXPONENT`]), so a
+/// lamp has the same size in both models. A light of no size could not be seen in a
+/// film: light that reaches a border or a surface after a film's mirror reflection would
+/// be lost (no shadow ray can follow a mirror), and a deep foam would be darker than it is.
+pub fn light_angular_radius() -> f64 {
+    (0.5f64.ln() / super::HIGHLIGHT_EXPONENT as f64)
+        .exp()
+        .acos()
+}
+
+/// A light as a point of the scene sees it: a disc of uniform radiance filling the cone
+/// of half angle [`light_angular_radius`] around the direction to it. Its radiance is set
+/// so that the irradiance it gives a surface facing it is `pi * intensity` (the
+/// convention under which a white diffuse plane facing a light of intensity `I` shows
+/// `I`, as in the paper's model).
+#[derive(Clone, Copy, Debug)]
+struct ConeLight {
+    axis: Vec3,
+    cos_max: f64,
+    radiance: [f64; 3],
+    /// Distance to the light (infinite for a directional one).
+    distance: f64,
+}
+
+impl ConeLight {
+    fn at(light: &Light, p: &Vec3) -> Self {
+        let (axis, distance, intensity) = match light {
+            Light::Point {
+                position,
+                intensity,
+            } => {
+                let v = position - p;
+                let d = v.norm();
+                (if d > 0.0 { v / d } else { Vec3::y() }, d, *intensity)
+            }
+            Light::Directional {
+                direction,
+                intensity,
+            } => (-direction.normalize(), f64::INFINITY, *intensity),
+        };
+        let cos_max = light_angular_radius().cos();
+        // Irradiance at normal incidence of a uniform cone: pi L sin²(alpha).
+        let sin2 = 1.0 - cos_max * cos_max;
+        ConeLight {
+            axis,
+            cos_max,
+            radiance: intensity.map(|i| i / sin2),
+            distance,
+        }
+    }
+
+    fn solid_angle(&self) -> f64 {
+        std::f64::consts::TAU * (1.0 - self.cos_max)
+    }
+
+    /// Density (per steradian) of [`sample`](Self::sample).
+    fn pdf(&self) -> f64 {
+        1.0 / self.solid_angle()
+    }
+
+    /// A direction uniform in the cone.
+    fn sample(&self, u1: f64, u2: f64) -> Vec3 {
+        let cos = 1.0 - u1 * (1.0 - self.cos_max);
+        around(&self.axis, cos, u2 * std::f64::consts::TAU)
+    }
+
+    fn contains(&self, dir: &Vec3) -> bool {
+        dir.dot(&self.axis) >= self.cos_max
+    }
+}
+
+/// The balance heuristic: the weight of a strategy with density `a` beside one with `b`.
+fn mis(a: f64, b: f64) -> f64 {
+    if a + b > 0.0 {
+        a / (a + b)
+    } else {
+        0.0
     }
 }
