@@ -2,7 +2,11 @@
 //! (`foam_optics::slab`): reflectance and transmittance against thickness, and the
 //! transport mean free path `l*` read off `1/T` against `L`, for a dry and a wet foam.
 //!
-//! `cargo run --release -p foam-optics --example slab -- [--paths N] [--quick]`
+//! `cargo run --release -p foam-optics --example slab -- [--paths N] [--lamp-paths N]
+//! [--only diffusion|lamp] [--quick]`
+//!
+//! The lamp table needs many paths: most of its light comes through the rare paths that
+//! reach the small lamp after film reflections (default `--lamp-paths` 10 × `--paths`).
 
 use foam_optics::environment::Environment;
 use foam_optics::slab::{fit_transport, measure, measure_under, SlabFoam};
@@ -45,6 +49,17 @@ fn main() {
         .and_then(|i| args.get(i + 1))
         .map(|v| v.parse().expect("--paths takes a number"))
         .unwrap_or(if quick { 2000 } else { 20000 });
+    let lamp_paths: u64 = args
+        .iter()
+        .position(|a| a == "--lamp-paths")
+        .and_then(|i| args.get(i + 1))
+        .map(|v| v.parse().expect("--lamp-paths takes a number"))
+        .unwrap_or(10 * paths);
+    let only = args
+        .iter()
+        .position(|a| a == "--only")
+        .and_then(|i| args.get(i + 1))
+        .cloned();
     let base = SlabFoam {
         spacing: 1.0,
         radius: 0.6,
@@ -85,7 +100,7 @@ fn main() {
         phase.forward_share()
     );
     println!("foam slabs, {paths} paths each (FCC spacing 1, laterally periodic cell of 8 d)");
-    for f in &foams {
+    for f in foams.iter().filter(|_| only.as_deref() != Some("lamp")) {
         let d = f.foam.diameter();
         let sh = shader(f.plateau_width * f.foam.spacing);
         println!(
@@ -134,10 +149,13 @@ fn main() {
     // A deep foam under a lamp beside a white diffuse plane: a directional light of
     // intensity 1 straight down, a black sky, seen from straight above. The plane shows
     // radiance 1 (foam's light convention), so the foam's radiance is its whiteness.
-    println!("\nUnder a lamp (straight down, intensity 1, black environment), seen from above: radiance, where a white diffuse plane shows 1");
+    if only.as_deref() == Some("diffusion") {
+        return;
+    }
+    println!("\nUnder a lamp (straight down, intensity 1, black environment), seen from above, {lamp_paths} paths: radiance, where a white diffuse plane shows 1");
     println!("| foam | L/d | absorption (per spacing) | radiance |");
     println!("|---|---:|---:|---:|");
-    let deep: &[f64] = if quick { &[16.0] } else { &[32.0, 64.0, 128.0] };
+    let deep: &[f64] = if quick { &[16.0] } else { &[64.0, 128.0] };
     for f in &foams {
         let d = f.foam.diameter();
         for &l in deep {
@@ -152,7 +170,14 @@ fn main() {
                     intensity: [1.0, 1.0, 1.0],
                 }];
                 let sh = shader_with(f.plateau_width * f.foam.spacing, absorption);
-                let m = measure_under(&slab, &sh, lamp, Environment::uniform([0.0; 3]), paths, 5);
+                let m = measure_under(
+                    &slab,
+                    &sh,
+                    lamp,
+                    Environment::uniform([0.0; 3]),
+                    lamp_paths,
+                    5,
+                );
                 println!(
                     "| {} | {:.0} | {absorption} | {:.3} ± {:.3} |",
                     f.name,

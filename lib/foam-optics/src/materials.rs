@@ -24,6 +24,9 @@ pub struct Materials {
     pub film_thickness_nm: f64,
     /// The Plateau borders' phase function and albedo.
     pub border: BorderPhase,
+    /// Cosine of the lights' angular radius
+    /// ([`crate::integrator::light_angular_radius`]).
+    pub light_cos_max: f64,
 }
 
 impl Materials {
@@ -36,6 +39,7 @@ impl Materials {
             interference: foam.interference,
             film_thickness_nm: foam.film_thickness_nm,
             border: BorderPhase::from_prism(foam.ior, foam.plateau_width, physical.absorption),
+            light_cos_max: crate::integrator::light_angular_radius().cos(),
         }
     }
 

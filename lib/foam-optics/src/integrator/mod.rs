@@ -9,6 +9,7 @@ mod paper;
 mod physical;
 
 pub use paper::{highlight_lobe, HIGHLIGHT_EXPONENT, WEIGHT_CUTOFF};
+pub use physical::light_angular_radius;
 
 use crate::bvh::{Bvh, TraversalStats};
 use crate::decide::{walk, Shade};

@@ -160,7 +160,7 @@ impl Scene<'_> {
                 Some(Vertex::Border { point }) => {
                     let b = &m.border;
                     for l in &self.lights {
-                        let cone = ConeLight::at(l, &point);
+                        let cone = ConeLight::at(l, &point, m.light_cos_max);
                         let w = cone.sample(rng.next_f64(), rng.next_f64());
                         let p = b.eval(ray.dir.dot(&w));
                         let t = self.transmittance(&point, &w, cone.distance, true, s);
@@ -182,7 +182,7 @@ impl Scene<'_> {
                         let albedo = self.objects[h.object].albedo;
                         let lift = point + h.normal * (self.eps * (1.0 + h.t));
                         for l in &self.lights {
-                            let cone = ConeLight::at(l, &point);
+                            let cone = ConeLight::at(l, &point, m.light_cos_max);
                             let w = cone.sample(rng.next_f64(), rng.next_f64());
                             let cos = h.normal.dot(&w);
                             if cos > 0.0 {
@@ -213,7 +213,7 @@ impl Scene<'_> {
                         // The lights this path looks into: all of their light when only
                         // mirrors led here, shared with next-event estimation otherwise.
                         for l in &self.lights {
-                            let cone = ConeLight::at(l, &ray.origin);
+                            let cone = ConeLight::at(l, &ray.origin, m.light_cos_max);
                             if cone.contains(&ray.dir) {
                                 let w = nee_pdf.map_or(1.0, |p| mis(p, cone.pdf()));
                                 for k in 0..3 {
@@ -338,7 +338,8 @@ struct ConeLight {
 }
 
 impl ConeLight {
-    fn at(light: &Light, p: &Vec3) -> Self {
+    /// `cos_max`: the cosine of [`light_angular_radius`].
+    fn at(light: &Light, p: &Vec3, cos_max: f64) -> Self {
         let (axis, distance, intensity) = match light {
             Light::Point {
                 position,
@@ -353,7 +354,6 @@ impl ConeLight {
                 intensity,
             } => (-direction.normalize(), f64::INFINITY, *intensity),
         };
-        let cos_max = light_angular_radius().cos();
         // Irradiance at normal incidence of a uniform cone: pi L sin²(alpha).
         let sin2 = 1.0 - cos_max * cos_max;
         ConeLight {
