@@ -5,7 +5,8 @@ page says, and the rows against the simulation frame they were made from.
 
 Usage: check_geometry.py BIN_DIR SCENE.toml VIEW.toml COMPAT_DIR
 Simulates SCENE with BIN_DIR/foam-sim, makes geometry of every frame with BIN_DIR/foam-geom,
-then checks; COMPAT_DIR holds the frozen 1.0 file whose checksum is checked the 1.0 way.
+then checks; COMPAT_DIR holds the frozen files: 1.0 (its checksum checked the 1.0 way), 1.1,
+and 1.2 with the optional `film_thickness_nm` column (checked wherever a file has it).
 Prints 'N passed, N failed'.
 """
 import hashlib
@@ -31,8 +32,63 @@ SCHEMA = {
     "radius": pa.float64(),
 }
 
+# Optional columns, after `clip`: name -> (type, the minor version that added it).
+OPTIONAL = {"film_thickness_nm": (pa.float32(), 2)}
+
+
 def sha256(data):
     return "sha256:" + hashlib.sha256(data).hexdigest()
+
+
+def check_columns(p):
+    """Columns, types and nullability as schemas/foam.geometry.md says; returns the optional
+    columns the file has."""
+    schema = pq.read_schema(p)
+    assert schema.names[:6] == ["id", "x", "y", "z", "radius", "clip"], (p, schema.names)
+    for name, ty in SCHEMA.items():
+        assert schema.field(name).type == ty, (p, name, schema.field(name).type)
+    clip = schema.field("clip").type
+    assert pa.types.is_list(clip) and pa.types.is_struct(clip.value_type), (p, clip)
+    item = clip.value_type
+    assert [(f.name, f.type) for f in item] == CLIP, (p, item)
+    # Non-nullable, as the page says: the columns, the list items and their fields.
+    assert not any(f.nullable for f in schema), (p, schema)
+    assert not clip.value_field.nullable and not any(f.nullable for f in item), (p, clip)
+    optional = [n for n in schema.names[6:] if n in OPTIONAL]
+    for name in optional:
+        assert schema.field(name).type == OPTIONAL[name][0], (p, name, schema.field(name).type)
+    return optional
+
+
+def check_checksum(p):
+    """foam.checksum as the page computes it, and every column's chunks within the bytes it
+    covers (so it covers the optional columns too)."""
+    raw = p.read_bytes()
+    md = pq.ParquetFile(p).metadata
+    kv = md.metadata
+    text = kv[b"foam"]
+    data_bytes = json.loads(text)["data_bytes"]
+    covered = raw[:data_bytes] + text
+    assert kv[b"foam.checksum"].decode() == sha256(covered), p
+    for g in range(md.num_row_groups):
+        for c in range(md.num_columns):
+            chunk = md.row_group(g).column(c)
+            start = chunk.dictionary_page_offset if chunk.has_dictionary_page else chunk.data_page_offset
+            assert start + chunk.total_compressed_size <= data_bytes, (p, chunk.path_in_schema)
+
+
+def check_version_and_film(p, optional):
+    """The version is the oldest that has the file's columns; film thicknesses are one
+    finite value >= 0 per row, and the entry's rows count them."""
+    meta = json.loads(pq.ParquetFile(p).metadata.metadata[b"foam"])
+    minor = max([1] + [OPTIONAL[n][1] for n in optional])
+    assert meta["schema"] == f"foam.geometry/1.{minor}", (p, meta["schema"], optional)
+    if "film_thickness_nm" in optional:
+        table = pq.read_table(p)
+        film = table.column("film_thickness_nm")
+        assert film.null_count == 0 and len(film) == table.num_rows == meta["rows"], p
+        for row, v in enumerate(film.to_pylist()):
+            assert math.isfinite(v) and v >= 0.0, (p, row, v)
 
 
 def main():
@@ -55,31 +111,17 @@ def main():
 
     def columns_and_types():
         for p in files:
-            schema = pq.read_schema(p)
-            assert schema.names[:6] == ["id", "x", "y", "z", "radius", "clip"], (p, schema.names)
-            for name, ty in SCHEMA.items():
-                assert schema.field(name).type == ty, (p, name, schema.field(name).type)
-            clip = schema.field("clip").type
-            assert pa.types.is_list(clip) and pa.types.is_struct(clip.value_type), (p, clip)
-            item = clip.value_type
-            assert [(f.name, f.type) for f in item] == CLIP, (p, item)
-            # Non-nullable, as the page says: the columns, the list items and their fields.
-            assert not any(f.nullable for f in schema), (p, schema)
-            assert not clip.value_field.nullable and not any(f.nullable for f in item), (p, clip)
+            check_columns(p)
 
     def checksum_as_the_schema_page_computes_it():
         for p in files:
-            raw = p.read_bytes()
-            kv = pq.ParquetFile(p).metadata.metadata
-            text = kv[b"foam"]
-            covered = raw[: json.loads(text)["data_bytes"]] + text
-            assert kv[b"foam.checksum"].decode() == sha256(covered), p
+            check_checksum(p)
 
     def foam_entry_describes_the_file():
         for p in files:
             meta = json.loads(pq.ParquetFile(p).metadata.metadata[b"foam"])
             table = pq.read_table(p)
-            assert meta["schema"] == "foam.geometry/1.1", meta["schema"]
+            check_version_and_film(p, check_columns(p))
             assert meta["producer"].startswith("foam-geom "), meta["producer"]
             assert meta["frame"] == int(p.stem), (p, meta["frame"])
             assert meta["rows"] == table.num_rows, (p, meta["rows"], table.num_rows)
@@ -120,12 +162,28 @@ def main():
         covered = raw[: meta["data_bytes"]] + (head + "}").encode()
         assert meta["checksum"] == sha256(covered)
 
+    def the_frozen_1_1_and_1_2_files():
+        old, new = compat / "foam.geometry-1.1.parquet", compat / "foam.geometry-1.2.parquet"
+        assert check_columns(old) == [], old
+        assert check_columns(new) == ["film_thickness_nm"], new
+        for p in (old, new):
+            check_checksum(p)
+            check_version_and_film(p, check_columns(p))
+        # The same table; the 1.2 file's films are 12.5 nm times the row (tests/compat/README.md).
+        a, b = pq.read_table(old), pq.read_table(new)
+        assert b.drop_columns(["film_thickness_nm"]).equals(a)
+        film = b.column("film_thickness_nm").to_pylist()
+        assert film == [12.5 * k for k in range(b.num_rows)], film
+        assert len(film) == 41, len(film)
+
     check("one geometry file per frame", one_file_per_frame)
     check("columns and types as schemas/foam.geometry.md says, no nulls", columns_and_types)
     check("foam.checksum is sha256 of the data and the foam entry", checksum_as_the_schema_page_computes_it)
     check("the foam entry describes the file and its simulation", foam_entry_describes_the_file)
     check("rows are bubbles of the frame they came from, unchanged", rows_are_the_frames_bubbles)
     check("the frozen 1.0 file's checksum checks the 1.0 way", a_version_1_0_file_checks_the_1_0_way)
+    check("the frozen 1.1 and 1.2 files: columns, versions, checksums, film thicknesses",
+          the_frozen_1_1_and_1_2_files)
     finish()
 
 

@@ -43,6 +43,7 @@ fn frame() -> GeometryFrame {
             shape: Shape::Plane(floor),
             visible: true,
         }],
+        film_thickness_nm: None,
     }
 }
 
@@ -164,7 +165,9 @@ fn damaged_foreign_future_and_lying_geometry_files_are_refused() {
     // Another version of the schema: exit 3, naming both (the checksum is over the entry
     // text, so the version is edited before the checksum is made: written by a writer of
     // that version).
-    let schema = format!("\"schema\":\"{}\"", foam_formats::geometry::SCHEMA);
+    // (The family only: a frame without optional columns is written as an older minor
+    // version than `geometry::SCHEMA`.)
+    let schema = "\"schema\":\"foam.geometry/";
     let at = bytes
         .windows(schema.len())
         .position(|w| w == schema.as_bytes())

@@ -20,6 +20,11 @@ pub struct GeometryFrame {
     /// the object); the cut face is a film against the object.
     pub clip: Vec<Clip>,
     pub objects: Vec<GeomObject>,
+    /// The thickness of each bubble's films, nm, per row (for thin-film interference),
+    /// when the geometry carries it; `None` otherwise, and the renderer then uses the
+    /// shader's `[foam] film_thickness_nm`. A film between two bubbles is drawn with the
+    /// mean of their two values.
+    pub film_thickness_nm: Option<Vec<f32>>,
 }
 
 /// One flattening cut of a bubble.

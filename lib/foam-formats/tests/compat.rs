@@ -5,7 +5,7 @@
 
 use foam_core::{BubbleFrame, GeometryFrame};
 use foam_formats::bubbles::BubblesReader;
-use foam_formats::geometry::read_geometry;
+use foam_formats::geometry::{read_geometry, read_geometry_with_optional, write_geometry};
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 
@@ -70,6 +70,16 @@ fn geometry_digest(g: &GeometryFrame) -> String {
     hex(h.finalize())
 }
 
+/// The film thicknesses as float32, little-endian; `-` when the file has none.
+fn film_digest(g: &GeometryFrame) -> String {
+    match &g.film_thickness_nm {
+        Some(t) => hex(Sha256::digest(
+            t.iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>(),
+        )),
+        None => "-".into(),
+    }
+}
+
 #[test]
 fn every_frozen_file_reads_and_gives_its_recorded_results() {
     let expected = std::fs::read_to_string(dir().join("expected.txt")).unwrap();
@@ -111,8 +121,9 @@ fn every_frozen_file_reads_and_gives_its_recorded_results() {
                 frames_read.push((w[1].to_string(), f));
             }
             "geometry" => {
-                let (g, m) = read_geometry(&path)
+                let (g, m, extra) = read_geometry_with_optional(&path)
                     .unwrap_or_else(|e| panic!("{} no longer reads: {e}", w[1]));
+                assert!(extra.is_empty(), "{}: {extra:?}", w[1]);
                 let got = [
                     g.frame.to_string(),
                     g.time_s.to_string(),
@@ -120,6 +131,7 @@ fn every_frozen_file_reads_and_gives_its_recorded_results() {
                     g.clip.len().to_string(),
                     g.objects.len().to_string(),
                     geometry_digest(&g),
+                    film_digest(&g),
                 ];
                 for (k, v) in got.iter().enumerate() {
                     if *v != w[2 + k] {
@@ -145,8 +157,8 @@ fn every_frozen_file_reads_and_gives_its_recorded_results() {
     }
     assert!(wrong.is_empty(), "{}", wrong.join("\n"));
     assert_eq!(
-        checked, 13,
-        "six frames in each bubbles encoding and one geometry file"
+        checked, 15,
+        "six frames in each bubbles encoding and three geometry files"
     );
     // Both encodings hold the same frames.
     let (pq, mc): (Vec<_>, Vec<_>) = frames_read
@@ -181,4 +193,57 @@ fn the_frozen_files_carry_their_versions_and_a_damaged_one_is_still_refused() {
         let e = read_geometry(&p).unwrap_err();
         assert!(e.to_string().contains("checksum"), "flip at {at}: {e}");
     }
+    // 1.1 and 1.2 carry their versions, and the checksum under its own key; in the 1.2
+    // file it covers the film thicknesses: a flip in their values is refused.
+    for (name, schema) in [
+        ("foam.geometry-1.1.parquet", "foam.geometry/1.1"),
+        ("foam.geometry-1.2.parquet", "foam.geometry/1.2"),
+    ] {
+        let bytes = std::fs::read(dir().join(name)).unwrap();
+        let text = String::from_utf8_lossy(&bytes).into_owned();
+        assert!(text.contains(&format!("\"schema\":\"{schema}\"")), "{name}");
+        assert!(text.contains("foam.checksum") && !text.contains(",\"checksum\":"));
+    }
+    let bytes = std::fs::read(dir().join("foam.geometry-1.2.parquet")).unwrap();
+    let (g, _) = read_geometry(&dir().join("foam.geometry-1.2.parquet")).unwrap();
+    let film = g.film_thickness_nm.unwrap();
+    // The README's values: 12.5 nm times the row.
+    assert!(film.iter().enumerate().all(|(k, &v)| v == 12.5 * k as f32));
+    let md = parquet::file::reader::FileReader::metadata(
+        &parquet::file::reader::SerializedFileReader::new(bytes::Bytes::from(bytes.clone()))
+            .unwrap(),
+    )
+    .clone();
+    let rg = md.row_group(0);
+    let (start, len) = (0..rg.num_columns())
+        .map(|c| rg.column(c))
+        .find(|c| c.column_path().string() == "film_thickness_nm")
+        .unwrap()
+        .byte_range();
+    for at in [start, start + len - 1] {
+        let mut b = bytes.clone();
+        b[at as usize] ^= 0x01;
+        std::fs::write(&p, &b).unwrap();
+        let e = read_geometry(&p).unwrap_err();
+        assert!(e.to_string().contains("checksum"), "flip at {at}: {e}");
+    }
+}
+
+/// A frame without film thicknesses is written as 1.1 wrote it: the frozen 1.1 file, read
+/// and written again, gives its own bytes (and so its checksum). This holds while this
+/// build's parquet-rs encodes as the one that wrote the file, and the crate's version in
+/// Parquet's `created_by` is the same; when either changes, compare the `foam` entries
+/// instead.
+#[test]
+fn a_1_1_file_written_again_gives_its_own_bytes() {
+    let frozen = dir().join("foam.geometry-1.1.parquet");
+    let (g, m) = read_geometry(&frozen).unwrap();
+    assert_eq!(g.film_thickness_nm, None);
+    let tmp = tempfile::tempdir().unwrap();
+    let p = tmp.path().join("again.parquet");
+    write_geometry(&p, &g, &m).unwrap();
+    assert!(
+        std::fs::read(&p).unwrap() == std::fs::read(&frozen).unwrap(),
+        "the 1.1 file written again differs"
+    );
 }

@@ -192,6 +192,8 @@ fn build(
         clip_offsets: Vec::with_capacity(kept + 1),
         clip: Vec::with_capacity(clips),
         objects,
+        // foam.bubbles carries no per-bubble film thickness yet: the renderer's default.
+        film_thickness_nm: None,
     };
     g.clip_offsets.push(0);
     for p in parts {

@@ -1,10 +1,11 @@
 //! What a well-formed geometry frame is: checked before writing and after reading.
 
-use super::MAX_CLIPS;
+use super::{FILM_THICKNESS_NM, MAX_CLIPS};
 use foam_core::{GeometryFrame, Vec3};
 
 /// Checks that a frame is internally consistent (what [`GeometryFrame::clips`] relies on)
-/// and well-formed (finite values, positive radii, unit normals, clips naming objects).
+/// and well-formed (finite values, positive radii, unit normals, clips naming objects,
+/// film thicknesses finite and >= 0, one per row).
 pub fn check_frame(g: &GeometryFrame) -> Result<(), String> {
     let n = g.id.len();
     if g.center.len() != n || g.radius.len() != n {
@@ -13,6 +14,20 @@ pub fn check_frame(g: &GeometryFrame) -> Result<(), String> {
             g.center.len(),
             g.radius.len()
         ));
+    }
+    if let Some(t) = &g.film_thickness_nm {
+        if t.len() != n {
+            return Err(format!(
+                "column `{FILM_THICKNESS_NM}` has {} values for {n} rows",
+                t.len()
+            ));
+        }
+        if let Some(k) = t.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
+            return Err(format!(
+                "column `{FILM_THICKNESS_NM}`, row {k} (bubble {}): {} nm, expected a finite thickness >= 0",
+                g.id[k], t[k]
+            ));
+        }
     }
     if g.clip_offsets.len() != n + 1 || g.clip_offsets[0] != 0 {
         return Err(format!(

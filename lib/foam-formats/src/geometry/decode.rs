@@ -7,7 +7,8 @@
 use super::check::check_frame;
 use super::checksum;
 use super::{
-    Entry, GeometryMeta, CHECKSUM_KEY, MAX_CLIPS, MAX_ROWS, META_KEY, READ_BATCH_ROWS, SCHEMA,
+    Entry, GeometryMeta, CHECKSUM_KEY, FILM_THICKNESS_NM, MAX_CLIPS, MAX_ROWS, META_KEY,
+    READ_BATCH_ROWS, SCHEMA,
 };
 use crate::table::{self, column, Column, OptionalColumns};
 use crate::{check_schema, FormatError, Version};
@@ -123,6 +124,7 @@ pub(super) fn read(
                 visible: o.visible,
             })
             .collect(),
+        film_thickness_nm: None,
     };
     g.clip_offsets.push(0);
     let mut extra = columns.empty_optional();
@@ -151,6 +153,8 @@ pub(super) fn read(
             entry.clips
         )));
     }
+    // The columns the frame holds leave the extra ones; check_frame checks their values.
+    g.film_thickness_nm = extra.take::<f32>(FILM_THICKNESS_NM);
     check_frame(&g).map_err(|e| bad(format!("malformed geometry: {e}")))?;
     let meta = GeometryMeta {
         producer: entry.producer,

@@ -4,7 +4,8 @@
 use super::check::check_frame;
 use super::checksum::checksum;
 use super::{
-    Entry, GeometryMeta, ObjectEntry, Provenance, CHECKSUM_KEY, META_KEY, ROW_GROUP_ROWS, SCHEMA,
+    written_schema, Entry, GeometryMeta, ObjectEntry, Provenance, CHECKSUM_KEY, FILM_THICKNESS_NM,
+    FRAME_COLUMNS, META_KEY, ROW_GROUP_ROWS, SCHEMA,
 };
 use crate::table::{self, Column, ColumnType, OptionalColumns};
 use crate::FormatError;
@@ -71,6 +72,23 @@ fn required(g: &GeometryFrame, c: &'static Column) -> ArrayRef {
     }
 }
 
+/// The optional columns to write: `extra` and those the frame holds as fields.
+fn with_frame_columns(
+    g: &GeometryFrame,
+    extra: &OptionalColumns,
+) -> Result<OptionalColumns, String> {
+    if let Some(name) = extra.names().find(|n| FRAME_COLUMNS.contains(n)) {
+        return Err(format!(
+            "`{name}` is given by the frame's own field, not as an extra column"
+        ));
+    }
+    let mut all = extra.clone();
+    if let Some(t) = &g.film_thickness_nm {
+        all.insert(FILM_THICKNESS_NM, t.clone());
+    }
+    Ok(all)
+}
+
 fn batch(
     schema: &SchemaRef,
     declared: &'static [Column],
@@ -90,6 +108,13 @@ fn batch(
     RecordBatch::try_new(schema.clone(), columns).expect("columns match the schema by construction")
 }
 
+fn inconsistent(path: &Path, e: String) -> FormatError {
+    FormatError::invalid(
+        path,
+        format!("cannot write an inconsistent geometry frame: {e}"),
+    )
+}
+
 /// The file's bytes; `edit` may change the `foam` entry before its checksum is taken (for
 /// tests that need a file written by a writer whose entry lies).
 pub(super) fn encode(
@@ -100,13 +125,23 @@ pub(super) fn encode(
     extra: &OptionalColumns,
     edit: &dyn Fn(&mut serde_json::Value),
 ) -> Result<Vec<u8>, FormatError> {
-    let inconsistent = |e: String| {
-        FormatError::invalid(
-            path,
-            format!("cannot write an inconsistent geometry frame: {e}"),
-        )
-    };
-    check_frame(geom).map_err(inconsistent)?;
+    check_frame(geom).map_err(|e| inconsistent(path, e))?;
+    encode_unchecked(path, declared, geom, meta, extra, edit)
+}
+
+/// [`encode`] without the check of the frame's values: for tests that need a file from a
+/// writer that let bad values through, which the reader must refuse. The frame must still
+/// be consistent (clip offsets, one value per row).
+pub(super) fn encode_unchecked(
+    path: &Path,
+    declared: &'static [Column],
+    geom: &GeometryFrame,
+    meta: &GeometryMeta,
+    extra: &OptionalColumns,
+    edit: &dyn Fn(&mut serde_json::Value),
+) -> Result<Vec<u8>, FormatError> {
+    let inconsistent = |e: String| inconsistent(path, e);
+    let extra = &with_frame_columns(geom, extra).map_err(inconsistent)?;
     let optional = extra.check(declared, geom.len()).map_err(inconsistent)?;
     let pq = |e: parquet::errors::ParquetError| {
         FormatError::invalid(path, format!("Parquet write failed ({e})"))
@@ -126,7 +161,7 @@ pub(super) fn encode(
         .map_err(|e| FormatError::io("cannot encode", path, e))?;
     let data = &w.inner()[..w.bytes_written()];
     let entry = Entry {
-        schema: SCHEMA.to_string(),
+        schema: written_schema(&optional),
         producer: meta.producer.clone(),
         frame: geom.frame,
         time_s: geom.time_s,

@@ -3,7 +3,8 @@
 //! One row per bubble: the columns of [`COLUMNS`] (`id`, `x, y, z, radius` and `clip`,
 //! the bubble's clipping planes as a list of structs `{px, py, pz, nx, ny, nz: f64,
 //! object: u32}`: a point on the plane, its unit normal pointing to the kept side, and the
-//! index of the object that made the cut). The frame number and time, the objects as placed
+//! index of the object that made the cut), and from 1.2 the optional `film_thickness_nm`
+//! (f32, nm, per bubble). The frame number and time, the objects as placed
 //! at that time, provenance and the geometry stage's counters are JSON in the file's
 //! key-value metadata under `foam`; the checksum of data and entry under `foam.checksum`.
 //! zstd; the same frame gives the same bytes. `schemas/foam.geometry.md` is the readable
@@ -28,10 +29,24 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
 
-/// The schema id this build writes and reads (with every older minor version, and newer
-/// ones with a warning). 1.1: the checksum moved from the end of the `foam` entry's text to
-/// its own key ([`CHECKSUM_KEY`]).
-pub const SCHEMA: &str = "foam.geometry/1.1";
+/// The schema id this build reads (with every older minor version, and newer ones with a
+/// warning), and the newest it writes. 1.1: the checksum moved from the end of the `foam`
+/// entry's text to its own key ([`CHECKSUM_KEY`]). 1.2: the optional column
+/// [`FILM_THICKNESS_NM`].
+///
+/// A file is written as the oldest minor version that has everything in it: 1.1 without
+/// optional columns, otherwise the newest `since_minor` of the columns it has. So a frame
+/// without the newer columns gives the very bytes (and checksum) a 1.1 writer gave it, and
+/// readers of 1.1 read it without a warning.
+pub const SCHEMA: &str = "foam.geometry/1.2";
+
+/// The minor version of a file without optional columns: the first with the checksum
+/// under its own key, which this build always writes.
+const BASE_MINOR: u32 = 1;
+
+/// The optional per-bubble column of film thicknesses, nm (float32, from 1.2), held by
+/// [`GeometryFrame::film_thickness_nm`].
+pub const FILM_THICKNESS_NM: &str = "film_thickness_nm";
 
 /// The key of the JSON entry in the Parquet key-value metadata.
 pub const META_KEY: &str = "foam";
@@ -62,7 +77,25 @@ pub const COLUMNS: &[Column] = &[
     Column::required("z", Float64),
     Column::required("radius", Float64),
     Column::required("clip", List(CLIP_FIELDS)),
+    Column::optional(FILM_THICKNESS_NM, Float32, 2),
 ];
+
+/// The optional columns that [`GeometryFrame`] holds as fields: written from the frame and
+/// read into it, never passed in [`OptionalColumns`].
+const FRAME_COLUMNS: &[&str] = &[FILM_THICKNESS_NM];
+
+/// The schema id written for a file with the optional columns `present`: see [`SCHEMA`].
+fn written_schema(present: &[&Column]) -> String {
+    let (family, v) = crate::version::parse(SCHEMA).expect("this build's schema id is well-formed");
+    let minor = present
+        .iter()
+        .filter_map(|c| c.since_minor)
+        .fold(BASE_MINOR, u32::max);
+    match minor {
+        0 => format!("{family}/{}", v.major),
+        m => format!("{family}/{}.{m}", v.major),
+    }
+}
 
 /// Rows a reader accepts: a file claiming more is refused before anything is decoded.
 pub const MAX_ROWS: u64 = 100_000_000;
@@ -137,7 +170,9 @@ pub fn write_geometry(
     write_geometry_with_optional(path, geom, meta, &OptionalColumns::new())
 }
 
-/// [`write_geometry`] with optional columns (declared in [`COLUMNS`], one value per row).
+/// [`write_geometry`] with optional columns (declared in [`COLUMNS`], one value per row),
+/// besides those the frame holds ([`GeometryFrame::film_thickness_nm`], which may not be
+/// given here).
 pub fn write_geometry_with_optional(
     path: &Path,
     geom: &GeometryFrame,
@@ -154,13 +189,15 @@ pub fn write_geometry_with_optional(
 /// entry, missing or mistyped columns, data that does not match its checksum, row or clip
 /// counts that disagree with the entry, nulls, and geometry that is not well-formed
 /// (non-finite or non-positive radii, normals not of unit length, clips naming no object,
-/// ids not increasing). Columns and keys this build does not know are ignored.
+/// ids not increasing, film thicknesses that are negative or not finite). Columns and keys
+/// this build does not know are ignored; a file without `film_thickness_nm` (every file
+/// before 1.2) reads with [`GeometryFrame::film_thickness_nm`] `None`.
 pub fn read_geometry(path: &Path) -> Result<(GeometryFrame, GeometryMeta), FormatError> {
     read_geometry_with_optional(path).map(|(g, m, _)| (g, m))
 }
 
-/// [`read_geometry`], with the optional columns the file has (a column it does not have
-/// is absent: `None` from [`OptionalColumns::get`]).
+/// [`read_geometry`], with the optional columns the file has besides those the frame holds
+/// (a column it does not have is absent: `None` from [`OptionalColumns::get`]).
 pub fn read_geometry_with_optional(
     path: &Path,
 ) -> Result<(GeometryFrame, GeometryMeta, OptionalColumns), FormatError> {

@@ -87,6 +87,7 @@ fn frame() -> GeometryFrame {
                 visible: true,
             },
         ],
+        film_thickness_nm: None,
     }
 }
 
@@ -145,7 +146,8 @@ fn the_schema_page_matches_the_writer() {
         DataType::List(_) => "list\\<struct\\>".to_string(),
         d => d.to_string().to_lowercase(),
     };
-    let mut written: Vec<(String, String)> = table::arrow_schema(COLUMNS, &[])
+    let optional: Vec<&Column> = COLUMNS.iter().filter(|c| c.is_optional()).collect();
+    let mut written: Vec<(String, String)> = table::arrow_schema(COLUMNS, &optional)
         .fields()
         .iter()
         .map(|f| (format!("`{}`", f.name()), ty(f.data_type())))
@@ -156,6 +158,15 @@ fn the_schema_page_matches_the_writer() {
             .map(|f| (format!("`{}`", f.name()), ty(f.data_type()))),
     );
     assert_eq!(rows[..written.len()], written[..]);
+    // Each optional column's row names the version that added it.
+    for c in &optional {
+        let row = doc
+            .lines()
+            .find(|l| l.starts_with(&format!("| `{}` |", c.name)))
+            .unwrap();
+        let since = format!("from 1.{}", c.since_minor.unwrap());
+        assert!(row.contains(&since), "`{}`: {since} not in {row}", c.name);
+    }
     // Every key of the `foam` entry is described.
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("keys.parquet");
@@ -226,7 +237,7 @@ fn another_major_version_is_refused_with_exit_code_3() {
     let e = read_geometry(&p).unwrap_err();
     assert_eq!(e.exit_code(), 1, "{e}");
     assert!(
-        e.to_string().contains("not a foam.geometry/1.1 file"),
+        e.to_string().contains(&format!("not a {SCHEMA} file")),
         "{e}"
     );
 }
@@ -385,17 +396,22 @@ fn inconsistent_frames_are_not_written() {
 
 #[test]
 fn an_optional_column_reads_as_absent_in_older_files_and_is_ignored_by_older_readers() {
+    // A later build's column, added in 1.3.
     let mut v = COLUMNS.to_vec();
-    v.push(Column::optional("film_thickness_nm", Float64, 2));
+    v.push(Column::optional("drained_s", Float64, 3));
     let newer: &'static [Column] = Box::leak(v.into_boxed_slice());
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("new.parquet");
-    let g = frame();
+    let g = with_film(frame());
     let mut extra = OptionalColumns::new();
-    extra.insert("film_thickness_nm", vec![310.0, 290.5, 120.0, 1e3]);
-    let v1_2 = |v: &mut serde_json::Value| v["schema"] = "foam.geometry/1.2".into();
-    let bytes = super::encode::encode(&p, newer, &g, &meta(), &extra, &v1_2).unwrap();
+    extra.insert("drained_s", vec![0.5, 1.5, 2.0, 1e3]);
+    let bytes = super::encode::encode(&p, newer, &g, &meta(), &extra, &|_| {}).unwrap();
     std::fs::write(&p, bytes).unwrap();
+    assert_eq!(
+        entry(&p)["schema"],
+        "foam.geometry/1.3",
+        "the newest column's version"
+    );
     assert!(!crate::version::warned(&p));
     let (back, m, got) = super::decode::read(&p, newer).unwrap();
     assert!(
@@ -403,21 +419,183 @@ fn an_optional_column_reads_as_absent_in_older_files_and_is_ignored_by_older_rea
         "a newer minor version is warned about"
     );
     assert_eq!((back, m, got.clone()), (g.clone(), meta(), extra));
-    // This build (1.1) reads the 1.2 file, ignoring the unknown column.
+    // This build (1.2) reads the 1.3 file, ignoring the unknown column.
     let (back, _, got) = read_geometry_with_optional(&p).unwrap();
     assert_eq!((&back, got.is_empty()), (&g, true));
     // A file without the column reads as absent.
     write_geometry(&p, &g, &meta()).unwrap();
     let (back, _, got) = super::decode::read(&p, newer).unwrap();
-    assert_eq!(
-        (back, got.get::<f64>("film_thickness_nm")),
-        (g.clone(), None)
-    );
+    assert_eq!((back, got.get::<f64>("drained_s")), (g.clone(), None));
     // Values of another length or an undeclared column are not written.
     let mut bad = OptionalColumns::new();
-    bad.insert("film_thickness_nm", vec![1.0]);
+    bad.insert("drained_s", vec![1.0]);
     assert!(super::encode::encode(&p, newer, &g, &meta(), &bad, &|_| {}).is_err());
     assert!(write_geometry_with_optional(&p, &g, &meta(), &bad).is_err());
+}
+
+/// The `foam` entry of a file.
+fn entry(p: &Path) -> serde_json::Value {
+    let b = ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(std::fs::read(p).unwrap()))
+        .unwrap();
+    serde_json::from_str(table::key_value(b.metadata(), META_KEY).unwrap()).unwrap()
+}
+
+/// [`frame`] with a film thickness per row: a black film (0), fractions, a thick film.
+fn with_film(mut g: GeometryFrame) -> GeometryFrame {
+    g.film_thickness_nm = Some(vec![0.0, 312.25, 1e-3, 1500.0]);
+    g
+}
+
+#[test]
+fn film_thickness_round_trips_as_a_float32_column_of_version_1_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (
+        dir.path().join("film.parquet"),
+        dir.path().join("again.parquet"),
+    );
+    let g = with_film(frame());
+    write_geometry(&a, &g, &meta()).unwrap();
+    write_geometry(&b, &g, &meta()).unwrap();
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    let (back, m, extra) = read_geometry_with_optional(&a).unwrap();
+    assert_eq!((&back, &m), (&g, &meta()));
+    assert!(extra.is_empty(), "the frame holds the column: {extra:?}");
+    assert!(
+        !crate::version::warned(&a),
+        "1.2 is this build's own version"
+    );
+    assert_eq!(entry(&a)["schema"], "foam.geometry/1.2");
+    assert_eq!(SCHEMA, "foam.geometry/1.2");
+    // In the file: after `clip`, float32, not nullable, the values as given.
+    let r =
+        ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(std::fs::read(&a).unwrap()))
+            .unwrap();
+    let f = r.schema().fields().last().unwrap().clone();
+    assert_eq!(
+        (f.name().as_str(), f.data_type(), f.is_nullable()),
+        ("film_thickness_nm", &DataType::Float32, false)
+    );
+    let batch = r.build().unwrap().next().unwrap().unwrap();
+    let col = batch
+        .column_by_name("film_thickness_nm")
+        .unwrap()
+        .as_any()
+        .downcast_ref::<arrow_array::Float32Array>()
+        .unwrap()
+        .values()
+        .to_vec();
+    assert_eq!(col, [0.0f32, 312.25, 1e-3, 1500.0]);
+    // An empty frame carries an empty column.
+    let empty = GeometryFrame {
+        clip_offsets: vec![0],
+        objects: g.objects.clone(),
+        film_thickness_nm: Some(vec![]),
+        ..Default::default()
+    };
+    write_geometry(&a, &empty, &meta()).unwrap();
+    assert_eq!(read_geometry(&a).unwrap().0, empty);
+    // The column comes from the frame, not twice.
+    let mut extra = OptionalColumns::new();
+    extra.insert("film_thickness_nm", vec![1.0f32; 4]);
+    let e = write_geometry_with_optional(&a, &frame(), &meta(), &extra).unwrap_err();
+    assert!(e.to_string().contains("the frame's own field"), "{e}");
+}
+
+#[test]
+fn a_frame_without_film_thickness_is_written_as_1_1_was() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("old.parquet");
+    // The columns of 1.1: the required ones only.
+    let v1_1: &'static [Column] = &COLUMNS[..6];
+    assert!(v1_1.iter().all(|c| !c.is_optional()) && COLUMNS[6..].iter().all(|c| c.is_optional()));
+    let old = super::encode::encode(
+        &p,
+        v1_1,
+        &frame(),
+        &meta(),
+        &OptionalColumns::new(),
+        &|_| {},
+    )
+    .unwrap();
+    write_geometry(&p, &frame(), &meta()).unwrap();
+    assert_eq!(
+        std::fs::read(&p).unwrap(),
+        old,
+        "the same bytes, so the same checksum"
+    );
+    assert_eq!(entry(&p)["schema"], "foam.geometry/1.1");
+    let (back, _) = read_geometry(&p).unwrap();
+    assert_eq!(back.film_thickness_nm, None);
+}
+
+#[test]
+fn film_thickness_must_be_finite_not_negative_and_one_per_row() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("bad-film.parquet");
+    for (k, v) in [(1, -0.5f32), (2, f32::NAN), (3, f32::INFINITY), (0, -1e-30)] {
+        let mut g = with_film(frame());
+        g.film_thickness_nm.as_mut().unwrap()[k] = v;
+        let id = g.id[k];
+        let want = format!("column `film_thickness_nm`, row {k} (bubble {id}): {v} nm");
+        let e = write_geometry(&p, &g, &meta()).unwrap_err();
+        assert!(e.to_string().contains(&want), "{e}");
+        assert!(!p.exists());
+        // A file from a writer that let the value through: refused on read, naming the
+        // file, the column and the row.
+        let bytes = super::encode::encode_unchecked(
+            &p,
+            COLUMNS,
+            &g,
+            &meta(),
+            &OptionalColumns::new(),
+            &|_| {},
+        )
+        .unwrap();
+        std::fs::write(&p, bytes).unwrap();
+        let e = read_geometry(&p).unwrap_err();
+        assert_eq!(e.exit_code(), 1);
+        let msg = e.to_string();
+        assert!(
+            msg.contains(&p.display().to_string()) && msg.contains(&want),
+            "{msg}"
+        );
+        std::fs::remove_file(&p).unwrap();
+    }
+    let mut g = with_film(frame());
+    g.film_thickness_nm.as_mut().unwrap().pop();
+    let e = write_geometry(&p, &g, &meta()).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("column `film_thickness_nm` has 3 values for 4 rows"),
+        "{e}"
+    );
+}
+
+#[test]
+fn the_checksum_covers_the_film_thickness_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("film.parquet");
+    write_geometry(&p, &with_film(frame()), &meta()).unwrap();
+    let bytes = std::fs::read(&p).unwrap();
+    let b = ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(bytes.clone())).unwrap();
+    let rg = b.metadata().row_group(0);
+    let chunk = (0..rg.num_columns())
+        .map(|i| rg.column(i))
+        .find(|c| c.column_path().string() == "film_thickness_nm")
+        .unwrap();
+    let (start, len) = chunk.byte_range();
+    let data_bytes = entry(&p)["data_bytes"].as_u64().unwrap();
+    assert!(
+        start + len <= data_bytes,
+        "the column's pages are in the covered bytes"
+    );
+    for at in [start, start + len / 2, start + len - 1] {
+        let mut damaged = bytes.clone();
+        damaged[at as usize] ^= 0x04;
+        std::fs::write(&p, &damaged).unwrap();
+        let e = read_geometry(&p).unwrap_err();
+        assert!(e.to_string().contains("checksum"), "flip at {at}: {e}");
+    }
 }
 
 #[test]
@@ -433,7 +611,7 @@ fn the_checksum_has_its_own_key_and_covers_the_whole_entry() {
         "not spliced into the JSON: {text}"
     );
     let v: serde_json::Value = serde_json::from_str(text).unwrap();
-    assert_eq!(v["schema"], SCHEMA);
+    assert_eq!(v["schema"], "foam.geometry/1.1", "no optional columns: 1.1");
     let data = &bytes[..v["data_bytes"].as_u64().unwrap() as usize];
     let mut covered = data.to_vec();
     covered.extend_from_slice(text.as_bytes());

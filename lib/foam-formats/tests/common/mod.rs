@@ -156,6 +156,7 @@ pub fn geometry_frame() -> GeometryFrame {
             shape: Shape::Plane(up),
             visible: true,
         }],
+        film_thickness_nm: None,
     }
 }
 
