@@ -219,6 +219,22 @@ impl Bvh {
     /// sphere; it is kept so the caller's state starts right. Spheres the line only grazes
     /// (`entry.t == exit.t`) have no inside and give no events.
     pub fn events(&self, ray: &Ray, t_max: f64, out: &mut Vec<Event>, stats: &mut TraversalStats) {
+        self.events_between(ray, 0.0, t_max, out, stats);
+    }
+
+    /// [`events`](Self::events) of the spheres the ray is inside somewhere in
+    /// `[t_min, t_max)`: each such sphere's entry (even before `t_min`, so the caller's
+    /// state starts right) and its exit when before `t_max`. The parameters are those of
+    /// the whole ray, computed the same way whatever the interval: pieces of one ray
+    /// gathered separately agree on every event.
+    pub fn events_between(
+        &self,
+        ray: &Ray,
+        t_min: f64,
+        t_max: f64,
+        out: &mut Vec<Event>,
+        stats: &mut TraversalStats,
+    ) {
         if self.nodes.is_empty() {
             return;
         }
@@ -230,14 +246,14 @@ impl Bvh {
         loop {
             let nd = &self.nodes[node];
             stats.nodes_visited += 1;
-            if hit_box(&nd.min, &nd.max, &ray.origin, &inv, t_max) {
+            if hit_box(&nd.min, &nd.max, &ray.origin, &inv, t_min, t_max) {
                 if nd.count > 0 {
                     let start = nd.offset as usize;
                     for p in &self.prims[start..start + nd.count as usize] {
                         stats.spheres_tested += 1;
                         let planes = &self.planes[p.planes_start as usize..p.planes_end as usize];
                         if let Some(hit) = ray_clipped_sphere(ray, &p.center, p.radius, planes) {
-                            push_events(p.row, hit, t_max, out);
+                            push_events(p.row, hit, t_min, t_max, out);
                         }
                     }
                 } else if neg[nd.axis as usize] {
@@ -266,10 +282,11 @@ impl Bvh {
 fn push_events(
     row: u32,
     (entry, exit): (SurfaceHit, SurfaceHit),
+    t_min: f64,
     t_max: f64,
     out: &mut Vec<Event>,
 ) {
-    if exit.t < 0.0 || entry.t >= t_max || entry.t >= exit.t {
+    if exit.t < t_min || entry.t >= t_max || entry.t >= exit.t {
         return;
     }
     out.push(Event {
@@ -296,7 +313,7 @@ pub fn brute_force_events(geom: &GeometryFrame, ray: &Ray, t_max: f64, out: &mut
         planes.clear();
         planes.extend(geom.clips(i).iter().map(|c| c.plane));
         if let Some(hit) = ray_clipped_sphere(ray, &geom.center[i], geom.radius[i], &planes) {
-            push_events(i as u32, hit, t_max, out);
+            push_events(i as u32, hit, 0.0, t_max, out);
         }
     }
 }
@@ -304,13 +321,13 @@ pub fn brute_force_events(geom: &GeometryFrame, ray: &Ray, t_max: f64, out: &mut
 /// Slab test against `[0, t_max)`. A zero direction component gives an infinite inverse;
 /// `f64::min`/`max` drop the NaN of `0 * inf` (a ray lying in a slab's boundary plane).
 #[inline(always)]
-fn hit_box(min: &Vec3, max: &Vec3, o: &Vec3, inv: &Vec3, t_max: f64) -> bool {
+fn hit_box(min: &Vec3, max: &Vec3, o: &Vec3, inv: &Vec3, t_min: f64, t_max: f64) -> bool {
     let (ax, bx) = ((min.x - o.x) * inv.x, (max.x - o.x) * inv.x);
     let (ay, by) = ((min.y - o.y) * inv.y, (max.y - o.y) * inv.y);
     let (az, bz) = ((min.z - o.z) * inv.z, (max.z - o.z) * inv.z);
     let t0 = ax.min(bx).max(ay.min(by)).max(az.min(bz));
     let t1 = ax.max(bx).min(ay.max(by)).min(az.max(bz)).min(t_max);
-    t0 <= t1 && t1 >= 0.0
+    t0 <= t1 && t1 >= t_min
 }
 
 /// Splits at the best of `BINS - 1` SAH planes along `axis`; `None` when keeping a leaf is

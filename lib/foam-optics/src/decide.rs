@@ -113,11 +113,31 @@ pub fn walk(
     ray: &Ray,
     w: f64,
     state: &mut RayState,
+    f: impl FnMut(usize, &Event, Shade, &RayState) -> bool,
+) -> bool {
+    walk_between(events, ray, w, state, 0.0, f64::INFINITY, f)
+}
+
+/// [`walk`] over the events with `from <= t < to` only: those before `from` only update
+/// the state (they stay available as the previous event of PB1), the walk ends at the
+/// first event at or past `to` (which stays available as the next event of F2). So a long
+/// ray can be walked piece by piece, each piece's events gathered from a little before
+/// it to a little past it, with the same decisions as in one walk.
+pub fn walk_between(
+    events: &[Event],
+    ray: &Ray,
+    w: f64,
+    state: &mut RayState,
+    from: f64,
+    to: f64,
     mut f: impl FnMut(usize, &Event, Shade, &RayState) -> bool,
 ) -> bool {
     state.clear();
     for (i, ev) in events.iter().enumerate() {
-        if ev.t >= 0.0 {
+        if ev.t >= to {
+            break;
+        }
+        if ev.t >= from {
             let shade = decide(state, events, i, ray, w);
             if !f(i, ev, shade, state) {
                 return false;

@@ -20,8 +20,6 @@ use foam_scene::{PhysicalParams, ShadingParams};
 pub struct Materials {
     ior: f64,
     interference: bool,
-    /// The films' thickness when the geometry carries none, nanometres.
-    pub film_thickness_nm: f64,
     /// The Plateau borders' phase function and albedo.
     pub border: BorderPhase,
     /// Cosine of the lights' angular radius
@@ -37,7 +35,6 @@ impl Materials {
         Materials {
             ior: foam.ior,
             interference: foam.interference,
-            film_thickness_nm: foam.film_thickness_nm,
             border: BorderPhase::from_prism(foam.ior, foam.plateau_width, physical.absorption),
             light_cos_max: crate::integrator::light_angular_radius().cos(),
         }

@@ -11,7 +11,7 @@ impl Scene<'_> {
     pub(super) fn trace_classify(&self, ray: &Ray, s: &mut Scratch) -> SampleResult {
         let mut rgb = [0.0; 3];
         let mut normal = None;
-        let walked = self.walk_ray(ray, f64::INFINITY, s, |ev, shade, _| {
+        let walked = self.walk_ray(ray, f64::INFINITY, f64::INFINITY, s, |ev, shade, _| {
             let channel = match shade {
                 Shade::PlateauBorder(_) => 0,
                 Shade::Film => 1,
@@ -40,7 +40,7 @@ impl Scene<'_> {
     /// meets nothing.
     pub(super) fn trace_normals(&self, ray: &Ray, s: &mut Scratch) -> SampleResult {
         let mut normal = None;
-        let walked = self.walk_ray(ray, f64::INFINITY, s, |ev, shade, _| {
+        let walked = self.walk_ray(ray, f64::INFINITY, f64::INFINITY, s, |ev, shade, _| {
             if shade.is_shaded() {
                 normal = Some(Self::shade_normal(ev, &shade));
                 return false;

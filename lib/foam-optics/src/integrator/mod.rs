@@ -12,7 +12,7 @@ pub use paper::{highlight_lobe, HIGHLIGHT_EXPONENT, WEIGHT_CUTOFF};
 pub use physical::light_angular_radius;
 
 use crate::bvh::{Bvh, TraversalStats};
-use crate::decide::{walk, Shade};
+use crate::decide::{walk_between, Shade};
 use crate::environment::Environment;
 use crate::event::{sort_events, Event};
 use crate::materials::Materials;
@@ -140,6 +140,9 @@ pub struct Scene<'a> {
     eps: f64,
     /// Laterally periodic scenes (the slab measurements of [`crate::slab`]).
     periodic: Option<Periodic>,
+    /// The length of ray the physical model walks at a time ([`Scene::walk_ray`]): eight
+    /// mean bubble radii, so that a piece holds a few bubbles' events.
+    piece: f64,
 }
 
 /// A scene that repeats along `x` and `z` with period `max - min`: a ray that reaches a
@@ -240,6 +243,12 @@ impl<'a> Scene<'a> {
             light_sum,
             eps: 1e-9 * (1.0 + scale),
             periodic: None,
+            piece: if geom.is_empty() {
+                f64::INFINITY
+            } else {
+                let mean_radius = geom.radius.iter().sum::<f64>() / geom.len() as f64;
+                (8.0 * mean_radius).max(4.0 * shader.foam.plateau_width)
+            },
         }
     }
 
@@ -271,35 +280,54 @@ impl<'a> Scene<'a> {
     /// first opaque object (or `t_max`), sorts them, and walks them through the decision
     /// ([`crate::decide::walk`]), calling `visit(event, decision, state before it)` for
     /// each event at `t >= 0` until it returns `false`. Counts what it walked.
+    ///
+    /// `piece`: the length of ray gathered and walked at a time (infinite: all at once).
+    /// A path segment of the physical model usually ends at its first border or film
+    /// reflection, so gathering the whole ray through a deep foam would mostly be wasted.
+    /// Each piece `[a, b)` gathers its events from `a - w` to `b + w` (`w` the border
+    /// width), on the same ray so that every piece computes the same parameters, and the
+    /// decision sees the events around it as in one walk (a test holds them equal).
     pub(crate) fn walk_ray(
         &self,
         ray: &Ray,
         t_max: f64,
+        piece: f64,
         s: &mut Scratch,
         mut visit: impl FnMut(&Event, Shade, &RayState) -> bool,
     ) -> Walked {
         let obj = nearest(&self.objects, ray, 0.0, t_max);
         let t_end = obj.map_or(t_max, |h| h.t);
-        s.events.clear();
-        let mut tr = TraversalStats::default();
-        self.bvh.events(ray, t_end, &mut s.events, &mut tr);
-        sort_events(&mut s.events);
+        // No sphere events past the bubbles' box: the last piece ends there.
+        let t_last = t_end.min(self.bounds_exit(ray));
+        let w = self.params.plateau_width;
         let Scratch {
             events,
             state,
             stats,
         } = s;
         stats.rays_walked += 1;
-        stats.bvh_nodes_visited += tr.nodes_visited;
-        stats.spheres_tested += tr.spheres_tested;
-        stats.sphere_events += events.len() as u64;
         let mut shaded = 0;
-        let complete = walk(
-            events,
-            ray,
-            self.params.plateau_width,
-            state,
-            |_, ev, sh, st| {
+        let mut first_event = None;
+        let mut start = 0.0;
+        let complete = loop {
+            let end = (start + piece).min(t_last);
+            let last = end >= t_last;
+            events.clear();
+            let mut tr = TraversalStats::default();
+            let (t_min, t_max) = if last {
+                (start - w, t_end)
+            } else {
+                (start - w, end + w)
+            };
+            self.bvh
+                .events_between(ray, t_min.max(0.0), t_max, events, &mut tr);
+            sort_events(events);
+            stats.bvh_nodes_visited += tr.nodes_visited;
+            stats.spheres_tested += tr.spheres_tested;
+            stats.sphere_events += events.len() as u64;
+            let to = if last { f64::INFINITY } else { end };
+            let went_on = walk_between(events, ray, w, state, start, to, |_, ev, sh, st| {
+                first_event.get_or_insert(ev.t);
                 match sh {
                     Shade::Film => stats.films += 1,
                     Shade::SeparatingFilm { .. } => stats.separating_films += 1,
@@ -308,20 +336,51 @@ impl<'a> Scene<'a> {
                 }
                 shaded += 1;
                 visit(ev, sh, st)
-            },
-        );
+            });
+            if !went_on {
+                break false;
+            }
+            if last {
+                break true;
+            }
+            start = end;
+        };
         stats.shaded_events += shaded as u64;
-        let depth = events
-            .iter()
-            .find(|e| e.t >= 0.0)
-            .map(|e| e.t)
-            .or(obj.map(|h| h.t))
-            .unwrap_or(f64::INFINITY);
+        let depth = first_event.or(obj.map(|h| h.t)).unwrap_or(f64::INFINITY);
         Walked {
             obj,
             complete,
             depth,
             shaded,
+        }
+    }
+
+    /// Where `ray` leaves the box of all bubbles (0 if it never meets it or there are
+    /// none).
+    fn bounds_exit(&self, ray: &Ray) -> f64 {
+        let b = self.bvh.bounds();
+        if b.is_empty() {
+            return 0.0;
+        }
+        let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
+        for a in 0..3 {
+            let inv = 1.0 / ray.dir[a];
+            let (mut n, mut f) = (
+                (b.min[a] - ray.origin[a]) * inv,
+                (b.max[a] - ray.origin[a]) * inv,
+            );
+            if n > f {
+                std::mem::swap(&mut n, &mut f);
+            }
+            // NaN (origin on a slab face, direction along it) leaves the bound as is.
+            t0 = t0.max(n);
+            t1 = t1.min(f);
+        }
+        if t0 > t1 {
+            0.0
+        } else {
+            // A little past it: events on the box's faces are still gathered.
+            t1 * (1.0 + 1e-12) + self.eps
         }
     }
 
@@ -337,11 +396,133 @@ impl<'a> Scene<'a> {
         }
     }
 
+    /// The thickness of the film shaded at `ev` (nm): the geometry's per-bubble
+    /// `film_thickness_nm` when it has one (for a separating film, the mean of its two
+    /// bubbles'; `state` is the state before the event, whose second sphere is the other
+    /// bubble), else the shader's `foam.film_thickness_nm`.
+    pub(crate) fn film_thickness_nm(&self, ev: &Event, shade: &Shade, state: &RayState) -> f64 {
+        let Some(h) = &self.geom.film_thickness_nm else {
+            return self.params.film_thickness_nm;
+        };
+        let own = h[ev.sphere as usize] as f64;
+        match (shade, state.get(1)) {
+            (Shade::SeparatingFilm { .. }, Some(other)) => {
+                0.5 * (own + h[other.sphere as usize] as f64)
+            }
+            _ => own,
+        }
+    }
+
     /// The normal a shaded event reports (its sphere's, a separating film's averaged one).
     fn shade_normal(ev: &Event, shade: &Shade) -> Vec3 {
         match shade {
             Shade::SeparatingFilm { normal, .. } => *normal,
             _ => ev.normal,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::event::EventKind;
+    use crate::state::Entered;
+
+    #[test]
+    fn film_thickness_comes_from_the_geometry_when_it_has_one() {
+        let shader = Shader::parse(
+            "format = \"foam.shader/1\"\n[foam]\nfilm_thickness_nm = 500\n",
+            "t.toml",
+        )
+        .unwrap();
+        let view = crate::synthetic::foam_view(4, 4, 1);
+        let mut geom = GeometryFrame {
+            id: vec![0, 1],
+            center: vec![Vec3::zeros(), Vec3::x()],
+            radius: vec![0.7, 0.7],
+            clip_offsets: vec![0, 0, 0],
+            ..Default::default()
+        };
+        let ev = Event {
+            t: 1.0,
+            kind: EventKind::Exit,
+            sphere: 0,
+            normal: Vec3::x(),
+        };
+        let mut state = RayState::new();
+        for sphere in [0, 1] {
+            state.enter(Entered {
+                sphere,
+                t: 0.0,
+                normal: -Vec3::x(),
+            });
+        }
+        let sep = Shade::SeparatingFilm {
+            point: Vec3::zeros(),
+            normal: Vec3::x(),
+        };
+        let none = Scene::new(&geom, &view, &shader, Environment::uniform([0.0; 3]));
+        assert_eq!(none.film_thickness_nm(&ev, &Shade::Film, &state), 500.0);
+        geom.film_thickness_nm = Some(vec![100.0, 300.0]);
+        let per_bubble = Scene::new(&geom, &view, &shader, Environment::uniform([0.0; 3]));
+        assert_eq!(
+            per_bubble.film_thickness_nm(&ev, &Shade::Film, &state),
+            100.0
+        );
+        assert_eq!(per_bubble.film_thickness_nm(&ev, &sep, &state), 200.0);
+    }
+
+    /// Walking a ray piece by piece must take the same decisions at the same events as one
+    /// walk: the pieces' margins give the decision the events around each seam.
+    #[test]
+    fn a_ray_walked_in_pieces_meets_the_same_decisions() {
+        let shader = Shader::parse(
+            "format = \"foam.shader/1\"\n[foam]\nplateau_width = 0.02\n",
+            "t.toml",
+        )
+        .unwrap();
+        let view = crate::synthetic::foam_view(4, 4, 1);
+        let geom = crate::synthetic::jammed_foam(3000, 2);
+        let scene = Scene::new(&geom, &view, &shader, Environment::uniform([0.0; 3]));
+        let mut rng = foam_core::Rng::seed_from_u64(3);
+        let mut s = Scratch::default();
+        let mut seams = 0;
+        for _ in 0..400 {
+            let origin = Vec3::new(
+                rng.uniform(-0.6, 0.6),
+                rng.uniform(-0.1, 1.1),
+                rng.uniform(-0.6, 0.6),
+            );
+            let dir = crate::prism::uniform_sphere(&mut rng);
+            let ray = Ray::new(origin, dir);
+            let record = |piece: f64, s: &mut Scratch| {
+                let mut seen = vec![];
+                let w = scene.walk_ray(&ray, f64::INFINITY, piece, s, |ev, sh, st| {
+                    let kind = match sh {
+                        Shade::Film => 1,
+                        Shade::SeparatingFilm { .. } => 2,
+                        Shade::PlateauBorder(_) => 3,
+                        Shade::Nothing => 0,
+                    };
+                    seen.push((ev.sphere, ev.kind, kind, st.len(), ev.t));
+                    true
+                });
+                (seen, w.depth, w.complete)
+            };
+            let (whole, depth, complete) = record(f64::INFINITY, &mut s);
+            let (pieces, depth_p, complete_p) = record(0.037, &mut s);
+            assert_eq!(whole.len(), pieces.len());
+            for (a, b) in whole.iter().zip(&pieces) {
+                assert_eq!((a.0, a.1, a.2, a.3), (b.0, b.1, b.2, b.3));
+                assert!((a.4 - b.4).abs() < 1e-9);
+            }
+            assert!((depth - depth_p).abs() < 1e-9 || depth == depth_p);
+            assert_eq!(complete, complete_p);
+            seams += usize::from(whole.len() > 20);
+        }
+        assert!(
+            seams > 50,
+            "rays long enough to cross several pieces: {seams}"
+        );
     }
 }

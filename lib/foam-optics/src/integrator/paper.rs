@@ -48,15 +48,19 @@ impl Scene<'_> {
         let mut normal = None;
         let mut early_exit = false;
         let centers = &self.geom.center;
-        let walked = self.walk_ray(ray, f64::INFINITY, s, |ev, shade, st| {
+        let walked = self.walk_ray(ray, f64::INFINITY, f64::INFINITY, s, |ev, shade, st| {
             if !shade.is_shaded() {
                 return true;
             }
             normal.get_or_insert(Self::shade_normal(ev, &shade));
             match shade {
-                Shade::Film => self.film(&ray.at(ev.t), &ev.normal, ray, &mut rgb, &mut weight),
+                Shade::Film => {
+                    let h = self.film_thickness_nm(ev, &shade, st);
+                    self.film(&ray.at(ev.t), &ev.normal, h, ray, &mut rgb, &mut weight)
+                }
                 Shade::SeparatingFilm { point, normal } => {
-                    self.film(&point, &normal, ray, &mut rgb, &mut weight)
+                    let h = self.film_thickness_nm(ev, &shade, st);
+                    self.film(&point, &normal, h, ray, &mut rgb, &mut weight)
                 }
                 Shade::PlateauBorder(b) => {
                     let point = ray.at(ev.t);
@@ -112,14 +116,23 @@ impl Scene<'_> {
         }
     }
 
-    /// A film at `point` with unit normal `n`: reflects the environment and the lights'
-    /// highlights with the film reflectance; the ray carries on with the transmittance
-    /// times `film_tint`.
-    fn film(&self, point: &Vec3, n: &Vec3, ray: &Ray, rgb: &mut [f64; 3], weight: &mut [f64; 3]) {
+    /// A film at `point` with unit normal `n` and thickness `thickness_nm` (for
+    /// interference): reflects the environment and the lights' highlights with the film
+    /// reflectance; the ray carries on with the transmittance times `film_tint`.
+    #[allow(clippy::too_many_arguments)]
+    fn film(
+        &self,
+        point: &Vec3,
+        n: &Vec3,
+        thickness_nm: f64,
+        ray: &Ray,
+        rgb: &mut [f64; 3],
+        weight: &mut [f64; 3],
+    ) {
         let p = self.params;
         let cos = n.dot(&ray.dir);
         let r = if p.interference {
-            thin_film_rgb(cos, p.ior, p.film_thickness_nm)
+            thin_film_rgb(cos, p.ior, thickness_nm)
         } else {
             [film_reflectance_at(cos, p.ior); 3]
         };

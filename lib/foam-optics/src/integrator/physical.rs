@@ -115,8 +115,9 @@ impl Scene<'_> {
             let on_camera_ray = first.is_none();
             let side = self.to_cell_side(&mut ray);
             let mut departure = Departure::new(&ray, from_border, 4.0 * self.eps);
-            let walked = self.walk_ray(&ray, side, s, |ev, shade, st| {
-                let (point, n) = match departure.filter(shade, st) {
+            let walked = self.walk_ray(&ray, side, self.piece, s, |ev, shade, st| {
+                let shade = departure.filter(shade, st);
+                let (point, n) = match shade {
                     Shade::Nothing => return true,
                     Shade::PlateauBorder(_) => {
                         if on_camera_ray {
@@ -133,7 +134,7 @@ impl Scene<'_> {
                 if on_camera_ray {
                     first_normal.get_or_insert(n);
                 }
-                let r = m.film_reflectance(n.dot(&ray.dir), m.film_thickness_nm);
+                let r = m.film_reflectance(n.dot(&ray.dir), self.film_thickness_nm(ev, &shade, st));
                 let (reflects, factor) = sample_film(&r, rng.next_f64());
                 for k in 0..3 {
                     beta[k] *= factor[k];
@@ -283,8 +284,9 @@ impl Scene<'_> {
         loop {
             let side = self.to_cell_side(&mut ray);
             let mut departure = Departure::new(&ray, from_border, 4.0 * self.eps);
-            let walked = self.walk_ray(&ray, left.min(side), s, |ev, shade, st| {
-                let n = match departure.filter(shade, st) {
+            let walked = self.walk_ray(&ray, left.min(side), self.piece, s, |ev, shade, st| {
+                let shade = departure.filter(shade, st);
+                let n = match shade {
                     Shade::Nothing => return true,
                     Shade::PlateauBorder(_) => {
                         t = [0.0; 3];
@@ -293,7 +295,7 @@ impl Scene<'_> {
                     Shade::Film => ev.normal,
                     Shade::SeparatingFilm { normal, .. } => normal,
                 };
-                let r = m.film_reflectance(n.dot(&ray.dir), m.film_thickness_nm);
+                let r = m.film_reflectance(n.dot(&ray.dir), self.film_thickness_nm(ev, &shade, st));
                 for k in 0..3 {
                     t[k] *= 1.0 - r[k];
                 }
