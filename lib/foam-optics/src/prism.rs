@@ -51,7 +51,7 @@ pub struct Passage {
     pub liquid_length: f64,
     /// Reflections inside the liquid.
     pub bounces: usize,
-    /// It was still inside after [`MAX_BOUNCES`].
+    /// It was still inside after `MAX_BOUNCES` (256) internal reflections.
     pub trapped: bool,
 }
 

@@ -1,6 +1,6 @@
 //! The integrators: they walk rays through the foam and the opaque objects and turn the
 //! decisions of [`crate::decide`] into colour, one module per shading model. Every model
-//! walks a ray the same way, through [`Scene::walk_ray`]; what light does at a film, a
+//! walks a ray the same way, through `Scene::walk_ray`; what light does at a film, a
 //! border or an object lives apart from them ([`crate::materials`] for the physically
 //! based model, [`crate::plateau`] and [`crate::scatter`] for the paper's).
 

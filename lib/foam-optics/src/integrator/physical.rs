@@ -170,8 +170,8 @@ impl Scene<'_> {
                             radiance[k] += beta[k] * b.albedo[k] * f * cone.radiance[k] * t[k];
                         }
                     }
-                    for k in 0..3 {
-                        beta[k] *= b.albedo[k];
+                    for (bk, a) in beta.iter_mut().zip(b.albedo) {
+                        *bk *= a;
                     }
                     let dir = b.sample(&ray.dir, rng.next_f64(), rng.next_f64(), rng.next_f64());
                     nee_pdf = Some(b.eval(ray.dir.dot(&dir)));
