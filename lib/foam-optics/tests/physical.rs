@@ -230,10 +230,10 @@ fn transmission_follows_diffusion_and_has_no_length_scale() {
 }
 
 /// Lights are small discs reached both by shadow rays and by paths that bounce into
-/// them; the two share each light by multiple importance sampling. Under a directional
-/// light of intensity `I` at 30° from the vertical, a diffuse floor of albedo `a` must
-/// show `a I cos 30°` (foam's convention: a white plane facing a light shows `I`), neither
-/// twice that (both strategies counted whole) nor less.
+/// them; the two share each light by multiple importance sampling. Under directional
+/// lights of intensity `I` at angle `θ` from the vertical, a diffuse floor of albedo `a`
+/// must show `a Σ I cos θ` (foam's convention: a white plane facing a light shows `I`),
+/// neither twice that (both strategies counted whole) nor less.
 #[test]
 fn a_diffuse_floor_shows_its_albedo_times_the_light_by_both_strategies() {
     let g = GeometryFrame {
@@ -250,10 +250,18 @@ fn a_diffuse_floor_shows_its_albedo_times_the_light_by_both_strategies() {
     };
     let tilt = 30f64.to_radians();
     let view = View {
-        lights: vec![Light::Directional {
-            direction: Vec3::new(tilt.sin(), -tilt.cos(), 0.0),
-            intensity: [1.0, 0.5, 0.25],
-        }],
+        lights: vec![
+            Light::Directional {
+                direction: Vec3::new(tilt.sin(), -tilt.cos(), 0.0),
+                intensity: [1.0, 0.5, 0.25],
+            },
+            // A second, weaker lamp at 60°: one light is picked per vertex, in
+            // proportion to intensity, and the estimate must still be the sum.
+            Light::Directional {
+                direction: Vec3::new(0.0, -0.5, -(0.75f64.sqrt())),
+                intensity: [0.2, 0.2, 0.2],
+            },
+        ],
         environment: [0.0; 3],
         camera: foam_scene::Camera {
             position: Vec3::new(0.0, 2.0, 0.0),
@@ -267,7 +275,7 @@ fn a_diffuse_floor_shows_its_albedo_times_the_light_by_both_strategies() {
     let out = render(&g, &view, &sh, &|_, _| {});
     let m = mean(&out);
     for (k, i) in [1.0, 0.5, 0.25].iter().enumerate() {
-        let want = 0.8 * i * tilt.cos();
+        let want = 0.8 * (i * tilt.cos() + 0.2 * 0.5);
         assert!(
             (m[k] - want).abs() < 0.02 * want,
             "channel {k}: {} vs {want}",

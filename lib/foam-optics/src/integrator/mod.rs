@@ -136,6 +136,9 @@ pub struct Scene<'a> {
     materials: Option<Materials>,
     /// Sum of all light intensities (the diffusion term's base).
     light_sum: [f64; 3],
+    /// The probability with which the physical model picks each light for next-event
+    /// estimation: in proportion to its intensity's channel sum.
+    light_choice: Vec<f64>,
     /// Offset for secondary-ray origins, relative to the scene's size.
     eps: f64,
     /// Laterally periodic scenes (the slab measurements of [`crate::slab`]).
@@ -235,6 +238,19 @@ impl<'a> Scene<'a> {
                     other => other,
                 })
                 .collect(),
+            light_choice: {
+                let power: Vec<f64> = view
+                    .lights
+                    .iter()
+                    .map(|l| l.intensity().iter().sum())
+                    .collect();
+                let total: f64 = power.iter().sum();
+                if total > 0.0 {
+                    power.iter().map(|p| p / total).collect()
+                } else {
+                    vec![1.0 / view.lights.len().max(1) as f64; view.lights.len()]
+                }
+            },
             environment,
             model: shader.model,
             params: &shader.foam,

@@ -4,9 +4,9 @@
 //! A path starts at the camera and is walked like any ray. At a film it is reflected or
 //! goes straight on, chosen by the film's reflectance (a transmission continues the same
 //! walk); at a Plateau border it scatters by the border's phase function; at an opaque
-//! object it bounces diffusely. Where it scatters off a border or an object, each light
-//! is sampled directly (next-event estimation: a shadow ray through the foam's films,
-//! stopped by borders and objects); where it leaves the scene it takes the environment's
+//! object it bounces diffusely. Where it scatters off a border or an object, one light,
+//! chosen in proportion to its intensity, is sampled directly (next-event estimation: a
+//! shadow ray through the foam's films, stopped by borders and objects); where it leaves the scene it takes the environment's
 //! radiance, and the radiance of any light it looks into. Lights are small discs
 //! ([`light_angular_radius`]), so a path that reaches one after film reflections, which no
 //! shadow ray can follow, still brings its light; where both strategies could find the
@@ -160,12 +160,13 @@ impl Scene<'_> {
                 }
                 Some(Vertex::Border { point }) => {
                     let b = &m.border;
-                    for l in &self.lights {
+                    if let Some((l, chosen)) = self.pick_light(rng.next_f64()) {
                         let cone = ConeLight::at(l, &point, m.light_cos_max);
                         let w = cone.sample(rng.next_f64(), rng.next_f64());
                         let p = b.eval(ray.dir.dot(&w));
                         let t = self.transmittance(&point, &w, cone.distance, true, s);
-                        let f = mis(cone.pdf(), p) / cone.pdf() * p;
+                        let light_pdf = chosen * cone.pdf();
+                        let f = mis(light_pdf, p) / light_pdf * p;
                         for k in 0..3 {
                             radiance[k] += beta[k] * b.albedo[k] * f * cone.radiance[k] * t[k];
                         }
@@ -182,14 +183,15 @@ impl Scene<'_> {
                         let point = ray.at(h.t);
                         let albedo = self.objects[h.object].albedo;
                         let lift = point + h.normal * (self.eps * (1.0 + h.t));
-                        for l in &self.lights {
+                        if let Some((l, chosen)) = self.pick_light(rng.next_f64()) {
                             let cone = ConeLight::at(l, &point, m.light_cos_max);
                             let w = cone.sample(rng.next_f64(), rng.next_f64());
                             let cos = h.normal.dot(&w);
                             if cos > 0.0 {
                                 let t = self.transmittance(&lift, &w, cone.distance, false, s);
                                 let p = cos * FRAC_1_PI;
-                                let f = mis(cone.pdf(), p) / cone.pdf() * p;
+                                let light_pdf = chosen * cone.pdf();
+                                let f = mis(light_pdf, p) / light_pdf * p;
                                 for k in 0..3 {
                                     radiance[k] +=
                                         beta[k] * albedo[k] * f * cone.radiance[k] * t[k];
@@ -213,10 +215,10 @@ impl Scene<'_> {
                         add_scaled(&mut radiance, &beta, &self.environment.radiance(&ray.dir));
                         // The lights this path looks into: all of their light when only
                         // mirrors led here, shared with next-event estimation otherwise.
-                        for l in &self.lights {
+                        for (l, chosen) in self.lights.iter().zip(&self.light_choice) {
                             let cone = ConeLight::at(l, &ray.origin, m.light_cos_max);
                             if cone.contains(&ray.dir) {
-                                let w = nee_pdf.map_or(1.0, |p| mis(p, cone.pdf()));
+                                let w = nee_pdf.map_or(1.0, |p| mis(p, chosen * cone.pdf()));
                                 for k in 0..3 {
                                     radiance[k] += beta[k] * w * cone.radiance[k];
                                 }
@@ -254,6 +256,21 @@ impl Scene<'_> {
             normal: normal.unwrap_or_else(Vec3::zeros),
             shaded,
         }
+    }
+
+    /// One light for next-event estimation, drawn with `u` in proportion to its
+    /// intensity (the sum of its channels; all alike when every light is black), and the
+    /// probability it had. `None` without lights.
+    fn pick_light(&self, u: f64) -> Option<(&Light, f64)> {
+        let mut acc = 0.0;
+        for (l, &p) in self.lights.iter().zip(&self.light_choice) {
+            acc += p;
+            if u < acc {
+                return Some((l, p));
+            }
+        }
+        // u just below 1 with rounding in the sum: the last light.
+        self.lights.last().zip(self.light_choice.last().copied())
     }
 
     /// The share of the light arriving at `from` along `-to_light` (unit) from `distance`
