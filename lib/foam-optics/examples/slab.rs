@@ -60,15 +60,7 @@ fn main() {
         .position(|a| a == "--only")
         .and_then(|i| args.get(i + 1))
         .cloned();
-    let base = SlabFoam {
-        spacing: 1.0,
-        radius: 0.6,
-        polydispersity: 0.1,
-        jitter: 0.08,
-        thickness: 1.0,
-        width: 1.0,
-        seed: 1,
-    };
+    let base = SlabFoam::lattice(0.6, 1);
     let foams = [
         Foam {
             name: "dry",

@@ -43,6 +43,21 @@ pub struct SlabFoam {
 }
 
 impl SlabFoam {
+    /// The slab foam of the measurements in docs/model.md §10 with mean radius `radius`
+    /// (in units of the spacing, which is 1): radii ±10 %, centres jittered by 0.08,
+    /// thickness and period 1 (set them).
+    pub fn lattice(radius: f64, seed: u64) -> SlabFoam {
+        SlabFoam {
+            spacing: 1.0,
+            radius,
+            polydispersity: 0.1,
+            jitter: 0.08,
+            thickness: 1.0,
+            width: 1.0,
+            seed,
+        }
+    }
+
     /// Mean bubble diameter in scene units.
     pub fn diameter(&self) -> f64 {
         2.0 * self.radius * self.spacing

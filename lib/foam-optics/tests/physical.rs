@@ -149,13 +149,9 @@ fn the_physical_model_is_bit_identical_for_any_thread_count() {
 #[test]
 fn a_slab_reflects_and_transmits_all_it_gets() {
     let slab = SlabFoam {
-        spacing: 1.0,
-        radius: 0.6,
-        polydispersity: 0.1,
-        jitter: 0.08,
         thickness: 6.0,
         width: 6.0,
-        seed: 2,
+        ..SlabFoam::lattice(0.6, 2)
     };
     let clear = measure(&slab, &shader("[foam]\nplateau_width = 0.02\n"), 3000, 1);
     assert!(
@@ -181,15 +177,7 @@ fn a_slab_reflects_and_transmits_all_it_gets() {
 /// `L/d`.
 #[test]
 fn transmission_follows_diffusion_and_has_no_length_scale() {
-    let base = SlabFoam {
-        spacing: 1.0,
-        radius: 0.6,
-        polydispersity: 0.1,
-        jitter: 0.08,
-        thickness: 1.0,
-        width: 1.0,
-        seed: 4,
-    };
+    let base = SlabFoam::lattice(0.6, 4);
     let d = base.diameter();
     let sh = shader("[foam]\nplateau_width = 0.02\n");
     let mut pts = vec![];

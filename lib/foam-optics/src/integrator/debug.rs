@@ -23,15 +23,7 @@ impl Scene<'_> {
             true
         });
         s.stats.object_hits += u64::from(walked.obj.is_some());
-        SampleResult {
-            rgb,
-            hit: walked.depth.is_finite(),
-            depth: walked.depth,
-            normal: normal
-                .or(walked.obj.map(|h| h.normal))
-                .unwrap_or_else(Vec3::zeros),
-            shaded: walked.shaded,
-        }
+        walked.sample(rgb, normal)
     }
 
     /// The first shaded event's normal as `n * 0.5 + 0.5` (the outward sphere normal; a

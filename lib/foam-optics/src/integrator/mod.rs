@@ -119,6 +119,22 @@ pub(crate) struct Walked {
     pub shaded: u32,
 }
 
+impl Walked {
+    /// The camera sample of a one-walk model: its colour and the normal of its first
+    /// shaded event (else the object's), with this walk's depth and counts.
+    pub(crate) fn sample(&self, rgb: [f64; 3], first_normal: Option<Vec3>) -> SampleResult {
+        SampleResult {
+            rgb,
+            hit: self.depth.is_finite(),
+            depth: self.depth,
+            normal: first_normal
+                .or(self.obj.map(|h| h.normal))
+                .unwrap_or_else(Vec3::zeros),
+            shaded: self.shaded,
+        }
+    }
+}
+
 /// Everything a frame's rendering reads, built once: the BVH, the opaque objects with their
 /// materials, the lights and the shader parameters.
 pub struct Scene<'a> {

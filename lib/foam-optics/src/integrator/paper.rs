@@ -105,15 +105,7 @@ impl Scene<'_> {
             };
             add_scaled(&mut rgb, &weight, &behind);
         }
-        SampleResult {
-            rgb,
-            hit: walked.depth.is_finite(),
-            depth: walked.depth,
-            normal: normal
-                .or(walked.obj.map(|h| h.normal))
-                .unwrap_or_else(Vec3::zeros),
-            shaded: walked.shaded,
-        }
+        walked.sample(rgb, normal)
     }
 
     /// A film at `point` with unit normal `n` and thickness `thickness_nm` (for
