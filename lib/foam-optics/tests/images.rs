@@ -317,17 +317,27 @@ fn a_lit_bubble_shows_a_highlight_and_stays_within_energy() {
     assert!((px(&out, 20, 33)[0] as f64) < 0.5 * c);
 }
 
+/// For both light models: the paper's, and the physical one with coloured films (whose
+/// random numbers come from per-sample streams).
 #[test]
 fn output_is_bit_identical_for_any_thread_count() {
     let g = jammed_foam(400, 11);
     let view = foam_view(70, 45, 2);
-    let sh = shader("[foam]\nplateau_opacity = 0.3\n");
+    for sh in [
+        shader("[foam]\nplateau_opacity = 0.3\n"),
+        shader("model = \"physical\"\n[foam]\ninterference = true\n"),
+    ] {
+        assert_bit_identical_for_any_thread_count(&g, &view, &sh);
+    }
+}
+
+fn assert_bit_identical_for_any_thread_count(g: &GeometryFrame, view: &View, sh: &Shader) {
     let run = |threads| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
             .unwrap()
-            .install(|| render(&g, &view, &sh, &|_, _| {}))
+            .install(|| render(g, view, sh, &|_, _| {}))
     };
     let (a, b) = (run(1), run(2));
     let bits = |o: &RenderOutput| {

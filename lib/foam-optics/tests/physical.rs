@@ -128,23 +128,6 @@ fn a_lamp_lights_the_foam_through_its_borders() {
     assert!(out.stats.shadow_rays > 0);
 }
 
-#[test]
-fn the_physical_model_is_bit_identical_for_any_thread_count() {
-    let g = jammed_foam(300, 5);
-    let view = foam_view(40, 24, 3);
-    let sh = shader("[foam]\ninterference = true\n");
-    let run = |threads| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| render(&g, &view, &sh, &|_, _| {}))
-    };
-    let one = run(1);
-    assert_eq!(one, run(2));
-    assert_eq!(one, run(3));
-}
-
 /// `R + T = 1` without absorption; with absorption less.
 #[test]
 fn a_slab_reflects_and_transmits_all_it_gets() {
