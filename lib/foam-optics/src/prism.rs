@@ -34,7 +34,7 @@ pub const PRISM_RAYS: usize = 200_000;
 const MAX_BOUNCES: usize = 256;
 
 /// The circle centres of the cross-section for `a = 1`: an equilateral triangle of side 2
-/// centred on the axis (cusps at distance `1/√3` from it).
+/// centred on the axis (cusps at distance `1/√3` from it), counter-clockwise.
 const CENTRES: [[f64; 2]; 3] = [
     [0.0, 1.154_700_538_379_251_5],
     [-1.0, -0.577_350_269_189_625_7],
@@ -84,15 +84,10 @@ fn in_liquid(p: &Vec3) -> bool {
     if (0..3).any(|k| inside_circle(p, k)) {
         return false;
     }
-    // Inside the triangle: on the inner side of each edge.
+    // Inside the triangle: left of each edge (the centres run counter-clockwise).
     (0..3).all(|k| {
         let (a, b) = (CENTRES[k], CENTRES[(k + 1) % 3]);
-        let cross = (b[0] - a[0]) * (p.y - a[1]) - (b[1] - a[1]) * (p.x - a[0]);
-        cross >= 0.0
-    }) || (0..3).all(|k| {
-        let (a, b) = (CENTRES[k], CENTRES[(k + 1) % 3]);
-        let cross = (b[0] - a[0]) * (p.y - a[1]) - (b[1] - a[1]) * (p.x - a[0]);
-        cross <= 0.0
+        (b[0] - a[0]) * (p.y - a[1]) - (b[1] - a[1]) * (p.x - a[0]) >= 0.0
     })
 }
 

@@ -14,7 +14,7 @@
 //! path's weight after [`ROULETTE_DEPTH`] scatterings, and a hard stop at
 //! `[physical] max_depth`.
 
-use super::{add_scaled, SampleResult, Scene, Scratch};
+use super::{add_scaled, light_at, SampleResult, Scene, Scratch};
 use crate::decide::Shade;
 use crate::materials::{sample_film, sample_lambert};
 use crate::prism::around;
@@ -359,27 +359,14 @@ struct ConeLight {
 impl ConeLight {
     /// `cos_max`: the cosine of [`light_angular_radius`].
     fn at(light: &Light, p: &Vec3, cos_max: f64) -> Self {
-        let (axis, distance, intensity) = match light {
-            Light::Point {
-                position,
-                intensity,
-            } => {
-                let v = position - p;
-                let d = v.norm();
-                (if d > 0.0 { v / d } else { Vec3::y() }, d, *intensity)
-            }
-            Light::Directional {
-                direction,
-                intensity,
-            } => (-direction.normalize(), f64::INFINITY, *intensity),
-        };
+        let la = light_at(light, p);
         // Irradiance at normal incidence of a uniform cone: pi L sin²(alpha).
         let sin2 = 1.0 - cos_max * cos_max;
         ConeLight {
-            axis,
+            axis: la.to_light,
             cos_max,
-            radiance: intensity.map(|i| i / sin2),
-            distance,
+            radiance: la.intensity.map(|i| i / sin2),
+            distance: la.distance,
         }
     }
 
