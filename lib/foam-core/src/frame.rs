@@ -16,6 +16,21 @@ pub struct BubbleFrame {
     pub neighbours: Vec<u32>,
     /// `|NO_i|`: object surfaces touched.
     pub contacts: Vec<u32>,
+    /// Film thickness and lineage, one value per row, when the scene has a film model
+    /// (`[films]`); `None` otherwise.
+    pub films: Option<FilmColumns>,
+}
+
+/// What a film model adds to each row of a [`BubbleFrame`] (docs/model.md §11).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FilmColumns {
+    /// The thickness of the bubble's films, nm: the model keeps one thickness per bubble
+    /// for all its films (the film between two bubbles is as thin as the mean of theirs).
+    pub thickness_nm: Vec<f32>,
+    /// The two bubbles whose coalescence made this one. Both equal the row's own `id` for
+    /// a bubble that a source made.
+    pub parent_a: Vec<u64>,
+    pub parent_b: Vec<u64>,
 }
 
 impl BubbleFrame {

@@ -7,7 +7,7 @@ pub mod geometry;
 pub mod rng;
 pub mod shape;
 
-pub use frame::BubbleFrame;
+pub use frame::{BubbleFrame, FilmColumns};
 pub use geometry::{Clip, GeomObject, GeometryFrame};
 pub use nalgebra;
 pub use rng::Rng;

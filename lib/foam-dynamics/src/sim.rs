@@ -880,6 +880,7 @@ impl Simulation {
         let order = &spare.by_id;
         let contacts = &w.contacts;
         BubbleFrame {
+            films: None,
             frame: index,
             time_s: self.state.time_s,
             id: order.iter().map(|&i| b.id[i]).collect(),

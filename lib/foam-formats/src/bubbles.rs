@@ -181,6 +181,7 @@ fn assemble(
         extra.insert_values(name, v);
     }
     let f = BubbleFrame {
+        films: None,
         frame,
         time_s,
         id,
@@ -481,6 +482,7 @@ mod tests {
 
     fn frame(n: usize, k: u32) -> BubbleFrame {
         BubbleFrame {
+            films: None,
             frame: k,
             time_s: k as f64 / 25.0,
             id: (0..n as u64).collect(),

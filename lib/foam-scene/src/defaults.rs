@@ -22,6 +22,20 @@ pub const SOLVER_MAX_ITERATIONS: u32 = 1000;
 pub const OBJECT_K_R: f64 = 2.0;
 pub const OBJECT_K_A: f64 = 0.0;
 pub const OBJECT_K_OF: f64 = 0.5;
+pub const SURFACE_TENSION: f64 = 0.03;
+pub const PERMEABILITY: f64 = 0.001;
+pub const LEMLICH_RATE: f64 = 0.001;
+pub const AMBIENT_PRESSURE: f64 = 1.0;
+pub const MIN_RADIUS: f64 = 0.001;
+pub const INITIAL_THICKNESS_NM: f64 = 2000.0;
+pub const CRITICAL_THICKNESS_NM: f64 = 50.0;
+/// Water.
+pub const VISCOSITY_PA_S: f64 = 0.001;
+/// 2γ/r for a Plateau border of radius r = 0.6 mm in a soap solution (γ = 0.03 N/m).
+pub const CAPILLARY_PRESSURE_PA: f64 = 100.0;
+pub const LIQUID_DENSITY_KG_M3: f64 = 1000.0;
+/// A scene unit of 10 cm makes the shots' bubbles (radius 0.02) 2 mm.
+pub const LENGTH_UNIT_M: f64 = 0.1;
 
 // view.toml
 pub const FOV_Y_DEG: f64 = 35.0;

@@ -12,8 +12,8 @@ pub mod shader;
 pub mod view;
 
 pub use scene::{
-    FoamParams, Integrator, ObjectCoefficients, RadiusDist, Region, Scene, SceneObject,
-    SolverSettings, Source, SourceKind, TimeParams,
+    Aging, AgingModel, FilmModel, Films, FoamParams, Integrator, ObjectCoefficients, RadiusDist,
+    Region, Scene, SceneObject, SolverSettings, Source, SourceKind, TimeParams,
 };
 pub use shader::{Material, PhysicalParams, Shader, ShaderModel, ShadingParams};
 pub use view::{Camera, CameraFrame, EnvironmentMap, Light, View};

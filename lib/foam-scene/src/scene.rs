@@ -18,6 +18,81 @@ pub struct Scene {
     pub rupture_rate: f64,
     pub objects: Vec<SceneObject>,
     pub solver: SolverSettings,
+    /// Gas exchange between bubbles (`[aging]`, docs/model.md §11).
+    pub aging: Aging,
+    /// Film thinning and thickness-driven rupture (`[films]`, docs/model.md §11).
+    pub films: Films,
+}
+
+/// How bubbles exchange gas (`[aging] model`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AgingModel {
+    /// Radii are fixed for life (the paper's model).
+    None,
+    /// Gas diffuses through each film between overlapping bubbles:
+    /// `dV_i/dt = −Σ_j κ A_ij (p_i − p_j)`.
+    Diffusion,
+    /// Lemlich's mean field: `dR_i/dt = K (1/R21 − 1/R_i)`.
+    Lemlich,
+}
+
+/// `[aging]`: coarsening by gas diffusion. Lengths, times and pressures in scene units.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Aging {
+    pub model: AgingModel,
+    /// γ: a bubble's pressure is `ambient_pressure + 4γ/R` (Laplace–Young, two surfaces).
+    pub surface_tension: f64,
+    /// κ of `diffusion`: gas volume per unit film area, time and pressure difference.
+    pub permeability: f64,
+    /// K of `lemlich` (length² per time).
+    pub rate: f64,
+    /// p0: the pressure of the air around the foam.
+    pub ambient_pressure: f64,
+    /// `diffusion`: gas also leaves through the films of surface bubbles that face the air.
+    pub exposed: bool,
+    /// A bubble that shrinks below this radius dissolves; its gas is lost.
+    pub min_radius: f64,
+}
+
+impl Aging {
+    pub fn is_on(&self) -> bool {
+        self.model != AgingModel::None
+    }
+}
+
+/// How films thin (`[films] model`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FilmModel {
+    /// Films keep no thickness (ruptures, if any, come from `[rupture] rate`).
+    None,
+    /// Reynolds thinning under a capillary suction that grows with height (hydrostatic
+    /// drainage profile); films thinner than the critical thickness rupture.
+    Drainage,
+}
+
+/// `[films]`: film thickness, drainage and thickness-driven rupture. Thicknesses in nm;
+/// the drainage law's constants in SI units, with `length_unit_m` to convert scene lengths.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Films {
+    pub model: FilmModel,
+    pub initial_thickness_nm: f64,
+    /// A film thinner than this ruptures.
+    pub critical_thickness_nm: f64,
+    /// η of the liquid, Pa·s.
+    pub viscosity_pa_s: f64,
+    /// The suction on a film at the bottom of the foam (the Plateau borders' capillary
+    /// pressure), Pa.
+    pub capillary_pressure_pa: f64,
+    /// ρ of the liquid, kg/m³: the suction grows by ρ g per metre of height.
+    pub liquid_density_kg_m3: f64,
+    /// One scene length unit, in metres.
+    pub length_unit_m: f64,
+}
+
+impl Films {
+    pub fn is_on(&self) -> bool {
+        self.model != FilmModel::None
+    }
 }
 
 /// The velocity solve's stopping rule (an extension of the paper: `[solver]`).
@@ -217,6 +292,8 @@ impl Scene {
                 .unwrap_or(solver.max_iterations);
             t.finish()?;
         }
+        let aging = read_aging(&root)?;
+        let films = read_films(&root)?;
         root.finish()?;
         Ok(Scene {
             seed,
@@ -226,6 +303,8 @@ impl Scene {
             rupture_rate,
             objects,
             solver,
+            aging,
+            films,
         })
     }
 
@@ -329,6 +408,101 @@ fn read_foam(root: &Table<'_, '_>) -> Result<FoamParams, InputError> {
         t.finish()?;
     }
     Ok(p)
+}
+
+fn read_aging(root: &Table<'_, '_>) -> Result<Aging, InputError> {
+    let mut a = Aging {
+        model: AgingModel::None,
+        surface_tension: d::SURFACE_TENSION,
+        permeability: d::PERMEABILITY,
+        rate: d::LEMLICH_RATE,
+        ambient_pressure: d::AMBIENT_PRESSURE,
+        exposed: false,
+        min_radius: d::MIN_RADIUS,
+    };
+    let Some(t) = root.table("aging")? else {
+        return Ok(a);
+    };
+    a.model = t
+        .opt("model", |v| {
+            v.choice(&[
+                ("none", AgingModel::None),
+                ("diffusion", AgingModel::Diffusion),
+                ("lemlich", AgingModel::Lemlich),
+            ])
+        })?
+        .unwrap_or(a.model);
+    a.surface_tension = t
+        .opt("surface_tension", |v| v.positive())?
+        .unwrap_or(a.surface_tension);
+    a.permeability = t
+        .opt("permeability", |v| v.non_negative())?
+        .unwrap_or(a.permeability);
+    a.rate = t.opt("rate", |v| v.non_negative())?.unwrap_or(a.rate);
+    a.ambient_pressure = t
+        .opt("ambient_pressure", |v| v.non_negative())?
+        .unwrap_or(a.ambient_pressure);
+    a.exposed = t.opt("exposed", |v| v.bool())?.unwrap_or(a.exposed);
+    a.min_radius = t
+        .opt("min_radius", |v| v.positive())?
+        .unwrap_or(a.min_radius);
+    if a.exposed && a.model != AgingModel::Diffusion {
+        return Err(t.error_at(
+            "exposed",
+            "`exposed` goes only with model = \"diffusion\" (the mean field has no surface)",
+        ));
+    }
+    t.finish()?;
+    Ok(a)
+}
+
+fn read_films(root: &Table<'_, '_>) -> Result<Films, InputError> {
+    let mut f = Films {
+        model: FilmModel::None,
+        initial_thickness_nm: d::INITIAL_THICKNESS_NM,
+        critical_thickness_nm: d::CRITICAL_THICKNESS_NM,
+        viscosity_pa_s: d::VISCOSITY_PA_S,
+        capillary_pressure_pa: d::CAPILLARY_PRESSURE_PA,
+        liquid_density_kg_m3: d::LIQUID_DENSITY_KG_M3,
+        length_unit_m: d::LENGTH_UNIT_M,
+    };
+    let Some(t) = root.table("films")? else {
+        return Ok(f);
+    };
+    f.model = t
+        .opt("model", |v| {
+            v.choice(&[("none", FilmModel::None), ("drainage", FilmModel::Drainage)])
+        })?
+        .unwrap_or(f.model);
+    f.initial_thickness_nm = t
+        .opt("initial_thickness_nm", |v| v.positive())?
+        .unwrap_or(f.initial_thickness_nm);
+    f.critical_thickness_nm = t
+        .opt("critical_thickness_nm", |v| v.non_negative())?
+        .unwrap_or(f.critical_thickness_nm);
+    if f.critical_thickness_nm >= f.initial_thickness_nm {
+        return Err(t.error_at(
+            "critical_thickness_nm",
+            format!(
+                "expected a critical thickness below initial_thickness_nm ({} nm), found {} nm: every film would rupture at once",
+                f.initial_thickness_nm, f.critical_thickness_nm
+            ),
+        ));
+    }
+    f.viscosity_pa_s = t
+        .opt("viscosity_pa_s", |v| v.positive())?
+        .unwrap_or(f.viscosity_pa_s);
+    f.capillary_pressure_pa = t
+        .opt("capillary_pressure_pa", |v| v.non_negative())?
+        .unwrap_or(f.capillary_pressure_pa);
+    f.liquid_density_kg_m3 = t
+        .opt("liquid_density_kg_m3", |v| v.non_negative())?
+        .unwrap_or(f.liquid_density_kg_m3);
+    f.length_unit_m = t
+        .opt("length_unit_m", |v| v.positive())?
+        .unwrap_or(f.length_unit_m);
+    t.finish()?;
+    Ok(f)
 }
 
 fn read_region(v: &Value<'_, '_>) -> Result<Region, InputError> {

@@ -114,6 +114,7 @@ pub fn simulate<E: std::fmt::Debug>(
 /// neighbours or contacts: frame `k` at `k / 25` s.
 pub fn bubble_row(k: u32, n: usize, start: Vec3, step: Vec3, radius: f64) -> BubbleFrame {
     BubbleFrame {
+        films: None,
         frame: k,
         time_s: k as f64 / 25.0,
         id: (0..n as u64).collect(),

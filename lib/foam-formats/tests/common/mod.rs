@@ -68,6 +68,7 @@ unsafe impl GlobalAlloc for Bounded {
 
 pub fn bubble_frame(n: usize, k: u32) -> BubbleFrame {
     BubbleFrame {
+        films: None,
         frame: k,
         time_s: k as f64 / 25.0,
         id: (0..n as u64).map(|i| 3 * i + k as u64).collect(),
