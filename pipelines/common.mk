@@ -18,6 +18,11 @@
 #
 # `make -j N` is safe: every stage process gets THREADS worker threads (default 1 under
 # -j, else 2), so N processes never oversubscribe the cores.
+#
+# LAUNCH prefixes every stage command (foam-sim, foam-geom, foam-render, foam-sheet), so
+# make can stay in charge while another program runs the stages: `make -j64 LAUNCH="srun
+# -n1 -c1"` hands each recipe to Slurm (the nodes must see the shot, OUT and BIN at the
+# same paths). Empty by default: the stages run here.
 
 .DELETE_ON_ERROR:
 .SECONDARY:
@@ -26,6 +31,7 @@ ROOT := $(abspath $(dir $(lastword $(MAKEFILE_LIST)))/..)
 BIN ?= $(or $(CARGO_TARGET_DIR),$(ROOT)/target)/release
 OUT ?= out
 THREADS ?= $(if $(filter -j%,$(MAKEFLAGS)),1,2)
+LAUNCH ?=
 
 # The shot's frame count and rate, read from scene.toml ([time] frames, fps).
 FRAMES := $(shell sed -n 's/^[[:space:]]*frames[[:space:]]*=[[:space:]]*\([0-9][0-9]*\).*/\1/p' scene.toml | head -n 1)
@@ -56,17 +62,17 @@ frames: $(PNGS)
 sheet: $(SHEET)
 
 $(SIM): scene.toml $(BIN)/foam-sim
-	$(BIN)/foam-sim --scene scene.toml --out $(OUT)/sim --threads $(THREADS)
+	$(LAUNCH) $(BIN)/foam-sim --scene scene.toml --out $(OUT)/sim --threads $(THREADS)
 
 $(OUT)/geom/%.parquet: $(SIM) view.toml $(BIN)/foam-geom
-	$(BIN)/foam-geom --sim $(SIM) --view view.toml --frame $$(expr $* + 0) --out $@ --threads $(THREADS) --quiet
+	$(LAUNCH) $(BIN)/foam-geom --sim $(SIM) --view view.toml --frame $$(expr $* + 0) --out $@ --threads $(THREADS) --quiet
 
 $(FRAMES_DIR)/%.png: $(OUT)/geom/%.parquet view.toml $(SHADER) $(BIN)/foam-render
 	@mkdir -p $(FRAMES_DIR)
-	$(BIN)/foam-render --geom $< --view view.toml --shader $(SHADER) $(if $(SAMPLES),--samples $(SAMPLES)) --out $@ --exr $(FRAMES_DIR)/$*.exr --threads $(THREADS) --quiet
+	$(LAUNCH) $(BIN)/foam-render --geom $< --view view.toml --shader $(SHADER) $(if $(SAMPLES),--samples $(SAMPLES)) --out $@ --exr $(FRAMES_DIR)/$*.exr --threads $(THREADS) --quiet
 
 $(SHEET): $(PNGS) $(BIN)/foam-sheet
-	$(BIN)/foam-sheet --out $@ $(PNGS)
+	$(LAUNCH) $(BIN)/foam-sheet --out $@ $(PNGS)
 
 $(OUT)/shot$(if $(VARIANT),-$(VARIANT)).mp4: $(PNGS)
 	ffmpeg -loglevel error -y -framerate $(FPS) -i $(FRAMES_DIR)/%04d.png -pix_fmt yuv420p -vf "pad=ceil(iw/2)*2:ceil(ih/2)*2" $@

@@ -8,6 +8,7 @@
 #   - `touch view.toml`: foam-geom and foam-render, no foam-sim;
 #   - `touch scene.toml`: foam-sim, foam-geom and foam-render;
 #   - `make -j2` from scratch builds every frame, byte-identical to the plain `make`;
+#   - `LAUNCH=prefix` runs every stage command through the prefix (same frames);
 #   - a failing stage (broken shader.toml, broken scene.toml) makes `make` fail and leaves
 #     no final-named file for what failed, and nothing Make takes as up to date.
 # Usage: tests/pipeline/test_make.sh [BIN]   (BIN defaults to target/release; build first)
@@ -136,6 +137,20 @@ same=1
 for i in $IDS; do cmp -s "out/frames/$i.png" "$TMP/serial/$i.png" || same=0; done
 check "variant: the default frames are untouched" test $same -eq 1
 expect_stages "right after the variant" 0 0 0
+
+# 5c. LAUNCH prefixes every stage command: a launcher that logs its command and runs it
+# sees each stage once per target, and the frames are the plain build's.
+printf '#!/usr/bin/env bash\necho "$*" >>"%s"\nexec "$@"\n' "$TMP/launch.log" >"$TMP/launch.sh"
+chmod +x "$TMP/launch.sh"
+rm -rf out
+build "with a launcher" -j2 LAUNCH="$TMP/launch.sh"
+launched() { grep -c -- "/$1 " "$TMP/launch.log"; }
+check "LAUNCH: the launcher ran foam-sim x1, foam-geom x$FRAMES, foam-render x$FRAMES, foam-sheet x1" \
+    test "$(launched foam-sim) $(launched foam-geom) $(launched foam-render) $(launched foam-sheet)" = "1 $FRAMES $FRAMES 1"
+same=1
+for i in $IDS; do cmp -s "out/frames/$i.png" "$TMP/serial/$i.png" || same=0; done
+check "LAUNCH: the frames are byte-identical to the plain make's" test $same -eq 1
+expect_stages "right after the launched build" 0 0 0
 
 # 6. A failing render (unknown key in shader.toml), from scratch: make fails, no frame.
 cp shader.toml "$TMP/shader.good"
