@@ -14,7 +14,7 @@ build:
 	$(CARGO) build --release --bins
 
 ## Every test: the Rust suites, then the checks with independent readers (Python).
-test: build test-rust test-python test-pipeline
+test: build test-rust test-python test-pipeline test-farm
 
 test-rust:
 	$(CARGO) test --release --workspace
@@ -27,6 +27,14 @@ test-python: build $(VENV)/ok
 .PHONY: test-pipeline
 test-pipeline: build
 	tests/pipeline/test_make.sh $(BIN)
+
+## foam-farm on a one-node Slurm cluster started for the test (needs root and the Debian
+## packages slurm-wlm and munge, which .ci/run installs), and its OpenJD template under
+## openjd-cli (from the venv).
+.PHONY: test-farm
+test-farm: build $(VENV)/ok
+	tests/farm/test_farm.sh $(BIN)
+	tests/farm/test_openjd.sh $(BIN) $(VENV)/bin/openjd
 
 ## What CI runs: formatting, lints and API docs with warnings denied, all tests.
 check: fmt clippy doc test
@@ -41,7 +49,7 @@ clippy:
 doc:
 	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --no-deps --workspace
 
-## The Python packages the checks read files with (pyarrow, mcap), in .venv.
+## The Python packages the checks read files with (pyarrow, mcap) and openjd-cli, in .venv.
 venv: $(VENV)/ok
 
 $(VENV)/ok: tests/python/requirements.txt

@@ -1,4 +1,4 @@
-//! `foam-farm`: a shot (a `pipelines/<shot>` folder) on the engines farms already have.
+//! `foam-farm`: a shot (a `pipelines/SHOT` folder) on the engines farms already have.
 //!
 //! - [`shot`]: the shot, its frames, its render variants and the stage binaries, checked
 //!   before anything is submitted; whether a stage's outputs are up to date.
@@ -21,13 +21,13 @@ use std::path::PathBuf;
 /// Run a shot on a farm: Slurm through sbatch, or any manager that reads Open Job
 /// Description (AWS Deadline Cloud, `openjd run` locally).
 ///
-/// A shot is a folder with scene.toml, view.toml and shader.toml (pipelines/<shot>).
+/// A shot is a folder with scene.toml, view.toml and shader.toml (pipelines/SHOT).
 /// The stages run the same command lines as pipelines/common.mk, so the frames are
 /// byte-identical to those `make` writes and land in the same layout:
 ///   OUT/sim/bubbles.parquet (+ .mcap), OUT/geom/NNNN.parquet,
 ///   OUT/frames/NNNN.png (+ .exr) for the shot's shader.toml,
-///   OUT/frames/<stem>/NNNN.png (+ .exr) for any other shader file,
-///   OUT/contact-sheet.png (contact-sheet-<stem>.png), when every frame is asked for.
+///   OUT/frames/STEM/NNNN.png (+ .exr) for any other shader file (STEM: its file stem),
+///   OUT/contact-sheet.png (contact-sheet-STEM.png), when every frame is asked for.
 /// The farm's own files: OUT/farm/ (job scripts, the template), OUT/logs/ (one log per
 /// task), OUT/logs/status/ (one status file per task).
 ///
@@ -72,7 +72,7 @@ pub enum Command {
 /// What both subcommands take.
 #[derive(Clone, Debug, clap::Args)]
 pub struct ShotArgs {
-    /// The shot folder (scene.toml, view.toml, shader.toml), as in pipelines/<shot>.
+    /// The shot folder (scene.toml, view.toml, shader.toml), as in pipelines/SHOT.
     #[arg(long, value_name = "DIR")]
     pub shot: PathBuf,
     /// The output folder (the same layout as make's OUT; created if missing). Farm nodes
@@ -80,7 +80,7 @@ pub struct ShotArgs {
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
     /// Frames A..B of the shot, both ends included (default: all of scene.toml's
-    /// [time] frames). The contact sheet is made only for the whole shot.
+    /// time.frames). The contact sheet is made only for the whole shot.
     #[arg(long, value_name = "A..B", value_parser = foam_cli::parse_frame_range)]
     pub frames: Option<(u32, u32)>,
     /// Frames per task (geometry and render tasks alike; at least 1).
@@ -88,7 +88,7 @@ pub struct ShotArgs {
           value_parser = clap::value_parser!(u32).range(1..))]
     pub chunk: u32,
     /// A shader file to render with; repeat for more variants. The shot's own shader.toml
-    /// renders into OUT/frames, any other file into OUT/frames/<its stem>. Default: the
+    /// renders into OUT/frames, any other file into OUT/frames/STEM (its stem). Default: the
     /// shot's shader.toml alone.
     #[arg(long = "shader", value_name = "FILE")]
     pub shaders: Vec<PathBuf>,

@@ -278,7 +278,7 @@ pub fn openjd(shot: &Shot, stage: &Stage) -> String {
     };
     let mut s = prelude(shot, what);
     if matches!(stage, Stage::Render(_) | Stage::Sheet(_)) {
-        s.push_str("\n# select VARIANT: SHADER, FRAMES and SHEET of the variant.\nselect() {\n    case $1 in\n");
+        s.push_str("\n# pick_variant VARIANT: SHADER, FRAMES and SHEET of the variant.\npick_variant() {\n    case $1 in\n");
         for v in &shot.variants {
             let _ = writeln!(s, "    {}) {} ;;", quote(v.label()), variant_vars(shot, v));
         }
@@ -292,9 +292,9 @@ pub fn openjd(shot: &Shot, stage: &Stage) -> String {
             "first=$1\nlast=$((first + CHUNK - 1))\n[ \"$last\" -le \"$LAST\" ] || last=$LAST\nwork \"$first\" \"$last\"\n"
         }
         Stage::Render(_) => {
-            "select \"$1\"\nfirst=$2\nlast=$((first + CHUNK - 1))\n[ \"$last\" -le \"$LAST\" ] || last=$LAST\nwork \"$first\" \"$last\"\n"
+            "pick_variant \"$1\"\nfirst=$2\nlast=$((first + CHUNK - 1))\n[ \"$last\" -le \"$LAST\" ] || last=$LAST\nwork \"$first\" \"$last\"\n"
         }
-        Stage::Sheet(_) => "select \"$1\"\nwork \"$FIRST\" \"$LAST\"\n",
+        Stage::Sheet(_) => "pick_variant \"$1\"\nwork \"$FIRST\" \"$LAST\"\n",
     });
     s
 }

@@ -1,0 +1,430 @@
+//! foam-farm as a user runs it, without a cluster: what `submit --dry-run` would submit
+//! (jobs, arrays, dependencies, the stage command lines against pipelines/common.mk's
+//! recipes, what is up to date), the OpenJD template read back as JSON, and refusals.
+//! A real cluster and `openjd run`: tests/farm/.
+
+use foam_testkit::{arg, root, Bin, Run, Workdir};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, SystemTime};
+
+fn foam_farm() -> Bin {
+    Bin::new(env!("CARGO_BIN_EXE_foam-farm"))
+}
+
+/// A copy of the slant shot (125 frames) and a folder of stand-in stage binaries (only
+/// their presence and times matter without a cluster).
+struct Fixture {
+    dir: Workdir,
+}
+
+impl Fixture {
+    fn new() -> Fixture {
+        let dir = Workdir::new();
+        for f in [
+            "scene.toml",
+            "view.toml",
+            "shader.toml",
+            "shader-physical.toml",
+        ] {
+            let text = std::fs::read(root().join("pipelines/slant").join(f)).unwrap();
+            dir.write(&format!("shot/{f}"), text);
+        }
+        for b in ["foam-sim", "foam-geom", "foam-render", "foam-sheet"] {
+            dir.write(&format!("bin/{b}"), "");
+        }
+        Fixture { dir }
+    }
+
+    fn shot(&self) -> PathBuf {
+        self.dir.join("shot")
+    }
+
+    fn out(&self) -> PathBuf {
+        self.dir.join("out")
+    }
+
+    fn run(&self, sub: &str, extra: &[&str]) -> Run {
+        let mut a: Vec<String> = vec![
+            sub.into(),
+            "--shot".into(),
+            arg(&self.shot()).into(),
+            "--out".into(),
+            arg(&self.out()).into(),
+            "--bin".into(),
+            self.dir.arg("bin"),
+        ];
+        a.extend(extra.iter().map(|s| s.to_string()));
+        foam_farm().run(a)
+    }
+}
+
+/// The `--flags` of a command line, in order.
+fn flags(line: &str) -> Vec<String> {
+    line.split_whitespace()
+        .filter(|w| w.starts_with("--"))
+        .map(|w| w.trim_matches('"').to_string())
+        .collect()
+}
+
+/// The line of `text` that runs `stage` (`$(BIN)/foam-geom` or `"$BIN/foam-geom"`).
+fn line_of<'a>(text: &'a str, stage: &str) -> &'a str {
+    text.lines()
+        .find(|l| l.contains(&format!("BIN)/{stage} ")) || l.contains(&format!("BIN/{stage}\" ")))
+        .unwrap_or_else(|| panic!("no line runs {stage}"))
+}
+
+fn bash_n(script: &str, what: &str) {
+    let dir = Workdir::new();
+    let p = dir.write("s.sh", script);
+    let r = Bin::new("bash").run(["-n", arg(&p)]);
+    assert!(r.success(), "{what} is not valid bash: {}", r.stderr);
+}
+
+fn set_time(p: &Path, t: SystemTime) {
+    std::fs::File::options()
+        .write(true)
+        .open(p)
+        .unwrap()
+        .set_modified(t)
+        .unwrap();
+}
+
+#[test]
+fn dry_run_submits_the_sim_then_arrays_with_per_task_dependencies() {
+    let fx = Fixture::new();
+    let physical = fx.shot().join("shader-physical.toml");
+    let r = fx.run(
+        "submit",
+        &[
+            "--dry-run",
+            "--chunk",
+            "50",
+            "--shader",
+            arg(&fx.shot().join("shader.toml")),
+            "--shader",
+            arg(&physical),
+            "--sbatch-arg=--partition=render",
+        ],
+    );
+    r.assert_ok();
+    let out = &r.stdout;
+    let sbatch: Vec<&str> = out.lines().filter(|l| l.contains("=$(sbatch ")).collect();
+    let steps: Vec<&str> = sbatch
+        .iter()
+        .map(|l| {
+            l.split("--job-name=foam-shot-")
+                .nth(1)
+                .unwrap()
+                .split(' ')
+                .next()
+                .unwrap()
+        })
+        .collect();
+    assert_eq!(
+        steps,
+        [
+            "sim",
+            "geom",
+            "render",
+            "sheet",
+            "render-shader-physical",
+            "sheet-shader-physical"
+        ]
+    );
+    let has = |k: usize, s: &str| assert!(sbatch[k].contains(s), "{} lacks {s}", sbatch[k]);
+    has(0, "--cpus-per-task=4");
+    has(1, "--array=0-2");
+    has(1, "--dependency=afterok:${job0}");
+    has(2, "--array=0-2");
+    has(2, "--dependency=aftercorr:${job1}");
+    has(3, "--dependency=afterok:${job2}");
+    has(4, "--dependency=aftercorr:${job1}");
+    has(5, "--dependency=afterok:${job4}");
+    for (k, l) in sbatch.iter().enumerate() {
+        has(k, "--requeue");
+        has(k, "--partition=render");
+        has(k, "--kill-on-invalid-dep=yes");
+        assert!(l.contains(&format!("--output={}/logs/", arg(&fx.out()))));
+    }
+    assert!(sbatch[2].contains("/logs/render-%A_%a.log"));
+    assert!(!fx.out().exists(), "a dry run writes nothing");
+    bash_n(out, "the dry run");
+    // A variant's frames go beside the default ones, by the shader file's stem.
+    assert!(out.contains("FRAMES=\"$OUT/frames/\"shader-physical"));
+    assert!(out.contains(&format!("SHADER={}", arg(&physical))));
+}
+
+#[test]
+fn the_stage_command_lines_are_common_mk_recipes() {
+    let fx = Fixture::new();
+    let r = fx.run("submit", &["--dry-run", "--samples", "16"]);
+    r.assert_ok();
+    let mk = std::fs::read_to_string(root().join("pipelines/common.mk")).unwrap();
+    for stage in ["foam-sim", "foam-geom", "foam-render", "foam-sheet"] {
+        let mut want = flags(line_of(&mk, stage));
+        let got = flags(line_of(&r.stdout, stage));
+        if stage == "foam-geom" {
+            // A chunk of frames in one process (the same bytes per frame).
+            for f in &mut want {
+                if f == "--frame" {
+                    *f = "--frames".into();
+                }
+            }
+        }
+        if stage == "foam-render" {
+            // make's $(if $(SAMPLES),--samples ...) is the script's SAMPLES_ARGS.
+            want.retain(|f| !f.starts_with("--samples"));
+        }
+        assert_eq!(got, want, "{stage}: the flags of common.mk's recipe");
+    }
+    assert!(r.stdout.contains("SAMPLES_ARGS=(--samples 16)"));
+    assert!(line_of(&r.stdout, "foam-render").contains("\"${SAMPLES_ARGS[@]}\""));
+    // The default variant runs in the shot folder with shader.toml, as make does.
+    assert!(r
+        .stdout
+        .contains("SHADER=shader.toml FRAMES=\"$OUT/frames\""));
+}
+
+#[test]
+fn up_to_date_stages_are_not_submitted() {
+    let fx = Fixture::new();
+    let out = fx.out();
+    let later = SystemTime::now() + Duration::from_secs(100);
+    let mut made = vec![
+        out.join("sim/bubbles.parquet"),
+        out.join("contact-sheet.png"),
+    ];
+    for f in 0..125 {
+        made.push(out.join(format!("geom/{f:04}.parquet")));
+        made.push(out.join(format!("frames/{f:04}.png")));
+    }
+    for p in &made {
+        std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+        std::fs::write(p, "").unwrap();
+        set_time(p, later);
+    }
+    let r = fx.run("submit", &["--dry-run"]);
+    r.assert_ok();
+    assert!(
+        r.stdout.contains("Every output is up to date"),
+        "{}",
+        r.stdout
+    );
+    assert!(!r.stdout.contains("=$(sbatch "));
+
+    // A newer shader: its frames and sheet only.
+    set_time(
+        &fx.shot().join("shader.toml"),
+        later + Duration::from_secs(1),
+    );
+    let r = fx.run("submit", &["--dry-run"]);
+    let jobs: Vec<&str> = r
+        .stdout
+        .lines()
+        .filter(|l| l.contains("=$(sbatch "))
+        .collect();
+    assert_eq!(jobs.len(), 2, "{}", r.stdout);
+    assert!(jobs[0].contains("foam-shot-render ") && !jobs[0].contains("--dependency"));
+    assert!(jobs[1].contains("foam-shot-sheet ") && jobs[1].contains("afterok:${job0}"));
+
+    // One missing geometry file: geometry and everything after it, not the sim.
+    std::fs::remove_file(out.join("geom/0042.parquet")).unwrap();
+    let r = fx.run("submit", &["--dry-run"]);
+    let jobs: Vec<&str> = r
+        .stdout
+        .lines()
+        .filter(|l| l.contains("=$(sbatch "))
+        .collect();
+    assert_eq!(jobs.len(), 3, "{}", r.stdout);
+    assert!(jobs[0].contains("foam-shot-geom ") && !jobs[0].contains("--dependency"));
+
+    // A newer scene: everything.
+    set_time(
+        &fx.shot().join("scene.toml"),
+        later + Duration::from_secs(2),
+    );
+    let r = fx.run("submit", &["--dry-run"]);
+    assert_eq!(r.stdout.matches("=$(sbatch ").count(), 4, "{}", r.stdout);
+}
+
+#[test]
+fn a_frame_range_has_no_contact_sheet() {
+    let fx = Fixture::new();
+    let r = fx.run(
+        "submit",
+        &["--dry-run", "--frames", "10..19", "--chunk", "3"],
+    );
+    r.assert_ok();
+    let jobs: Vec<&str> = r
+        .stdout
+        .lines()
+        .filter(|l| l.contains("=$(sbatch "))
+        .collect();
+    assert_eq!(jobs.len(), 3, "sim, geom, render: {}", r.stdout);
+    assert!(jobs[1].contains("--array=0-3"));
+    assert!(r.stdout.contains("FIRST=10\nLAST=19\nCHUNK=3\n"));
+}
+
+#[test]
+fn the_openjd_template_reads_back() {
+    let fx = Fixture::new();
+    let r = fx.run(
+        "openjd",
+        &[
+            "--chunk",
+            "50",
+            "--sim-cpus",
+            "8",
+            "--shader",
+            arg(&fx.shot().join("shader.toml")),
+            "--shader",
+            arg(&fx.shot().join("shader-physical.toml")),
+        ],
+    );
+    r.assert_ok();
+    let path = fx.out().join("farm/job.json");
+    assert_eq!(r.stdout.trim(), arg(&path));
+    let t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    assert_eq!(t["specificationVersion"], "jobtemplate-2023-09");
+    let steps = t["steps"].as_array().unwrap();
+    let names: Vec<&str> = steps.iter().map(|s| s["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["Sim", "Geometry", "Render", "Sheet"]);
+    for (k, s) in steps.iter().enumerate().skip(1) {
+        assert_eq!(s["dependencies"][0]["dependsOn"], names[k - 1]);
+    }
+    assert_eq!(
+        steps[0]["hostRequirements"]["amounts"][0]["min"], 8,
+        "the sim's cores"
+    );
+    let params = |k: usize| steps[k]["parameterSpace"]["taskParameterDefinitions"].clone();
+    assert_eq!(
+        params(1),
+        serde_json::json!([{"name": "First", "type": "INT", "range": "0-124:50"}])
+    );
+    assert_eq!(
+        params(2)[0],
+        serde_json::json!({"name": "Variant", "type": "STRING", "range": ["default", "shader-physical"]})
+    );
+    assert_eq!(params(2)[1]["name"], "First");
+    assert_eq!(
+        steps[2]["script"]["actions"]["onRun"]["args"],
+        serde_json::json!([
+            "{{Task.File.Run}}",
+            "{{Task.Param.Variant}}",
+            "{{Task.Param.First}}"
+        ])
+    );
+    for s in steps {
+        let data = s["script"]["embeddedFiles"][0]["data"].as_str().unwrap();
+        bash_n(data, s["name"].as_str().unwrap());
+    }
+    let render = steps[2]["script"]["embeddedFiles"][0]["data"]
+        .as_str()
+        .unwrap();
+    assert!(render.contains("    default) SHADER=shader.toml FRAMES=\"$OUT/frames\""));
+    assert!(render.contains("    shader-physical) SHADER="));
+
+    // One chunk: the range is a list of one frame.
+    let r = fx.run(
+        "openjd",
+        &[
+            "--frames",
+            "7..9",
+            "--chunk",
+            "10",
+            "--template",
+            &fx.dir.arg("one.json"),
+        ],
+    );
+    r.assert_ok();
+    let t: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(fx.dir.join("one.json")).unwrap()).unwrap();
+    let steps = t["steps"].as_array().unwrap();
+    assert_eq!(steps.len(), 3, "no Sheet for a frame range");
+    assert_eq!(
+        steps[1]["parameterSpace"]["taskParameterDefinitions"][0]["range"],
+        serde_json::json!([7])
+    );
+}
+
+#[test]
+fn bad_arguments_are_usage_errors() {
+    let fx = Fixture::new();
+    for (args, needle) in [
+        (vec!["--chunk", "0"], "--chunk"),
+        (vec!["--frames", "5..2"], "empty"),
+        (vec!["--frames", "x"], "--frames"),
+        (vec!["--samples", "0"], "--samples"),
+        (vec!["--sim-cpus", "0"], "--sim-cpus"),
+        (vec!["--poll-s", "0"], "--poll-s"),
+        (vec!["--wait", "--dry-run"], "--dry-run"),
+    ] {
+        fx.run("submit", &args).assert_refused(2, &[needle]);
+    }
+}
+
+#[test]
+fn bad_shots_are_refused_naming_the_path() {
+    let fx = Fixture::new();
+    let shot = fx.shot();
+    // Frames past the scene's.
+    fx.run("submit", &["--dry-run", "--frames", "100..125"])
+        .assert_refused(1, &["scene.toml", "0..=124 (125 frames)"]);
+    // A shader that does not exist, one that is invalid, one whose stem is no folder name.
+    let missing = fx.dir.arg("nope.toml");
+    fx.run("submit", &["--dry-run", "--shader", &missing])
+        .assert_refused(1, &[&missing]);
+    let broken = fx
+        .dir
+        .write("broken.toml", "format = \"foam.shader/1\"\nbogus = 1\n");
+    fx.run("submit", &["--dry-run", "--shader", arg(&broken)])
+        .assert_refused(1, &[arg(&broken), "bogus"]);
+    let spaced = fx.dir.write(
+        "my shader.toml",
+        std::fs::read(shot.join("shader.toml")).unwrap(),
+    );
+    fx.run("submit", &["--dry-run", "--shader", arg(&spaced)])
+        .assert_refused(1, &["my shader"]);
+    let twin = fx.dir.write(
+        "other/shader-physical.toml",
+        std::fs::read(shot.join("shader-physical.toml")).unwrap(),
+    );
+    let physical = shot.join("shader-physical.toml");
+    fx.run(
+        "openjd",
+        &["--shader", arg(&physical), "--shader", arg(&twin)],
+    )
+    .assert_refused(1, &["frames/shader-physical", "rename"]);
+    // A stage binary missing.
+    std::fs::remove_file(fx.dir.join("bin/foam-render")).unwrap();
+    fx.run("submit", &["--dry-run"])
+        .assert_refused(1, &["bin/foam-render does not exist", "--bin"]);
+    fx.dir.write("bin/foam-render", "");
+    // A shot folder that is missing, one without view.toml, a broken scene.
+    let r = foam_farm().run([
+        "submit",
+        "--shot",
+        &fx.dir.arg("no-shot"),
+        "--out",
+        &fx.dir.arg("o"),
+        "--dry-run",
+    ]);
+    r.assert_refused(1, &[&fx.dir.arg("no-shot"), "does not exist"]);
+    std::fs::remove_file(shot.join("view.toml")).unwrap();
+    fx.run("submit", &["--dry-run"])
+        .assert_refused(1, &["view.toml"]);
+    std::fs::write(
+        shot.join("view.toml"),
+        std::fs::read(root().join("pipelines/slant/view.toml")).unwrap(),
+    )
+    .unwrap();
+    std::fs::write(
+        shot.join("scene.toml"),
+        "format = \"foam.scene/1\"\n[time]\nframes = \"many\"\n",
+    )
+    .unwrap();
+    fx.run("submit", &["--dry-run"])
+        .assert_refused(1, &["scene.toml", "frames"]);
+    assert!(!fx.out().exists(), "nothing written by a refused run");
+}
