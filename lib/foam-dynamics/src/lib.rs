@@ -9,6 +9,7 @@
 //! lists, contact rows, solver vectors) that between frames can be dropped and rebuilt
 //! from the state without changing any result.
 
+pub mod aging;
 pub mod forces;
 pub mod grid;
 pub mod isa;

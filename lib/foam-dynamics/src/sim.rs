@@ -3,7 +3,7 @@ use crate::grid::{CandidateList, Displacement};
 use crate::par::BLOCK;
 use crate::solver::{SolveStats, Solver, SolverParams, System};
 use crate::sources::{sample_radius, sample_region, EventKind, Schedule};
-use foam_core::{BubbleFrame, Rng, Vec3};
+use foam_core::{BubbleFrame, FilmColumns, Rng, Vec3};
 use foam_scene::{Integrator, Scene, SourceKind};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
@@ -81,6 +81,14 @@ pub struct Bubbles {
     pub pos: Vec<Vec3>,
     pub radius: Vec<f64>,
     pub vel: Vec<Vec3>,
+    /// The thickness of each bubble's films, nm (a film model's state; the initial
+    /// thickness when the scene has none).
+    #[serde(default)]
+    pub film_nm: Vec<f64>,
+    /// The ids of the two bubbles that merged into each one; `[id, id]` for a bubble that
+    /// a source made.
+    #[serde(default)]
+    pub parents: Vec<[u64; 2]>,
 }
 
 impl Bubbles {
@@ -90,17 +98,45 @@ impl Bubbles {
     pub fn is_empty(&self) -> bool {
         self.id.is_empty()
     }
-    fn push(&mut self, id: u64, pos: Vec3, radius: f64, vel: Vec3) {
+    fn push(
+        &mut self,
+        id: u64,
+        pos: Vec3,
+        radius: f64,
+        vel: Vec3,
+        film_nm: f64,
+        parents: [u64; 2],
+    ) {
         self.id.push(id);
         self.pos.push(pos);
         self.radius.push(radius);
         self.vel.push(vel);
+        self.film_nm.push(film_nm);
+        self.parents.push(parents);
     }
     fn swap_remove(&mut self, i: usize) {
         self.id.swap_remove(i);
         self.pos.swap_remove(i);
         self.radius.swap_remove(i);
         self.vel.swap_remove(i);
+        self.film_nm.swap_remove(i);
+        self.parents.swap_remove(i);
+    }
+    /// Keeps the bubbles whose `alive` is true, in order.
+    fn retain(&mut self, alive: &[bool]) {
+        fn keep<T>(v: &mut Vec<T>, alive: &[bool]) {
+            let mut k = 0;
+            v.retain(|_| {
+                k += 1;
+                alive[k - 1]
+            });
+        }
+        keep(&mut self.id, alive);
+        keep(&mut self.pos, alive);
+        keep(&mut self.radius, alive);
+        keep(&mut self.vel, alive);
+        keep(&mut self.film_nm, alive);
+        keep(&mut self.parents, alive);
     }
     /// Reorders every array so that new bubble `k` is old bubble `order[k]`, through
     /// `spare` buffers that keep their memory from one reordering to the next.
@@ -117,6 +153,8 @@ impl Bubbles {
         apply(&mut self.pos, order, &mut spare.vectors);
         apply(&mut self.radius, order, &mut spare.scalars);
         apply(&mut self.vel, order, &mut spare.vectors);
+        apply(&mut self.film_nm, order, &mut spare.scalars);
+        apply(&mut self.parents, order, &mut spare.pairs);
     }
 }
 
@@ -126,6 +164,7 @@ struct Spare {
     ids: Vec<u64>,
     vectors: Vec<Vec3>,
     scalars: Vec<f64>,
+    pairs: Vec<[u64; 2]>,
     /// The ids, in internal order, for which `by_id` was computed.
     sorted_ids: Vec<u64>,
     /// Internal indices in ascending id order.
@@ -144,6 +183,32 @@ pub struct RunStats {
     pub bubble_steps: u64,
     pub created: u64,
     pub ruptured: u64,
+    /// Aging (docs/model.md §11): bubbles that shrank below `aging.min_radius`,
+    /// coalescences (two bubbles into one), and bursts of films below the critical
+    /// thickness; the gas lost by dissolving and bursting, and vented to the air.
+    #[serde(default)]
+    pub dissolved: u64,
+    #[serde(default)]
+    pub merged: u64,
+    #[serde(default)]
+    pub burst: u64,
+    #[serde(default)]
+    pub gas_dissolved: f64,
+    #[serde(default)]
+    pub gas_burst: f64,
+    #[serde(default)]
+    pub gas_vented: f64,
+}
+
+impl RunStats {
+    fn add_aging(&mut self, r: &crate::aging::Report) {
+        self.dissolved += r.dissolved;
+        self.merged += r.merged;
+        self.burst += r.burst;
+        self.gas_dissolved += r.gas_dissolved;
+        self.gas_burst += r.gas_burst;
+        self.gas_vented += r.gas_vented;
+    }
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -308,8 +373,9 @@ fn reference(lists: &Option<ListOrigin>) -> &[Vec3] {
 
 impl State {
     /// A new bubble, with the next id.
-    fn add_bubble(&mut self, pos: Vec3, radius: f64, vel: Vec3) {
-        self.bubbles.push(self.next_id, pos, radius, vel);
+    fn add_bubble(&mut self, pos: Vec3, radius: f64, vel: Vec3, film_nm: f64) {
+        let id = self.next_id;
+        self.bubbles.push(id, pos, radius, vel, film_nm, [id, id]);
         self.next_id += 1;
         self.stats.created += 1;
     }
@@ -356,14 +422,19 @@ fn check_state(scene: &Scene, state: &State) -> Result<(), SimError> {
         |expected: String, found: String| Err(SimError::StateMismatch { expected, found });
     let b = &state.bubbles;
     let n = b.len();
-    if [b.pos.len(), b.radius.len(), b.vel.len()] != [n; 3] {
+    let lens = [
+        b.pos.len(),
+        b.radius.len(),
+        b.vel.len(),
+        b.film_nm.len(),
+        b.parents.len(),
+    ];
+    if lens != [n; 5] {
         return mismatch(
-            format!("{n} positions, radii and velocities (one per bubble id)"),
+            format!("{n} positions, radii, velocities, film thicknesses and parents (one per bubble id)"),
             format!(
-                "{} positions, {} radii, {} velocities",
-                b.pos.len(),
-                b.radius.len(),
-                b.vel.len()
+                "{} positions, {} radii, {} velocities, {} film thicknesses, {} parents",
+                lens[0], lens[1], lens[2], lens[3], lens[4]
             ),
         );
     }
@@ -483,6 +554,13 @@ impl Simulation {
         state: State,
     ) -> Result<Simulation, SimError> {
         check_seeds(scene, &seeds)?;
+        let mut state = state;
+        // A state saved before bubbles had film state: films at their initial thickness.
+        let b = &mut state.bubbles;
+        if b.film_nm.is_empty() && b.parents.is_empty() {
+            b.film_nm = vec![scene.films.initial_thickness_nm; b.len()];
+            b.parents = b.id.iter().map(|&id| [id, id]).collect();
+        }
         check_state(scene, &state)?;
         Ok(Simulation {
             scene: scene.clone(),
@@ -548,7 +626,8 @@ impl Simulation {
                         }
                         SourceKind::File { .. } => {
                             for b in self.seeds.get(&k).map_or(&[][..], |s| &s[..]) {
-                                self.state.add_bubble(b.pos, b.radius, b.vel);
+                                let film = self.scene.films.initial_thickness_nm;
+                                self.state.add_bubble(b.pos, b.radius, b.vel, film);
                             }
                         }
                     }
@@ -600,6 +679,88 @@ impl Simulation {
         }
     }
 
+    /// A frame's aging (docs/model.md §11) over the `dt` since the last frame, at the
+    /// positions the mechanics reached: gas exchange, then film thinning and rupture.
+    /// Anything that changed a radius or the bubble set sends the candidate lists to be
+    /// searched anew.
+    fn age(&mut self, dt: f64) {
+        use crate::aging::{self, Foam, Report, Rupturing};
+        // Candidate lists current for these positions (a rebuild here may reorder).
+        self.refresh_candidates(Evaluation::FrameBoundary);
+        let objects: Vec<foam_core::Shape> = self
+            .scene
+            .objects
+            .iter()
+            .filter(|o| {
+                o.coefficients.k_r > 0.0 || o.coefficients.k_a > 0.0 || o.coefficients.k_of > 0.0
+            })
+            .map(|o| o.shape_at(self.state.time_s))
+            .collect();
+        let (scene, st, w) = (&self.scene, &mut self.state, &mut self.work);
+        let b = &mut st.bubbles;
+        let mut alive = vec![true; b.len()];
+        let mut report = Report::default();
+        let radii_before = b.radius.clone();
+        if scene.aging.is_on() {
+            let mut foam = Foam {
+                pos: &b.pos,
+                radius: &mut b.radius,
+                alive: &mut alive,
+                pairs: &w.candidates.pairs,
+                objects: &objects,
+            };
+            aging::exchange_gas(&scene.aging, &mut foam, dt, &mut report);
+        }
+        let mut merged = vec![];
+        if scene.films.is_on() {
+            let up = aging::up(scene.foam.gravity);
+            aging::thin_films(
+                &scene.films,
+                up,
+                &b.pos,
+                &b.radius,
+                &alive,
+                &mut b.film_nm,
+                dt,
+            );
+            merged = aging::rupture_films(
+                Rupturing {
+                    pos: &b.pos,
+                    radius: &b.radius,
+                    vel: &b.vel,
+                    id: &b.id,
+                    thickness_nm: &b.film_nm,
+                    alive: &mut alive,
+                    pairs: &w.candidates.pairs,
+                    objects: &objects,
+                },
+                scene.films.critical_thickness_nm,
+                &mut report,
+            );
+        }
+        let changed = !merged.is_empty() || alive.iter().any(|a| !a) || b.radius != radii_before;
+        if !changed {
+            return;
+        }
+        // Merged bubbles get their ids in the order made; a parent made by an earlier
+        // merge of this frame is named by its new id.
+        let n = b.len();
+        let mut ids: Vec<u64> = b.id.clone();
+        for c in &merged {
+            let id = st.next_id;
+            st.next_id += 1;
+            let parents = [ids[c.parents[0]], ids[c.parents[1]]];
+            ids.push(id);
+            b.push(id, c.pos, c.radius, c.vel, c.thickness_nm, parents);
+        }
+        debug_assert_eq!(b.len(), n + merged.len());
+        b.retain(&alive);
+        st.stats.add_aging(&report);
+        st.lists = None;
+        st.solved_speed = None;
+        w.moved = None;
+    }
+
     fn create(
         &mut self,
         region: &foam_scene::Region,
@@ -609,7 +770,7 @@ impl Simulation {
         let st = &mut self.state;
         let pos = sample_region(&mut st.rng, region);
         let r = sample_radius(&mut st.rng, radius);
-        st.add_bubble(pos, r, velocity);
+        st.add_bubble(pos, r, velocity, self.scene.films.initial_thickness_nm);
     }
 
     fn objects_at(&self, t: f64) -> Vec<ObjectState> {
@@ -839,6 +1000,9 @@ impl Simulation {
                 ));
             }
         }
+        if index > 0 && (self.scene.aging.is_on() || self.scene.films.is_on()) {
+            self.age(target - self.scene.time.frame_time(index - 1));
+        }
         // The velocities belonging to the frame's positions.
         if self.state.solved_speed.is_none() {
             let vmax = self.evaluate(self.state.time_s, Evaluation::FrameBoundary);
@@ -880,7 +1044,6 @@ impl Simulation {
         let order = &spare.by_id;
         let contacts = &w.contacts;
         BubbleFrame {
-            films: None,
             frame: index,
             time_s: self.state.time_s,
             id: order.iter().map(|&i| b.id[i]).collect(),
@@ -889,6 +1052,11 @@ impl Simulation {
             vel: order.iter().map(|&i| b.vel[i]).collect(),
             neighbours: order.iter().map(|&i| contacts.neighbour_count(i)).collect(),
             contacts: order.iter().map(|&i| contacts.contacts[i]).collect(),
+            films: self.scene.films.is_on().then(|| FilmColumns {
+                thickness_nm: order.iter().map(|&i| b.film_nm[i] as f32).collect(),
+                parent_a: order.iter().map(|&i| b.parents[i][0]).collect(),
+                parent_b: order.iter().map(|&i| b.parents[i][1]).collect(),
+            }),
         }
     }
 }

@@ -1,0 +1,554 @@
+//! Foam that ages (docs/model.md §11): gas diffusion between bubbles (coarsening), film
+//! drainage, and thickness-driven rupture, which bursts surface bubbles and merges inner
+//! ones (coalescence).
+//!
+//! Aging runs once a frame, after the frame's mechanical substeps, with the centres held
+//! where the mechanics left them (operator splitting: gas moves over seconds, bubbles
+//! settle within a few substeps). Gas exchange takes its own steps within the frame;
+//! every exchange between two bubbles is one flux subtracted from one and added to the
+//! other, so a closed foam keeps its gas to rounding.
+
+use crate::par::Csr;
+use foam_core::{Shape, Vec3};
+use foam_scene::{Aging, AgingModel, Films};
+use std::f64::consts::PI;
+
+/// The largest relative change of a bubble's volume in one gas-exchange step.
+pub const MAX_VOLUME_CHANGE: f64 = 0.02;
+
+/// The most gas-exchange steps in one frame: below this step bubbles may change by more
+/// than [`MAX_VOLUME_CHANGE`] (the flux limit still keeps every volume at or above 0).
+pub const MAX_STEPS_PER_FRAME: u32 = 512;
+/// Two bubbles share a film while their spheres overlap. For the surface test, bubbles
+/// count as neighbours up to this factor of the touching distance.
+const NEAR: f64 = 1.1;
+/// A bubble has a side open to the air when some cone of this half-angle around a
+/// direction from its centre holds no neighbour's centre and no object (60°: wider than
+/// any gap between the neighbours of a packed bubble, narrower than a free surface).
+const OPEN_CONE_COS: f64 = 0.5;
+/// Standard gravity, m/s², for the drainage profile (the scene's `foam.gravity` gives only
+/// its direction: it is the paper's force, not an acceleration in SI units).
+const G_M_S2: f64 = 9.81;
+
+/// The volume of a sphere of radius `r`.
+pub fn volume(r: f64) -> f64 {
+    4.0 / 3.0 * PI * r * r * r
+}
+
+/// The radius of a sphere of volume `v`.
+pub fn radius_of(v: f64) -> f64 {
+    (0.75 * v / PI).cbrt()
+}
+
+/// The area of the film between two spheres of radii `a` and `b` whose centres are `d`
+/// apart: the disc of their intersection circle; 0 when they do not overlap, the smaller
+/// sphere's great disc when one holds the other.
+pub fn film_area(a: f64, b: f64, d: f64) -> f64 {
+    if d >= a + b {
+        return 0.0;
+    }
+    if d <= (a - b).abs() {
+        return PI * a.min(b).powi(2);
+    }
+    let x = (d * d + a * a - b * b) / (2.0 * d);
+    PI * (a * a - x * x).max(0.0)
+}
+
+/// Laplace–Young: the pressure of a bubble of radius `r` (two surfaces).
+pub fn pressure(a: &Aging, r: f64) -> f64 {
+    a.ambient_pressure + 4.0 * a.surface_tension / r
+}
+
+/// Lemlich's mean radius `R21 = Σ R² / Σ R` of the living bubbles.
+pub fn r21(radius: &[f64], alive: &[bool]) -> f64 {
+    let (s2, s1) = radius
+        .iter()
+        .zip(alive)
+        .filter(|(_, &a)| a)
+        .fold((0.0, 0.0), |(s2, s1), (&r, _)| (s2 + r * r, s1 + r));
+    s2 / s1
+}
+
+/// Counters of one frame's aging.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Report {
+    /// Bubbles that shrank below `min_radius`.
+    pub dissolved: u64,
+    /// Inner films that ruptured, each merging two bubbles into one.
+    pub merged: u64,
+    /// Outer films that ruptured, each bursting its bubble.
+    pub burst: u64,
+    /// Gas lost with dissolving bubbles.
+    pub gas_dissolved: f64,
+    /// Gas that left through films facing the air (`exposed`).
+    pub gas_vented: f64,
+    /// Gas of the bubbles that burst.
+    pub gas_burst: f64,
+}
+
+/// The foam as aging sees it: arrays in the simulation's order, and which rows live.
+pub struct Foam<'a> {
+    pub pos: &'a [Vec3],
+    pub radius: &'a mut [f64],
+    pub alive: &'a mut [bool],
+    /// Candidate neighbours (both directions), built for these positions and radii.
+    pub pairs: &'a Csr,
+    pub objects: &'a [Shape],
+}
+
+/// The fraction of a bubble's surface (centre `p`, radius `r`) that faces the air: 0
+/// unless some 60° cone from its centre holds no neighbour (`(centre, radius)` of the
+/// bubbles near it) and no object; then the fraction of directions that no neighbour's
+/// sphere (as seen from the centre) and no object's half-space covers.
+pub fn open_fraction(
+    p: Vec3,
+    r: f64,
+    neighbours: impl Iterator<Item = (Vec3, f64)>,
+    objects: &[Shape],
+) -> f64 {
+    // (direction, cosine of the covered cone's half-angle)
+    let mut blockers: Vec<(Vec3, f64)> = Vec::new();
+    for (c, rj) in neighbours {
+        let off = c - p;
+        let d = off.norm();
+        if d < NEAR * (r + rj) && d > 0.0 {
+            let sin = (rj / d).min(1.0);
+            blockers.push((off / d, (1.0 - sin * sin).sqrt()));
+        }
+    }
+    for shape in objects {
+        shape.for_each_contact(&p, NEAR * r, |c| blockers.push((-c.plane.normal, 0.0)));
+    }
+    let dirs = directions();
+    let open_side = dirs
+        .iter()
+        .any(|u| blockers.iter().all(|(n, _)| u.dot(n) <= OPEN_CONE_COS));
+    if !open_side {
+        return 0.0;
+    }
+    let open = dirs
+        .iter()
+        .filter(|u| blockers.iter().all(|(n, cos)| u.dot(n) <= *cos))
+        .count();
+    open as f64 / dirs.len() as f64
+}
+
+/// [`open_fraction`] of bubble `i` of `foam`, its candidates as neighbours.
+fn open_fraction_of(foam: &Foam<'_>, i: usize) -> f64 {
+    let near = foam
+        .pairs
+        .row(i)
+        .iter()
+        .map(|&j| j as usize)
+        .filter(|&j| j != i && foam.alive[j])
+        .map(|j| (foam.pos[j], foam.radius[j]));
+    open_fraction(foam.pos[i], foam.radius[i], near, foam.objects)
+}
+
+/// 64 directions spread evenly over the sphere (a Fibonacci lattice).
+fn directions() -> &'static [Vec3] {
+    use std::sync::OnceLock;
+    static DIRS: OnceLock<Vec<Vec3>> = OnceLock::new();
+    DIRS.get_or_init(|| {
+        let n = 64;
+        let golden = PI * (3.0 - 5f64.sqrt());
+        (0..n)
+            .map(|k| {
+                let z = 1.0 - (2 * k + 1) as f64 / n as f64;
+                let s = (1.0 - z * z).sqrt();
+                let phi = golden * k as f64;
+                Vec3::new(s * phi.cos(), z, s * phi.sin())
+            })
+            .collect()
+    })
+}
+
+/// Exchanges gas for `dt` by `aging`'s law, in steps that change no bubble's volume by
+/// more than [`MAX_VOLUME_CHANGE`]. Bubbles that shrink below `min_radius` are marked dead
+/// (their remaining gas is lost, counted in `report`).
+pub fn exchange_gas(aging: &Aging, foam: &mut Foam<'_>, dt: f64, report: &mut Report) {
+    let n = foam.radius.len();
+    let mut vol: Vec<f64> = foam.radius.iter().map(|&r| volume(r)).collect();
+    let mut rate = vec![0.0; n];
+    // Per bubble, gas it gives away per unit time (to neighbours and the air).
+    let mut outflow = vec![0.0; n];
+    let v_min = volume(aging.min_radius);
+    let exposure: Vec<f64> = if aging.exposed {
+        (0..n)
+            .map(|i| {
+                if foam.alive[i] {
+                    open_fraction_of(foam, i)
+                } else {
+                    0.0
+                }
+            })
+            .collect()
+    } else {
+        vec![]
+    };
+    let mut t = 0.0;
+    let mut steps = 0;
+    while t < dt && foam.alive.iter().any(|&a| a) {
+        rate.iter_mut().for_each(|x| *x = 0.0);
+        outflow.iter_mut().for_each(|x| *x = 0.0);
+        match aging.model {
+            AgingModel::None => return,
+            AgingModel::Lemlich => {
+                // dV/dt = 4πR² K (1/R21 − 1/R): gains and losses cancel exactly in Σ.
+                let r21 = r21(foam.radius, foam.alive);
+                for i in 0..n {
+                    if foam.alive[i] {
+                        let r = foam.radius[i];
+                        rate[i] = 4.0 * PI * r * r * aging.rate * (1.0 / r21 - 1.0 / r);
+                        outflow[i] = (-rate[i]).max(0.0);
+                    }
+                }
+            }
+            AgingModel::Diffusion => {
+                for i in 0..n {
+                    if !foam.alive[i] {
+                        continue;
+                    }
+                    let (ri, pi) = (foam.radius[i], pressure(aging, foam.radius[i]));
+                    for &j in foam.pairs.row(i) {
+                        let j = j as usize;
+                        if j <= i || !foam.alive[j] {
+                            continue;
+                        }
+                        let rj = foam.radius[j];
+                        let a = film_area(ri, rj, (foam.pos[j] - foam.pos[i]).norm());
+                        if a == 0.0 {
+                            continue;
+                        }
+                        // From i to j.
+                        let flux = aging.permeability * a * (pi - pressure(aging, rj));
+                        rate[i] -= flux;
+                        rate[j] += flux;
+                        let (from, f) = if flux > 0.0 { (i, flux) } else { (j, -flux) };
+                        outflow[from] += f;
+                    }
+                    if aging.exposed && exposure[i] > 0.0 {
+                        let f = aging.permeability
+                            * exposure[i]
+                            * 4.0
+                            * PI
+                            * ri
+                            * ri
+                            * (pi - aging.ambient_pressure);
+                        rate[i] -= f;
+                        outflow[i] += f;
+                    }
+                }
+            }
+        }
+        // The step: no bubble of at least a quarter of the mean radius changes by more
+        // than MAX_VOLUME_CHANGE. Smaller ones shrink ever faster as they vanish: they
+        // would set steps without end, and their gas is a small part of the foam's.
+        let (count, sum) = (0..n)
+            .filter(|&i| foam.alive[i])
+            .fold((0usize, 0.0), |(c, s), i| (c + 1, s + foam.radius[i]));
+        let v_small = volume(0.25 * sum / count as f64).max(v_min);
+        let mut h = dt - t;
+        for i in 0..n {
+            if foam.alive[i] && rate[i] != 0.0 && vol[i] >= v_small {
+                h = h.min(MAX_VOLUME_CHANGE * vol[i] / rate[i].abs());
+            }
+        }
+        h = h.max(dt / MAX_STEPS_PER_FRAME as f64).min(dt - t);
+        apply(
+            aging, foam, &mut vol, &rate, &outflow, &exposure, h, v_min, report,
+        );
+        t += h;
+        steps += 1;
+        if steps >= MAX_STEPS_PER_FRAME {
+            // The floor above makes this the last step: land on dt.
+            t = dt;
+        }
+    }
+}
+
+/// One explicit step of `h`. A bubble whose outflow would take more gas than it has gives
+/// what it has, and each of its fluxes is scaled alike, so what one bubble loses another
+/// gains; one that ends below `v_min` dissolves.
+#[allow(clippy::too_many_arguments)]
+fn apply(
+    aging: &Aging,
+    foam: &mut Foam<'_>,
+    vol: &mut [f64],
+    rate: &[f64],
+    outflow: &[f64],
+    exposure: &[f64],
+    h: f64,
+    v_min: f64,
+    report: &mut Report,
+) {
+    let n = vol.len();
+    // The share of each bubble's nominal outflow it can give (1 unless overdrawn).
+    let share: Vec<f64> = (0..n)
+        .map(|i| {
+            let inflow = outflow[i] + rate[i]; // rate = inflow − outflow
+            let available = vol[i] + h * inflow;
+            if foam.alive[i] && h * outflow[i] > available && outflow[i] > 0.0 {
+                (available / (h * outflow[i])).max(0.0)
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    let mut dv = vec![0.0; n];
+    match aging.model {
+        AgingModel::None => return,
+        AgingModel::Lemlich => {
+            // The mean field: losers give share·outflow into one pool that gainers split in
+            // proportion to their nominal gain.
+            let given: f64 = (0..n).map(|i| share[i] * outflow[i]).sum();
+            let wanted: f64 = (0..n)
+                .filter(|&i| foam.alive[i])
+                .map(|i| rate[i].max(0.0))
+                .sum();
+            let scale = if wanted > 0.0 { given / wanted } else { 0.0 };
+            for i in 0..n {
+                if foam.alive[i] {
+                    dv[i] = h * (rate[i].max(0.0) * scale - share[i] * outflow[i]);
+                }
+            }
+        }
+        AgingModel::Diffusion => {
+            for i in 0..n {
+                if !foam.alive[i] {
+                    continue;
+                }
+                let (ri, pi) = (foam.radius[i], pressure(aging, foam.radius[i]));
+                for &j in foam.pairs.row(i) {
+                    let j = j as usize;
+                    if j <= i || !foam.alive[j] {
+                        continue;
+                    }
+                    let rj = foam.radius[j];
+                    let a = film_area(ri, rj, (foam.pos[j] - foam.pos[i]).norm());
+                    if a == 0.0 {
+                        continue;
+                    }
+                    let flux = aging.permeability * a * (pi - pressure(aging, rj));
+                    let moved = h * flux * if flux > 0.0 { share[i] } else { share[j] };
+                    dv[i] -= moved;
+                    dv[j] += moved;
+                }
+                if aging.exposed && exposure[i] > 0.0 {
+                    let f = aging.permeability
+                        * exposure[i]
+                        * 4.0
+                        * PI
+                        * ri
+                        * ri
+                        * (pi - aging.ambient_pressure);
+                    let vented = h * f * share[i];
+                    dv[i] -= vented;
+                    report.gas_vented += vented;
+                }
+            }
+        }
+    }
+    for i in 0..n {
+        if !foam.alive[i] {
+            continue;
+        }
+        vol[i] = (vol[i] + dv[i]).max(0.0);
+        if vol[i] < v_min {
+            foam.alive[i] = false;
+            report.dissolved += 1;
+            report.gas_dissolved += vol[i];
+            vol[i] = 0.0;
+        } else {
+            foam.radius[i] = radius_of(vol[i]);
+        }
+    }
+}
+
+/// The direction films drain against: opposite to the scene's gravity (+y without one).
+pub fn up(gravity: Vec3) -> Vec3 {
+    let n = gravity.norm();
+    if n > 0.0 {
+        -gravity / n
+    } else {
+        Vec3::y()
+    }
+}
+
+/// Thins every living bubble's films for `dt` by Reynolds' law for a film between rigid
+/// interfaces, `−dh/dt = 2 h³ ΔP / (3 η R_f²)`, integrated exactly for a constant suction
+/// over the step: `h ← h [1 + 4 ΔP h² dt / (3 η R_f²)]^{-1/2}`. The film radius `R_f` is the
+/// bubble's radius, and the suction grows with height above the foam's lowest point
+/// (hydrostatic drainage profile): `ΔP = capillary_pressure + ρ g z`.
+pub fn thin_films(
+    films: &Films,
+    up: Vec3,
+    pos: &[Vec3],
+    radius: &[f64],
+    alive: &[bool],
+    thickness_nm: &mut [f64],
+    dt: f64,
+) {
+    let base = (0..pos.len())
+        .filter(|&i| alive[i])
+        .map(|i| pos[i].dot(&up) - radius[i])
+        .fold(f64::INFINITY, f64::min);
+    let unit = films.length_unit_m;
+    for i in 0..pos.len() {
+        if !alive[i] {
+            continue;
+        }
+        let height_m = (pos[i].dot(&up) - base) * unit;
+        let suction = films.capillary_pressure_pa + films.liquid_density_kg_m3 * G_M_S2 * height_m;
+        let h_m = thickness_nm[i] * 1e-9;
+        let rf = radius[i] * unit;
+        let k = 4.0 * suction * h_m * h_m * dt / (3.0 * films.viscosity_pa_s * rf * rf);
+        thickness_nm[i] /= (1.0 + k).sqrt();
+    }
+}
+
+/// Whether two spheres are near enough to share a film, for rupture and the surface test.
+pub fn near(a: Vec3, ra: f64, b: Vec3, rb: f64) -> bool {
+    (a - b).norm() < NEAR * (ra + rb)
+}
+
+/// A bubble made by coalescence: two bubbles whose shared film ruptured.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Coalesced {
+    /// The rows of the two bubbles (each an index into the arrays given to
+    /// [`rupture_films`], or into its merged list after them).
+    pub parents: [usize; 2],
+    pub pos: Vec3,
+    pub radius: f64,
+    pub vel: Vec3,
+    pub thickness_nm: f64,
+}
+
+/// The foam's bubbles for [`rupture_films`].
+pub struct Rupturing<'a> {
+    pub pos: &'a [Vec3],
+    pub radius: &'a [f64],
+    pub vel: &'a [Vec3],
+    pub id: &'a [u64],
+    pub thickness_nm: &'a [f64],
+    pub alive: &'a mut Vec<bool>,
+    pub pairs: &'a Csr,
+    pub objects: &'a [Shape],
+}
+
+/// Ruptures every film thinner than `critical_nm`, thinnest first (ties by id). A bubble's
+/// films are as thin as its thickness: a thin bubble with a side open to the air (or no
+/// neighbour at all) bursts; one inside the foam loses the film it shares with its
+/// thinnest neighbour, and the two merge: volumes add, the new bubble sits at the
+/// volume-weighted centre with the volume-weighted velocity and keeps the thicker
+/// parent's films. A merged bubble still below `critical_nm` ruptures again, so no film
+/// thinner than that is left. Returns the merged bubbles in the order made; row
+/// `n + k` (`n` the rows given) is the `k`-th of them, and `alive` grows to cover them.
+pub fn rupture_films(foam: Rupturing<'_>, critical_nm: f64, report: &mut Report) -> Vec<Coalesced> {
+    use std::cmp::Reverse;
+    use std::collections::BinaryHeap;
+    let n = foam.pos.len();
+    let mut merged: Vec<Coalesced> = Vec::new();
+    // Films are non-negative, so their bit patterns order as the numbers do.
+    let mut queue: BinaryHeap<Reverse<(u64, u64, usize)>> = (0..n)
+        .filter(|&i| foam.alive[i] && foam.thickness_nm[i] < critical_nm)
+        .map(|i| Reverse((foam.thickness_nm[i].to_bits(), foam.id[i], i)))
+        .collect();
+    if queue.is_empty() {
+        return merged;
+    }
+    // Rows past `n` are merged bubbles: their id is not known yet, so they order after
+    // every given row of the same thickness, by creation.
+    let pos = |k: usize, m: &[Coalesced]| if k < n { foam.pos[k] } else { m[k - n].pos };
+    let rad = |k: usize, m: &[Coalesced]| {
+        if k < n {
+            foam.radius[k]
+        } else {
+            m[k - n].radius
+        }
+    };
+    let vel = |k: usize, m: &[Coalesced]| if k < n { foam.vel[k] } else { m[k - n].vel };
+    let thick = |k: usize, m: &[Coalesced]| {
+        if k < n {
+            foam.thickness_nm[k]
+        } else {
+            m[k - n].thickness_nm
+        }
+    };
+    let order = |k: usize| {
+        if k < n {
+            foam.id[k]
+        } else {
+            u64::MAX - (k - n) as u64
+        }
+    };
+    let mut adjacency: Vec<Vec<usize>> = (0..n)
+        .map(|i| {
+            foam.pairs
+                .row(i)
+                .iter()
+                .map(|&j| j as usize)
+                .filter(|&j| {
+                    j != i && near(foam.pos[i], foam.radius[i], foam.pos[j], foam.radius[j])
+                })
+                .collect()
+        })
+        .collect();
+    let alive = foam.alive;
+    while let Some(Reverse((_, _, i))) = queue.pop() {
+        if !alive[i] {
+            continue;
+        }
+        adjacency[i].retain(|&j| alive[j]);
+        let nbrs = adjacency[i].clone();
+        let around = nbrs.iter().map(|&j| (pos(j, &merged), rad(j, &merged)));
+        let open = nbrs.is_empty()
+            || open_fraction(pos(i, &merged), rad(i, &merged), around, foam.objects) > 0.0;
+        if open {
+            alive[i] = false;
+            report.burst += 1;
+            report.gas_burst += volume(rad(i, &merged));
+            continue;
+        }
+        let j = *nbrs
+            .iter()
+            .min_by(|&&a, &&b| {
+                thick(a, &merged)
+                    .total_cmp(&thick(b, &merged))
+                    .then(order(a).cmp(&order(b)))
+            })
+            .expect("an inner bubble has a neighbour");
+        let (vi, vj) = (volume(rad(i, &merged)), volume(rad(j, &merged)));
+        let v = vi + vj;
+        let c = Coalesced {
+            parents: [i, j],
+            pos: (pos(i, &merged) * vi + pos(j, &merged) * vj) / v,
+            radius: radius_of(v),
+            vel: (vel(i, &merged) * vi + vel(j, &merged) * vj) / v,
+            thickness_nm: thick(i, &merged).max(thick(j, &merged)),
+        };
+        alive[i] = false;
+        alive[j] = false;
+        report.merged += 1;
+        let k = n + merged.len();
+        let mut around: Vec<usize> = adjacency[i]
+            .iter()
+            .chain(&adjacency[j])
+            .copied()
+            .filter(|&x| alive[x])
+            .collect();
+        around.sort_unstable();
+        around.dedup();
+        merged.push(c);
+        around.retain(|&x| near(c.pos, c.radius, pos(x, &merged), rad(x, &merged)));
+        for &x in &around {
+            adjacency[x].push(k);
+        }
+        adjacency.push(around);
+        alive.push(true);
+        if c.thickness_nm < critical_nm {
+            queue.push(Reverse((c.thickness_nm.to_bits(), order(k), k)));
+        }
+    }
+    merged
+}

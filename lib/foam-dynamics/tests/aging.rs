@@ -1,0 +1,451 @@
+//! Foam aging (docs/model.md §11) against the laws it implements: gas conservation, the
+//! two-bubble exchange, Lemlich's self-similar state, coarsening of a sphere-resolved
+//! foam, and film drainage with rupture.
+
+use foam_core::{BubbleFrame, Rng, Vec3};
+use foam_dynamics::aging::{film_area, volume};
+use foam_dynamics::{Seeded, Simulation};
+use foam_scene::Scene;
+use std::collections::BTreeMap;
+use std::f64::consts::PI;
+
+/// A scene from TOML with `bubbles` as a file source (the path is never opened).
+fn sim(toml: &str, bubbles: &[(Vec3, f64)]) -> Simulation {
+    let text = format!(
+        "format = \"foam.scene/1\"\n{toml}\n[[source]]\nname = \"given\"\nfile = \"unused.parquet\"\n"
+    );
+    let seeds = BTreeMap::from([(
+        0,
+        bubbles
+            .iter()
+            .map(|&(pos, radius)| Seeded {
+                pos,
+                radius,
+                vel: Vec3::zeros(),
+            })
+            .collect(),
+    )]);
+    let scene = Scene::parse(&text, "test.toml", None).unwrap_or_else(|e| panic!("{e}"));
+    Simulation::new(&scene, seeds).unwrap()
+}
+
+fn gas(f: &BubbleFrame) -> f64 {
+    f.radius.iter().map(|&r| volume(r)).sum()
+}
+
+/// A jittered cubic block of `side³` bubbles, spacing `a`, radii uniform in `r`.
+fn block(side: usize, a: f64, r: (f64, f64), seed: u64) -> Vec<(Vec3, f64)> {
+    let mut rng = Rng::seed_from_u64(seed);
+    let mut out = vec![];
+    for i in 0..side {
+        for j in 0..side {
+            for k in 0..side {
+                let jitter = Vec3::new(
+                    rng.uniform(-0.05, 0.05),
+                    rng.uniform(-0.05, 0.05),
+                    rng.uniform(-0.05, 0.05),
+                ) * a;
+                let p = Vec3::new(i as f64, j as f64, k as f64) * a + jitter;
+                out.push((p, rng.uniform(r.0, r.1)));
+            }
+        }
+    }
+    out
+}
+
+const MECHANICS: &str = "[foam]\nk_r = 1.0\nk_a = 0.3\nk_v = 0.5\nk_air = 0.2\ngravity = [0, 0, 0]";
+
+#[test]
+fn the_film_is_the_disc_where_two_spheres_meet() {
+    // Equal unit spheres a unit apart meet in a circle of radius √3/2.
+    assert!((film_area(1.0, 1.0, 1.0) - 0.75 * PI).abs() < 1e-12);
+    // A 3-4-5 triangle: radii 3 and 4 at distance 5 meet in a circle of radius 12/5.
+    assert!((film_area(3.0, 4.0, 5.0) - PI * 2.4 * 2.4).abs() < 1e-9);
+    assert_eq!(film_area(1.0, 1.0, 2.0), 0.0);
+    // One inside the other: the smaller one's great disc.
+    assert!((film_area(1.0, 0.2, 0.1) - PI * 0.04).abs() < 1e-12);
+}
+
+#[test]
+fn a_closed_foam_keeps_its_gas() {
+    let bubbles = block(6, 0.9, (0.4, 0.6), 1);
+    let mut s = sim(
+        &format!("[time]\nfps = 10\nframes = 30\n{MECHANICS}\n[aging]\nmodel = \"diffusion\"\npermeability = 0.2\nsurface_tension = 0.5\nmin_radius = 0.05"),
+        &bubbles,
+    );
+    let first = s.next_frame().unwrap();
+    let (mut before, mut lost_before) = (gas(&first), 0.0);
+    let mut largest_change: f64 = 0.0;
+    while !s.is_done() {
+        let f = s.next_frame().unwrap();
+        let lost = s.stats().gas_dissolved;
+        let now = gas(&f);
+        let err = (now + (lost - lost_before) - before).abs() / before;
+        assert!(
+            err < 1e-9,
+            "frame {}: gas changed by {err:e} relative",
+            f.frame
+        );
+        (before, lost_before) = (now, lost);
+        for (id, r) in f.id.iter().zip(&f.radius) {
+            let r0 = first.radius[first.id.iter().position(|i| i == id).unwrap()];
+            largest_change = largest_change.max((r / r0 - 1.0).abs());
+        }
+    }
+    // The law did move gas: some bubble's radius changed by a fifth or more.
+    assert!(
+        largest_change > 0.2,
+        "largest radius change {largest_change}"
+    );
+}
+
+/// `dV_s/dt = −κ A(R_s, R_l, d) (p_s − p_l)`, the larger bubble taking what the smaller
+/// loses, integrated by RK4 in fine steps with the distance held at `d`.
+fn two_bubble_law(vs: f64, total: f64, d: f64, kappa: f64, gamma: f64, dt: f64) -> f64 {
+    let rate = |vs: f64| {
+        let (rs, rl) = (
+            foam_dynamics::aging::radius_of(vs),
+            foam_dynamics::aging::radius_of(total - vs),
+        );
+        -kappa * film_area(rs, rl, d) * 4.0 * gamma * (1.0 / rs - 1.0 / rl)
+    };
+    let steps = 1000;
+    let h = dt / steps as f64;
+    let mut v = vs;
+    for _ in 0..steps {
+        let k1 = rate(v);
+        let k2 = rate(v + 0.5 * h * k1);
+        let k3 = rate(v + 0.5 * h * k2);
+        let k4 = rate(v + h * k3);
+        v += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+    }
+    v
+}
+
+#[test]
+fn the_smaller_of_two_bubbles_empties_into_the_larger_at_the_rate_of_their_film() {
+    let (kappa, gamma) = (0.05, 0.5);
+    let mut s = sim(
+        &format!("[time]\nfps = 10\nframes = 60\n{MECHANICS}\n[aging]\nmodel = \"diffusion\"\npermeability = {kappa}\nsurface_tension = {gamma}\nambient_pressure = 0\nmin_radius = 0.01"),
+        &[(Vec3::new(0.0, 0.0, 0.0), 0.5), (Vec3::new(0.75, 0.0, 0.0), 0.35)],
+    );
+    let mut prev = s.next_frame().unwrap();
+    let total = gas(&prev);
+    let mut checked = 0;
+    while !s.is_done() {
+        let f = s.next_frame().unwrap();
+        if f.len() < 2 {
+            break; // the small one dissolved
+        }
+        // The distance the exchange of this frame saw: the frame's own (aging runs at the
+        // positions the mechanics reached).
+        let d = (f.pos[1] - f.pos[0]).norm();
+        let want = two_bubble_law(volume(prev.radius[1]), total, d, kappa, gamma, 0.1);
+        let got = volume(f.radius[1]);
+        // Within 2 % of what the frame moved (about 1 % of the bubble).
+        let moved = volume(prev.radius[1]) - want;
+        assert!(
+            (got - want).abs() < 0.02 * moved,
+            "frame {}: small bubble's volume {got}, the law gives {want}",
+            f.frame
+        );
+        assert!(f.radius[1] < prev.radius[1] && f.radius[0] > prev.radius[0]);
+        checked += 1;
+        prev = f;
+    }
+    assert!(
+        checked > 10,
+        "only {checked} frames before the small bubble dissolved"
+    );
+}
+
+/// Lemlich's self-similar radius distribution in `u = R / R21`:
+/// `P(u) ∝ u (2 − u)^-5 exp(−3u / (2 − u))` on `[0, 2)`, as a table of the CDF.
+fn wagner_cdf() -> (Vec<f64>, Vec<f64>) {
+    let n = 200_000;
+    let du = 2.0 / n as f64;
+    let p = |u: f64| u * (2.0 - u).powi(-5) * (-3.0 * u / (2.0 - u)).exp();
+    let mut u = vec![0.0];
+    let mut c = vec![0.0];
+    for k in 0..n {
+        let (a, b) = (k as f64 * du, (k + 1) as f64 * du);
+        // Simpson on each cell (the density vanishes smoothly at u = 2).
+        let area = du / 6.0 * (p(a) + 4.0 * p(0.5 * (a + b)) + if b < 2.0 { p(b) } else { 0.0 });
+        u.push(b);
+        c.push(c[k] + area);
+    }
+    let total = *c.last().unwrap();
+    c.iter_mut().for_each(|x| *x /= total);
+    (u, c)
+}
+
+fn wagner_quantile(table: &(Vec<f64>, Vec<f64>), q: f64) -> f64 {
+    let (u, c) = table;
+    let k = c.partition_point(|&x| x < q).clamp(1, c.len() - 1);
+    let t = (q - c[k - 1]) / (c[k] - c[k - 1]);
+    u[k - 1] + t * (u[k] - u[k - 1])
+}
+
+/// Kolmogorov–Smirnov distance between the sample and the Wagner CDF.
+fn ks_to_wagner(table: &(Vec<f64>, Vec<f64>), mut u: Vec<f64>) -> f64 {
+    u.sort_by(f64::total_cmp);
+    let (grid, c) = table;
+    let cdf = |x: f64| {
+        let k = grid.partition_point(|&g| g < x).clamp(1, grid.len() - 1);
+        c[k].min(1.0)
+    };
+    let n = u.len() as f64;
+    u.iter()
+        .enumerate()
+        .map(|(i, &x)| {
+            let f = cdf(x);
+            (f - i as f64 / n).abs().max((f - (i + 1) as f64 / n).abs())
+        })
+        .fold(0.0, f64::max)
+}
+
+fn r21(f: &BubbleFrame) -> f64 {
+    f.radius.iter().map(|r| r * r).sum::<f64>() / f.radius.iter().sum::<f64>()
+}
+
+#[test]
+fn lemlich_coarsening_from_the_wagner_state_stays_self_similar() {
+    // 20 736 bubbles drawn at the quantiles of the Wagner distribution, R21 = 0.02, far
+    // apart (no forces), in a random order on a lattice.
+    let table = wagner_cdf();
+    let side = 48;
+    let n = side * side * 9;
+    let r21_0 = 0.02;
+    let mut radii: Vec<f64> = (0..n)
+        .map(|k| r21_0 * wagner_quantile(&table, (k as f64 + 0.5) / n as f64))
+        .collect();
+    let mut rng = Rng::seed_from_u64(2);
+    for i in (1..n).rev() {
+        radii.swap(i, rng.below(i as u64 + 1) as usize);
+    }
+    let bubbles: Vec<(Vec3, f64)> = (0..n)
+        .map(|k| {
+            let (i, j, l) = (k % side, (k / side) % side, k / (side * side));
+            (Vec3::new(i as f64, j as f64, l as f64) * 0.2, radii[k])
+        })
+        .collect();
+    let k_rate = 0.001;
+    let (fps, frames) = (25.0, 76);
+    let mut s = sim(
+        &format!("[time]\nfps = {fps}\nframes = {frames}\nmax_step_s = 0.04\n{MECHANICS}\n[aging]\nmodel = \"lemlich\"\nrate = {k_rate}\nmin_radius = 0.0002"),
+        &bubbles,
+    );
+    let mut series = vec![];
+    let mut last = None;
+    while !s.is_done() {
+        let f = s.next_frame().unwrap();
+        series.push((f.time_s, r21(&f).powi(2)));
+        last = Some(f);
+    }
+    let last = last.unwrap();
+    // Most bubbles dissolved.
+    assert!(last.len() < n / 2, "{} of {n} bubbles left", last.len());
+    // R21² grows with slope K/2: least squares over the run.
+    let m = series.len() as f64;
+    let (st, sy) = series
+        .iter()
+        .fold((0.0, 0.0), |(a, b), (t, y)| (a + t, b + y));
+    let (mt, my) = (st / m, sy / m);
+    let slope = series.iter().map(|(t, y)| (t - mt) * (y - my)).sum::<f64>()
+        / series.iter().map(|(t, _)| (t - mt).powi(2)).sum::<f64>();
+    let want = k_rate / 2.0;
+    assert!(
+        (slope / want - 1.0).abs() < 0.03,
+        "dR21²/dt = {slope:e}, the Wagner state gives K/2 = {want:e}"
+    );
+    // ⟨R⟩ / R21 = 8/9, and the shape of the distribution is kept.
+    let r21_end = r21(&last);
+    let mean = last.radius.iter().sum::<f64>() / last.len() as f64;
+    assert!(
+        (mean / r21_end / (8.0 / 9.0) - 1.0).abs() < 0.01,
+        "<R>/R21 = {}, expected 8/9",
+        mean / r21_end
+    );
+    let ks = ks_to_wagner(&table, last.radius.iter().map(|r| r / r21_end).collect());
+    eprintln!(
+        "lemlich from Wagner: {} of {n} bubbles left, dR21²/dt = {:.4} K/2, <R>/R21 = {:.4} (8/9 = 0.8889), KS = {ks:.4}",
+        last.len(),
+        slope / want,
+        mean / r21_end
+    );
+    assert!(ks < 0.05, "KS distance to the Wagner shape {ks}");
+    // Σ R³ is the law's invariant: only dissolving bubbles take gas away.
+    let lost = s.stats().gas_dissolved;
+    let v0: f64 = radii.iter().map(|&r| volume(r)).sum();
+    assert!(((gas(&last) + lost) / v0 - 1.0).abs() < 1e-9);
+}
+
+const FILMS: &str = "[films]\nmodel = \"drainage\"\ninitial_thickness_nm = 2000\ncritical_thickness_nm = 50\nliquid_density_kg_m3 = 1000\nlength_unit_m = 0.001";
+
+#[test]
+fn films_thin_with_time_and_faster_higher_up() {
+    // A column of five bubbles of 1 mm on a floor, under gravity.
+    let column: Vec<(Vec3, f64)> = (0..5)
+        .map(|k| (Vec3::new(0.0, 0.5 + 0.85 * k as f64, 0.0), 0.5))
+        .collect();
+    let mut s = sim(
+        &format!("[time]\nfps = 10\nframes = 60\n[foam]\nk_a = 0.3\ngravity = [0, -0.05, 0]\n{FILMS}\ncapillary_pressure_pa = 1000\n[[object]]\nname = \"floor\"\nkind = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 1, 0]\nk_r = 2.0"),
+        &column,
+    );
+    let mut prev: Option<BubbleFrame> = None;
+    let mut bottom = vec![];
+    while !s.is_done() {
+        let f = s.next_frame().unwrap();
+        let films = f.films.as_ref().expect("a film model writes film columns");
+        assert_eq!(f.len(), 5, "no film reaches the critical thickness here");
+        // Higher bubbles have thinner films.
+        let mut by_height: Vec<usize> = (0..5).collect();
+        by_height.sort_by(|&a, &b| f.pos[a].y.total_cmp(&f.pos[b].y));
+        for w in by_height.windows(2) {
+            if f.frame > 0 {
+                assert!(
+                    films.thickness_nm[w[1]] < films.thickness_nm[w[0]],
+                    "frame {}: bubble at y = {} has films of {} nm, the one below {} nm",
+                    f.frame,
+                    f.pos[w[1]].y,
+                    films.thickness_nm[w[1]],
+                    films.thickness_nm[w[0]]
+                );
+            }
+        }
+        if let Some(p) = &prev {
+            let pf = p.films.as_ref().unwrap();
+            for i in 0..5 {
+                assert!(films.thickness_nm[i] < pf.thickness_nm[i]);
+            }
+        }
+        bottom.push((f.time_s, films.thickness_nm[by_height[0]] as f64));
+        prev = Some(f);
+    }
+    // Reynolds' law: h ∝ t^(-1/2) once thin.
+    let late: Vec<(f64, f64)> = bottom[bottom.len() / 2..]
+        .iter()
+        .map(|(t, h)| (t.ln(), h.ln()))
+        .collect();
+    let m = late.len() as f64;
+    let (mx, my) = late
+        .iter()
+        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x / m, b + y / m));
+    let slope = late.iter().map(|(x, y)| (x - mx) * (y - my)).sum::<f64>()
+        / late.iter().map(|(x, _)| (x - mx).powi(2)).sum::<f64>();
+    assert!((slope + 0.5).abs() < 0.02, "late d ln h / d ln t = {slope}");
+}
+
+#[test]
+fn films_below_the_critical_thickness_rupture_merging_inner_bubbles() {
+    let bubbles = block(6, 0.9, (0.4, 0.6), 3);
+    let mut s = sim(
+        // No suction at the foam's base: films drain by the weight of the liquid above
+        // them, so the foam dries and pops from the top down.
+        &format!("[time]\nfps = 2\nframes = 60\nmax_step_s = 0.05\n{MECHANICS}\n{FILMS}\ncapillary_pressure_pa = 0\nviscosity_pa_s = 1e-5"),
+        &bubbles,
+    );
+    let mut prev = s.next_frame().unwrap();
+    let mut merges_checked = 0;
+    while !s.is_done() {
+        let f = s.next_frame().unwrap();
+        let films = f.films.as_ref().unwrap();
+        for (i, &h) in films.thickness_nm.iter().enumerate() {
+            assert!(
+                h >= 50.0,
+                "frame {}: bubble {} kept a film of {h} nm",
+                f.frame,
+                f.id[i]
+            );
+        }
+        for i in 0..f.len() {
+            let [a, b] = [films.parent_a[i], films.parent_b[i]];
+            if a == f.id[i] {
+                assert_eq!(b, a, "a bubble a source made is its own parent");
+                continue;
+            }
+            // A merge: the parents are gone, and when both were in the last frame, their
+            // gas is the new bubble's (radii are otherwise fixed without [aging]).
+            assert!(!f.id.contains(&a) && !f.id.contains(&b));
+            let old = |id: u64| prev.id.iter().position(|&x| x == id);
+            if let (Some(ia), Some(ib)) = (old(a), old(b)) {
+                let v = volume(prev.radius[ia]) + volume(prev.radius[ib]);
+                assert!((volume(f.radius[i]) / v - 1.0).abs() < 1e-12);
+                merges_checked += 1;
+            }
+        }
+        prev = f;
+    }
+    let st = s.stats();
+    eprintln!(
+        "films: {} bubbles left of {}, {} merged, {} burst",
+        prev.len(),
+        st.created,
+        st.merged,
+        st.burst
+    );
+    assert!(
+        st.merged > 0 && st.burst > 0,
+        "merged {} burst {}",
+        st.merged,
+        st.burst
+    );
+    assert!(merges_checked > 0);
+    assert_eq!(
+        st.created - st.burst - 2 * st.merged + st.merged,
+        prev.len() as u64,
+        "every bubble is accounted for"
+    );
+}
+
+#[test]
+fn a_sphere_resolved_foam_coarsens_towards_r_proportional_to_root_t() {
+    // 10 648 bubbles (lognormal, σ = 0.25) in a closed box; the number falls some 20-fold.
+    let side = 22;
+    let a = 0.85;
+    let mut rng = Rng::seed_from_u64(5);
+    let mut bubbles = vec![];
+    for k in 0..side * side * side {
+        let (i, j, l) = (k % side, (k / side) % side, k / (side * side));
+        let jitter = Vec3::new(
+            rng.uniform(-0.05, 0.05),
+            rng.uniform(-0.05, 0.05),
+            rng.uniform(-0.05, 0.05),
+        );
+        let p = (Vec3::new(i as f64, j as f64, l as f64) + jitter) * a;
+        let r = (0.5f64.ln() - 0.5 * 0.0625 + 0.25 * rng.normal()).exp();
+        bubbles.push((p, r));
+    }
+    let (lo, hi) = (-0.5 * a, (side as f64 - 0.5) * a);
+    let mut s = sim(
+        &format!("[time]\nfps = 10\nframes = 150\ncfl = 0.2\n{MECHANICS}\n[aging]\nmodel = \"diffusion\"\npermeability = 0.2\nsurface_tension = 0.5\nmin_radius = 0.05\n[[object]]\nname = \"box\"\nkind = \"box\"\nmin = [{lo}, {lo}, {lo}]\nmax = [{hi}, {hi}, {hi}]\nk_r = 2.0\n"),
+        &bubbles,
+    );
+    let mut series = vec![];
+    let mut last = None;
+    while !s.is_done() {
+        let f = s.next_frame().unwrap();
+        if f.frame > 0 {
+            let mean = f.radius.iter().sum::<f64>() / f.len() as f64;
+            series.push((f.time_s.ln(), mean.ln()));
+        }
+        last = Some(f);
+    }
+    let late = &series[series.len() / 2..];
+    let m = late.len() as f64;
+    let (mx, my) = late
+        .iter()
+        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x / m, b + y / m));
+    let beta = late.iter().map(|(x, y)| (x - mx) * (y - my)).sum::<f64>()
+        / late.iter().map(|(x, _)| (x - mx).powi(2)).sum::<f64>();
+    let n_end = last.unwrap().len();
+    eprintln!(
+        "diffusion: {n_end} of {} bubbles left, beta over the late half {beta:.3}",
+        bubbles.len()
+    );
+    assert!(
+        n_end * 10 < bubbles.len(),
+        "{n_end} bubbles left: too little coarsening to fit"
+    );
+    assert!((0.3..0.7).contains(&beta), "beta = {beta}");
+}
