@@ -189,7 +189,8 @@ fn damaged_foreign_future_and_lying_simulation_files_are_refused() {
         let o = geom(f, &fixture::scene("small-view.toml"), &out);
         let err = &o.stderr;
         assert!(
-            err.contains("\"foam.bubbles/2\"") && err.contains("\"foam.bubbles/1\""),
+            err.contains("\"foam.bubbles/2\"")
+                && err.contains(&format!("\"{}\"", foam_formats::bubbles::SCHEMA)),
             "{err}"
         );
     }

@@ -7,7 +7,9 @@
 //!   simulation time; the same JSON as a `foam` metadata record.
 //!
 //! [`BubblesReader`] reads either, one frame at a time, touching only that frame's row
-//! group or chunk. `schemas/foam.bubbles.md` is the readable schema.
+//! group or chunk. From 1.1 a file may carry the film columns ([`FILM_COLUMNS`]), held by
+//! [`BubbleFrame::films`]; a file without them (every 1.0 file) reads with `films: None`.
+//! `schemas/foam.bubbles.md` is the readable schema.
 
 pub mod frame_msg;
 mod mcap_io;
@@ -21,19 +23,153 @@ pub use seed::{read_seed_table, SeedTable};
 
 use crate::table::{Column, ColumnType::*, OptionalColumns, Values};
 use crate::{check_schema, FormatError, Version};
-use foam_core::{BubbleFrame, Vec3};
+use foam_core::{BubbleFrame, FilmColumns, Vec3};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// The schema id this build writes and reads (with every older minor version of it, and
-/// newer ones with a warning): see `schemas/README.md`.
-pub const SCHEMA: &str = "foam.bubbles/1";
+/// The schema id this build reads (with every older minor version of it, and newer ones
+/// with a warning), and the newest it writes: see `schemas/README.md`. 1.1: the optional
+/// film columns ([`FILM_COLUMNS`]).
+///
+/// A file is written as the oldest minor version that has everything in it
+/// ([`written_schema`]): `foam.bubbles/1` without optional columns, so a run without films
+/// gives the very bytes a 1.0 writer gave it, and readers of 1.0 read it without a warning.
+pub const SCHEMA: &str = "foam.bubbles/1.1";
+
+/// The optional per-bubble film thickness, nm (float32, from 1.1).
+pub const FILM_THICKNESS_NM: &str = "film_thickness_nm";
+/// The optional per-bubble lineage (uint64, from 1.1): the two bubbles whose coalescence
+/// made this one, both the row's own `id` for a bubble a source made.
+pub const PARENT_A: &str = "parent_a";
+pub const PARENT_B: &str = "parent_b";
+
+/// The film columns, held by [`BubbleFrame::films`]: written from the frame and read into
+/// it, never passed in [`OptionalColumns`]. They come together: a file has all three or
+/// none (a file with some is refused). Give them to
+/// [`ParquetFrameWriter::create_with_optional`] / [`McapFrameWriter::create_with_optional`]
+/// for a file with films ([`film_columns`]).
+pub const FILM_COLUMNS: [&str; 3] = [FILM_THICKNESS_NM, PARENT_A, PARENT_B];
+
+/// The optional columns of a file with films (`films`) or without.
+pub fn film_columns(films: bool) -> &'static [&'static str] {
+    if films {
+        &FILM_COLUMNS
+    } else {
+        &[]
+    }
+}
+
+/// The schema id of a file with the optional columns named in `optional` (declared in
+/// [`COLUMNS`]; other names are ignored): the oldest minor version that has them all,
+/// `foam.bubbles/1` for none. What [`BubblesMeta::schema`] must say for a file of a
+/// writer created with them.
+pub fn written_schema(optional: &[&str]) -> String {
+    let present: Vec<&Column> = COLUMNS
+        .iter()
+        .filter(|c| c.is_optional() && optional.contains(&c.name))
+        .collect();
+    schema_of(&present)
+}
+
+/// The schema id of a file with the optional columns `present`.
+fn schema_of(present: &[&Column]) -> String {
+    let (family, v) = crate::version::parse(SCHEMA).expect("this build's schema id is well-formed");
+    let minor = present
+        .iter()
+        .filter_map(|c| c.since_minor)
+        .fold(0, u32::max);
+    match minor {
+        0 => format!("{family}/{}", v.major),
+        m => format!("{family}/{}.{m}", v.major),
+    }
+}
+
+/// Refuses a `foam` entry whose schema id is older than the columns a writer wrote need
+/// (readers of that version would ignore them): same family and major version, lower minor.
+fn check_entry_schema(
+    path: &Path,
+    meta: &BubblesMeta,
+    optional: &[&Column],
+) -> Result<(), FormatError> {
+    let need = schema_of(optional);
+    let (family, ours) = crate::version::parse(&need).expect("well-formed");
+    match crate::version::parse(&meta.schema) {
+        Some((f, v)) if f == family && v.major == ours.major && v.minor < ours.minor => {
+            Err(FormatError::invalid(
+                path,
+                format!(
+                    "the `foam` entry names \"{}\", but the file has columns of \"{need}\" ({}): it must name \"{need}\"",
+                    meta.schema,
+                    optional.iter().map(|c| c.name).collect::<Vec<_>>().join(", ")
+                ),
+            ))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// Checks that the film columns among `present` (the optional columns of a file, or of a
+/// writer) come together: all of those `declared`, or none. Names the first one missing.
+fn check_films_together(declared: &[Column], present: &[&Column]) -> Result<(), String> {
+    let films: Vec<&str> = declared
+        .iter()
+        .filter(|c| FILM_COLUMNS.contains(&c.name))
+        .map(|c| c.name)
+        .collect();
+    let has = |n: &str| present.iter().any(|c| c.name == n);
+    let (with, without): (Vec<&str>, Vec<&str>) = films.iter().partition(|n| has(n));
+    match (with.first(), without.first()) {
+        (Some(a), Some(b)) => Err(format!(
+            "has the film column `{a}` but not `{b}`: the film columns {} come together",
+            FILM_COLUMNS.map(|n| format!("`{n}`")).join(", ")
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// Checks that a frame's film columns hold one value per row.
+fn check_film_lengths(f: &BubbleFrame) -> Result<(), String> {
+    let Some(c) = &f.films else {
+        return Ok(());
+    };
+    let n = f.len();
+    for (name, len) in [
+        (FILM_THICKNESS_NM, c.thickness_nm.len()),
+        (PARENT_A, c.parent_a.len()),
+        (PARENT_B, c.parent_b.len()),
+    ] {
+        if len != n {
+            return Err(format!("column `{name}` has {len} values for {n} rows"));
+        }
+    }
+    Ok(())
+}
+
+/// Checks a frame's film columns: one value per row, thicknesses finite and >= 0.
+fn check_films(f: &BubbleFrame) -> Result<(), String> {
+    check_film_lengths(f)?;
+    let Some(c) = &f.films else {
+        return Ok(());
+    };
+    if let Some(k) = c
+        .thickness_nm
+        .iter()
+        .position(|v| !(v.is_finite() && *v >= 0.0))
+    {
+        return Err(format!(
+            "column `{FILM_THICKNESS_NM}`, row {k} (id {}): {} nm, expected a finite thickness >= 0",
+            f.id[k], c.thickness_nm[k]
+        ));
+    }
+    Ok(())
+}
 
 /// The columns, in file order: the one place they are declared. The Parquet schema, the
 /// protobuf message (field number = position + 1) and its descriptor, the readers and
 /// the test of `schemas/foam.bubbles.md` all follow this list. A new column goes at the
 /// end as `Column::optional(name, type, minor)` with the minor version of [`SCHEMA`] that
-/// adds it; writers take its values and readers return them in [`OptionalColumns`].
+/// adds it; writers take its values and readers return them in [`OptionalColumns`], but
+/// for the film columns ([`FILM_COLUMNS`]), which [`BubbleFrame::films`] holds.
 pub const COLUMNS: &[Column] = &[
     Column::required("frame", UInt32),
     Column::required("time_s", Float64),
@@ -47,6 +183,9 @@ pub const COLUMNS: &[Column] = &[
     Column::required("vz", Float64),
     Column::required("neighbours", UInt32),
     Column::required("contacts", UInt32),
+    Column::optional(FILM_THICKNESS_NM, Float32, 1),
+    Column::optional(PARENT_A, UInt64, 1),
+    Column::optional(PARENT_B, UInt64, 1),
 ];
 
 /// The values of a required column of `f` (`frame` and `time_s` once per row).
@@ -70,9 +209,21 @@ fn required_values(f: &BubbleFrame, name: &str) -> Values {
     }
 }
 
+/// The values of a film column of `f` (`None` for another column, or a frame without
+/// films).
+fn film_values(f: &BubbleFrame, name: &str) -> Option<Values> {
+    let c = f.films.as_ref()?;
+    Some(match name {
+        FILM_THICKNESS_NM => Values::Float32(c.thickness_nm.clone()),
+        PARENT_A => Values::UInt64(c.parent_a.clone()),
+        PARENT_B => Values::UInt64(c.parent_b.clone()),
+        _ => return None,
+    })
+}
+
 /// Every column of a frame to write, by position in `declared`: the required ones from
-/// `f`, the optional ones in `optional` from `extra` (checked by the writer), `None` for
-/// the rest.
+/// `f`, the optional ones in `optional` from `f.films` (the film columns) or `extra`
+/// (checked by the writer), `None` for the rest.
 fn frame_columns(
     declared: &[Column],
     f: &BubbleFrame,
@@ -84,10 +235,12 @@ fn frame_columns(
         .map(|c| {
             if !c.is_optional() {
                 Some(required_values(f, c.name))
-            } else if optional.iter().any(|o| o.name == c.name) {
-                extra.values(c.name).cloned()
-            } else {
+            } else if !optional.iter().any(|o| o.name == c.name) {
                 None
+            } else if FILM_COLUMNS.contains(&c.name) {
+                film_values(f, c.name)
+            } else {
+                extra.values(c.name).cloned()
             }
         })
         .collect()
@@ -108,27 +261,65 @@ fn optional_columns(
             format!("`{n}` is not an optional column of {SCHEMA}"),
         ));
     }
-    Ok(declared
+    let optional: Vec<&'static Column> = declared
         .iter()
         .filter(|c| names.contains(&c.name))
-        .collect())
+        .collect();
+    check_films_together(declared, &optional)
+        .map_err(|e| FormatError::invalid(path, format!("cannot create a file that {e}")))?;
+    Ok(optional)
 }
 
-/// Checks that the optional columns given for a frame are those its writer declared.
+/// Checks that a frame gives what its writer was created with: the film columns in
+/// `f.films` when `optional` has them (one value per row, thicknesses finite and >= 0 when
+/// `check_values`), none otherwise; the other optional columns in `extra`.
 fn check_optional(
     declared: &'static [Column],
     optional: &[&'static Column],
     f: &BubbleFrame,
     extra: &OptionalColumns,
+    check_values: bool,
 ) -> Result<(), String> {
+    if let Some(name) = extra.names().find(|n| FILM_COLUMNS.contains(n)) {
+        return Err(format!(
+            "frame {}: `{name}` is given by the frame's own field `films`, not as an extra column",
+            f.frame
+        ));
+    }
+    let films = optional.iter().any(|c| FILM_COLUMNS.contains(&c.name));
+    match (films, &f.films) {
+        (true, None) => {
+            return Err(format!(
+                "frame {}: the file was created with the film columns, the frame has no films",
+                f.frame
+            ))
+        }
+        (false, Some(_)) => {
+            return Err(format!(
+                "frame {}: the frame has films, the file was created without the film columns",
+                f.frame
+            ))
+        }
+        (true, Some(_)) => {
+            check_film_lengths(f)
+                .and_then(|()| if check_values { check_films(f) } else { Ok(()) })
+                .map_err(|e| format!("frame {}: {e}", f.frame))?;
+        }
+        (false, None) => {}
+    }
     let given = extra.check(declared, f.len())?;
-    if given != optional {
+    let expected: Vec<&Column> = optional
+        .iter()
+        .copied()
+        .filter(|c| !FILM_COLUMNS.contains(&c.name))
+        .collect();
+    if given != expected {
         let names = |v: &[&Column]| v.iter().map(|c| c.name).collect::<Vec<_>>();
         return Err(format!(
             "frame {}: optional columns {:?} given, the file was created with {:?}",
             f.frame,
             names(&given),
-            names(optional)
+            names(&expected)
         ));
     }
     Ok(())
@@ -176,12 +367,41 @@ fn assemble(
     else {
         return Err("columns of other types".into());
     };
+    let films = match (
+        named.remove(FILM_THICKNESS_NM),
+        named.remove(PARENT_A),
+        named.remove(PARENT_B),
+    ) {
+        (None, None, None) => None,
+        (
+            Some(Values::Float32(thickness_nm)),
+            Some(Values::UInt64(parent_a)),
+            Some(Values::UInt64(parent_b)),
+        ) => Some(FilmColumns {
+            thickness_nm,
+            parent_a,
+            parent_b,
+        }),
+        (t, a, b) => {
+            let missing = [
+                (FILM_THICKNESS_NM, t.is_none()),
+                (PARENT_A, a.is_none()),
+                (PARENT_B, b.is_none()),
+            ]
+            .into_iter()
+            .find_map(|(n, gone)| gone.then_some(n));
+            return Err(match missing {
+                Some(n) => format!("column `{n}` missing: the film columns come together"),
+                None => "film columns of other types".into(),
+            });
+        }
+    };
     let mut extra = OptionalColumns::new();
     for (name, v) in named {
         extra.insert_values(name, v);
     }
     let f = BubbleFrame {
-        films: None,
+        films,
         frame,
         time_s,
         id,
@@ -341,7 +561,8 @@ enum Inner {
 
 impl BubblesReader {
     /// Opens a file of either encoding; reads only its metadata. A damaged file is an
-    /// error naming it, never a panic (the decoders run under `guard::catch`).
+    /// error naming it, never a panic (the decoders run under `guard::catch`); so is a file
+    /// with some of the film columns but not all three.
     pub fn open(path: &Path) -> Result<BubblesReader, FormatError> {
         Self::open_as(path, COLUMNS)
     }
@@ -403,7 +624,8 @@ impl BubblesReader {
     }
 
     /// Reads one frame and its optional columns: those the file has (each with one value
-    /// per row); a column the file does not have is absent (`None` from
+    /// per row) besides the film columns, which go to [`BubbleFrame::films`] (`None` for a
+    /// file without them); a column the file does not have is absent (`None` from
     /// [`OptionalColumns::get`]).
     pub fn read_frame_with_optional(
         &self,
@@ -452,7 +674,8 @@ impl BubblesReader {
 }
 
 /// What every frame of `foam.bubbles/1` is (schemas/foam.bubbles.md): rows sorted by
-/// strictly increasing id, finite centres and velocities, finite radii > 0. A file that
+/// strictly increasing id, finite centres and velocities, finite radii > 0, and from 1.1
+/// film thicknesses, where the file has them, finite and >= 0. A file that
 /// is not is damaged (Parquet pages carry no checksum) and is refused here, naming it,
 /// instead of failing later in a stage that blames its own output.
 fn check_frame(f: &BubbleFrame) -> Result<(), String> {
@@ -472,7 +695,7 @@ fn check_frame(f: &BubbleFrame) -> Result<(), String> {
             return Err(format!("row {i} (id {}) has radius {r}", f.id[i]));
         }
     }
-    Ok(())
+    check_films(f)
 }
 
 #[cfg(test)]
@@ -572,31 +795,31 @@ mod tests {
         assert!(BubblesReader::open(dir.path()).is_err());
     }
 
-    /// [`COLUMNS`] with an optional column added in 1.1, as the next one will be.
-    fn with_thickness() -> &'static [Column] {
+    /// [`COLUMNS`] with an optional column added in 1.2, as the next one will be.
+    fn with_later_column() -> &'static [Column] {
         let mut v = COLUMNS.to_vec();
-        v.push(Column::optional("film_thickness_nm", Float32, 1));
+        v.push(Column::optional("drained_s", Float32, 2));
         Box::leak(v.into_boxed_slice())
     }
 
     #[test]
     fn an_optional_column_reads_as_absent_in_older_files_and_is_ignored_by_older_readers() {
         let dir = tempfile::tempdir().unwrap();
-        let newer = with_thickness();
+        let newer = with_later_column();
         let frames = vec![frame(5, 0), frame(0, 1), frame(3, 2)];
         let thickness = |f: &BubbleFrame| {
             let mut o = OptionalColumns::new();
             o.insert(
-                "film_thickness_nm",
+                "drained_s",
                 (0..f.len()).map(|i| 100.0 + i as f32).collect(),
             );
             o
         };
         let mut m = meta(&frames);
-        m.schema = "foam.bubbles/1.1".into();
+        m.schema = "foam.bubbles/1.2".into();
         let (pq, mc) = (dir.path().join("new.parquet"), dir.path().join("new.mcap"));
-        let mut w = ParquetFrameWriter::create_as(&pq, newer, &["film_thickness_nm"]).unwrap();
-        let mut w2 = McapFrameWriter::create_as(&mc, newer, &["film_thickness_nm"]).unwrap();
+        let mut w = ParquetFrameWriter::create_as(&pq, newer, &["drained_s"]).unwrap();
+        let mut w2 = McapFrameWriter::create_as(&mc, newer, &["drained_s"]).unwrap();
         for f in &frames {
             w.write_frame_with_optional(f, &thickness(f)).unwrap();
             w2.write_frame_with_optional(f, &[], &thickness(f)).unwrap();
@@ -604,7 +827,7 @@ mod tests {
         // Every frame must give the file's optional columns, of their type and length.
         assert!(w.write_frame(&frames[0]).is_err());
         let mut short = thickness(&frames[0]);
-        short.insert("film_thickness_nm", vec![1.0f32]);
+        short.insert("drained_s", vec![1.0f32]);
         assert!(w2
             .write_frame_with_optional(&frames[0], &[], &short)
             .is_err());
@@ -616,16 +839,11 @@ mod tests {
             for f in &frames {
                 let (back, mut extra) = r.read_frame_with_optional(f.frame).unwrap();
                 assert_eq!(&back, f);
-                let want = thickness(f).take::<f32>("film_thickness_nm");
-                assert_eq!(
-                    extra.take::<f32>("film_thickness_nm"),
-                    want,
-                    "{}",
-                    p.display()
-                );
+                let want = thickness(f).take::<f32>("drained_s");
+                assert_eq!(extra.take::<f32>("drained_s"), want, "{}", p.display());
             }
-            // This build's reader (1.0) reads the newer file (with a warning) and ignores
-            // the unknown trailing column / protobuf field 13.
+            // This build's reader (1.1) reads the newer file (with a warning) and ignores
+            // the unknown trailing column / protobuf field 16.
             let r = BubblesReader::open(p).unwrap();
             assert!(crate::version::warned(p));
             for f in &frames {
@@ -633,7 +851,7 @@ mod tests {
                 assert_eq!((&back, extra.is_empty()), (f, true));
             }
         }
-        // A file without the column (written by a 1.0 writer) reads as absent.
+        // A file without the column (written by a 1.1 writer) reads as absent.
         let (old_pq, old_mc) = (dir.path().join("old.parquet"), dir.path().join("old.mcap"));
         let mut w = ParquetFrameWriter::create(&old_pq).unwrap();
         let mut w2 = McapFrameWriter::create(&old_mc).unwrap();
@@ -647,12 +865,7 @@ mod tests {
             let r = BubblesReader::open_as(p, newer).unwrap();
             let (back, extra) = r.read_frame_with_optional(2).unwrap();
             assert_eq!(&back, &frames[2]);
-            assert_eq!(
-                extra.get::<f32>("film_thickness_nm"),
-                None,
-                "{}",
-                p.display()
-            );
+            assert_eq!(extra.get::<f32>("drained_s"), None, "{}", p.display());
         }
         // Naming a column that is not declared optional is refused at creation.
         let e = ParquetFrameWriter::create_with_optional(&old_pq, &["id"])
@@ -664,7 +877,8 @@ mod tests {
         );
     }
 
-    /// schemas/foam.bubbles.md lists the columns the writer writes, with their types.
+    /// schemas/foam.bubbles.md lists the columns the writer writes, with their types, and
+    /// each optional column's row names the version that added it.
     #[test]
     fn the_schema_page_matches_the_writer() {
         let doc = include_str!("../../../schemas/foam.bubbles.md");
@@ -676,7 +890,8 @@ mod tests {
                 (c[1].trim_matches('`').to_string(), c[2].to_string())
             })
             .collect();
-        let schema = parquet_io::schema();
+        let optional: Vec<&Column> = COLUMNS.iter().filter(|c| c.is_optional()).collect();
+        let schema = crate::table::arrow_schema(COLUMNS, &optional);
         let written: Vec<(String, String)> = schema
             .fields()
             .iter()
@@ -688,5 +903,292 @@ mod tests {
             })
             .collect();
         assert_eq!(rows, written);
+        assert_eq!(
+            parquet_io::schema().fields().len(),
+            12,
+            "the required columns"
+        );
+        for c in &optional {
+            let row = doc
+                .lines()
+                .find(|l| l.starts_with(&format!("| `{}` |", c.name)))
+                .unwrap();
+            let since = format!("from 1.{}", c.since_minor.unwrap());
+            assert!(row.contains(&since), "`{}`: {since} not in {row}", c.name);
+        }
+    }
+
+    /// [`frame`] with films: thicknesses of every kind (a black film, fractions, thick),
+    /// bubbles from sources (parents = own id) and one from a merge.
+    fn with_films(mut f: BubbleFrame) -> BubbleFrame {
+        let n = f.len();
+        let mut parent_a = f.id.clone();
+        let mut parent_b = f.id.clone();
+        if n > 2 {
+            parent_a[2] = 1000 + f.frame as u64;
+            parent_b[2] = 2000 + f.frame as u64;
+        }
+        f.films = Some(FilmColumns {
+            thickness_nm: (0..n)
+                .map(|i| [0.0, 312.25, 1e-3, 1500.0][i % 4] + f.frame as f32)
+                .collect(),
+            parent_a,
+            parent_b,
+        });
+        f
+    }
+
+    /// Writes `frames` to both encodings with the film columns or without; returns the paths.
+    fn write_both(
+        dir: &Path,
+        name: &str,
+        frames: &[BubbleFrame],
+        films: bool,
+    ) -> (PathBuf, PathBuf) {
+        let cols = film_columns(films);
+        let mut m = meta(frames);
+        m.schema = written_schema(cols);
+        let (pq, mc) = (
+            dir.join(format!("{name}.parquet")),
+            dir.join(format!("{name}.mcap")),
+        );
+        let mut w = ParquetFrameWriter::create_with_optional(&pq, cols).unwrap();
+        let mut w2 = McapFrameWriter::create_with_optional(&mc, cols).unwrap();
+        for f in frames {
+            w.write_frame(f).unwrap();
+            w2.write_frame(f, &[]).unwrap();
+        }
+        w.finish(&m, &pq).unwrap();
+        w2.finish(&m, &mc).unwrap();
+        (pq, mc)
+    }
+
+    #[test]
+    fn films_round_trip_in_both_encodings_as_version_1_1() {
+        let dir = tempfile::tempdir().unwrap();
+        let frames: Vec<BubbleFrame> = [frame(5, 0), frame(0, 1), frame(3, 2)]
+            .into_iter()
+            .map(with_films)
+            .collect();
+        assert_eq!(
+            frames[1].films.as_ref().unwrap().thickness_nm,
+            Vec::<f32>::new()
+        );
+        let (pq, mc) = write_both(dir.path(), "films", &frames, true);
+        let (pq2, mc2) = write_both(dir.path(), "again", &frames, true);
+        assert_eq!(std::fs::read(&pq).unwrap(), std::fs::read(&pq2).unwrap());
+        assert_eq!(std::fs::read(&mc).unwrap(), std::fs::read(&mc2).unwrap());
+        for p in [&pq, &mc] {
+            let r = BubblesReader::open(p).unwrap();
+            assert_eq!(r.meta().schema, "foam.bubbles/1.1");
+            assert!(
+                !crate::version::warned(p),
+                "1.1 is this build's own version"
+            );
+            for f in &frames {
+                let (back, extra) = r.read_frame_with_optional(f.frame).unwrap();
+                assert_eq!(&back, f, "{}", p.display());
+                assert!(extra.is_empty(), "the frame holds them: {extra:?}");
+            }
+        }
+        // In the Parquet file: after `contacts`, in order, of their types, not nullable.
+        let b = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(
+            bytes::Bytes::from(std::fs::read(&pq).unwrap()),
+        )
+        .unwrap();
+        let tail: Vec<_> = b.schema().fields()[12..]
+            .iter()
+            .map(|f| (f.name().clone(), f.data_type().clone(), f.is_nullable()))
+            .collect();
+        use arrow_schema::DataType;
+        assert_eq!(
+            tail,
+            [
+                ("film_thickness_nm".into(), DataType::Float32, false),
+                ("parent_a".into(), DataType::UInt64, false),
+                ("parent_b".into(), DataType::UInt64, false),
+            ]
+        );
+        // In the MCAP descriptor: fields 13, 14, 15.
+        let d = frame_msg::descriptor(COLUMNS, &COLUMNS.iter().collect::<Vec<_>>());
+        let set = <prost_types::FileDescriptorSet as prost::Message>::decode(&d[..]).unwrap();
+        let fields: Vec<(String, i32)> = set.file[0].message_type[0]
+            .field
+            .iter()
+            .skip(12)
+            .map(|f| (f.name().to_string(), f.number()))
+            .collect();
+        assert_eq!(
+            fields,
+            [
+                ("film_thickness_nm".into(), 13),
+                ("parent_a".into(), 14),
+                ("parent_b".into(), 15)
+            ]
+        );
+    }
+
+    #[test]
+    fn a_run_without_films_is_written_as_1_0_was() {
+        let dir = tempfile::tempdir().unwrap();
+        let frames = vec![frame(5, 0), frame(0, 1), frame(3, 2)];
+        let (pq, mc) = write_both(dir.path(), "now", &frames, false);
+        // The columns of 1.0: the required ones only.
+        let v1_0: &'static [Column] = &COLUMNS[..12];
+        assert!(
+            v1_0.iter().all(|c| !c.is_optional()) && COLUMNS[12..].iter().all(|c| c.is_optional())
+        );
+        let (old_pq, old_mc) = (dir.path().join("old.parquet"), dir.path().join("old.mcap"));
+        let mut w = ParquetFrameWriter::create_as(&old_pq, v1_0, &[]).unwrap();
+        let mut w2 = McapFrameWriter::create_as(&old_mc, v1_0, &[]).unwrap();
+        for f in &frames {
+            w.write_frame(f).unwrap();
+            w2.write_frame(f, &[]).unwrap();
+        }
+        let mut m = meta(&frames);
+        m.schema = "foam.bubbles/1".into();
+        w.finish(&m, &old_pq).unwrap();
+        w2.finish(&m, &old_mc).unwrap();
+        assert_eq!(written_schema(&[]), "foam.bubbles/1");
+        assert_eq!(std::fs::read(&pq).unwrap(), std::fs::read(&old_pq).unwrap());
+        assert_eq!(std::fs::read(&mc).unwrap(), std::fs::read(&old_mc).unwrap());
+        for p in [&pq, &mc] {
+            let r = BubblesReader::open(p).unwrap();
+            assert_eq!(r.meta().schema, "foam.bubbles/1");
+            assert_eq!(r.read_frame(0).unwrap().films, None);
+        }
+    }
+
+    #[test]
+    fn writers_take_the_film_columns_together_from_every_frame() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("w.parquet");
+        let m = dir.path().join("w.mcap");
+        // Some of the three: refused at creation, naming the one missing.
+        let e = ParquetFrameWriter::create_with_optional(&p, &["film_thickness_nm", "parent_b"])
+            .err()
+            .unwrap();
+        let msg = e.to_string();
+        assert!(
+            msg.contains("`parent_a`")
+                && msg.contains("come together")
+                && msg.contains("w.parquet"),
+            "{msg}"
+        );
+        assert!(McapFrameWriter::create_with_optional(&m, &["parent_a"]).is_err());
+        // A file with films takes them from every frame, one value per row.
+        let mut w = ParquetFrameWriter::create_with_optional(&p, &FILM_COLUMNS).unwrap();
+        let mut w2 = McapFrameWriter::create_with_optional(&m, &FILM_COLUMNS).unwrap();
+        let e = w.write_frame(&frame(3, 4)).unwrap_err().to_string();
+        assert!(
+            e.contains("frame 4") && e.contains("no films") && e.contains("w.parquet"),
+            "{e}"
+        );
+        let e = w2.write_frame(&frame(3, 4), &[]).unwrap_err().to_string();
+        assert!(
+            e.contains("frame 4") && e.contains("no films") && e.contains("w.mcap"),
+            "{e}"
+        );
+        let mut short = with_films(frame(3, 5));
+        short.films.as_mut().unwrap().parent_b.pop();
+        let e = w.write_frame(&short).unwrap_err().to_string();
+        assert!(
+            e.contains("frame 5: column `parent_b` has 2 values for 3 rows"),
+            "{e}"
+        );
+        let mut bad = with_films(frame(3, 6));
+        bad.films.as_mut().unwrap().thickness_nm[1] = -0.5;
+        let e = w2.write_frame(&bad, &[]).unwrap_err().to_string();
+        assert!(
+            e.contains("frame 6: column `film_thickness_nm`, row 1 (id 1): -0.5 nm"),
+            "{e}"
+        );
+        // The film columns come from the frame, not as extra columns.
+        let mut extra = OptionalColumns::new();
+        extra.insert("parent_a", vec![0u64; 3]);
+        let e = w
+            .write_frame_with_optional(&with_films(frame(3, 7)), &extra)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("the frame's own field `films`"), "{e}");
+        // A file without films refuses a frame with them (they would be lost).
+        let mut w = ParquetFrameWriter::create(&p).unwrap();
+        let e = w
+            .write_frame(&with_films(frame(3, 8)))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("frame 8") && e.contains("without the film columns"),
+            "{e}"
+        );
+        // A `foam` entry older than the columns is refused.
+        let mut w = ParquetFrameWriter::create_with_optional(&p, &FILM_COLUMNS).unwrap();
+        let frames = vec![with_films(frame(2, 0))];
+        w.write_frame(&frames[0]).unwrap();
+        let mut m = meta(&frames);
+        m.schema = "foam.bubbles/1".into();
+        let e = w.finish(&m, &p).unwrap_err().to_string();
+        assert!(
+            e.contains("names \"foam.bubbles/1\"") && e.contains("must name \"foam.bubbles/1.1\""),
+            "{e}"
+        );
+        assert!(!p.exists());
+    }
+
+    #[test]
+    fn readers_refuse_some_film_columns_without_the_others_and_bad_thicknesses() {
+        let dir = tempfile::tempdir().unwrap();
+        // A writer that declares only the thickness: a file with one film column of three.
+        let only: &'static [Column] = &COLUMNS[..13];
+        let frames = vec![with_films(frame(3, 0))];
+        let mut m = meta(&frames);
+        m.schema = "foam.bubbles/1.1".into();
+        let (pq, mc) = (
+            dir.path().join("some.parquet"),
+            dir.path().join("some.mcap"),
+        );
+        let mut w = ParquetFrameWriter::create_as(&pq, only, &["film_thickness_nm"]).unwrap();
+        let mut w2 = McapFrameWriter::create_as(&mc, only, &["film_thickness_nm"]).unwrap();
+        w.write_frame(&frames[0]).unwrap();
+        w2.write_frame(&frames[0], &[]).unwrap();
+        w.finish(&m, &pq).unwrap();
+        w2.finish(&m, &mc).unwrap();
+        for p in [&pq, &mc] {
+            let e = BubblesReader::open(p).err().unwrap();
+            assert_eq!(e.exit_code(), 1);
+            let msg = e.to_string();
+            assert!(
+                msg.contains(&p.display().to_string())
+                    && msg.contains("has the film column `film_thickness_nm` but not `parent_a`"),
+                "{msg}"
+            );
+        }
+        // A thickness that is negative or not finite, from a writer that let it through:
+        // refused on read, naming the file, frame, column, row and id.
+        for v in [-1e-30f32, f32::NAN, f32::INFINITY] {
+            let mut f = with_films(frame(4, 0));
+            f.films.as_mut().unwrap().thickness_nm[3] = v;
+            let frames = vec![f];
+            let mut m = meta(&frames);
+            m.schema = "foam.bubbles/1.1".into();
+            let (pq, mc) = (dir.path().join("bad.parquet"), dir.path().join("bad.mcap"));
+            let mut w = ParquetFrameWriter::create_with_optional(&pq, &FILM_COLUMNS).unwrap();
+            let mut w2 = McapFrameWriter::create_with_optional(&mc, &FILM_COLUMNS).unwrap();
+            w.check_values = false;
+            w2.check_values = false;
+            w.write_frame(&frames[0]).unwrap();
+            w2.write_frame(&frames[0], &[]).unwrap();
+            w.finish(&m, &pq).unwrap();
+            w2.finish(&m, &mc).unwrap();
+            for p in [&pq, &mc] {
+                let e = BubblesReader::open(p).unwrap().read_frame(0).unwrap_err();
+                let msg = e.to_string();
+                let want = format!("frame 0 is damaged or not {SCHEMA}: column `film_thickness_nm`, row 3 (id 3): {v} nm");
+                assert!(
+                    msg.contains(&p.display().to_string()) && msg.contains(&want),
+                    "{msg}"
+                );
+            }
+        }
     }
 }

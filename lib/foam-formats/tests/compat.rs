@@ -247,3 +247,21 @@ fn a_1_1_file_written_again_gives_its_own_bytes() {
         "the 1.1 file written again differs"
     );
 }
+
+#[test]
+fn the_frozen_1_0_bubbles_file_written_again_by_this_build_gives_its_own_bytes() {
+    // A run without films is written as 1.0 was: the frozen Parquet file's frames and
+    // entry, written again, are its bytes.
+    let src = dir().join("foam.bubbles-1.parquet");
+    let r = BubblesReader::open(&src).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let p = tmp.path().join("again.parquet");
+    let mut w = foam_formats::bubbles::ParquetFrameWriter::create(&p).unwrap();
+    for info in &r.meta().frames {
+        let f = r.read_frame(info.frame).unwrap();
+        assert_eq!(f.films, None, "a 1.0 file has no films");
+        w.write_frame(&f).unwrap();
+    }
+    w.finish(r.meta(), &p).unwrap();
+    assert!(std::fs::read(&p).unwrap() == std::fs::read(&src).unwrap());
+}

@@ -462,7 +462,7 @@ fn foreign_wrong_schema_future_and_non_files_are_refused_naming_the_file() {
         let msg = e.to_string();
         assert!(
             msg.contains("\"foam.bubbles/2\"")
-                && msg.contains("\"foam.bubbles/1\"")
+                && msg.contains(&format!("\"{}\"", foam_formats::bubbles::SCHEMA))
                 && msg.contains(&f.display().to_string()),
             "{msg}"
         );

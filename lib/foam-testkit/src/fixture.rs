@@ -2,7 +2,9 @@
 //! and geometry frames made by hand and written as stage files, scratch folders.
 
 use foam_core::{BubbleFrame, Clip, GeomObject, GeometryFrame, Plane, Shape, Vec3};
-use foam_formats::bubbles::{BubblesMeta, FrameInfo, McapFrameWriter, ParquetFrameWriter, SCHEMA};
+use foam_formats::bubbles::{
+    film_columns, written_schema, BubblesMeta, FrameInfo, McapFrameWriter, ParquetFrameWriter,
+};
 use foam_formats::geometry::{write_geometry, GeometryMeta};
 use std::path::{Path, PathBuf};
 
@@ -126,11 +128,16 @@ pub fn bubble_row(k: u32, n: usize, start: Vec3, step: Vec3, radius: f64) -> Bub
     }
 }
 
+/// Whether `frames` carry films (then the files written of them have the film columns).
+fn has_films(frames: &[BubbleFrame]) -> bool {
+    frames.iter().any(|f| f.films.is_some())
+}
+
 /// A complete run's `foam` entry for `frames`, embedding the scene `scene` read from
-/// `scene_file`.
+/// `scene_file`; its schema is the version the frames need (1.1 with films, else 1.0).
 pub fn bubbles_meta(frames: &[BubbleFrame], scene_file: &str, scene: &str) -> BubblesMeta {
     BubblesMeta {
-        schema: SCHEMA.into(),
+        schema: written_schema(film_columns(has_films(frames))),
         producer: "foam-testkit".into(),
         input_hash: "sha256:00".into(),
         substeps: 0,
@@ -143,10 +150,12 @@ pub fn bubbles_meta(frames: &[BubbleFrame], scene_file: &str, scene: &str) -> Bu
     }
 }
 
-/// Writes `frames` as a `foam.bubbles/1` Parquet file with the entry `meta`.
+/// Writes `frames` as a `foam.bubbles/1` Parquet file with the entry `meta` (with the film
+/// columns when the frames carry films).
 #[track_caller]
 pub fn write_bubbles_parquet(path: &Path, frames: &[BubbleFrame], meta: &BubblesMeta) {
-    let mut w = ParquetFrameWriter::create(path).unwrap();
+    let mut w =
+        ParquetFrameWriter::create_with_optional(path, film_columns(has_films(frames))).unwrap();
     for f in frames {
         w.write_frame(f).unwrap();
     }
@@ -154,10 +163,11 @@ pub fn write_bubbles_parquet(path: &Path, frames: &[BubbleFrame], meta: &Bubbles
 }
 
 /// Writes `frames` as a `foam.bubbles/1` MCAP file (no scene objects) with the entry
-/// `meta`.
+/// `meta` (with the film columns when the frames carry films).
 #[track_caller]
 pub fn write_bubbles_mcap(path: &Path, frames: &[BubbleFrame], meta: &BubblesMeta) {
-    let mut w = McapFrameWriter::create(path).unwrap();
+    let mut w =
+        McapFrameWriter::create_with_optional(path, film_columns(has_films(frames))).unwrap();
     for f in frames {
         w.write_frame(f, &[]).unwrap();
     }

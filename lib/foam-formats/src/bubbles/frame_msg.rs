@@ -330,7 +330,7 @@ mod tests {
             encode(0, 0.0, &[None, None, Some(&Values::UInt64(vec![]))]),
             empty.encode_to_vec()
         );
-        // A field this build does not know (13, unpacked floats) is skipped.
+        // A field the file does not declare (13, unpacked floats) is skipped.
         let mut with_extra = m.clone();
         with_extra.extra = vec![1.0, 2.0];
         let present: Vec<bool> = (0..COLUMNS.len())
@@ -380,11 +380,18 @@ mod tests {
 
     #[test]
     fn the_descriptor_names_every_column_and_reads_back() {
+        // The required columns only; with the optional ones, in a file of their version.
         let d = descriptor(COLUMNS, &[]);
+        let required: Vec<bool> = COLUMNS.iter().map(|c| !c.is_optional()).collect();
+        assert_eq!(declared_in(COLUMNS, 1, &d).unwrap(), required);
+        let all: Vec<&Column> = COLUMNS.iter().collect();
+        let d = descriptor(COLUMNS, &all);
         assert_eq!(
-            declared_in(COLUMNS, 0, &d).unwrap(),
+            declared_in(COLUMNS, 1, &d).unwrap(),
             vec![true; COLUMNS.len()]
         );
+        // In a 1.0 file, fields of those names are not these columns.
+        assert_eq!(declared_in(COLUMNS, 0, &d).unwrap(), required);
         let fewer = descriptor(&COLUMNS[..5], &[]);
         let e = declared_in(COLUMNS, 0, &fewer).unwrap_err();
         assert!(e.contains("no field `z`"), "{e}");

@@ -3,7 +3,10 @@
 use super::proto::{
     self, Color, Pose, Primitive, Quaternion, SceneEntity, SceneUpdate, Timestamp, Vector3,
 };
-use super::{assemble, check_optional, frame_columns, frame_msg, BubblesMeta, FrameInfo};
+use super::{
+    assemble, check_entry_schema, check_films_together, check_optional, frame_columns, frame_msg,
+    BubblesMeta, FrameInfo,
+};
 use crate::table::{Column, OptionalColumns};
 use crate::{AtomicFile, FormatError};
 use foam_core::{BubbleFrame, GeomObject, Shape, Vec3};
@@ -31,6 +34,9 @@ pub struct McapFrameWriter {
     scene: u16,
     declared: &'static [Column],
     optional: Vec<&'static Column>,
+    /// Whether frames' film thicknesses are checked before they are written (see
+    /// [`super::ParquetFrameWriter`]).
+    pub(super) check_values: bool,
 }
 
 impl McapFrameWriter {
@@ -42,7 +48,9 @@ impl McapFrameWriter {
     /// A file with the required columns and the optional columns named in `optional`
     /// (declared in [`super::COLUMNS`], and in the file's `foam.BubbleFrame` schema); every
     /// frame must then give their values
-    /// ([`write_frame_with_optional`](Self::write_frame_with_optional)).
+    /// ([`write_frame_with_optional`](Self::write_frame_with_optional)). The film columns
+    /// come from each frame's [`BubbleFrame::films`], as for
+    /// [`ParquetFrameWriter::create_with_optional`](super::ParquetFrameWriter::create_with_optional).
     pub fn create_with_optional(path: &Path, optional: &[&str]) -> Result<Self, FormatError> {
         Self::create_as(path, super::COLUMNS, optional)
     }
@@ -88,6 +96,7 @@ impl McapFrameWriter {
             scene,
             declared,
             optional,
+            check_values: true,
         })
     }
 
@@ -107,7 +116,7 @@ impl McapFrameWriter {
         objects: &[GeomObject],
         extra: &OptionalColumns,
     ) -> Result<(), FormatError> {
-        check_optional(self.declared, &self.optional, f, extra)
+        check_optional(self.declared, &self.optional, f, extra, self.check_values)
             .map_err(|e| FormatError::invalid(&self.path, e))?;
         let t = log_time_ns(f.time_s);
         let mut columns = frame_columns(self.declared, f, &self.optional, extra);
@@ -132,7 +141,10 @@ impl McapFrameWriter {
     }
 
     /// Writes the metadata records and the summary, then renames into place at `dest`.
+    /// `meta.schema` may not be older than the file's columns need
+    /// ([`super::written_schema`]).
     pub fn finish(mut self, meta: &BubblesMeta, dest: &Path) -> Result<(), FormatError> {
+        check_entry_schema(&self.path, meta, &self.optional)?;
         let json = serde_json::to_string(meta).expect("metadata serialises");
         let records = [
             ("foam", BTreeMap::from([("json".to_string(), json)])),
@@ -459,6 +471,13 @@ impl Reader {
                 ))
             })?;
         let present = frame_msg::declared_in(declared, version.minor, &schema.data).map_err(bad)?;
+        let optional: Vec<&Column> = declared
+            .iter()
+            .zip(&present)
+            .filter(|(c, &p)| p && c.is_optional())
+            .map(|(c, _)| c)
+            .collect();
+        check_films_together(declared, &optional).map_err(bad)?;
         let chunk_limit = Reader::chunk_limit(map.len());
         for c in &summary.chunk_indexes {
             let fits = c

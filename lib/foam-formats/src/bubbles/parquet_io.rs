@@ -1,7 +1,8 @@
 //! The Parquet encoding of `foam.bubbles/1`.
 
 use super::{
-    assemble, check_optional, frame_columns, BubblesMeta, FrameInfo, COLUMNS, MAX_ROWS_PER_FRAME,
+    assemble, check_entry_schema, check_films_together, check_optional, frame_columns, BubblesMeta,
+    FrameInfo, COLUMNS, MAX_ROWS_PER_FRAME,
 };
 use crate::table::{self, Column, FileColumns, OptionalColumns, Values};
 use crate::{AtomicFile, FormatError};
@@ -36,6 +37,9 @@ pub struct ParquetFrameWriter {
     declared: &'static [Column],
     optional: Vec<&'static Column>,
     schema: SchemaRef,
+    /// Whether frames' film thicknesses are checked (finite, >= 0) before they are written;
+    /// off only in tests that need a file the reader must refuse.
+    pub(super) check_values: bool,
 }
 
 fn pq_err(path: &Path, e: parquet::errors::ParquetError) -> FormatError {
@@ -50,7 +54,10 @@ impl ParquetFrameWriter {
 
     /// A file with the required columns and the optional columns named in `optional`
     /// (declared in [`COLUMNS`]); every frame must then give their values
-    /// ([`write_frame_with_optional`](Self::write_frame_with_optional)).
+    /// ([`write_frame_with_optional`](Self::write_frame_with_optional)). The film columns
+    /// ([`super::FILM_COLUMNS`], all three or none) come from each frame's
+    /// [`BubbleFrame::films`], which must then be `Some`, one value per row; a file created
+    /// without them refuses a frame with films.
     pub fn create_with_optional(path: &Path, optional: &[&str]) -> Result<Self, FormatError> {
         Self::create_as(path, COLUMNS, optional)
     }
@@ -72,6 +79,7 @@ impl ParquetFrameWriter {
             declared,
             optional,
             schema,
+            check_values: true,
         })
     }
 
@@ -86,7 +94,7 @@ impl ParquetFrameWriter {
         f: &BubbleFrame,
         extra: &OptionalColumns,
     ) -> Result<(), FormatError> {
-        check_optional(self.declared, &self.optional, f, extra)
+        check_optional(self.declared, &self.optional, f, extra, self.check_values)
             .map_err(|e| FormatError::invalid(&self.path, e))?;
         if f.is_empty() {
             return Ok(());
@@ -100,7 +108,10 @@ impl ParquetFrameWriter {
 
     /// Writes the metadata and footer and renames the file into place — at `dest`, which
     /// is the final path for a complete run or a `.partial` name for one that stopped.
+    /// `meta.schema` may not be older than the file's columns need
+    /// ([`super::written_schema`]).
     pub fn finish(mut self, meta: &BubblesMeta, dest: &Path) -> Result<(), FormatError> {
+        check_entry_schema(&self.path, meta, &self.optional)?;
         let json = serde_json::to_string(meta).expect("metadata serialises");
         self.writer
             .append_key_value_metadata(KeyValue::new("foam".to_string(), json));
@@ -204,6 +215,8 @@ impl Reader {
         })?;
         let (meta, version) = BubblesMeta::from_json(path, json)?;
         let columns = table::match_columns(b.schema(), declared, version.minor)
+            .map_err(|e| FormatError::invalid(path, e))?;
+        check_films_together(declared, &columns.optional)
             .map_err(|e| FormatError::invalid(path, e))?;
         let mut row_group = Vec::with_capacity(meta.frames.len());
         let mut next = 0usize;

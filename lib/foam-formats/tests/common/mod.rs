@@ -8,8 +8,8 @@ use arrow_array::{ArrayRef, Float32Array, Float64Array, Int64Array, RecordBatch,
 use arrow_schema::{DataType, Field, Schema};
 use foam_core::{BubbleFrame, Clip, GeomObject, GeometryFrame, Plane, Shape, Vec3};
 use foam_formats::bubbles::{
-    read_seed_table, BubblesMeta, BubblesReader, FrameInfo, McapFrameWriter, ParquetFrameWriter,
-    SCHEMA,
+    read_seed_table, written_schema, BubblesMeta, BubblesReader, FrameInfo, McapFrameWriter,
+    ParquetFrameWriter,
 };
 use foam_formats::geometry::{read_geometry, write_geometry, GeometryMeta};
 use foam_formats::FormatError;
@@ -89,7 +89,7 @@ pub fn bubble_frames() -> Vec<BubbleFrame> {
 
 pub fn bubbles_meta(frames: &[BubbleFrame]) -> BubblesMeta {
     BubblesMeta {
-        schema: SCHEMA.into(),
+        schema: written_schema(&[]),
         producer: "robustness test".into(),
         input_hash: "sha256:00".into(),
         substeps: 7,
