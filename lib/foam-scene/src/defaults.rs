@@ -34,8 +34,8 @@ pub const VISCOSITY_PA_S: f64 = 0.001;
 /// 2γ/r for a Plateau border of radius r = 0.6 mm in a soap solution (γ = 0.03 N/m).
 pub const CAPILLARY_PRESSURE_PA: f64 = 100.0;
 pub const LIQUID_DENSITY_KG_M3: f64 = 1000.0;
-/// A scene unit of 10 cm makes the shots' bubbles (radius 0.02) 2 mm.
-pub const LENGTH_UNIT_M: f64 = 0.1;
+/// Scene lengths are metres, as in the shots.
+pub const LENGTH_UNIT_M: f64 = 1.0;
 
 // view.toml
 pub const FOV_Y_DEG: f64 = 35.0;

@@ -46,6 +46,22 @@ tolerance = 1e-6
 max_iterations = 50
 [rupture]
 rate = 1
+[aging]
+model = "diffusion"
+surface_tension = 0.03
+permeability = 0.001
+rate = 0.001
+ambient_pressure = 1
+exposed = true
+min_radius = 0.001
+[films]
+model = "drainage"
+initial_thickness_nm = 2000
+critical_thickness_nm = 50
+viscosity_pa_s = 0.001
+capillary_pressure_pa = 100
+liquid_density_kg_m3 = 1000
+length_unit_m = 1
 [[source]]
 name = "a"
 count = 10
@@ -94,6 +110,23 @@ planes = [{ point = [0, 0, 0], normal = [0, 1, 0] }]
 "#;
 
 /// A view that sets every key and meets every choice.
+/// The other choices of `[aging]` and `[films]`.
+const OTHER_AGING_MODELS: [&str; 2] = [
+    r#"
+format = "foam.scene/1"
+[aging]
+model = "lemlich"
+rate = 0.002
+[films]
+model = "none"
+"#,
+    r#"
+format = "foam.scene/1"
+[aging]
+model = "none"
+"#,
+];
+
 const EVERY_VIEW_KEY: &str = r#"
 format = "foam.view/1"
 [camera]
@@ -234,7 +267,7 @@ fn asked(kind: Kind) -> KeyLog {
         log.merge(kind.read(&text, &file));
     }
     let own: Vec<&str> = match kind {
-        Kind::Scene => vec![EVERY_SCENE_KEY],
+        Kind::Scene => [EVERY_SCENE_KEY].into_iter().chain(OTHER_AGING_MODELS).collect(),
         Kind::View => vec![EVERY_VIEW_KEY, EVERY_VIEW_MAP_KEY],
         Kind::Shader => EVERY_SHADER_KEY.to_vec(),
     };
