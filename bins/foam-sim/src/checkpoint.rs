@@ -1,5 +1,6 @@
 //! Checkpoints for `--resume`: at frame boundaries, the frames done since the last
-//! checkpoint go into a segment file (a complete foam.bubbles/1 Parquet) and the
+//! checkpoint go into a segment file (a complete foam.bubbles/1 Parquet, with the film
+//! columns when the frames carry films, so a resumed run writes them again) and the
 //! simulation's [`State`] into `state.json`, both written atomically under `DIR/.resume/`.
 //! A resumed run re-encodes the segments' frames and continues from the state, so its
 //! output is byte-identical to an uninterrupted run's.
@@ -13,7 +14,9 @@ use anyhow::{bail, Context, Result};
 use foam_core::BubbleFrame;
 use foam_dynamics::State;
 use foam_formats::atomic::write_atomic;
-use foam_formats::bubbles::{BubblesMeta, BubblesReader, FrameInfo, ParquetFrameWriter, SCHEMA};
+use foam_formats::bubbles::{
+    film_columns, written_schema, BubblesMeta, BubblesReader, FrameInfo, ParquetFrameWriter,
+};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -64,12 +67,14 @@ pub fn save(
     if !pending.is_empty() {
         let name = format!("frames-{:06}.parquet", pending[0].frame);
         let path = d.join(&name);
-        let mut w = ParquetFrameWriter::create(&path)?;
+        // The frames of one run either all carry films or none does (the writer checks).
+        let optional = film_columns(pending.iter().any(|f| f.films.is_some()));
+        let mut w = ParquetFrameWriter::create_with_optional(&path, optional)?;
         for f in pending {
             w.write_frame(f)?;
         }
         let meta = BubblesMeta {
-            schema: SCHEMA.into(),
+            schema: written_schema(optional),
             producer: foam_formats::meta::producer("foam-sim"),
             input_hash: input_hash.into(),
             substeps: 0,

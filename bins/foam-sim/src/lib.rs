@@ -5,8 +5,8 @@ use clap::{Parser, ValueEnum};
 use foam_core::{BubbleFrame, GeomObject};
 use foam_dynamics::{Seeded, SimError, Simulation};
 use foam_formats::bubbles::{
-    read_seed_table, BubblesMeta, BubblesReader, FrameInfo, McapFrameWriter, ParquetFrameWriter,
-    SCHEMA,
+    film_columns, read_seed_table, written_schema, BubblesMeta, BubblesReader, FrameInfo,
+    McapFrameWriter, ParquetFrameWriter,
 };
 use foam_formats::meta::{content_hash, producer};
 use foam_scene::{Scene, SourceKind};
@@ -24,7 +24,8 @@ pub enum Format {
 
 /// Simulate a liquid foam (Kück et al. 2002, §4) and write every frame.
 ///
-/// Writes DIR/bubbles.parquet and/or DIR/bubbles.mcap (schema foam.bubbles/1; see
+/// Writes DIR/bubbles.parquet and/or DIR/bubbles.mcap (schema foam.bubbles/1, or 1.1 with
+/// the film columns when the scene has a film model, [films]; see
 /// schemas/foam.bubbles.md). Files appear under their final names only when the run
 /// completes; a run that fails keeps the frames done so far in
 /// DIR/bubbles.partial.parquet / .partial.mcap and exits 1.
@@ -159,12 +160,20 @@ pub fn run(args: &Args) -> Result<()> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create the output folder {}", args.out.display()))?;
     foam_formats::atomic::remove_stale_temps(&args.out);
+    // With a film model every frame carries the film columns; without, none does.
+    let optional = film_columns(scene.films.is_on());
     let mut writers = vec![];
     for ext in exts {
         let (final_path, _) = names(&args.out, ext);
         writers.push(match *ext {
-            "parquet" => Writer::Parquet(Box::new(ParquetFrameWriter::create(&final_path)?)),
-            _ => Writer::Mcap(Box::new(McapFrameWriter::create(&final_path)?)),
+            "parquet" => Writer::Parquet(Box::new(ParquetFrameWriter::create_with_optional(
+                &final_path,
+                optional,
+            )?)),
+            _ => Writer::Mcap(Box::new(McapFrameWriter::create_with_optional(
+                &final_path,
+                optional,
+            )?)),
         });
     }
 
@@ -246,7 +255,7 @@ pub fn run(args: &Args) -> Result<()> {
     }
     let st = sim.stats();
     let meta = BubblesMeta {
-        schema: SCHEMA.to_string(),
+        schema: written_schema(optional),
         producer: producer("foam-sim"),
         input_hash,
         substeps: st.substeps,

@@ -4,7 +4,9 @@
 mod common;
 
 use common::*;
+use foam_formats::bubbles::BubblesReader;
 use foam_testkit::{names, Bin, Run, Workdir};
+use std::path::Path;
 
 #[test]
 fn sigkill_leaves_no_final_file_and_resume_gives_the_same_bytes() {
@@ -20,6 +22,61 @@ fn sigkill_leaves_no_final_file_and_resume_gives_the_same_bytes() {
         "final-named output after SIGKILL: {left:?}"
     );
     Run::from(start(&out, &["--resume"]).wait_with_output().unwrap()).assert_ok();
+    assert_same_outputs(&want, &out);
+}
+
+/// Every frame of a bubbles file, and the rows that a merge made (`parent_a != id`).
+fn frames_and_merges(p: &Path) -> (Vec<foam_core::BubbleFrame>, usize) {
+    let r = BubblesReader::open(p).unwrap();
+    let frames: Vec<_> = r
+        .meta()
+        .frames
+        .iter()
+        .map(|i| r.read_frame(i.frame).unwrap())
+        .collect();
+    let merges = frames
+        .iter()
+        .map(|f| {
+            let c = f.films.as_ref().expect("every frame carries films");
+            (0..f.len()).filter(|&k| c.parent_a[k] != f.id[k]).count()
+        })
+        .sum();
+    (frames, merges)
+}
+
+#[test]
+fn a_run_with_films_killed_and_resumed_gives_the_same_bytes_films_and_lineage_included() {
+    let dir = Workdir::new();
+    let scene = long_films_scene(dir.path());
+    let want = reference_of(&scene, dir.path(), "reference");
+    let (frames, merges) = frames_and_merges(&want.join("bubbles.parquet"));
+    assert!(merges > 0, "the scene's films rupture and bubbles merge");
+    assert_eq!(
+        BubblesReader::open(&want.join("bubbles.mcap"))
+            .unwrap()
+            .meta()
+            .schema,
+        "foam.bubbles/1.1"
+    );
+    let out = dir.join("killed");
+    killed_at_scene(&scene, &out, 30);
+    // The checkpoint's segments keep the frames' films.
+    let resume = out.join(".resume");
+    let mut kept = 0;
+    for seg in names(&resume).iter().filter(|n| n.ends_with(".parquet")) {
+        let (seg_frames, _) = frames_and_merges(&resume.join(seg));
+        for f in seg_frames {
+            assert_eq!(f, frames[f.frame as usize], "{seg}: frame {}", f.frame);
+            kept += 1;
+        }
+    }
+    assert!(kept >= 30, "{kept} frames in the checkpoint");
+    Run::from(
+        start_scene(&scene, &out, &["--resume"])
+            .wait_with_output()
+            .unwrap(),
+    )
+    .assert_ok();
     assert_same_outputs(&want, &out);
 }
 

@@ -67,10 +67,29 @@ pub fn signal(child: &Child, sig: &str) {
 
 /// A run of the long scene killed (SIGKILL) once its checkpoint holds `frames` frames.
 pub fn killed_at(out: &Path, frames: u64) {
-    let mut child = start(out, &["--checkpoint-s", "0"]);
+    killed_at_scene(&long_scene(), out, frames)
+}
+
+/// A run of `scene` killed (SIGKILL) once its checkpoint holds `frames` frames.
+pub fn killed_at_scene(scene: &str, out: &Path, frames: u64) {
+    let mut child = start_scene(scene, out, &["--checkpoint-s", "0"]);
     wait_for_checkpoint(out, frames, &mut child);
     signal(&child, "-KILL");
     child.wait().unwrap();
+}
+
+/// The long scene with a film model (`[films] model = "drainage"`) whose films thin fast
+/// enough that the small bubbles' films rupture before frame 30 and the larger ones' after,
+/// written into `dir`.
+pub fn long_films_scene(dir: &Path) -> String {
+    let text = std::fs::read_to_string(long_scene()).unwrap();
+    let p = dir.join("long-films.toml");
+    std::fs::write(
+        &p,
+        format!("{text}\n[films]\nmodel = \"drainage\"\ncapillary_pressure_pa = 3.0e6\n"),
+    )
+    .unwrap();
+    p.display().to_string()
 }
 
 /// An uninterrupted run of `scene` into `dir/name`.
