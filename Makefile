@@ -21,7 +21,9 @@ test-rust:
 
 test-python: build $(VENV)/ok
 	$(PYTHON) tests/python/check_bubbles.py $(BIN)/foam-sim tests/scenes/small.toml
+	$(PYTHON) tests/python/check_bubbles.py $(BIN)/foam-sim tests/scenes/small-films.toml
 	$(PYTHON) tests/python/check_geometry.py $(BIN) tests/scenes/small.toml tests/scenes/small-view.toml tests/compat
+	$(PYTHON) tests/python/check_geometry.py $(BIN) tests/scenes/small-films.toml tests/scenes/small-view.toml tests/compat
 
 ## The Make caching promise of pipelines/common.mk, on a tiny copy of a shot.
 .PHONY: test-pipeline

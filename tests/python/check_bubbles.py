@@ -3,28 +3,41 @@
 checks them against the schema and against each other.
 
 Usage: check_bubbles.py FOAM_SIM_BINARY SCENE.toml
-Runs the simulation into a temporary folder, then checks. Prints 'N passed, N failed'.
+Runs the simulation into a temporary folder, then checks. A scene with a film model
+(`[films] model` other than "none") must give the film columns of foam.bubbles/1.1
+(film_thickness_nm, parent_a, parent_b) with the meaning schemas/foam.bubbles.md gives
+them; one without must give none of them (foam.bubbles/1). Prints 'N passed, N failed'.
 """
 import json
 import math
 import subprocess
 import sys
 import tempfile
+import tomllib
 from pathlib import Path
 
 import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 from mcap.reader import make_reader
+from google.protobuf import descriptor_pb2
 from mcap_protobuf.decoder import DecoderFactory
 
 from checks import check, finish
 
 COLUMNS = ["frame", "time_s", "id", "x", "y", "z", "radius", "vx", "vy", "vz", "neighbours", "contacts"]
-TYPES = {"frame": pa.uint32(), "id": pa.uint64(), "neighbours": pa.uint32(), "contacts": pa.uint32()}
+# The optional film columns of 1.1, after `contacts`; all three or none.
+FILM_COLUMNS = ["film_thickness_nm", "parent_a", "parent_b"]
+TYPES = {
+    "frame": pa.uint32(), "id": pa.uint64(), "neighbours": pa.uint32(), "contacts": pa.uint32(),
+    "film_thickness_nm": pa.float32(), "parent_a": pa.uint64(), "parent_b": pa.uint64(),
+}
 
 def main():
     foam_sim, scene = sys.argv[1], sys.argv[2]
+    with open(scene, "rb") as fh:
+        films = tomllib.load(fh).get("films", {}).get("model", "none") != "none"
+    columns = COLUMNS + (FILM_COLUMNS if films else [])
     out = Path(tempfile.mkdtemp(prefix="foam-check-"))
     subprocess.run([foam_sim, "--scene", scene, "--out", str(out), "--quiet"], check=True)
     pf = pq.ParquetFile(out / "bubbles.parquet")
@@ -32,10 +45,11 @@ def main():
     table = pf.read()
 
     def parquet_schema():
-        assert table.column_names == COLUMNS, table.column_names
-        for c in COLUMNS:
+        assert table.column_names == columns, table.column_names
+        for c in columns:
             assert table.schema.field(c).type == TYPES.get(c, pa.float64()), (c, table.schema.field(c).type)
-        assert meta["schema"] == "foam.bubbles/1"
+        assert not any(f.nullable for f in table.schema), table.schema
+        assert meta["schema"] == ("foam.bubbles/1.1" if films else "foam.bubbles/1"), meta["schema"]
         assert meta["producer"].startswith("foam-sim ")
         assert meta["input_hash"].startswith("sha256:")
         assert meta["complete"] is True
@@ -66,6 +80,13 @@ def main():
             schemas = {s.name for s in summary.schemas.values()}
             assert schemas == {"foam.BubbleFrame", "foxglove.SceneUpdate"}, schemas
             assert all(s.encoding == "protobuf" for s in summary.schemas.values())
+            # The descriptor declares each column as field k + 1 (k its position), the film
+            # columns only in a file that has them.
+            frame_schema = next(s for s in summary.schemas.values() if s.name == "foam.BubbleFrame")
+            fds = descriptor_pb2.FileDescriptorSet.FromString(frame_schema.data)
+            msg = next(m for f in fds.file for m in f.message_type if m.name == "BubbleFrame")
+            numbers = {f.name: f.number for f in msg.field}
+            assert numbers == {c: k + 1 for k, c in enumerate(columns)}, numbers
             md = {m.name: m.metadata for m in reader.iter_metadata()}
             assert md["scene"]["text"] == meta["scene"]
             assert json.loads(md["foam"]["json"]) == meta
@@ -77,7 +98,7 @@ def main():
                 if channel.topic == "/bubbles":
                     n_tables += 1
                     assert decoded.frame == f
-                    for c in COLUMNS[2:]:
+                    for c in columns[2:]:
                         assert list(getattr(decoded, c)) == rows.column(c).to_pylist(), c
                 elif channel.topic == "/foam/scene":
                     n_scenes += 1
@@ -104,7 +125,45 @@ def main():
         assert first.column("x").to_pylist() == last.column("x").to_pylist()
         assert first.column("radius").to_pylist() == last.column("radius").to_pylist()
 
+    def film_columns_mean_what_the_schema_page_says():
+        if not films:
+            assert not set(FILM_COLUMNS) & set(table.column_names), table.column_names
+            return
+        rows = table.select(["frame", "id", "film_thickness_nm", "parent_a", "parent_b"]).to_pylist()
+        by_frame = {}
+        for r in rows:
+            by_frame.setdefault(r["frame"], {})[r["id"]] = r
+            t = r["film_thickness_nm"]
+            assert math.isfinite(t) and t >= 0.0, r
+        parents = {}
+        merged = 0
+        for f in sorted(by_frame):
+            now, before = by_frame[f], by_frame.get(f - 1, {})
+            for i, r in now.items():
+                a, b = r["parent_a"], r["parent_b"]
+                # A bubble keeps its parents for its life.
+                assert parents.setdefault(i, (a, b)) == (a, b), (f, r, parents[i])
+                if a == i or b == i:
+                    assert a == b == i, ("a source's bubble is its own parent, twice", f, r)
+                    continue
+                # A merge: two other bubbles, gone from the frame where it appears.
+                assert a != b, (f, r)
+                if i not in before and f > 0:
+                    merged += 1
+                    assert a not in now and b not in now, ("the parents merged away", f, r)
+        assert merged > 0, "the scene's films should rupture and merge bubbles within the run"
+        # The page's query: merges are the rows with parent_a <> id.
+        merges = table.filter(pc.not_equal(table.column("parent_a"), table.column("id")))
+        assert len(set(merges.column("id").to_pylist())) >= merged, merges.num_rows
+        # Films drain: the thinnest film of the last frame is thinner than the thickest of
+        # the first.
+        first, last = min(by_frame), max(by_frame)
+        assert min(r["film_thickness_nm"] for r in by_frame[last].values()) < max(
+            r["film_thickness_nm"] for r in by_frame[first].values())
+
     check("parquet schema and foam metadata", parquet_schema)
+    check("film columns: present with a film model only, meaning what the schema page says",
+          film_columns_mean_what_the_schema_page_says)
     check("a file source reads a table written by pyarrow (snappy)", file_source_reads_a_pyarrow_table)
     check("one row group per frame, rows sorted by id", one_row_group_per_frame)
     check("frame times are frame / fps", frame_times_are_frame_over_fps)

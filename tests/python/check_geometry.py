@@ -5,7 +5,9 @@ page says, and the rows against the simulation frame they were made from.
 
 Usage: check_geometry.py BIN_DIR SCENE.toml VIEW.toml COMPAT_DIR
 Simulates SCENE with BIN_DIR/foam-sim, makes geometry of every frame with BIN_DIR/foam-geom,
-then checks; COMPAT_DIR holds the frozen files: 1.0 (its checksum checked the 1.0 way), 1.1,
+then checks (with a scene that has a film model, each kept bubble's `film_thickness_nm` must be
+its bubble's own, from foam.bubbles/1.1; without, the column must be absent); COMPAT_DIR holds
+the frozen files: 1.0 (its checksum checked the 1.0 way), 1.1,
 and 1.2 with the optional `film_thickness_nm` column (checked wherever a file has it).
 Prints 'N passed, N failed'.
 """
@@ -150,6 +152,20 @@ def main():
                 for i, v in zip(ids, got):
                     assert v == want[by_id[i]], (p, c, i)
 
+    def film_thicknesses_are_the_bubbles_own():
+        films = "film_thickness_nm" in bubbles.column_names
+        assert films == (bubbles_meta["schema"] == "foam.bubbles/1.1"), bubbles_meta["schema"]
+        for p in files:
+            table = pq.read_table(p)
+            if not films:
+                assert "film_thickness_nm" not in table.column_names, p
+                continue
+            frame = bubbles.filter(pc.equal(bubbles.column("frame"), int(p.stem)))
+            want = dict(zip(frame.column("id").to_pylist(), frame.column("film_thickness_nm").to_pylist()))
+            got = zip(table.column("id").to_pylist(), table.column("film_thickness_nm").to_pylist())
+            for i, v in got:
+                assert v == want[i], (p, i, v, want[i])
+
     def a_version_1_0_file_checks_the_1_0_way():
         p = compat / "foam.geometry-1.parquet"
         raw = p.read_bytes()
@@ -181,6 +197,8 @@ def main():
     check("foam.checksum is sha256 of the data and the foam entry", checksum_as_the_schema_page_computes_it)
     check("the foam entry describes the file and its simulation", foam_entry_describes_the_file)
     check("rows are bubbles of the frame they came from, unchanged", rows_are_the_frames_bubbles)
+    check("film thicknesses are each kept bubble's own (absent without films)",
+          film_thicknesses_are_the_bubbles_own)
     check("the frozen 1.0 file's checksum checks the 1.0 way", a_version_1_0_file_checks_the_1_0_way)
     check("the frozen 1.1 and 1.2 files: columns, versions, checksums, film thicknesses",
           the_frozen_1_1_and_1_2_files)
