@@ -12,6 +12,7 @@
 #   4. a render task that fails twice is not requeued again: --wait exits 1 naming the
 #      task's log, the contact sheet that depends on it is cancelled;
 #   5. make with LAUNCH="srun ..." on the cluster gives the same frames.
+# Each run on the cluster is given 300 s (a hung cluster fails the test, it does not hang).
 # Needs root and the Debian packages slurm-wlm and munge (.ci/run installs them): without
 # them the test fails, saying what is missing.
 # Usage: tests/farm/test_farm.sh [BIN]   (BIN defaults to target/release; build first)
@@ -112,16 +113,18 @@ fi
 ok "the one-node test cluster starts (slurmctld, slurmd, munged in $TMP/cluster)"
 
 FARM=$BIN/foam-farm
+# A run that waits on the cluster for more than this has hung (exit 124: a failed check).
+LIMIT="timeout 300"
 TWO=(--shader "$SHOT/shader.toml" --shader "$SHOT/shader-iridescent.toml")
 
 # 0. The dry run: render task i waits for geometry task i (aftercorr), geometry for the sim.
-out=$("$FARM" submit --shot "$SHOT" --out "$TMP/farm" --chunk 2 --sim-cpus 2 "${TWO[@]}" --dry-run 2>&1)
+out=$($LIMIT "$FARM" submit --shot "$SHOT" --out "$TMP/farm" --chunk 2 --sim-cpus 2 "${TWO[@]}" --dry-run 2>&1)
 check "dry run: geometry after the sim (afterok), renders after their geometry task (aftercorr)" \
     test "$(grep -c -- '--dependency=afterok:${job0}' <<<"$out") $(grep -c -- '--dependency=aftercorr:${job1}' <<<"$out")" = "1 2"
 check "dry run: nothing written" test ! -e "$TMP/farm"
 
 # 1. Two variants on the cluster, byte for byte against make.
-if out=$("$FARM" submit --shot "$SHOT" --out "$TMP/farm" --chunk 2 --sim-cpus 2 "${TWO[@]}" --wait --poll-s 0.5 2>&1); then
+if out=$($LIMIT "$FARM" submit --shot "$SHOT" --out "$TMP/farm" --chunk 2 --sim-cpus 2 "${TWO[@]}" --wait --poll-s 0.5 2>&1); then
     ok "submit --wait with two variants exits 0"
 else
     bad "submit --wait with two variants exits 0" "$out"
@@ -137,11 +140,11 @@ logs=$(ls "$TMP/farm/logs"/*.log 2>/dev/null | wc -l)
 check "a log per task under OUT/logs (9)" test "$logs" -eq 9
 
 # 2. Up to date: nothing to submit; a third variant renders only.
-out=$("$FARM" submit --shot "$SHOT" --out "$TMP/farm" --chunk 2 --sim-cpus 2 "${TWO[@]}" --wait --poll-s 0.5 2>&1)
+out=$($LIMIT "$FARM" submit --shot "$SHOT" --out "$TMP/farm" --chunk 2 --sim-cpus 2 "${TWO[@]}" --wait --poll-s 0.5 2>&1)
 check "the same submit again submits nothing" grep -q 'nothing submitted' <<<"$out"
 touch "$TMP/stamp"
 sleep 0.01
-if out=$("$FARM" submit --shot "$SHOT" --out "$TMP/farm" --chunk 2 --sim-cpus 2 "${TWO[@]}" \
+if out=$($LIMIT "$FARM" submit --shot "$SHOT" --out "$TMP/farm" --chunk 2 --sim-cpus 2 "${TWO[@]}" \
     --shader "$SHOT/shader-soft.toml" --wait --poll-s 0.5 2>&1); then
     ok "a third variant: submit --wait exits 0"
 else
@@ -175,7 +178,7 @@ case \" \$* \" in *'/frames/0001.png '*)
     if [ \"\${SLURM_RESTART_COUNT:-0}\" = 0 ]; then echo \$\$ >'$TMP/victim.pid.tmp'; mv '$TMP/victim.pid.tmp' '$TMP/victim.pid'; exec sleep 300; fi ;;
 esac
 exec '$BIN/foam-render' \"\$@\""
-"$FARM" submit --shot "$SHOT" --out "$TMP/kill" --chunk 2 --sim-cpus 2 --bin "$TMP/kill-bin" \
+$LIMIT "$FARM" submit --shot "$SHOT" --out "$TMP/kill" --chunk 2 --sim-cpus 2 --bin "$TMP/kill-bin" \
     --wait --poll-s 0.5 >"$TMP/kill.out" 2>&1 &
 farm_pid=$!
 for _ in $(seq 1 600); do [ -s "$TMP/victim.pid" ] && break; sleep 0.1; done
@@ -204,7 +207,7 @@ fi
 wrapped "$TMP/fail-bin" "#!/usr/bin/env bash
 case \" \$* \" in *'/frames/0002.png '*) echo 'foam-render: error: a test failure' >&2; exit 1 ;; esac
 exec '$BIN/foam-render' \"\$@\""
-if out=$("$FARM" submit --shot "$SHOT" --out "$TMP/fail" --chunk 1 --sim-cpus 2 --bin "$TMP/fail-bin" --wait --poll-s 0.5 2>&1); then
+if out=$($LIMIT "$FARM" submit --shot "$SHOT" --out "$TMP/fail" --chunk 1 --sim-cpus 2 --bin "$TMP/fail-bin" --wait --poll-s 0.5 2>&1); then
     bad "failing task: submit --wait exits non-zero" "$out"
 else
     ok "failing task: submit --wait exits non-zero ($?)"
@@ -220,7 +223,7 @@ check "failing task: no contact sheet, the other frames made" \
 check "failing task: the queue is empty afterwards" test -z "$(squeue -h)"
 
 # 5. make in charge, each recipe through srun on the cluster.
-if out=$($MAKE -C "$SHOT" -j4 OUT="$TMP/srun" LAUNCH="srun --quiet -n1 -c1" 2>&1); then
+if out=$($LIMIT $MAKE -C "$SHOT" -j4 OUT="$TMP/srun" LAUNCH="srun --quiet -n1 -c1" 2>&1); then
     ok "make -j4 LAUNCH=\"srun --quiet -n1 -c1\" succeeds"
 else
     bad "make -j4 LAUNCH=\"srun --quiet -n1 -c1\" succeeds" "$out"

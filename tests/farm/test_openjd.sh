@@ -79,7 +79,7 @@ check "openjd summary: 4 steps, 9 tasks" grep -q 'Total tasks: 9' <<<"$out"
 check "openjd summary: steps Sim, Geometry, Render, Sheet in order" \
     test "$(grep -o "^[0-9]*\. '[A-Za-z]*'" <<<"$out" | tr '\n' ' ')" = "1. 'Sim' 2. 'Geometry' 3. 'Render' 4. 'Sheet' "
 
-if out=$("$OPENJD" run "$JOB" --step Sheet --run-dependencies 2>&1); then
+if out=$(timeout 300 "$OPENJD" run "$JOB" --step Sheet --run-dependencies 2>&1); then
     ok "openjd run --step Sheet --run-dependencies succeeds"
 else
     bad "openjd run --step Sheet --run-dependencies succeeds" "$(tail -n 40 <<<"$out")"
@@ -98,7 +98,7 @@ fi
 
 touch "$TMP/stamp"
 sleep 0.01
-if out=$("$OPENJD" run "$JOB" --step Sheet --run-dependencies 2>&1); then
+if out=$(timeout 300 "$OPENJD" run "$JOB" --step Sheet --run-dependencies 2>&1); then
     ok "openjd run again succeeds"
 else
     bad "openjd run again succeeds" "$(tail -n 40 <<<"$out")"
