@@ -9,7 +9,8 @@
 //! all, for a shared machine).
 //!
 //! Dense foams (jittered lattices of overlapping bubbles on a floor, under gravity) of
-//! 3 000, 30 000 and 300 000 bubbles, and the paper's two scene sizes (700 and 3 000
+//! 3 000, 30 000 and 300 000 bubbles (the first two also aging: `[aging] model =
+//! "diffusion"` and `[films] model = "drainage"` at their defaults), and the paper's two scene sizes (700 and 3 000
 //! bubbles at 25 fps). Reports bubble-steps per second and time per output frame, after
 //! one warm-up frame.
 
@@ -42,12 +43,19 @@ fn lattice(n: usize, r: f64, seed: u64) -> Vec<Seeded> {
         .collect()
 }
 
-fn dense_scene(frames: u32) -> Scene {
+/// The dense foam, aging (`aged`: gas diffusion through films and film drainage, at the
+/// keys' defaults) or not.
+fn dense_scene(frames: u32, aged: bool) -> Scene {
+    let aging = if aged {
+        "[aging]\nmodel = \"diffusion\"\n[films]\nmodel = \"drainage\"\n"
+    } else {
+        ""
+    };
     let text = format!(
         "format = \"foam.scene/1\"\n[time]\nfps = 25\nframes = {frames}\nmax_step_s = 0.01\ncfl = 0.2\n\
          [foam]\nk_r = 1.0\nk_a = 0.3\nk_v = 0.5\nk_air = 0.5\ngravity = [0, -0.05, 0]\n\
          [[source]]\nname = \"packing\"\nfile = \"generated\"\n\
-         [[object]]\nname = \"floor\"\nkind = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 1, 0]\nk_r = 2.0\nk_of = 0.5\n"
+         [[object]]\nname = \"floor\"\nkind = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 1, 0]\nk_r = 2.0\nk_of = 0.5\n{aging}"
     );
     Scene::parse(&text, "dense", None).expect("valid scene")
 }
@@ -131,13 +139,19 @@ fn main() {
     let threads = rayon::current_num_threads();
     // The scenes to run: name, scene, seeded bubbles.
     let mut cases = vec![];
-    for (n, frames) in [(3_000usize, 40u32), (30_000, 12), (300_000, 6)] {
-        let name = format!("dense {n}");
+    for (n, frames, aged) in [
+        (3_000usize, 40u32, false),
+        (3_000, 40, true),
+        (30_000, 12, false),
+        (30_000, 12, true),
+        (300_000, 6, false),
+    ] {
+        let name = format!("dense {n}{}", if aged { " aging" } else { "" });
         if (quick && n > 30_000) || !(only.is_empty() || name == only) {
             continue;
         }
         let seeds = BTreeMap::from([(0, lattice(n, 0.03, 1))]);
-        cases.push((name, with_tolerance(dense_scene(frames)), seeds));
+        cases.push((name, with_tolerance(dense_scene(frames, aged)), seeds));
     }
     let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../pipelines");
     for (name, file) in [

@@ -8,9 +8,10 @@
 //! every exchange between two bubbles is one flux subtracted from one and added to the
 //! other, so a closed foam keeps its gas to rounding.
 
-use crate::par::Csr;
+use crate::par::{Csr, BLOCK};
 use foam_core::{Shape, Vec3};
 use foam_scene::{Aging, AgingModel, Films};
+use rayon::prelude::*;
 use std::f64::consts::PI;
 
 /// The largest relative change of a bubble's volume in one gas-exchange step.
@@ -163,15 +164,94 @@ fn directions() -> &'static [Vec3] {
     })
 }
 
-/// Exchanges gas for `dt` by `aging`'s law, in steps that change no bubble's volume by
-/// more than [`MAX_VOLUME_CHANGE`]. Bubbles that shrink below `min_radius` are marked dead
-/// (their remaining gas is lost, counted in `report`).
+/// The gas flowing from bubble `i` to bubble `j` per unit time through their film
+/// (diffusion): exactly the negative of the flow from `j` to `i`, so each pair's exchange
+/// conserves gas in floating point too.
+fn flux(aging: &Aging, foam: &Foam<'_>, i: usize, j: usize) -> f64 {
+    let (ri, rj) = (foam.radius[i], foam.radius[j]);
+    // The film's area from the pair in one order, whichever bubble asks.
+    let (a, b) = if (ri, i) < (rj, j) {
+        (ri, rj)
+    } else {
+        (rj, ri)
+    };
+    let area = film_area(a, b, (foam.pos[j] - foam.pos[i]).norm());
+    if area == 0.0 {
+        return 0.0;
+    }
+    aging.permeability * area * (pressure(aging, ri) - pressure(aging, rj))
+}
+
+/// Gas bubble `i` loses to the air per unit time through its films that face it.
+fn vent(aging: &Aging, foam: &Foam<'_>, exposure: &[f64], i: usize) -> f64 {
+    let r = foam.radius[i];
+    match exposure.get(i) {
+        Some(&f) if f > 0.0 => {
+            aging.permeability
+                * f
+                * 4.0
+                * PI
+                * r
+                * r
+                * (pressure(aging, r) - aging.ambient_pressure)
+        }
+        _ => 0.0,
+    }
+}
+
+/// Per bubble, its net gain of gas per unit time and what it gives away (to other
+/// bubbles and the air), each computed from the bubble's own row: in parallel, and the
+/// same for any thread count.
+fn rates(aging: &Aging, foam: &Foam<'_>, exposure: &[f64]) -> Vec<(f64, f64)> {
+    let n = foam.radius.len();
+    match aging.model {
+        AgingModel::None => vec![(0.0, 0.0); n],
+        AgingModel::Lemlich => {
+            // dV/dt = 4πR² K (1/R21 − 1/R): gains and losses cancel exactly in Σ.
+            let r21 = r21(foam.radius, foam.alive);
+            (0..n)
+                .map(|i| {
+                    if !foam.alive[i] {
+                        return (0.0, 0.0);
+                    }
+                    let r = foam.radius[i];
+                    let rate = 4.0 * PI * r * r * aging.rate * (1.0 / r21 - 1.0 / r);
+                    (rate, (-rate).max(0.0))
+                })
+                .collect()
+        }
+        AgingModel::Diffusion => (0..n)
+            .into_par_iter()
+            .with_min_len(BLOCK)
+            .map(|i| {
+                if !foam.alive[i] {
+                    return (0.0, 0.0);
+                }
+                let vented = vent(aging, foam, exposure, i);
+                let (mut net, mut out) = (-vented, vented);
+                for &j in foam.pairs.row(i) {
+                    let j = j as usize;
+                    if j != i && foam.alive[j] {
+                        let f = flux(aging, foam, i, j);
+                        net -= f;
+                        out += f.max(0.0);
+                    }
+                }
+                (net, out)
+            })
+            .collect(),
+    }
+}
+
+/// Exchanges gas for `dt` by `aging`'s law, in steps that change no bubble of at least a
+/// quarter of the mean radius by more than [`MAX_VOLUME_CHANGE`]. Bubbles that shrink
+/// below `min_radius` are marked dead (their remaining gas is lost, counted in `report`).
 pub fn exchange_gas(aging: &Aging, foam: &mut Foam<'_>, dt: f64, report: &mut Report) {
+    if aging.model == AgingModel::None {
+        return;
+    }
     let n = foam.radius.len();
     let mut vol: Vec<f64> = foam.radius.iter().map(|&r| volume(r)).collect();
-    let mut rate = vec![0.0; n];
-    // Per bubble, gas it gives away per unit time (to neighbours and the air).
-    let mut outflow = vec![0.0; n];
     let v_min = volume(aging.min_radius);
     let exposure: Vec<f64> = if aging.exposed {
         (0..n)
@@ -186,182 +266,107 @@ pub fn exchange_gas(aging: &Aging, foam: &mut Foam<'_>, dt: f64, report: &mut Re
     } else {
         vec![]
     };
-    let mut t = 0.0;
-    let mut steps = 0;
+    let (mut t, mut steps) = (0.0, 0);
     while t < dt && foam.alive.iter().any(|&a| a) {
-        rate.iter_mut().for_each(|x| *x = 0.0);
-        outflow.iter_mut().for_each(|x| *x = 0.0);
-        match aging.model {
-            AgingModel::None => return,
-            AgingModel::Lemlich => {
-                // dV/dt = 4πR² K (1/R21 − 1/R): gains and losses cancel exactly in Σ.
-                let r21 = r21(foam.radius, foam.alive);
-                for i in 0..n {
-                    if foam.alive[i] {
-                        let r = foam.radius[i];
-                        rate[i] = 4.0 * PI * r * r * aging.rate * (1.0 / r21 - 1.0 / r);
-                        outflow[i] = (-rate[i]).max(0.0);
-                    }
-                }
-            }
-            AgingModel::Diffusion => {
-                for i in 0..n {
-                    if !foam.alive[i] {
-                        continue;
-                    }
-                    let (ri, pi) = (foam.radius[i], pressure(aging, foam.radius[i]));
-                    for &j in foam.pairs.row(i) {
-                        let j = j as usize;
-                        if j <= i || !foam.alive[j] {
-                            continue;
-                        }
-                        let rj = foam.radius[j];
-                        let a = film_area(ri, rj, (foam.pos[j] - foam.pos[i]).norm());
-                        if a == 0.0 {
-                            continue;
-                        }
-                        // From i to j.
-                        let flux = aging.permeability * a * (pi - pressure(aging, rj));
-                        rate[i] -= flux;
-                        rate[j] += flux;
-                        let (from, f) = if flux > 0.0 { (i, flux) } else { (j, -flux) };
-                        outflow[from] += f;
-                    }
-                    if aging.exposed && exposure[i] > 0.0 {
-                        let f = aging.permeability
-                            * exposure[i]
-                            * 4.0
-                            * PI
-                            * ri
-                            * ri
-                            * (pi - aging.ambient_pressure);
-                        rate[i] -= f;
-                        outflow[i] += f;
-                    }
-                }
-            }
-        }
-        // The step: no bubble of at least a quarter of the mean radius changes by more
-        // than MAX_VOLUME_CHANGE. Smaller ones shrink ever faster as they vanish: they
-        // would set steps without end, and their gas is a small part of the foam's.
+        let rate = rates(aging, foam, &exposure);
+        // Smaller bubbles shrink ever faster as they vanish: they would set steps without
+        // end, and their gas is a small part of the foam's.
         let (count, sum) = (0..n)
             .filter(|&i| foam.alive[i])
             .fold((0usize, 0.0), |(c, s), i| (c + 1, s + foam.radius[i]));
         let v_small = volume(0.25 * sum / count as f64).max(v_min);
         let mut h = dt - t;
         for i in 0..n {
-            if foam.alive[i] && rate[i] != 0.0 && vol[i] >= v_small {
-                h = h.min(MAX_VOLUME_CHANGE * vol[i] / rate[i].abs());
+            if foam.alive[i] && rate[i].0 != 0.0 && vol[i] >= v_small {
+                h = h.min(MAX_VOLUME_CHANGE * vol[i] / rate[i].0.abs());
             }
         }
         h = h.max(dt / MAX_STEPS_PER_FRAME as f64).min(dt - t);
-        apply(
-            aging, foam, &mut vol, &rate, &outflow, &exposure, h, v_min, report,
-        );
+        let dv = changes(aging, foam, &vol, &rate, &exposure, h, report);
+        for i in 0..n {
+            if !foam.alive[i] {
+                continue;
+            }
+            vol[i] = (vol[i] + dv[i]).max(0.0);
+            if vol[i] < v_min {
+                foam.alive[i] = false;
+                report.dissolved += 1;
+                report.gas_dissolved += vol[i];
+                vol[i] = 0.0;
+            } else {
+                foam.radius[i] = radius_of(vol[i]);
+            }
+        }
         t += h;
         steps += 1;
         if steps >= MAX_STEPS_PER_FRAME {
-            // The floor above makes this the last step: land on dt.
-            t = dt;
+            t = dt; // the floor on `h` makes this the last step
         }
     }
 }
 
-/// One explicit step of `h`. A bubble whose outflow would take more gas than it has gives
-/// what it has, and each of its fluxes is scaled alike, so what one bubble loses another
-/// gains; one that ends below `v_min` dissolves.
-#[allow(clippy::too_many_arguments)]
-fn apply(
+/// The volume changes of one explicit step of `h`. A bubble whose outflow would take more
+/// gas than it has gives what it has, each of its flows scaled alike, so that what one
+/// bubble loses another gains.
+fn changes(
     aging: &Aging,
-    foam: &mut Foam<'_>,
-    vol: &mut [f64],
-    rate: &[f64],
-    outflow: &[f64],
+    foam: &Foam<'_>,
+    vol: &[f64],
+    rate: &[(f64, f64)],
     exposure: &[f64],
     h: f64,
-    v_min: f64,
     report: &mut Report,
-) {
+) -> Vec<f64> {
     let n = vol.len();
-    // The share of each bubble's nominal outflow it can give (1 unless overdrawn).
+    // The share of each bubble's outflow it can give (1 unless overdrawn).
     let share: Vec<f64> = (0..n)
         .map(|i| {
-            let inflow = outflow[i] + rate[i]; // rate = inflow − outflow
-            let available = vol[i] + h * inflow;
-            if foam.alive[i] && h * outflow[i] > available && outflow[i] > 0.0 {
-                (available / (h * outflow[i])).max(0.0)
+            let (net, out) = rate[i];
+            let available = vol[i] + h * (net + out); // net + out: what flows in
+            if foam.alive[i] && out > 0.0 && h * out > available {
+                (available / (h * out)).max(0.0)
             } else {
                 1.0
             }
         })
         .collect();
-    let mut dv = vec![0.0; n];
+    let overdrawn = share.iter().any(|&s| s < 1.0);
+    report.gas_vented += (0..n)
+        .map(|i| h * share[i] * vent(aging, foam, exposure, i))
+        .sum::<f64>();
+    if !overdrawn {
+        return rate.iter().map(|&(net, _)| h * net).collect();
+    }
     match aging.model {
-        AgingModel::None => return,
+        AgingModel::None => vec![0.0; n],
         AgingModel::Lemlich => {
-            // The mean field: losers give share·outflow into one pool that gainers split in
-            // proportion to their nominal gain.
-            let given: f64 = (0..n).map(|i| share[i] * outflow[i]).sum();
-            let wanted: f64 = (0..n)
-                .filter(|&i| foam.alive[i])
-                .map(|i| rate[i].max(0.0))
-                .sum();
+            // The mean field: losers give their share into one pool, which gainers split
+            // in proportion to their gain.
+            let given: f64 = (0..n).map(|i| share[i] * rate[i].1).sum();
+            let wanted: f64 = rate.iter().map(|&(net, _)| net.max(0.0)).sum();
             let scale = if wanted > 0.0 { given / wanted } else { 0.0 };
-            for i in 0..n {
-                if foam.alive[i] {
-                    dv[i] = h * (rate[i].max(0.0) * scale - share[i] * outflow[i]);
-                }
-            }
+            (0..n)
+                .map(|i| h * (rate[i].0.max(0.0) * scale - share[i] * rate[i].1))
+                .collect()
         }
-        AgingModel::Diffusion => {
-            for i in 0..n {
+        AgingModel::Diffusion => (0..n)
+            .into_par_iter()
+            .with_min_len(BLOCK)
+            .map(|i| {
                 if !foam.alive[i] {
-                    continue;
+                    return 0.0;
                 }
-                let (ri, pi) = (foam.radius[i], pressure(aging, foam.radius[i]));
+                let mut dv = -h * share[i] * vent(aging, foam, exposure, i);
                 for &j in foam.pairs.row(i) {
                     let j = j as usize;
-                    if j <= i || !foam.alive[j] {
-                        continue;
+                    if j != i && foam.alive[j] {
+                        let f = flux(aging, foam, i, j);
+                        dv -= h * f * if f > 0.0 { share[i] } else { share[j] };
                     }
-                    let rj = foam.radius[j];
-                    let a = film_area(ri, rj, (foam.pos[j] - foam.pos[i]).norm());
-                    if a == 0.0 {
-                        continue;
-                    }
-                    let flux = aging.permeability * a * (pi - pressure(aging, rj));
-                    let moved = h * flux * if flux > 0.0 { share[i] } else { share[j] };
-                    dv[i] -= moved;
-                    dv[j] += moved;
                 }
-                if aging.exposed && exposure[i] > 0.0 {
-                    let f = aging.permeability
-                        * exposure[i]
-                        * 4.0
-                        * PI
-                        * ri
-                        * ri
-                        * (pi - aging.ambient_pressure);
-                    let vented = h * f * share[i];
-                    dv[i] -= vented;
-                    report.gas_vented += vented;
-                }
-            }
-        }
-    }
-    for i in 0..n {
-        if !foam.alive[i] {
-            continue;
-        }
-        vol[i] = (vol[i] + dv[i]).max(0.0);
-        if vol[i] < v_min {
-            foam.alive[i] = false;
-            report.dissolved += 1;
-            report.gas_dissolved += vol[i];
-            vol[i] = 0.0;
-        } else {
-            foam.radius[i] = radius_of(vol[i]);
-        }
+                dv
+            })
+            .collect(),
     }
 }
 

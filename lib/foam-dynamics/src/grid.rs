@@ -287,7 +287,7 @@ impl CandidateList {
     /// True when the bubbles at `pos` have moved from the lists' reference positions
     /// `ref_pos`, relative to one another, far enough that a pair might overlap without
     /// being a candidate (see [`Displacement`]).
-    pub fn is_stale(&self, ref_pos: &[Vec3], pos: &[Vec3]) -> bool {
+    pub fn is_stale(&self, ref_pos: &[Vec3], pos: &[Vec3], grown: f64) -> bool {
         if ref_pos.len() != pos.len() {
             return true;
         }
@@ -300,14 +300,18 @@ impl CandidateList {
                 d
             })
             .reduce(Displacement::default, Displacement::merge);
-        self.is_stale_after(pos.len(), &moved)
+        self.is_stale_after(pos.len(), &moved, grown)
     }
 
     /// [`CandidateList::is_stale`] for `n` bubbles whose displacements from their
-    /// reference positions `moved` summarises (as an integration pass measured them).
-    pub fn is_stale_after(&self, n: usize, moved: &Displacement) -> bool {
+    /// reference positions `moved` summarises (as an integration pass measured them), and
+    /// whose radii have grown by at most `grown` since the build (aging): a pair's gap
+    /// closes by at most `|d_i − d_j| + 2 grown`, so the lists hold while every
+    /// `|d_i − c| <= skin / 2 − grown`.
+    pub fn is_stale_after(&self, n: usize, moved: &Displacement, grown: f64) -> bool {
         let spread2 = moved.spread2();
-        self.pairs.rows() != n || spread2.is_nan() || spread2 > 0.25 * self.skin * self.skin
+        let reach = 0.5 * self.skin - grown;
+        self.pairs.rows() != n || spread2.is_nan() || reach < 0.0 || spread2 > reach * reach
     }
 }
 
@@ -454,7 +458,7 @@ mod tests {
                 .map(|_| Vec3::new(rng.normal(), rng.normal(), rng.normal()) * 0.002)
                 .collect();
             let moved: Vec<Vec3> = pos.iter().zip(&step).map(|(p, s)| p + s).collect();
-            if cl.is_stale(&refs, &moved) {
+            if cl.is_stale(&refs, &moved, 0.0) {
                 cl.build(&pos, &radius, skin);
                 refs.clone_from(&pos);
                 patches = 0;
@@ -502,13 +506,13 @@ mod tests {
         // Carried ten skins along with a little jitter: not stale, and every contact is
         // covered.
         let carried = shifted(0.0005, &mut rng);
-        assert!(!cl.is_stale(&pos, &carried));
+        assert!(!cl.is_stale(&pos, &carried, 0.0));
         assert_covers(&cl, &carried, &radius, "carried");
         // Whenever the test says fresh, every contact is covered, whatever the jitter.
         let mut fresh = 0;
         for round in 0..40 {
             let moved = shifted(0.0002 * round as f64, &mut rng);
-            if !cl.is_stale(&pos, &moved) {
+            if !cl.is_stale(&pos, &moved, 0.0) {
                 fresh += 1;
                 assert_covers(&cl, &moved, &radius, &format!("round {round}"));
             }
@@ -520,18 +524,18 @@ mod tests {
         // One bubble moved by 1.2 skins against the others: stale.
         let mut deformed = carried.clone();
         deformed[17] += Vec3::new(1.2 * skin, 0.0, 0.0);
-        assert!(cl.is_stale(&pos, &deformed));
+        assert!(cl.is_stale(&pos, &deformed, 0.0));
         // The measure of an integration pass agrees; a created bubble's zero displacement
         // counts (a carried foam with a new bubble at its reference is stale), and so does
         // a NaN.
         let mut moved = Displacement::default();
         carried.iter().zip(&pos).for_each(|(p, r)| moved.add(p - r));
-        assert!(!cl.is_stale_after(n, &moved));
+        assert!(!cl.is_stale_after(n, &moved, 0.0));
         let mut created = moved;
         created.add(Vec3::zeros());
-        assert!(cl.is_stale_after(n, &created));
+        assert!(cl.is_stale_after(n, &created, 0.0));
         moved.add(Vec3::new(f64::NAN, 0.0, 0.0));
-        assert!(cl.is_stale_after(n, &moved));
+        assert!(cl.is_stale_after(n, &moved, 0.0));
     }
 
     #[test]

@@ -244,6 +244,25 @@ pub enum SimError {
 pub struct ListOrigin {
     pub ref_pos: Vec<Vec3>,
     pub skin: f64,
+    /// The radii the lists were built with, when aging has changed any since (else
+    /// empty: the current radii).
+    #[serde(default)]
+    pub ref_radius: Vec<f64>,
+    /// The most any radius has grown since the build (aging), which the staleness test
+    /// takes from the skin.
+    #[serde(default)]
+    pub grown: f64,
+}
+
+impl ListOrigin {
+    /// The radii the lists were built with.
+    fn radii<'a>(&'a self, current: &'a [f64]) -> &'a [f64] {
+        if self.ref_radius.is_empty() {
+            current
+        } else {
+            &self.ref_radius
+        }
+    }
 }
 
 /// Everything that decides the rest of a run, and nothing else. Between frames (whenever
@@ -306,8 +325,11 @@ impl Workspace {
     fn for_state(state: &State) -> Workspace {
         let mut work = Workspace::default();
         if let Some(lists) = &state.lists {
-            work.candidates
-                .build(&lists.ref_pos, &state.bubbles.radius, lists.skin);
+            work.candidates.build(
+                &lists.ref_pos,
+                lists.radii(&state.bubbles.radius),
+                lists.skin,
+            );
         }
         work
     }
@@ -443,6 +465,12 @@ fn check_state(scene: &Scene, state: &State) -> Result<(), SimError> {
             return mismatch(
                 format!("{n} reference positions of the candidate lists (one per bubble)"),
                 lists.ref_pos.len().to_string(),
+            );
+        }
+        if !(lists.ref_radius.is_empty() || lists.ref_radius.len() == n) {
+            return mismatch(
+                format!("no reference radii or {n} (one per bubble)"),
+                lists.ref_radius.len().to_string(),
             );
         }
     }
@@ -651,6 +679,9 @@ impl Simulation {
                             let b = &st.bubbles;
                             w.candidates.add_last(&b.pos, &b.radius);
                             lists.ref_pos.push(b.pos[b.len() - 1]);
+                            if !lists.ref_radius.is_empty() {
+                                lists.ref_radius.push(b.radius[b.len() - 1]);
+                            }
                             // At its reference position: a zero displacement, which the
                             // measure of the last integration pass has to include.
                             if let Some(moved) = &mut w.moved {
@@ -669,6 +700,9 @@ impl Simulation {
                         st.stats.ruptured += 1;
                         if let Some(lists) = patchable(&mut st.lists, &w.candidates) {
                             lists.ref_pos.swap_remove(victim);
+                            if !lists.ref_radius.is_empty() {
+                                lists.ref_radius.swap_remove(victim);
+                            }
                             w.candidates.swap_remove(victim);
                         }
                     }
@@ -738,8 +772,24 @@ impl Simulation {
                 &mut report,
             );
         }
-        let changed = !merged.is_empty() || alive.iter().any(|a| !a) || b.radius != radii_before;
-        if !changed {
+        let removed = !merged.is_empty() || alive.iter().any(|a| !a);
+        if !removed {
+            if b.radius == radii_before {
+                return;
+            }
+            // Only radii changed: the lists hold while the growth fits in the skin.
+            if let Some(lists) = &mut st.lists {
+                if lists.ref_radius.is_empty() {
+                    lists.ref_radius = radii_before;
+                }
+                lists.grown = b
+                    .radius
+                    .iter()
+                    .zip(&lists.ref_radius)
+                    .map(|(r, r0)| r - r0)
+                    .fold(0.0, f64::max);
+            }
+            st.solved_speed = None;
             return;
         }
         // Merged bubbles get their ids in the order made; a parent made by an earlier
@@ -804,11 +854,13 @@ impl Simulation {
         let w = &mut self.work;
         let patched = when == Evaluation::FrameBoundary && w.candidates.patches > 0;
         let n = self.state.bubbles.len();
+        let grown = self.state.lists.as_ref().map_or(0.0, |l| l.grown);
         let stale = match w.moved.take() {
-            Some(moved) => w.candidates.is_stale_after(n, &moved),
-            None => w
-                .candidates
-                .is_stale(reference(&self.state.lists), &self.state.bubbles.pos),
+            Some(moved) => w.candidates.is_stale_after(n, &moved, grown),
+            None => {
+                w.candidates
+                    .is_stale(reference(&self.state.lists), &self.state.bubbles.pos, grown)
+            }
         };
         if self.state.lists.is_some() && !patched && !stale {
             return;
@@ -835,9 +887,13 @@ impl Simulation {
         let lists = st.lists.get_or_insert_with(|| ListOrigin {
             ref_pos: Vec::new(),
             skin,
+            ref_radius: Vec::new(),
+            grown: 0.0,
         });
         lists.ref_pos.clone_from(&b.pos);
         lists.skin = skin;
+        lists.ref_radius.clear();
+        lists.grown = 0.0;
         st.stats.neighbour_builds += 1;
     }
 

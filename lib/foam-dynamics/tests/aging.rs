@@ -449,3 +449,48 @@ fn a_sphere_resolved_foam_coarsens_towards_r_proportional_to_root_t() {
     );
     assert!((0.3..0.7).contains(&beta), "beta = {beta}");
 }
+
+#[test]
+fn an_aging_run_saves_and_restores_at_every_frame_bit_for_bit() {
+    // Gas exchange (radii grow within the lists' skin), dissolving, drainage, bursts and
+    // merges: every frame's state must survive JSON (checkpoints) and go on bit for bit.
+    let bubbles = block(4, 0.9, (0.3, 0.6), 7);
+    let toml = format!("[time]\nfps = 2\nframes = 48\nmax_step_s = 0.05\n{MECHANICS}\n[aging]\nmodel = \"diffusion\"\npermeability = 0.05\nsurface_tension = 0.5\nmin_radius = 0.1\n{FILMS}\ncapillary_pressure_pa = 0\nviscosity_pa_s = 1e-5");
+    let text = format!(
+        "format = \"foam.scene/1\"\n{toml}\n[[source]]\nname = \"given\"\nfile = \"unused.parquet\"\n"
+    );
+    let scene = Scene::parse(&text, "test.toml", None).unwrap();
+    let seeds = || {
+        BTreeMap::from([(
+            0,
+            bubbles
+                .iter()
+                .map(|&(pos, radius)| Seeded {
+                    pos,
+                    radius,
+                    vel: Vec3::zeros(),
+                })
+                .collect::<Vec<_>>(),
+        )])
+    };
+    let mut a = Simulation::new(&scene, seeds()).unwrap();
+    let (mut frames, mut snaps) = (vec![], vec![]);
+    while !a.is_done() {
+        frames.push(a.next_frame().unwrap());
+        snaps.push(serde_json::to_string(a.state()).unwrap());
+    }
+    let st = a.stats();
+    assert!(st.dissolved > 0 && st.merged + st.burst > 0, "{st:?}");
+    for (k, json) in snaps.iter().enumerate() {
+        let snap: foam_dynamics::State = serde_json::from_str(json).unwrap();
+        let mut c = Simulation::restore(&scene, seeds(), snap).unwrap();
+        for want in &frames[k + 1..] {
+            assert!(
+                c.next_frame().unwrap() == *want,
+                "frame {} after restore at {k}",
+                want.frame
+            );
+        }
+        assert_eq!(c.stats(), st);
+    }
+}

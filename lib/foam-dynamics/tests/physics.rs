@@ -479,8 +479,9 @@ fn a_state_that_does_not_fit_the_scene_is_refused_saying_what_was_expected() {
     let n = s.bubbles.len();
     let msg = refused(s, &scene);
     assert!(
-        msg.contains(&format!("expected {n} positions, radii and velocities"))
-            && msg.contains(&format!("{} radii", n - 1)),
+        msg.contains(&format!(
+            "expected {n} positions, radii, velocities, film thicknesses and parents"
+        )) && msg.contains(&format!("{} radii", n - 1)),
         "{msg}"
     );
     let mut s = a.state().clone();
