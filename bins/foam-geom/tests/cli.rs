@@ -248,3 +248,96 @@ fn bad_inputs_are_named_and_nothing_is_written() {
     }
     assert!(!out.exists());
 }
+
+/// Frame 2 of a row of 20 bubbles along the view axis, from behind the camera to far in
+/// front of it, with films (the thickness `100 + 7 id` nm; bubble 5 from a merge) or without.
+fn row(films: bool) -> Vec<foam_core::BubbleFrame> {
+    (0..3)
+        .map(|k| {
+            let mut f = fixture::bubble_row(
+                k,
+                20,
+                foam_core::Vec3::new(0.0, 0.1, -2.0),
+                foam_core::Vec3::new(0.0, 0.0, 0.2),
+                0.02,
+            );
+            if films {
+                let mut parents = f.id.clone();
+                parents[5] = 1000;
+                f.films = Some(foam_core::FilmColumns {
+                    thickness_nm: f.id.iter().map(|&i| 100.0 + 7.0 * i as f32).collect(),
+                    parent_a: parents.clone(),
+                    parent_b: f.id.clone(),
+                });
+            }
+            f
+        })
+        .collect()
+}
+
+#[test]
+fn film_thicknesses_travel_from_the_bubbles_to_the_kept_rows_of_the_geometry() {
+    let dir = Workdir::new();
+    let scene = std::fs::read_to_string(fixture::scene("small.toml")).unwrap();
+    let geom_of = |name: &str, frames: &[foam_core::BubbleFrame]| {
+        let meta = fixture::bubbles_meta(frames, "small.toml", &scene);
+        let (pq, mc) = (
+            dir.join(&format!("{name}.parquet")),
+            dir.join(&format!("{name}.mcap")),
+        );
+        fixture::write_bubbles_parquet(&pq, frames, &meta);
+        fixture::write_bubbles_mcap(&mc, frames, &meta);
+        let outs: Vec<PathBuf> = [&pq, &mc]
+            .iter()
+            .map(|sim| {
+                let out = dir.join(&format!(
+                    "{name}-{}.geom.parquet",
+                    sim.extension().unwrap().to_str().unwrap()
+                ));
+                foam_geom()
+                    .run([
+                        "--sim",
+                        arg(sim),
+                        "--view",
+                        &view(),
+                        "--frame",
+                        "2",
+                        "--out",
+                        arg(&out),
+                        "--quiet",
+                    ])
+                    .assert_ok();
+                out
+            })
+            .collect();
+        let bytes = std::fs::read(&outs[0]).unwrap();
+        assert!(
+            bytes == std::fs::read(&outs[1]).unwrap(),
+            "{name}: the same geometry from Parquet and MCAP"
+        );
+        outs[0].clone()
+    };
+    let with = geom_of("films", &row(true));
+    let without = geom_of("plain", &row(false));
+    let (g, m) = read_geometry(&with).unwrap();
+    assert_eq!(m.sim_schema, "foam.bubbles/1.1");
+    assert!(
+        !g.id.is_empty() && g.id.len() < 20,
+        "some bubbles culled: kept {:?}",
+        g.id
+    );
+    let want: Vec<f32> = g.id.iter().map(|&i| 100.0 + 7.0 * i as f32).collect();
+    assert_eq!(g.film_thickness_nm.as_deref(), Some(&want[..]));
+    // Without films: no column, and the file a geometry without it gives (1.1).
+    let (plain, pm) = read_geometry(&without).unwrap();
+    assert_eq!(pm.sim_schema, "foam.bubbles/1");
+    assert_eq!(plain.film_thickness_nm, None);
+    let mut stripped = g.clone();
+    stripped.film_thickness_nm = None;
+    assert_eq!(plain, stripped, "the same rows, clips and objects");
+    let again = dir.join("again.parquet");
+    foam_formats::geometry::write_geometry(&again, &plain, &pm).unwrap();
+    assert!(std::fs::read(&again).unwrap() == std::fs::read(&without).unwrap());
+    let text = String::from_utf8_lossy(&std::fs::read(&without).unwrap()).into_owned();
+    assert!(text.contains("\"schema\":\"foam.geometry/1.1\""));
+}

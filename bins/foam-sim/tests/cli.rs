@@ -37,6 +37,12 @@ fn output_bytes_do_not_depend_on_the_thread_count() {
     }
     // Nothing but the two outputs (no temp files left behind).
     assert_eq!(foam_testkit::names(&a), ["bubbles.mcap", "bubbles.parquet"]);
+    // A scene without a film model: no film columns, version 1.0.
+    for name in ["bubbles.parquet", "bubbles.mcap"] {
+        let r = foam_formats::bubbles::BubblesReader::open(&a.join(name)).unwrap();
+        assert_eq!(r.meta().schema, "foam.bubbles/1", "{name}");
+        assert_eq!(r.read_frame(11).unwrap().films, None, "{name}");
+    }
 }
 
 #[test]

@@ -79,7 +79,8 @@ impl GeomStats {
 /// The render geometry of one frame: the objects placed at the frame's time (all of them,
 /// with their visibility; clip `object` indices refer to this list, which is the scene's
 /// object order), and the bubbles that survive culling, in input (id) order, each with its
-/// cuts.
+/// cuts and, when the frame carries films ([`BubbleFrame::films`]), its film thickness
+/// ([`GeometryFrame::film_thickness_nm`], `None` otherwise).
 pub fn build_geometry(
     frame: &BubbleFrame,
     scene: &Scene,
@@ -102,6 +103,8 @@ struct Part {
     radius: Vec<f64>,
     /// Clips per kept row.
     count: Vec<u32>,
+    /// Film thickness per kept row, nm (empty when the frame has no films).
+    film_nm: Vec<f32>,
     clip: Vec<Clip>,
     stats: GeomStats,
 }
@@ -115,6 +118,11 @@ fn build(
     assert!(
         frame.pos.len() == n && frame.radius.len() == n,
         "BubbleFrame columns of unequal length"
+    );
+    let film = frame.films.as_ref().map(|f| &f.thickness_nm[..]);
+    assert!(
+        film.is_none_or(|t| t.len() == n),
+        "BubbleFrame film thicknesses of another length than its rows"
     );
     let t = frame.time_s;
     let objects: Vec<GeomObject> = scene
@@ -172,6 +180,9 @@ fn build(
                 p.center.push(c);
                 p.radius.push(r);
                 p.count.push((p.clip.len() - start) as u32);
+                if let Some(t) = film {
+                    p.film_nm.push(t[i]);
+                }
             }
             p
         })
@@ -192,8 +203,9 @@ fn build(
         clip_offsets: Vec::with_capacity(kept + 1),
         clip: Vec::with_capacity(clips),
         objects,
-        // foam.bubbles carries no per-bubble film thickness yet: the renderer's default.
-        film_thickness_nm: None,
+        // Each kept bubble's own thickness, in the same row order; without films, the
+        // renderer's default.
+        film_thickness_nm: film.map(|_| Vec::with_capacity(kept)),
     };
     g.clip_offsets.push(0);
     for p in parts {
@@ -201,6 +213,9 @@ fn build(
         g.id.extend_from_slice(&p.id);
         g.center.extend_from_slice(&p.center);
         g.radius.extend_from_slice(&p.radius);
+        if let Some(t) = &mut g.film_thickness_nm {
+            t.extend_from_slice(&p.film_nm);
+        }
         let mut off = g.clip.len() as u32;
         for k in &p.count {
             off += k;
@@ -305,6 +320,45 @@ mod tests {
         let all = flatten_all(&frame, &sc);
         assert_eq!(all.id, frame.id);
         assert_eq!(all.clip_offsets, vec![0, 1, 2, 4, 4, 4]);
+        // Without films, no film thicknesses: the renderer's default.
+        assert_eq!((g.film_thickness_nm, all.film_thickness_nm), (None, None));
+    }
+
+    #[test]
+    fn each_kept_bubble_keeps_its_own_film_thickness_across_blocks() {
+        let sc = scene(vec![]);
+        // Three blocks of bubbles in a row along z; every third one behind the camera.
+        let n = 2 * BLOCK + 7;
+        let id: Vec<u64> = (0..n as u64).map(|k| 10 + 3 * k).collect();
+        let frame = BubbleFrame {
+            frame: 1,
+            time_s: 0.04,
+            pos: (0..n)
+                .map(|k| Vec3::new(0.0, 1.0, if k % 3 == 0 { 20.0 } else { -(k as f64) * 1e-3 }))
+                .collect(),
+            radius: vec![0.01; n],
+            films: Some(foam_core::FilmColumns {
+                thickness_nm: id.iter().map(|&i| 0.5 * i as f32).collect(),
+                parent_a: id.clone(),
+                parent_b: id.clone(),
+            }),
+            id,
+            ..Default::default()
+        };
+        let (g, st) = build_geometry(&frame, &sc, &view());
+        assert_eq!(st.culled_frustum, n.div_ceil(3));
+        let want: Vec<f32> = g.id.iter().map(|&i| 0.5 * i as f32).collect();
+        assert_eq!(g.film_thickness_nm.as_deref(), Some(&want[..]));
+        let all = flatten_all(&frame, &sc);
+        assert_eq!(
+            all.film_thickness_nm,
+            frame.films.as_ref().map(|f| f.thickness_nm.clone())
+        );
+        // A frame with films but no bubble kept: an empty column, not none.
+        let mut behind = frame.clone();
+        behind.pos.iter_mut().for_each(|p| p.z = 20.0);
+        let (g, _) = build_geometry(&behind, &sc, &view());
+        assert_eq!((g.len(), g.film_thickness_nm), (0, Some(vec![])));
     }
 
     #[test]
