@@ -7,8 +7,10 @@
 #
 # Run as root (the daemons run as root, SlurmUser=root). The ports are picked free on
 # 127.0.0.1, so a cluster of this kind already running elsewhere on the machine is left
-# alone. AuthInfo's cred_expire=5 makes a requeued job eligible again after about 5 s
-# (Slurm's default is 120 s); nothing else differs from a stock configuration.
+# alone. Two settings are for short test jobs: AuthInfo's cred_expire=5 makes a requeued
+# job eligible again after about 5 s (Slurm's default is 120 s), and SchedulerParameters
+# schedule every second with no batch delay (a chain of dependent jobs then waits about a
+# second per link, not tens of seconds).
 
 CLUSTER_DIR=
 CLUSTER_PIDS=()
