@@ -78,15 +78,18 @@ pub fn killed_at_scene(scene: &str, out: &Path, frames: u64) {
     child.wait().unwrap();
 }
 
-/// The long scene with a film model (`[films] model = "drainage"`) whose films thin fast
-/// enough that the small bubbles' films rupture before frame 30 and the larger ones' after,
-/// written into `dir`.
+/// The long scene with a film model (`[films] model = "drainage"`) whose films drain fast
+/// to a high critical thickness, so that films rupture and bubbles merge from about frame
+/// 20 on, before and after a kill at frame 30; written into `dir`.
 pub fn long_films_scene(dir: &Path) -> String {
     let text = std::fs::read_to_string(long_scene()).unwrap();
     let p = dir.join("long-films.toml");
     std::fs::write(
         &p,
-        format!("{text}\n[films]\nmodel = \"drainage\"\ncapillary_pressure_pa = 3.0e6\n"),
+        format!(
+            "{text}\n[films]\nmodel = \"drainage\"\ncritical_thickness_nm = 500.0\n\
+             capillary_pressure_pa = 1.0e6\n"
+        ),
     )
     .unwrap();
     p.display().to_string()
