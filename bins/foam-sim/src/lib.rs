@@ -254,7 +254,7 @@ pub fn run(args: &Args) -> Result<()> {
         }
     }
     let st = sim.stats();
-    let meta = BubblesMeta {
+    let mut meta = BubblesMeta {
         schema: written_schema(optional),
         producer: producer("foam-sim"),
         input_hash,
@@ -275,6 +275,15 @@ pub fn run(args: &Args) -> Result<()> {
             "ruptured": st.ruptured,
         }),
     };
+    // Aging's counters, only where the scene ages (files of other scenes keep their bytes).
+    if scene.aging.is_on() || scene.films.is_on() {
+        meta.stats["dissolved"] = st.dissolved.into();
+        meta.stats["merged"] = st.merged.into();
+        meta.stats["burst"] = st.burst.into();
+        meta.stats["gas_dissolved"] = st.gas_dissolved.into();
+        meta.stats["gas_burst"] = st.gas_burst.into();
+        meta.stats["gas_vented"] = st.gas_vented.into();
+    }
     let mut written = vec![];
     for (w, ext) in writers.into_iter().zip(exts) {
         let (final_path, partial_path) = names(&args.out, ext);
@@ -312,8 +321,16 @@ pub fn run(args: &Args) -> Result<()> {
         )));
     }
     let secs = progress.started.elapsed().as_secs_f64();
+    let aged = if scene.aging.is_on() || scene.films.is_on() {
+        format!(
+            " ({} dissolved, {} merged, {} burst)",
+            st.dissolved, st.merged, st.burst
+        )
+    } else {
+        String::new()
+    };
     progress.finish(&format!(
-        "{} frames, {} bubbles at the end, {} substeps, {:.0} bubble-steps/s, {:.2} s -> {}",
+        "{} frames, {} bubbles at the end{aged}, {} substeps, {:.0} bubble-steps/s, {:.2} s -> {}",
         meta.frames.len(),
         bubbles_last,
         st.substeps,

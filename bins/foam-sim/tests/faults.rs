@@ -51,13 +51,22 @@ fn a_run_with_films_killed_and_resumed_gives_the_same_bytes_films_and_lineage_in
     let want = reference_of(&scene, dir.path(), "reference");
     let (frames, merges) = frames_and_merges(&want.join("bubbles.parquet"));
     assert!(merges > 0, "the scene's films rupture and bubbles merge");
-    assert_eq!(
-        BubblesReader::open(&want.join("bubbles.mcap"))
-            .unwrap()
-            .meta()
-            .schema,
-        "foam.bubbles/1.1"
-    );
+    let meta = BubblesReader::open(&want.join("bubbles.mcap"))
+        .unwrap()
+        .meta()
+        .clone();
+    assert_eq!(meta.schema, "foam.bubbles/1.1");
+    // The run's stats count the merges and bursts: every bubble is accounted for.
+    let count = |k: &str| {
+        meta.stats[k]
+            .as_u64()
+            .unwrap_or_else(|| panic!("stats.{k}"))
+    };
+    let (created, merged, burst) = (count("created"), count("merged"), count("burst"));
+    assert!(merged > 0 && burst > 0, "merged {merged} burst {burst}");
+    let last = frames.last().unwrap().len() as u64;
+    let gone = 2 * merged + burst + count("dissolved") + count("ruptured");
+    assert_eq!(created + merged - gone, last, "{:?}", meta.stats);
     let out = dir.join("killed");
     killed_at_scene(&scene, &out, 30);
     // The checkpoint's segments keep the frames' films.
