@@ -167,19 +167,19 @@ fn directions() -> &'static [Vec3] {
 /// The gas flowing from bubble `i` to bubble `j` per unit time through their film
 /// (diffusion): exactly the negative of the flow from `j` to `i`, so each pair's exchange
 /// conserves gas in floating point too.
-fn flux(aging: &Aging, foam: &Foam<'_>, i: usize, j: usize) -> f64 {
+fn flux(aging: &Aging, foam: &Foam<'_>, p: &[f64], i: usize, j: usize) -> f64 {
     let (ri, rj) = (foam.radius[i], foam.radius[j]);
+    let d2 = (foam.pos[j] - foam.pos[i]).norm_squared();
+    if d2 >= (ri + rj) * (ri + rj) {
+        return 0.0; // no film
+    }
     // The film's area from the pair in one order, whichever bubble asks.
     let (a, b) = if (ri, i) < (rj, j) {
         (ri, rj)
     } else {
         (rj, ri)
     };
-    let area = film_area(a, b, (foam.pos[j] - foam.pos[i]).norm());
-    if area == 0.0 {
-        return 0.0;
-    }
-    aging.permeability * area * (pressure(aging, ri) - pressure(aging, rj))
+    aging.permeability * film_area(a, b, d2.sqrt()) * (p[i] - p[j])
 }
 
 /// Gas bubble `i` loses to the air per unit time through its films that face it.
@@ -202,7 +202,7 @@ fn vent(aging: &Aging, foam: &Foam<'_>, exposure: &[f64], i: usize) -> f64 {
 /// Per bubble, its net gain of gas per unit time and what it gives away (to other
 /// bubbles and the air), each computed from the bubble's own row: in parallel, and the
 /// same for any thread count.
-fn rates(aging: &Aging, foam: &Foam<'_>, exposure: &[f64]) -> Vec<(f64, f64)> {
+fn rates(aging: &Aging, foam: &Foam<'_>, p: &[f64], exposure: &[f64]) -> Vec<(f64, f64)> {
     let n = foam.radius.len();
     match aging.model {
         AgingModel::None => vec![(0.0, 0.0); n],
@@ -232,7 +232,7 @@ fn rates(aging: &Aging, foam: &Foam<'_>, exposure: &[f64]) -> Vec<(f64, f64)> {
                 for &j in foam.pairs.row(i) {
                     let j = j as usize;
                     if j != i && foam.alive[j] {
-                        let f = flux(aging, foam, i, j);
+                        let f = flux(aging, foam, p, i, j);
                         net -= f;
                         out += f.max(0.0);
                     }
@@ -268,7 +268,13 @@ pub fn exchange_gas(aging: &Aging, foam: &mut Foam<'_>, dt: f64, report: &mut Re
     };
     let (mut t, mut steps) = (0.0, 0);
     while t < dt && foam.alive.iter().any(|&a| a) {
-        let rate = rates(aging, foam, &exposure);
+        let p: Vec<f64> = foam
+            .radius
+            .par_iter()
+            .with_min_len(BLOCK)
+            .map(|&r| pressure(aging, r))
+            .collect();
+        let rate = rates(aging, foam, &p, &exposure);
         // Smaller bubbles shrink ever faster as they vanish: they would set steps without
         // end, and their gas is a small part of the foam's.
         let (count, sum) = (0..n)
@@ -282,19 +288,26 @@ pub fn exchange_gas(aging: &Aging, foam: &mut Foam<'_>, dt: f64, report: &mut Re
             }
         }
         h = h.max(dt / MAX_STEPS_PER_FRAME as f64).min(dt - t);
-        let dv = changes(aging, foam, &vol, &rate, &exposure, h, report);
+        let dv = changes(aging, foam, &p, &vol, &rate, &exposure, h, report);
+        let alive = &*foam.alive;
+        vol.par_iter_mut()
+            .zip(foam.radius.par_iter_mut())
+            .enumerate()
+            .with_min_len(BLOCK)
+            .for_each(|(i, (v, r))| {
+                if alive[i] {
+                    *v = (*v + dv[i]).max(0.0);
+                    if *v >= v_min {
+                        *r = radius_of(*v);
+                    }
+                }
+            });
         for i in 0..n {
-            if !foam.alive[i] {
-                continue;
-            }
-            vol[i] = (vol[i] + dv[i]).max(0.0);
-            if vol[i] < v_min {
+            if foam.alive[i] && vol[i] < v_min {
                 foam.alive[i] = false;
                 report.dissolved += 1;
                 report.gas_dissolved += vol[i];
                 vol[i] = 0.0;
-            } else {
-                foam.radius[i] = radius_of(vol[i]);
             }
         }
         t += h;
@@ -308,9 +321,11 @@ pub fn exchange_gas(aging: &Aging, foam: &mut Foam<'_>, dt: f64, report: &mut Re
 /// The volume changes of one explicit step of `h`. A bubble whose outflow would take more
 /// gas than it has gives what it has, each of its flows scaled alike, so that what one
 /// bubble loses another gains.
+#[allow(clippy::too_many_arguments)]
 fn changes(
     aging: &Aging,
     foam: &Foam<'_>,
+    p: &[f64],
     vol: &[f64],
     rate: &[(f64, f64)],
     exposure: &[f64],
@@ -360,7 +375,7 @@ fn changes(
                 for &j in foam.pairs.row(i) {
                     let j = j as usize;
                     if j != i && foam.alive[j] {
-                        let f = flux(aging, foam, i, j);
+                        let f = flux(aging, foam, p, i, j);
                         dv -= h * f * if f > 0.0 { share[i] } else { share[j] };
                     }
                 }
