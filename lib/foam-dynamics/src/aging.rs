@@ -302,12 +302,12 @@ pub fn exchange_gas(aging: &Aging, foam: &mut Foam<'_>, dt: f64, report: &mut Re
                     }
                 }
             });
-        for i in 0..n {
-            if foam.alive[i] && vol[i] < v_min {
-                foam.alive[i] = false;
+        for (v, alive) in vol.iter_mut().zip(foam.alive.iter_mut()) {
+            if *alive && *v < v_min {
+                *alive = false;
                 report.dissolved += 1;
-                report.gas_dissolved += vol[i];
-                vol[i] = 0.0;
+                report.gas_dissolved += *v;
+                *v = 0.0;
             }
         }
         t += h;
