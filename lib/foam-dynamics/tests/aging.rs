@@ -494,3 +494,33 @@ fn an_aging_run_saves_and_restores_at_every_frame_bit_for_bit() {
         assert_eq!(c.stats(), st);
     }
 }
+
+#[test]
+fn aging_gives_the_same_bits_for_any_thread_count() {
+    let bubbles = block(8, 0.9, (0.3, 0.6), 9);
+    let toml = format!("[time]\nfps = 2\nframes = 30\nmax_step_s = 0.05\n{MECHANICS}\n[aging]\nmodel = \"diffusion\"\npermeability = 0.05\nsurface_tension = 0.5\nmin_radius = 0.1\nexposed = true\n{FILMS}\ncapillary_pressure_pa = 0\nviscosity_pa_s = 1e-5");
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut s = sim(&toml, &bubbles);
+            let mut frames = vec![];
+            while !s.is_done() {
+                frames.push(s.next_frame().unwrap());
+            }
+            (frames, s.stats())
+        })
+    };
+    let (one, st) = run(1);
+    assert!(
+        st.dissolved > 0 && st.burst > 0 && st.gas_vented > 0.0,
+        "{st:?}"
+    );
+    for threads in [2, 3] {
+        let (other, st_other) = run(threads);
+        assert!(other == one, "{threads} threads");
+        assert_eq!(st_other, st);
+    }
+}
