@@ -25,7 +25,7 @@ pub enum Format {
 /// Simulate a liquid foam (Kück et al. 2002, §4) and write every frame.
 ///
 /// Writes DIR/bubbles.parquet and/or DIR/bubbles.mcap (schema foam.bubbles/1, or 1.1 with
-/// the film columns when the scene has a film model, [films]; see
+/// the film columns when the scene has a film model, `[films]`; see
 /// schemas/foam.bubbles.md). Files appear under their final names only when the run
 /// completes; a run that fails keeps the frames done so far in
 /// DIR/bubbles.partial.parquet / .partial.mcap and exits 1.
