@@ -3,8 +3,8 @@
 //! and get exactly the results recorded in `tests/compat/expected.txt`: a reader that stops
 //! reading an old file, or reads it differently, fails here.
 
-use foam_core::{BubbleFrame, GeometryFrame};
-use foam_formats::bubbles::BubblesReader;
+use foam_core::{BubbleFrame, FilmColumns, GeometryFrame};
+use foam_formats::bubbles::{film_columns, BubblesReader, ParquetFrameWriter};
 use foam_formats::geometry::{read_geometry, read_geometry_with_optional, write_geometry};
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
@@ -70,6 +70,41 @@ fn geometry_digest(g: &GeometryFrame) -> String {
     hex(h.finalize())
 }
 
+/// What a bubbles line records of the film columns: the sum of the thicknesses (float32
+/// values added in float64, in row order), the rows that merging made (`parent_a != id`),
+/// and the sha256 of the columns (per row: thickness f32, parent_a u64, parent_b u64;
+/// little-endian).
+fn film_fields(f: &BubbleFrame, films: &FilmColumns) -> [String; 3] {
+    let sum: f64 = films.thickness_nm.iter().map(|&t| f64::from(t)).sum();
+    let merged = (0..f.len())
+        .filter(|&i| films.parent_a[i] != f.id[i])
+        .count();
+    let mut h = Sha256::new();
+    for i in 0..f.len() {
+        h.update(films.thickness_nm[i].to_le_bytes());
+        h.update(films.parent_a[i].to_le_bytes());
+        h.update(films.parent_b[i].to_le_bytes());
+    }
+    [sum.to_string(), merged.to_string(), hex(h.finalize())]
+}
+
+/// Lineage as `schemas/foam.bubbles.md` states it: a bubble a source made is its own parent
+/// twice; a merged one has two distinct parents, older (smaller ids) and gone from the frame.
+fn check_lineage(name: &str, f: &BubbleFrame, films: &FilmColumns) {
+    for i in 0..f.len() {
+        let (id, a, b) = (f.id[i], films.parent_a[i], films.parent_b[i]);
+        if a == id {
+            assert_eq!(b, id, "{name} frame {}: bubble {id}", f.frame);
+        } else {
+            assert!(
+                a != b && a < id && b < id && !f.id.contains(&a) && !f.id.contains(&b),
+                "{name} frame {}: bubble {id} has parents {a} and {b}",
+                f.frame
+            );
+        }
+    }
+}
+
 /// The film thicknesses as float32, little-endian; `-` when the file has none.
 fn film_digest(g: &GeometryFrame) -> String {
     match &g.film_thickness_nm {
@@ -100,12 +135,28 @@ fn every_frozen_file_reads_and_gives_its_recorded_results() {
                 let f = r
                     .read_frame(frame)
                     .unwrap_or_else(|e| panic!("{} frame {frame} no longer reads: {e}", w[1]));
-                let got = [
+                let mut got = vec![
                     f.len().to_string(),
                     f.time_s.to_string(),
                     ply_digest(&f),
                     exact_digest(&f),
                 ];
+                // A line with the film fields is a file with the film columns (1.1); one
+                // without, a file that must read with them absent.
+                match (w.len(), &f.films) {
+                    (7, None) => {}
+                    (10, Some(films)) => {
+                        got.extend(film_fields(&f, films));
+                        check_lineage(w[1], &f, films);
+                    }
+                    (7 | 10, films) => wrong.push(format!(
+                        "{} frame {frame}: film columns {}, expected {}",
+                        w[1],
+                        if films.is_some() { "read" } else { "absent" },
+                        if w.len() == 10 { "them" } else { "none" }
+                    )),
+                    (n, _) => panic!("expected.txt: a bubbles line has 7 or 10 fields, not {n}"),
+                }
                 for (k, g) in got.iter().enumerate() {
                     if *g != w[3 + k] {
                         wrong.push(format!(
@@ -117,7 +168,7 @@ fn every_frozen_file_reads_and_gives_its_recorded_results() {
                     }
                 }
                 let (_, extra) = r.read_frame_with_optional(frame).unwrap();
-                assert!(extra.is_empty(), "a 1.0 file has no optional columns");
+                assert!(extra.is_empty(), "{}: no optional columns but films", w[1]);
                 frames_read.push((w[1].to_string(), f));
             }
             "geometry" => {
@@ -144,10 +195,10 @@ fn every_frozen_file_reads_and_gives_its_recorded_results() {
                     }
                 }
                 assert_eq!(m.sim_schema, "foam.bubbles/1");
-                // Made from frame 5 of the bubbles file, nothing culled: the same bubbles.
+                // Made from frame 5 of the 1.0 bubbles file, nothing culled: the same bubbles.
                 let (_, f) = frames_read
                     .iter()
-                    .find(|(n, f)| n.ends_with(".parquet") && f.frame == g.frame)
+                    .find(|(n, f)| n == "foam.bubbles-1.parquet" && f.frame == g.frame)
                     .expect("the bubbles lines come first");
                 assert_eq!((&g.id, &g.center, &g.radius), (&f.id, &f.pos, &f.radius));
             }
@@ -157,17 +208,23 @@ fn every_frozen_file_reads_and_gives_its_recorded_results() {
     }
     assert!(wrong.is_empty(), "{}", wrong.join("\n"));
     assert_eq!(
-        checked, 15,
-        "six frames in each bubbles encoding and three geometry files"
+        checked, 27,
+        "six frames in each bubbles encoding of 1.0 and 1.1, and three geometry files"
     );
-    // Both encodings hold the same frames.
-    let (pq, mc): (Vec<_>, Vec<_>) = frames_read
-        .iter()
-        .partition(|(n, _)| n.ends_with(".parquet"));
-    assert_eq!(
-        pq.iter().map(|p| &p.1).collect::<Vec<_>>(),
-        mc.iter().map(|p| &p.1).collect::<Vec<_>>()
-    );
+    // Both encodings of a release hold the same frames.
+    for stem in ["foam.bubbles-1", "foam.bubbles-1.1"] {
+        let of = |ext: &str| {
+            let name = format!("{stem}.{ext}");
+            frames_read
+                .iter()
+                .filter(|(n, _)| *n == name)
+                .map(|(_, f)| f)
+                .collect::<Vec<_>>()
+        };
+        let (pq, mc) = (of("parquet"), of("mcap"));
+        assert_eq!(pq.len(), 6, "{stem}");
+        assert!(pq == mc, "{stem}: the Parquet and MCAP frames differ");
+    }
 }
 
 #[test]
@@ -178,6 +235,17 @@ fn the_frozen_files_carry_their_versions_and_a_damaged_one_is_still_refused() {
     assert!(r.meta().complete);
     let r = BubblesReader::open(&dir().join("foam.bubbles-1.mcap")).unwrap();
     assert_eq!(r.meta().schema, "foam.bubbles/1");
+    for name in ["foam.bubbles-1.1.parquet", "foam.bubbles-1.1.mcap"] {
+        let r = BubblesReader::open(&dir().join(name)).unwrap();
+        assert_eq!(r.meta().schema, "foam.bubbles/1.1", "{name}");
+        assert_eq!(
+            r.meta().scene_file,
+            "tests/compat/scene-films.toml",
+            "{name}"
+        );
+        assert_eq!(r.frame_count(), 6, "{name}");
+        assert!(r.meta().complete, "{name}");
+    }
     // The 1.0 geometry file's checksum (at the end of its `foam` text) is still checked:
     // a flip in its data is refused.
     let bytes = std::fs::read(dir().join("foam.geometry-1.parquet")).unwrap();
@@ -256,7 +324,7 @@ fn the_frozen_1_0_bubbles_file_written_again_by_this_build_gives_its_own_bytes()
     let r = BubblesReader::open(&src).unwrap();
     let tmp = tempfile::tempdir().unwrap();
     let p = tmp.path().join("again.parquet");
-    let mut w = foam_formats::bubbles::ParquetFrameWriter::create(&p).unwrap();
+    let mut w = ParquetFrameWriter::create(&p).unwrap();
     for info in &r.meta().frames {
         let f = r.read_frame(info.frame).unwrap();
         assert_eq!(f.films, None, "a 1.0 file has no films");
@@ -264,4 +332,25 @@ fn the_frozen_1_0_bubbles_file_written_again_by_this_build_gives_its_own_bytes()
     }
     w.finish(r.meta(), &p).unwrap();
     assert!(std::fs::read(&p).unwrap() == std::fs::read(&src).unwrap());
+}
+
+/// The same for 1.1: the frozen file with film columns, its frames and entry written again
+/// by this build, gives its own bytes (as long as parquet-rs encodes alike; see above).
+#[test]
+fn the_frozen_1_1_bubbles_file_written_again_by_this_build_gives_its_own_bytes() {
+    let src = dir().join("foam.bubbles-1.1.parquet");
+    let r = BubblesReader::open(&src).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let p = tmp.path().join("again.parquet");
+    let mut w = ParquetFrameWriter::create_with_optional(&p, film_columns(true)).unwrap();
+    for info in &r.meta().frames {
+        let f = r.read_frame(info.frame).unwrap();
+        assert!(f.films.is_some(), "a 1.1 file has films");
+        w.write_frame(&f).unwrap();
+    }
+    w.finish(r.meta(), &p).unwrap();
+    assert!(
+        std::fs::read(&p).unwrap() == std::fs::read(&src).unwrap(),
+        "the 1.1 bubbles file written again differs"
+    );
 }
