@@ -267,7 +267,10 @@ fn asked(kind: Kind) -> KeyLog {
         log.merge(kind.read(&text, &file));
     }
     let own: Vec<&str> = match kind {
-        Kind::Scene => [EVERY_SCENE_KEY].into_iter().chain(OTHER_AGING_MODELS).collect(),
+        Kind::Scene => [EVERY_SCENE_KEY]
+            .into_iter()
+            .chain(OTHER_AGING_MODELS)
+            .collect(),
         Kind::View => vec![EVERY_VIEW_KEY, EVERY_VIEW_MAP_KEY],
         Kind::Shader => EVERY_SHADER_KEY.to_vec(),
     };
