@@ -254,7 +254,10 @@ pub fn exchange_gas(aging: &Aging, foam: &mut Foam<'_>, dt: f64, report: &mut Re
     let mut vol: Vec<f64> = foam.radius.iter().map(|&r| volume(r)).collect();
     let v_min = volume(aging.min_radius);
     let exposure: Vec<f64> = if aging.exposed {
+        let foam = &*foam;
         (0..n)
+            .into_par_iter()
+            .with_min_len(BLOCK)
             .map(|i| {
                 if foam.alive[i] {
                     open_fraction_of(foam, i)
