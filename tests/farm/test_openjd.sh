@@ -16,19 +16,8 @@ BIN=$(cd "${1:-$ROOT/target/release}" 2>/dev/null && pwd || echo "${1:-$ROOT/tar
 OPENJD=${2:-$ROOT/.venv/bin/openjd}
 MAKE=${MAKE:-make}
 
-passed=0
-failed=0
-ok() { passed=$((passed + 1)); echo "ok   $1"; }
-bad() { failed=$((failed + 1)); echo "FAIL $1"; [ -n "${2:-}" ] && sed 's/^/     | /' <<<"$2"; }
-check() { # check NAME COMMAND...: pass if the command succeeds
-    local name=$1; shift
-    if "$@"; then ok "$name"; else bad "$name"; fi
-}
-finish() {
-    echo "$passed passed, $failed failed"
-    [ "$failed" -eq 0 ]
-    exit
-}
+# shellcheck source=../checks.sh
+. "$ROOT/tests/checks.sh"
 
 if [ ! -x "$OPENJD" ]; then
     bad "openjd exists at $OPENJD (openjd-cli: run make venv, which installs tests/python/requirements.txt)"

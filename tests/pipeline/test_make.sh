@@ -23,19 +23,8 @@ COMMON_MK=$(cd "$(dirname "${COMMON_MK:-$ROOT/pipelines/common.mk}")" && pwd)/$(
 FRAMES=3
 IDS="0000 0001 0002"
 
-passed=0
-failed=0
-ok() { passed=$((passed + 1)); echo "ok   $1"; }
-bad() { failed=$((failed + 1)); echo "FAIL $1"; [ -n "${2:-}" ] && sed 's/^/     | /' <<<"$2"; }
-check() { # check NAME COMMAND...: pass if the command succeeds
-    local name=$1; shift
-    if "$@"; then ok "$name"; else bad "$name"; fi
-}
-finish() {
-    echo "$passed passed, $failed failed"
-    [ "$failed" -eq 0 ]
-    exit
-}
+# shellcheck source=../checks.sh
+. "$ROOT/tests/checks.sh"
 
 for b in foam-sim foam-geom foam-render foam-sheet; do
     if [ ! -x "$BIN/$b" ]; then

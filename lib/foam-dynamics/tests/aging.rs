@@ -53,6 +53,16 @@ fn block(side: usize, a: f64, r: (f64, f64), seed: u64) -> Vec<(Vec3, f64)> {
     out
 }
 
+/// The least-squares slope of `y` on `x`.
+fn slope(points: &[(f64, f64)]) -> f64 {
+    let m = points.len() as f64;
+    let (mx, my) = points
+        .iter()
+        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x / m, b + y / m));
+    points.iter().map(|(x, y)| (x - mx) * (y - my)).sum::<f64>()
+        / points.iter().map(|(x, _)| (x - mx).powi(2)).sum::<f64>()
+}
+
 const MECHANICS: &str = "[foam]\nk_r = 1.0\nk_a = 0.3\nk_v = 0.5\nk_air = 0.2\ngravity = [0, 0, 0]";
 
 #[test]
@@ -246,13 +256,7 @@ fn lemlich_coarsening_from_the_wagner_state_stays_self_similar() {
     // Most bubbles dissolved.
     assert!(last.len() < n / 2, "{} of {n} bubbles left", last.len());
     // R21² grows with slope K/2: least squares over the run.
-    let m = series.len() as f64;
-    let (st, sy) = series
-        .iter()
-        .fold((0.0, 0.0), |(a, b), (t, y)| (a + t, b + y));
-    let (mt, my) = (st / m, sy / m);
-    let slope = series.iter().map(|(t, y)| (t - mt) * (y - my)).sum::<f64>()
-        / series.iter().map(|(t, _)| (t - mt).powi(2)).sum::<f64>();
+    let slope = slope(&series);
     let want = k_rate / 2.0;
     assert!(
         (slope / want - 1.0).abs() < 0.03,
@@ -327,12 +331,7 @@ fn films_thin_with_time_and_faster_higher_up() {
         .iter()
         .map(|(t, h)| (t.ln(), h.ln()))
         .collect();
-    let m = late.len() as f64;
-    let (mx, my) = late
-        .iter()
-        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x / m, b + y / m));
-    let slope = late.iter().map(|(x, y)| (x - mx) * (y - my)).sum::<f64>()
-        / late.iter().map(|(x, _)| (x - mx).powi(2)).sum::<f64>();
+    let slope = slope(&late);
     assert!((slope + 0.5).abs() < 0.02, "late d ln h / d ln t = {slope}");
 }
 
@@ -431,13 +430,7 @@ fn a_sphere_resolved_foam_coarsens_towards_r_proportional_to_root_t() {
         }
         last = Some(f);
     }
-    let late = &series[series.len() / 2..];
-    let m = late.len() as f64;
-    let (mx, my) = late
-        .iter()
-        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x / m, b + y / m));
-    let beta = late.iter().map(|(x, y)| (x - mx) * (y - my)).sum::<f64>()
-        / late.iter().map(|(x, _)| (x - mx).powi(2)).sum::<f64>();
+    let beta = slope(&series[series.len() / 2..]);
     let n_end = last.unwrap().len();
     eprintln!(
         "diffusion: {n_end} of {} bubbles left, beta over the late half {beta:.3}",
