@@ -10,28 +10,10 @@
 //! [--side N] [--frames N]`
 
 use foam_core::{BubbleFrame, Rng, Vec3};
-use foam_dynamics::{Seeded, Simulation};
-use foam_scene::Scene;
-use std::collections::BTreeMap;
 
-fn sim(toml: &str, bubbles: &[(Vec3, f64)]) -> Simulation {
-    let text = format!(
-        "format = \"foam.scene/1\"\n{toml}\n[[source]]\nname = \"given\"\nfile = \"unused.parquet\"\n"
-    );
-    let seeds = BTreeMap::from([(
-        0,
-        bubbles
-            .iter()
-            .map(|&(pos, radius)| Seeded {
-                pos,
-                radius,
-                vel: Vec3::zeros(),
-            })
-            .collect(),
-    )]);
-    let scene = Scene::parse(&text, "aging_laws.toml", None).unwrap_or_else(|e| panic!("{e}"));
-    Simulation::new(&scene, seeds).unwrap()
-}
+#[path = "../tests/common/mod.rs"]
+mod common;
+use common::{sim, slope};
 
 fn lognormal(rng: &mut Rng, mean: f64, sigma: f64) -> f64 {
     (mean.ln() - 0.5 * sigma * sigma + sigma * rng.normal()).exp()
@@ -42,16 +24,6 @@ fn stats(f: &BubbleFrame) -> (f64, f64) {
     let mean = f.radius.iter().sum::<f64>() / n;
     let r21 = f.radius.iter().map(|r| r * r).sum::<f64>() / f.radius.iter().sum::<f64>();
     (mean, r21)
-}
-
-/// Least-squares slope of `y` on `x`.
-fn slope(pts: &[(f64, f64)]) -> f64 {
-    let m = pts.len() as f64;
-    let (mx, my) = pts
-        .iter()
-        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x / m, b + y / m));
-    pts.iter().map(|(x, y)| (x - mx) * (y - my)).sum::<f64>()
-        / pts.iter().map(|(x, _)| (x - mx).powi(2)).sum::<f64>()
 }
 
 /// A histogram of `values` in `bins` bins over `[0, top)`, as fractions.

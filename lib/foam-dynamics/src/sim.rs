@@ -715,20 +715,18 @@ impl Simulation {
 
     /// A frame's aging (docs/model.md §11) over the `dt` since the last frame, at the
     /// positions the mechanics reached: gas exchange, then film thinning and rupture.
-    /// Anything that changed a radius or the bubble set sends the candidate lists to be
-    /// searched anew.
+    /// Radii that only grew keep the candidate lists while the growth fits in their skin;
+    /// bubbles that went or came send them to be searched anew.
     fn age(&mut self, dt: f64) {
         use crate::aging::{self, Foam, Report, Rupturing};
         // Candidate lists current for these positions (a rebuild here may reorder).
         self.refresh_candidates(Evaluation::FrameBoundary);
+        // Objects that exert a force (scenery with every coefficient 0 does not touch foam).
         let objects: Vec<foam_core::Shape> = self
-            .scene
-            .objects
-            .iter()
-            .filter(|o| {
-                o.coefficients.k_r > 0.0 || o.coefficients.k_a > 0.0 || o.coefficients.k_of > 0.0
-            })
-            .map(|o| o.shape_at(self.state.time_s))
+            .objects_at(self.state.time_s)
+            .into_iter()
+            .filter(|o| o.k_r > 0.0 || o.k_a > 0.0 || o.k_of > 0.0)
+            .map(|o| o.shape)
             .collect();
         let (scene, st, w) = (&self.scene, &mut self.state, &mut self.work);
         let b = &mut st.bubbles;
@@ -772,6 +770,7 @@ impl Simulation {
                 &mut report,
             );
         }
+        st.stats.add_aging(&report);
         let removed = !merged.is_empty() || alive.iter().any(|a| !a);
         if !removed {
             if b.radius == radii_before {
@@ -805,7 +804,6 @@ impl Simulation {
         }
         debug_assert_eq!(b.len(), n + merged.len());
         b.retain(&alive);
-        st.stats.add_aging(&report);
         st.lists = None;
         st.solved_speed = None;
         w.moved = None;

@@ -4,30 +4,12 @@
 
 use foam_core::{BubbleFrame, Rng, Vec3};
 use foam_dynamics::aging::{film_area, volume};
-use foam_dynamics::{Seeded, Simulation};
+use foam_dynamics::Simulation;
 use foam_scene::Scene;
-use std::collections::BTreeMap;
 use std::f64::consts::PI;
 
-/// A scene from TOML with `bubbles` as a file source (the path is never opened).
-fn sim(toml: &str, bubbles: &[(Vec3, f64)]) -> Simulation {
-    let text = format!(
-        "format = \"foam.scene/1\"\n{toml}\n[[source]]\nname = \"given\"\nfile = \"unused.parquet\"\n"
-    );
-    let seeds = BTreeMap::from([(
-        0,
-        bubbles
-            .iter()
-            .map(|&(pos, radius)| Seeded {
-                pos,
-                radius,
-                vel: Vec3::zeros(),
-            })
-            .collect(),
-    )]);
-    let scene = Scene::parse(&text, "test.toml", None).unwrap_or_else(|e| panic!("{e}"));
-    Simulation::new(&scene, seeds).unwrap()
-}
+mod common;
+use common::{scene_text, seeds, sim, slope};
 
 fn gas(f: &BubbleFrame) -> f64 {
     f.radius.iter().map(|&r| volume(r)).sum()
@@ -51,16 +33,6 @@ fn block(side: usize, a: f64, r: (f64, f64), seed: u64) -> Vec<(Vec3, f64)> {
         }
     }
     out
-}
-
-/// The least-squares slope of `y` on `x`.
-fn slope(points: &[(f64, f64)]) -> f64 {
-    let m = points.len() as f64;
-    let (mx, my) = points
-        .iter()
-        .fold((0.0, 0.0), |(a, b), (x, y)| (a + x / m, b + y / m));
-    points.iter().map(|(x, y)| (x - mx) * (y - my)).sum::<f64>()
-        / points.iter().map(|(x, _)| (x - mx).powi(2)).sum::<f64>()
 }
 
 const MECHANICS: &str = "[foam]\nk_r = 1.0\nk_a = 0.3\nk_v = 0.5\nk_air = 0.2\ngravity = [0, 0, 0]";
@@ -449,24 +421,8 @@ fn an_aging_run_saves_and_restores_at_every_frame_bit_for_bit() {
     // merges: every frame's state must survive JSON (checkpoints) and go on bit for bit.
     let bubbles = block(4, 0.9, (0.3, 0.6), 7);
     let toml = format!("[time]\nfps = 2\nframes = 48\nmax_step_s = 0.05\n{MECHANICS}\n[aging]\nmodel = \"diffusion\"\npermeability = 0.05\nsurface_tension = 0.5\nmin_radius = 0.1\n{FILMS}\ncapillary_pressure_pa = 0\nviscosity_pa_s = 1e-5");
-    let text = format!(
-        "format = \"foam.scene/1\"\n{toml}\n[[source]]\nname = \"given\"\nfile = \"unused.parquet\"\n"
-    );
-    let scene = Scene::parse(&text, "test.toml", None).unwrap();
-    let seeds = || {
-        BTreeMap::from([(
-            0,
-            bubbles
-                .iter()
-                .map(|&(pos, radius)| Seeded {
-                    pos,
-                    radius,
-                    vel: Vec3::zeros(),
-                })
-                .collect::<Vec<_>>(),
-        )])
-    };
-    let mut a = Simulation::new(&scene, seeds()).unwrap();
+    let scene = Scene::parse(&scene_text(&toml, true), "test.toml", None).unwrap();
+    let mut a = Simulation::new(&scene, seeds(&bubbles)).unwrap();
     let (mut frames, mut snaps) = (vec![], vec![]);
     while !a.is_done() {
         frames.push(a.next_frame().unwrap());
@@ -476,7 +432,7 @@ fn an_aging_run_saves_and_restores_at_every_frame_bit_for_bit() {
     assert!(st.dissolved > 0 && st.merged + st.burst > 0, "{st:?}");
     for (k, json) in snaps.iter().enumerate() {
         let snap: foam_dynamics::State = serde_json::from_str(json).unwrap();
-        let mut c = Simulation::restore(&scene, seeds(), snap).unwrap();
+        let mut c = Simulation::restore(&scene, seeds(&bubbles), snap).unwrap();
         for want in &frames[k + 1..] {
             assert!(
                 c.next_frame().unwrap() == *want,
@@ -516,4 +472,28 @@ fn aging_gives_the_same_bits_for_any_thread_count() {
         assert!(other == one, "{threads} threads");
         assert_eq!(st_other, st);
     }
+}
+
+#[test]
+fn an_open_foam_loses_exactly_the_gas_its_stats_say_it_vented() {
+    // Exposed films, nothing dissolves: every bit of gas that leaves is counted as vented.
+    let bubbles = block(4, 0.9, (0.4, 0.6), 11);
+    let mut s = sim(
+        &format!("[time]\nfps = 10\nframes = 20\n{MECHANICS}\n[aging]\nmodel = \"diffusion\"\npermeability = 0.01\nsurface_tension = 0.5\nexposed = true\nmin_radius = 0.001"),
+        &bubbles,
+    );
+    let first = gas(&s.next_frame().unwrap());
+    let mut last = first;
+    while !s.is_done() {
+        last = gas(&s.next_frame().unwrap());
+    }
+    let st = s.stats();
+    assert_eq!(st.dissolved, 0);
+    assert!(st.gas_vented > 1e-3 * first, "vented {}", st.gas_vented);
+    assert!(
+        ((first - last) / st.gas_vented - 1.0).abs() < 1e-9,
+        "lost {}, vented {}",
+        first - last,
+        st.gas_vented
+    );
 }

@@ -5,27 +5,8 @@ use foam_dynamics::{Seeded, SimError, Simulation};
 use foam_scene::Scene;
 use std::collections::BTreeMap;
 
-/// A scene from TOML; `bubbles` become a file source (the path is never opened).
-fn sim(toml: &str, bubbles: &[(Vec3, f64)]) -> Simulation {
-    let mut text = format!("format = \"foam.scene/1\"\n{toml}\n");
-    let mut seeds = BTreeMap::new();
-    if !bubbles.is_empty() {
-        text.push_str("[[source]]\nname = \"given\"\nfile = \"unused.parquet\"\n");
-        seeds.insert(
-            0,
-            bubbles
-                .iter()
-                .map(|&(pos, radius)| Seeded {
-                    pos,
-                    radius,
-                    vel: Vec3::zeros(),
-                })
-                .collect(),
-        );
-    }
-    let scene = Scene::parse(&text, "test.toml", None).unwrap_or_else(|e| panic!("{e}"));
-    Simulation::new(&scene, seeds).unwrap()
-}
+mod common;
+use common::sim;
 
 fn last_frame(s: &mut Simulation) -> BubbleFrame {
     let mut f = None;
