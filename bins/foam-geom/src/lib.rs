@@ -12,7 +12,11 @@ use std::path::{Path, PathBuf};
 
 /// Build render geometry for frames of a simulation: bubbles flattened where they meet
 /// objects (a clipping plane per contact), culled where no camera ray can reach them,
-/// and the scene's objects placed at the frame's time (docs/model.md §8).
+/// and the scene's objects placed at the frame's time (docs/model.md §8). With level of
+/// detail (view.toml [lod] min_pixels, on by default), bubbles smaller on screen than that
+/// go into the far field, a sparse grid of cells that foam-render's physical model draws as
+/// a scattering medium (§12). A camera with [[camera.key]] entries is placed at each
+/// frame's time.
 ///
 /// Reads either encoding of foam.bubbles/1 (Parquet or MCAP), only the frames asked for,
 /// and takes the scene from the simulation file itself. With --frame, OUT is the file to
@@ -67,7 +71,7 @@ pub fn run(args: &Args) -> Result<()> {
     let mut total = GeomStats::default();
     for (done, f) in (first..=last).enumerate() {
         let frame = reader.read_frame(f)?;
-        let (geom, stats) = build_geometry(&frame, &scene, &view);
+        let (geom, stats) = build_geometry(&frame, &scene, &view.at_frame(f));
         let out: PathBuf = if folder {
             args.out.join(foam_cli::frame_file_name(f, "parquet"))
         } else {
@@ -81,19 +85,24 @@ pub fn run(args: &Args) -> Result<()> {
             stats: stats_map(&stats),
         };
         write_geometry(&out, &geom, &gm)?;
-        add(&mut total, &stats);
+        total.add(&stats);
         progress.set(
             done as u64 + 1,
-            &format!("frame {f}: kept {} of {}", stats.kept, stats.input),
+            &format!(
+                "frame {f}: kept {} of {}, {} in the far field",
+                stats.kept, stats.input, stats.far_field
+            ),
         );
     }
-    let culled = total.input - total.kept;
+    let culled = total.culled();
     let secs = progress.started.elapsed().as_secs_f64();
     progress.finish(&format!(
-        "{} frames: kept {} of {} bubbles, culled {culled} (outside the view {}, swallowed by obstacles {}, outside containers {}, cut away {}), {} clipping planes, {:.2} s -> {}",
+        "{} frames: kept {} of {} bubbles, {} in the far field ({} cells), culled {culled} (outside the view {}, swallowed by obstacles {}, outside containers {}, cut away {}), {} clipping planes, {:.2} s -> {}",
         last - first + 1,
         total.kept,
         total.input,
+        total.far_field,
+        total.far_cells,
         total.culled_frustum,
         total.culled_swallowed,
         total.culled_outside_container,
@@ -110,26 +119,8 @@ fn display(p: &Path) -> String {
 }
 
 fn stats_map(s: &GeomStats) -> BTreeMap<String, u64> {
-    BTreeMap::from([
-        ("input".to_string(), s.input as u64),
-        ("kept".to_string(), s.kept as u64),
-        ("culled_frustum".to_string(), s.culled_frustum as u64),
-        ("culled_swallowed".to_string(), s.culled_swallowed as u64),
-        (
-            "culled_outside_container".to_string(),
-            s.culled_outside_container as u64,
-        ),
-        ("culled_empty".to_string(), s.culled_empty as u64),
-        ("clips".to_string(), s.clips as u64),
-    ])
-}
-
-fn add(t: &mut GeomStats, s: &GeomStats) {
-    t.input += s.input;
-    t.kept += s.kept;
-    t.culled_frustum += s.culled_frustum;
-    t.culled_swallowed += s.culled_swallowed;
-    t.culled_outside_container += s.culled_outside_container;
-    t.culled_empty += s.culled_empty;
-    t.clips += s.clips;
+    s.named()
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v as u64))
+        .collect()
 }

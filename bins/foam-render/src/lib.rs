@@ -34,6 +34,11 @@ const TOOL: &str = "foam-render";
 /// `interference = true` show soap-film colours; noise falls with image.samples), and
 /// the debug views "classify" and "normals".
 ///
+/// Level of detail: a geometry file with a far field (foam-geom's cells of bubbles too
+/// small on screen, view.toml [lod]) needs the physical model, which draws the far field
+/// as a scattering medium (docs/model.md §12); the other models refuse such a file,
+/// saying so.
+///
 /// The shader is applied only here: to try another shader.toml, or other lights, run
 /// foam-render again on the same geometry file; nothing is re-simulated. (The geometry is
 /// culled for the camera of the view.toml foam-geom was given: a new camera position
@@ -187,6 +192,23 @@ pub fn run(args: &Args) -> Result<()> {
     }
     let (shader, shader_hash) = read_input(&args.shader, Shader::parse)?;
     let (geom, geom_meta) = read_geometry(&args.geom)?;
+    // A camera that travels ([[camera.key]]) is where it was when foam-geom culled the
+    // frame.
+    let view = view.at_frame(geom.frame);
+    if let (Some(far), false) = (&geom.far_field, shader.model == ShaderModel::Physical) {
+        bail!(
+            "{}: this frame has a far field (level of detail: {} cells of bubbles smaller \
+             on screen than view.toml's [lod] min_pixels), which only model = \"physical\" \
+             draws, as a scattering medium; {} ({}) draws bubbles one by one. Render it with \
+             the physical model, or set [lod] min_pixels = 0 in {} and run foam-geom again \
+             to keep every bubble explicit",
+            args.geom.display(),
+            far.cells.len(),
+            model_name(shader.model),
+            args.shader.display(),
+            args.view.display()
+        );
+    }
     let geometry_hash = content_hash(
         &std::fs::read(&args.geom)
             .with_context(|| format!("cannot read {}", args.geom.display()))?,
@@ -257,8 +279,16 @@ pub fn run(args: &Args) -> Result<()> {
     let secs = render_s.max(1e-9);
     let all_s = started.elapsed().as_secs_f64();
     let paths = if shader.model == ShaderModel::Physical {
+        let medium = match &geom.far_field {
+            Some(far) => format!(
+                ", far field of {} cells ({:.1} of the scatterings/path)",
+                far.cells.len(),
+                st.medium_scatterings as f64 / st.primary_rays.max(1) as f64
+            ),
+            None => String::new(),
+        };
         format!(
-            ", {:.1} scatterings/path, {} paths cut by max_depth",
+            ", {:.1} scatterings/path{medium}, {} paths cut by max_depth",
             st.scatterings as f64 / st.primary_rays.max(1) as f64,
             st.paths_cut
         )

@@ -44,6 +44,7 @@ fn frame() -> GeometryFrame {
             visible: true,
         }],
         film_thickness_nm: None,
+        far_field: None,
     }
 }
 

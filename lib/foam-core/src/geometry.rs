@@ -25,6 +25,41 @@ pub struct GeometryFrame {
     /// shader's `[foam] film_thickness_nm`. A film between two bubbles is drawn with the
     /// mean of their two values.
     pub film_thickness_nm: Option<Vec<f32>>,
+    /// The bubbles too small on screen to draw one by one (level of detail), as a sparse
+    /// grid of cells the renderer turns into a scattering medium; `None` when every bubble
+    /// is drawn (level of detail off, or no bubble small enough).
+    pub far_field: Option<FarField>,
+}
+
+/// The far field: a sparse grid of cubic cells of edge `cell_size`, aligned with the
+/// scene's origin (cell `[i, j, k]` spans `[i h, (i + 1) h)` along x, and so on), each
+/// holding what the medium's coefficients are derived from (docs/model.md §12). Only cells
+/// with bubbles are listed, sorted by index (`i`, then `j`, then `k`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FarField {
+    pub cell_size: f64,
+    pub cells: Vec<FarCell>,
+}
+
+/// One cell of the far field: the bubbles whose centres lie in it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FarCell {
+    pub index: [i32; 3],
+    /// How many bubbles (>= 1).
+    pub bubbles: u32,
+    /// Their gas volume over the cell's volume, `Σ (π/6) d³ / h³` (overlapping bubbles
+    /// count each in full, so a dry foam exceeds 1).
+    pub volume_fraction: f64,
+    /// Their Sauter mean diameter `Σ d³ / Σ d²`, scene units.
+    pub sauter_diameter: f64,
+}
+
+impl FarCell {
+    /// The bubbles' surface area per unit volume over π, `Σ d² / h³` (from the two
+    /// stored means: `6 φ / (π d32)`): what scattering in the medium scales with.
+    pub fn area_density(&self) -> f64 {
+        6.0 * self.volume_fraction / (std::f64::consts::PI * self.sauter_diameter)
+    }
 }
 
 /// One flattening cut of a bubble.

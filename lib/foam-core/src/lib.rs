@@ -8,7 +8,7 @@ pub mod rng;
 pub mod shape;
 
 pub use frame::{BubbleFrame, FilmColumns};
-pub use geometry::{Clip, GeomObject, GeometryFrame};
+pub use geometry::{Clip, FarCell, FarField, GeomObject, GeometryFrame};
 pub use nalgebra;
 pub use rng::Rng;
 pub use shape::{Aabb, ContactPlane, Face, Motion, Plane, Shape};

@@ -83,6 +83,11 @@ fn foam(n: usize) -> (BubbleFrame, Scene, View) {
         lights: vec![],
         environment: [0.0; 3],
         environment_map: None,
+        camera_keys: vec![],
+        lod: foam_scene::Lod {
+            min_pixels: 0.0,
+            band: 1.0,
+        },
     };
     (f, scene, view)
 }

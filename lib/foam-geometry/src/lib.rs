@@ -14,9 +14,11 @@
 
 pub mod flatten;
 pub mod frustum;
+pub mod lod;
 
 pub use flatten::{Cutter, Fate};
 pub use frustum::Frustum;
+pub use lod::Detail;
 
 use foam_core::{BubbleFrame, Clip, GeomObject, GeometryFrame, Vec3};
 use foam_scene::{Scene, View};
@@ -25,13 +27,18 @@ use rayon::prelude::*;
 /// Bubbles per parallel block. Fixed, never derived from the thread count.
 pub const BLOCK: usize = 2048;
 
-/// What happened to a frame's bubbles. `input` is `kept` plus the culled counts: a culled
+/// What happened to a frame's bubbles. `input` is `kept` plus `far_field` plus the culled
+/// counts: a culled
 /// bubble counts once, under what its cuts did (first object in scene order) before the
 /// frustum, so those counts do not depend on the view.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct GeomStats {
     pub input: usize,
+    /// Drawn one by one (the file's rows).
     pub kept: usize,
+    /// Seen, but too small on screen: counted into the far field's cells (level of
+    /// detail).
+    pub far_field: usize,
     /// Entirely outside the view pyramid, or entirely behind the camera.
     pub culled_frustum: usize,
     /// Entirely inside a sphere obstacle, or entirely below a plane object.
@@ -42,6 +49,8 @@ pub struct GeomStats {
     pub culled_empty: usize,
     /// Clipping planes of the kept bubbles.
     pub clips: usize,
+    /// Cells of the far field.
+    pub far_cells: usize,
 }
 
 impl GeomStats {
@@ -52,9 +61,10 @@ impl GeomStats {
             + self.culled_empty
     }
 
-    /// The counters by name, for provenance metadata.
-    pub fn named(&self) -> [(&'static str, usize); 7] {
-        [
+    /// The counters by name, for provenance metadata; the far field's only when there is
+    /// one, so that a frame without it keeps the metadata it had before level of detail.
+    pub fn named(&self) -> Vec<(&'static str, usize)> {
+        let mut v = vec![
             ("input", self.input),
             ("kept", self.kept),
             ("culled_frustum", self.culled_frustum),
@@ -62,12 +72,19 @@ impl GeomStats {
             ("culled_outside_container", self.culled_outside_container),
             ("culled_empty", self.culled_empty),
             ("clips", self.clips),
-        ]
+        ];
+        if self.far_cells > 0 {
+            v.extend([("far_field", self.far_field), ("far_cells", self.far_cells)]);
+        }
+        v
     }
 
-    fn add(&mut self, o: &GeomStats) {
+    /// Adds another frame's (or block's) counters.
+    pub fn add(&mut self, o: &GeomStats) {
         self.input += o.input;
         self.kept += o.kept;
+        self.far_field += o.far_field;
+        self.far_cells += o.far_cells;
         self.culled_frustum += o.culled_frustum;
         self.culled_swallowed += o.culled_swallowed;
         self.culled_outside_container += o.culled_outside_container;
@@ -80,19 +97,26 @@ impl GeomStats {
 /// with their visibility; clip `object` indices refer to this list, which is the scene's
 /// object order), and the bubbles that survive culling, in input (id) order, each with its
 /// cuts and, when the frame carries films ([`BubbleFrame::films`]), its film thickness
-/// ([`GeometryFrame::film_thickness_nm`], `None` otherwise).
+/// ([`GeometryFrame::film_thickness_nm`], `None` otherwise). With level of detail on
+/// (`view.lod`), the seen bubbles too small on screen go to the far field instead
+/// ([`lod`]).
 pub fn build_geometry(
     frame: &BubbleFrame,
     scene: &Scene,
     view: &View,
 ) -> (GeometryFrame, GeomStats) {
-    build(frame, scene, Some(&Frustum::from_view(view)))
+    build(
+        frame,
+        scene,
+        Some(&Frustum::from_view(view)),
+        Detail::from_view(view).as_ref(),
+    )
 }
 
 /// Every bubble of the frame flattened, nothing culled, not even bubbles whose cuts leave
 /// nothing: the reference [`build_geometry`]'s culling must agree with.
 pub fn flatten_all(frame: &BubbleFrame, scene: &Scene) -> GeometryFrame {
-    build(frame, scene, None).0
+    build(frame, scene, None, None).0
 }
 
 /// One block's rows.
@@ -106,6 +130,8 @@ struct Part {
     /// Film thickness per kept row, nm (empty when the frame has no films).
     film_nm: Vec<f32>,
     clip: Vec<Clip>,
+    /// The block's far-field bubbles: centre and radius.
+    far: Vec<(Vec3, f64)>,
     stats: GeomStats,
 }
 
@@ -113,6 +139,7 @@ fn build(
     frame: &BubbleFrame,
     scene: &Scene,
     frustum: Option<&Frustum>,
+    detail: Option<&Detail>,
 ) -> (GeometryFrame, GeomStats) {
     let n = frame.len();
     assert!(
@@ -174,6 +201,12 @@ fn build(
                         continue;
                     }
                 }
+                if detail.is_some_and(|d| d.is_far(frame.id[i], &c, r)) {
+                    p.clip.truncate(start);
+                    p.stats.far_field += 1;
+                    p.far.push((c, r));
+                    continue;
+                }
                 p.stats.kept += 1;
                 p.stats.clips += p.clip.len() - start;
                 p.id.push(frame.id[i]);
@@ -206,8 +239,18 @@ fn build(
         // Each kept bubble's own thickness, in the same row order; without films, the
         // renderer's default.
         film_thickness_nm: film.map(|_| Vec::with_capacity(kept)),
+        far_field: None,
     };
     g.clip_offsets.push(0);
+    let mut far = vec![];
+    for p in &parts {
+        far.extend_from_slice(&p.far);
+    }
+    if let (false, Some(h)) = (far.is_empty(), lod::cell_size(&frame.radius)) {
+        let f = lod::far_field(&far, h);
+        stats.far_cells = f.cells.len();
+        g.far_field = Some(f);
+    }
     for p in parts {
         stats.add(&p.stats);
         g.id.extend_from_slice(&p.id);

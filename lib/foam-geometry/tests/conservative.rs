@@ -175,8 +175,10 @@ fn random_view(rng: &mut Rng) -> View {
         rng.uniform(-1.0, 1.0),
     );
     let fov = rng.uniform(15.0, 100.0);
+    // Culling alone: level of detail, which hands small bubbles to the far field on
+    // purpose, is off.
     let text = format!(
-        "format = \"foam.view/1\"\n[camera]\nposition = [{}, {}, {}]\nlook_at = [{}, {}, {}]\nup = [{}, 1.0, {}]\nfov_y_deg = {fov}\n[image]\nwidth = {w}\nheight = {h}\n",
+        "format = \"foam.view/1\"\n[camera]\nposition = [{}, {}, {}]\nlook_at = [{}, {}, {}]\nup = [{}, 1.0, {}]\nfov_y_deg = {fov}\n[image]\nwidth = {w}\nheight = {h}\n[lod]\nmin_pixels = 0\n",
         position.x,
         position.y,
         position.z,
@@ -243,7 +245,11 @@ fn culled_and_unculled_geometry_look_the_same_to_every_camera_ray() {
         assert_eq!(reference.len(), frame.len());
         let (culled, st) = build_geometry(&frame, sc, &view);
         assert_eq!(st.input, frame.len());
-        assert_eq!(st.kept + st.culled(), st.input, "stats add up");
+        assert_eq!(
+            st.kept + st.far_field + st.culled(),
+            st.input,
+            "stats add up"
+        );
         assert_eq!(culled.len(), st.kept);
         assert_eq!(st.clips, culled.clip.len());
         assert!(
@@ -313,6 +319,8 @@ fn a_bubble_around_the_camera_is_kept() {
         lights: vec![],
         environment: [0.0; 3],
         environment_map: None,
+        camera_keys: vec![],
+        lod: foam_scene::Lod::default(),
     };
     let frame = BubbleFrame {
         frame: 0,

@@ -3,13 +3,16 @@
 //! transport mean free path `l*` read off `1/T` against `L`, for a dry and a wet foam.
 //!
 //! `cargo run --release -p foam-optics --example slab -- [--paths N] [--lamp-paths N]
-//! [--only diffusion|lamp] [--quick]`
+//! [--only borders|diffusion|lamp] [--quick]`
+//!
+//! `borders`: the Plateau borders a straight line meets per unit length in each foam,
+//! what the far-field medium's absorption is derived from (docs/model.md §12).
 //!
 //! The lamp table needs many paths: most of its light comes through the rare paths that
 //! reach the small lamp after film reflections (default `--lamp-paths` 10 × `--paths`).
 
 use foam_optics::environment::Environment;
-use foam_optics::slab::{fit_transport, measure, measure_under, SlabFoam};
+use foam_optics::slab::{border_rate, fit_transport, measure, measure_under, SlabFoam};
 use foam_scene::Light;
 use foam_scene::Shader;
 
@@ -91,6 +94,25 @@ fn main() {
         phase.mean_liquid_length,
         phase.forward_share()
     );
+    println!("\nPlateau borders along straight lines inside the foam (20 000 rays of 3 spacings):");
+    println!("| foam | borders per spacing | per bubble diameter |");
+    println!("|---|---:|---:|");
+    for f in &foams {
+        let slab = SlabFoam {
+            thickness: 12.0,
+            width: 12.0,
+            ..f.foam
+        };
+        let rate = border_rate(&slab, &shader(f.plateau_width), 20_000, 3.0, 11);
+        println!(
+            "| {} | {rate:.4} | {:.4} |",
+            f.name,
+            rate * f.foam.diameter()
+        );
+    }
+    if only.as_deref() == Some("borders") {
+        return;
+    }
     println!("foam slabs, {paths} paths each (FCC spacing 1, laterally periodic cell of 8 d)");
     for f in foams.iter().filter(|_| only.as_deref() != Some("lamp")) {
         let d = f.foam.diameter();

@@ -98,6 +98,8 @@ mod tests {
             lights: vec![],
             environment: [0.0; 3],
             environment_map: None,
+            camera_keys: vec![],
+            lod: foam_scene::Lod::default(),
         }
     }
 

@@ -29,6 +29,7 @@ pub mod environment;
 pub mod event;
 pub mod integrator;
 pub mod materials;
+pub mod medium;
 pub mod objects;
 pub mod plateau;
 pub mod prism;
@@ -77,6 +78,9 @@ pub struct RenderStats {
     pub scatterings: u64,
     /// Physical model: paths stopped by `[physical] max_depth` (their light is lost).
     pub paths_cut: u64,
+    /// Physical model: scatterings in the far field's medium (counted in `scatterings`
+    /// too).
+    pub medium_scatterings: u64,
     pub bvh_nodes_visited: u64,
     pub spheres_tested: u64,
 }
@@ -87,6 +91,7 @@ impl RenderStats {
         self.rays_walked += o.rays_walked;
         self.scatterings += o.scatterings;
         self.paths_cut += o.paths_cut;
+        self.medium_scatterings += o.medium_scatterings;
         self.sphere_events += o.sphere_events;
         self.shaded_events += o.shaded_events;
         self.films += o.films;

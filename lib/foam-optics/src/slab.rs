@@ -251,6 +251,8 @@ pub fn measure_under(
         lights,
         environment: [0.0; 3],
         environment_map: None,
+        camera_keys: vec![],
+        lod: foam_scene::Lod::default(),
     };
     let cell = slab.cell();
     let scene = Scene::new(&geom, &view, shader, environment).with_periodic_sides(cell);
@@ -285,6 +287,40 @@ pub fn measure_under(
         films_per_path: (scratch.stats.films + scratch.stats.separating_films) as f64 / n,
         paths_cut: scratch.stats.paths_cut,
     }
+}
+
+/// Plateau borders per unit length along straight lines inside `slab`'s foam: the
+/// decision's borders met by `rays` straight rays of length `length`, from points spread
+/// over the middle of the slab in uniformly random directions (deterministic in `seed`).
+/// The slab must be thick and wide enough that the rays stay inside (at least
+/// `length + 1` from its faces and sides): with the border's albedo, this rate gives how
+/// much a path absorbs per unit length it travels in the foam (docs/model.md §12).
+pub fn border_rate(slab: &SlabFoam, shader: &Shader, rays: u64, length: f64, seed: u64) -> f64 {
+    let geom = slab.geometry();
+    let view = crate::synthetic::foam_view(1, 1, 1);
+    let scene = Scene::new(&geom, &view, shader, Environment::uniform([0.0; 3]));
+    let mut scratch = Scratch::default();
+    let mut rng = Rng::seed_from_u64(seed);
+    let half = slab.period() / 2.0 - length - 1.0;
+    let (low, high) = (length + 1.0, slab.thickness - length - 1.0);
+    assert!(
+        half > 0.0 && high > low,
+        "the slab is too small for rays of length {length}"
+    );
+    let mut borders = 0u64;
+    for _ in 0..rays {
+        let origin = Vec3::new(
+            rng.uniform(-half, half),
+            rng.uniform(low, high),
+            rng.uniform(-half, half),
+        );
+        let ray = Ray::new(origin, crate::prism::uniform_sphere(&mut rng));
+        scene.walk_ray(&ray, length, f64::INFINITY, &mut scratch, |_, shade, _| {
+            borders += u64::from(matches!(shade, crate::decide::Shade::PlateauBorder(_)));
+            true
+        });
+    }
+    borders as f64 / (rays as f64 * length)
 }
 
 /// The straight line `1/T = slope L + intercept` through slabs `(L, T, error of T)`, by

@@ -81,6 +81,8 @@ pub fn foam_view(width: u32, height: u32, samples: u32) -> View {
         ],
         environment: [0.05, 0.06, 0.08],
         environment_map: None,
+        camera_keys: vec![],
+        lod: foam_scene::Lod::default(),
     }
 }
 

@@ -45,6 +45,8 @@ fn axis_view(size: u32, samples: u32, environment: [f64; 3], lights: Vec<Light>)
         lights,
         environment,
         environment_map: None,
+        camera_keys: vec![],
+        lod: foam_scene::Lod::default(),
     }
 }
 
@@ -270,6 +272,8 @@ fn lambertian_floor_with_a_shadow() {
         }],
         environment: ENV,
         environment_map: None,
+        camera_keys: vec![],
+        lod: foam_scene::Lod::default(),
     };
     let sh = shader("[material.floor]\ncolor = [0.5, 0.5, 0.5]\n");
     let out = render(&g, &view, &sh, &|_, _| {});

@@ -46,6 +46,8 @@ pub const SAMPLES: u32 = 1;
 pub const ENVIRONMENT: [f64; 3] = [0.05, 0.06, 0.08];
 pub const ENVIRONMENT_INTENSITY: f64 = 1.0;
 pub const ENVIRONMENT_ROTATION_DEG: f64 = 0.0;
+pub const LOD_MIN_PIXELS: f64 = 1.0;
+pub const LOD_BAND: f64 = 2.0;
 
 // shader.toml
 pub const IOR: f64 = 1.33;

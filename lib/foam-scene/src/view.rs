@@ -23,6 +23,48 @@ pub struct View {
     /// `environment`. Only named here: this crate never opens it (foam-geom reads the same
     /// view and has no use for it); the renderer loads it.
     pub environment_map: Option<EnvironmentMap>,
+    /// `[[camera.key]]`: where the camera is at later frames (`camera` itself is frame
+    /// 0's); empty for a camera that stands still. [`View::at_frame`] applies them.
+    pub camera_keys: Vec<CameraKey>,
+    /// `[lod]`: which bubbles the geometry stage hands to the far field.
+    pub lod: Lod,
+}
+
+/// One `[[camera.key]]`: the camera's `position` and `look_at` at `frame`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraKey {
+    pub frame: u32,
+    pub position: Vec3,
+    pub look_at: Vec3,
+}
+
+/// `[lod]`: level of detail. A bubble whose projected diameter is below `min_pixels`
+/// pixels is not drawn one by one but becomes part of the far field, a scattering medium
+/// (docs/model.md §12); between `min_pixels` and `band * min_pixels` a bubble is drawn
+/// or merged into the medium by its own fixed draw, so the switch is spread over a band
+/// of distances and nothing pops.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lod {
+    /// Projected diameter, pixels (>= 0); `0` turns level of detail off.
+    pub min_pixels: f64,
+    /// The top of the blend band, as a multiple of `min_pixels` (>= 1).
+    pub band: f64,
+}
+
+impl Default for Lod {
+    fn default() -> Self {
+        Lod {
+            min_pixels: d::LOD_MIN_PIXELS,
+            band: d::LOD_BAND,
+        }
+    }
+}
+
+impl Lod {
+    /// Level of detail is on.
+    pub fn is_on(&self) -> bool {
+        self.min_pixels > 0.0
+    }
 }
 
 /// `environment.map` with its `intensity` and `rotation_deg`.
@@ -160,6 +202,41 @@ impl View {
         if dir.normalize().cross(&camera.up).norm() < 1e-9 {
             return Err(cam.error_at("up", "up is parallel to the viewing direction"));
         }
+        let mut camera_keys: Vec<CameraKey> = vec![];
+        for k in cam.tables("key")? {
+            let frame = k.req("frame", "the frame this key places the camera at", |v| {
+                let f = v.u32()?;
+                let after = camera_keys.last().map_or(0, |p| p.frame);
+                if f > after {
+                    Ok(f)
+                } else {
+                    Err(v.error(format!(
+                        "expected a frame after {after} (frame 0 is `camera` itself, and keys \
+                         go in increasing frame order), found {f}"
+                    )))
+                }
+            })?;
+            let key = CameraKey {
+                frame,
+                position: k.req(
+                    "position",
+                    "the camera position [x, y, z] at `frame`",
+                    |v| v.vec3(),
+                )?,
+                look_at: k
+                    .opt("look_at", |v| v.vec3())?
+                    .unwrap_or(camera_keys.last().map_or(camera.look_at, |p| p.look_at)),
+            };
+            let dir = key.look_at - key.position;
+            if dir.norm() == 0.0 || dir.normalize().cross(&camera.up).norm() < 1e-9 {
+                return Err(k.error(
+                    "look_at equals position, or the view is parallel to `camera.up`: the \
+                     camera has no direction at this key",
+                ));
+            }
+            k.finish()?;
+            camera_keys.push(key);
+        }
         cam.finish()?;
         let (mut width, mut height, mut samples) = (d::WIDTH, d::HEIGHT, d::SAMPLES);
         if let Some(img) = root.table("image")? {
@@ -219,6 +296,27 @@ impl View {
             Some(t) => read_environment(&t, Path::new(&doc.file).parent())?,
             None => (d::ENVIRONMENT, None),
         };
+        let lod = match root.table("lod")? {
+            Some(t) => {
+                let min_pixels = t.opt("min_pixels", |v| v.non_negative())?;
+                let band = t.opt("band", |v| {
+                    let b = v.f64()?;
+                    if b.is_finite() && b >= 1.0 {
+                        Ok(b)
+                    } else {
+                        Err(v.error(format!(
+                            "expected a multiple of min_pixels >= 1 (1: no blend band), found {b}"
+                        )))
+                    }
+                })?;
+                t.finish()?;
+                Lod {
+                    min_pixels: min_pixels.unwrap_or(d::LOD_MIN_PIXELS),
+                    band: band.unwrap_or(d::LOD_BAND),
+                }
+            }
+            None => Lod::default(),
+        };
         root.finish()?;
         Ok(View {
             camera,
@@ -228,7 +326,44 @@ impl View {
             lights,
             environment,
             environment_map,
+            camera_keys,
+            lod,
         })
+    }
+
+    /// This view with the camera where `[[camera.key]]` puts it at `frame`. Between two
+    /// keys (frame 0 being `camera` itself) the point looked at moves in a straight line,
+    /// and the camera's offset from it turns from one key's direction to the next
+    /// (normalised linear blend) while its length changes geometrically: a camera that
+    /// travels from far away to a close-up approaches at a constant relative speed, as a
+    /// dolly shot does. Before the first key and after the last the camera holds still.
+    pub fn at_frame(&self, frame: u32) -> View {
+        let mut v = self.clone();
+        let mut from = CameraKey {
+            frame: 0,
+            position: self.camera.position,
+            look_at: self.camera.look_at,
+        };
+        for to in &self.camera_keys {
+            if frame >= to.frame {
+                from = *to;
+                continue;
+            }
+            let s = (frame - from.frame) as f64 / (to.frame - from.frame) as f64;
+            let look_at = from.look_at + (to.look_at - from.look_at) * s;
+            let (a, b) = (from.position - from.look_at, to.position - to.look_at);
+            let length = a.norm().powf(1.0 - s) * b.norm().powf(s);
+            let dir = (a.normalize() * (1.0 - s) + b.normalize() * s).normalize();
+            from = CameraKey {
+                frame,
+                position: look_at + dir * length,
+                look_at,
+            };
+            break;
+        }
+        v.camera.position = from.position;
+        v.camera.look_at = from.look_at;
+        v
     }
 }
 

@@ -1,12 +1,15 @@
 //! What a well-formed geometry frame is: checked before writing and after reading.
 
 use super::{FILM_THICKNESS_NM, MAX_CLIPS};
-use foam_core::{GeometryFrame, Vec3};
+use foam_core::{FarField, GeometryFrame, Vec3};
 
 /// Checks that a frame is internally consistent (what [`GeometryFrame::clips`] relies on)
 /// and well-formed (finite values, positive radii, unit normals, clips naming objects,
 /// film thicknesses finite and >= 0, one per row).
 pub fn check_frame(g: &GeometryFrame) -> Result<(), String> {
+    if let Some(f) = &g.far_field {
+        check_far_field(f)?;
+    }
     let n = g.id.len();
     if g.center.len() != n || g.radius.len() != n {
         return Err(format!(
@@ -81,6 +84,38 @@ pub fn check_frame(g: &GeometryFrame) -> Result<(), String> {
         return Err(format!(
             "ids not strictly increasing ({} then {})",
             w[0], w[1]
+        ));
+    }
+    Ok(())
+}
+
+/// A far field is well-formed: a finite positive cell size, cells in strictly increasing
+/// index order, each with at least one bubble, a finite positive volume fraction and Sauter
+/// diameter.
+fn check_far_field(f: &FarField) -> Result<(), String> {
+    if !(f.cell_size.is_finite() && f.cell_size > 0.0) {
+        return Err(format!(
+            "`far_field.cell_size` is {}, expected a finite length > 0",
+            f.cell_size
+        ));
+    }
+    if let Some(w) = f.cells.windows(2).position(|w| w[0].index >= w[1].index) {
+        return Err(format!(
+            "far-field cell {} ({:?}) does not come after cell {w} ({:?}): cells are sorted \
+             by index, each once",
+            w + 1,
+            f.cells[w + 1].index,
+            f.cells[w].index
+        ));
+    }
+    let positive = |v: f64| v.is_finite() && v > 0.0;
+    if let Some((c, cell)) = f.cells.iter().enumerate().find(|(_, c)| {
+        c.bubbles == 0 || !positive(c.volume_fraction) || !positive(c.sauter_diameter)
+    }) {
+        return Err(format!(
+            "far-field cell {c} ({:?}): {} bubbles, volume fraction {}, Sauter diameter {}; \
+             expected at least one bubble and a finite volume fraction and diameter > 0",
+            cell.index, cell.bubbles, cell.volume_fraction, cell.sauter_diameter
         ));
     }
     Ok(())

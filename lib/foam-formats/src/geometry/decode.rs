@@ -125,6 +125,11 @@ pub(super) fn read(
             })
             .collect(),
         film_thickness_nm: None,
+        far_field: entry
+            .far_field
+            .map(|f| f.into_far_field())
+            .transpose()
+            .map_err(|e| bad(format!("the `{META_KEY}` entry: {e}")))?,
     };
     g.clip_offsets.push(0);
     let mut extra = columns.empty_optional();

@@ -4,8 +4,8 @@
 use super::check::check_frame;
 use super::checksum::checksum;
 use super::{
-    written_schema, Entry, GeometryMeta, ObjectEntry, Provenance, CHECKSUM_KEY, FILM_THICKNESS_NM,
-    FRAME_COLUMNS, META_KEY, ROW_GROUP_ROWS, SCHEMA,
+    written_schema, Entry, FarFieldEntry, GeometryMeta, ObjectEntry, Provenance, CHECKSUM_KEY,
+    FILM_THICKNESS_NM, FRAME_COLUMNS, META_KEY, ROW_GROUP_ROWS, SCHEMA,
 };
 use crate::table::{self, Column, ColumnType, OptionalColumns};
 use crate::FormatError;
@@ -161,7 +161,7 @@ pub(super) fn encode_unchecked(
         .map_err(|e| FormatError::io("cannot encode", path, e))?;
     let data = &w.inner()[..w.bytes_written()];
     let entry = Entry {
-        schema: written_schema(&optional),
+        schema: written_schema(&optional, geom.far_field.is_some()),
         producer: meta.producer.clone(),
         frame: geom.frame,
         time_s: geom.time_s,
@@ -182,6 +182,7 @@ pub(super) fn encode_unchecked(
             view_hash: meta.view_hash.clone(),
         },
         stats: meta.stats.clone(),
+        far_field: geom.far_field.as_ref().map(FarFieldEntry::new),
         data_bytes: data.len() as u64,
     };
     let mut json = serde_json::to_value(&entry).map_err(|e| {

@@ -24,7 +24,7 @@ mod tests;
 
 use crate::table::{Column, ColumnType::*, OptionalColumns};
 use crate::FormatError;
-use foam_core::{GeometryFrame, Shape};
+use foam_core::{FarCell, FarField, GeometryFrame, Shape};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -32,13 +32,17 @@ use std::path::Path;
 /// The schema id this build reads (with every older minor version, and newer ones with a
 /// warning), and the newest it writes. 1.1: the checksum moved from the end of the `foam`
 /// entry's text to its own key ([`CHECKSUM_KEY`]). 1.2: the optional column
-/// [`FILM_THICKNESS_NM`].
+/// [`FILM_THICKNESS_NM`]. 1.3: the far field of level of detail, a sparse grid of cells in
+/// the `foam` entry (`far_field`).
 ///
 /// A file is written as the oldest minor version that has everything in it: 1.1 without
 /// optional columns, otherwise the newest `since_minor` of the columns it has. So a frame
 /// without the newer columns gives the very bytes (and checksum) a 1.1 writer gave it, and
 /// readers of 1.1 read it without a warning.
-pub const SCHEMA: &str = "foam.geometry/1.2";
+pub const SCHEMA: &str = "foam.geometry/1.3";
+
+/// The minor version that added the far field.
+const FAR_FIELD_MINOR: u32 = 3;
 
 /// The minor version of a file without optional columns: the first with the checksum
 /// under its own key, which this build always writes.
@@ -84,12 +88,14 @@ pub const COLUMNS: &[Column] = &[
 /// read into it, never passed in [`OptionalColumns`].
 const FRAME_COLUMNS: &[&str] = &[FILM_THICKNESS_NM];
 
-/// The schema id written for a file with the optional columns `present`: see [`SCHEMA`].
-fn written_schema(present: &[&Column]) -> String {
+/// The schema id written for a file with the optional columns `present`, and a far field
+/// or not: see [`SCHEMA`].
+fn written_schema(present: &[&Column], far_field: bool) -> String {
     let (family, v) = crate::version::parse(SCHEMA).expect("this build's schema id is well-formed");
     let minor = present
         .iter()
         .filter_map(|c| c.since_minor)
+        .chain(far_field.then_some(FAR_FIELD_MINOR))
         .fold(BASE_MINOR, u32::max);
     match minor {
         0 => format!("{family}/{}", v.major),
@@ -140,9 +146,72 @@ struct Entry {
     provenance: Provenance,
     #[serde(default)]
     stats: BTreeMap<String, u64>,
+    /// From 1.3, only in a file with a far field.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    far_field: Option<FarFieldEntry>,
     /// How many of the file's first bytes (the magic and the row groups) the checksum
     /// covers.
     data_bytes: u64,
+}
+
+/// The far field as the `foam` entry holds it: the cells as columns of equal length
+/// (`cells` of them), one per [`foam_core::FarCell`] field.
+#[derive(Serialize, Deserialize)]
+struct FarFieldEntry {
+    cell_size: f64,
+    cells: u64,
+    i: Vec<i32>,
+    j: Vec<i32>,
+    k: Vec<i32>,
+    bubbles: Vec<u32>,
+    volume_fraction: Vec<f64>,
+    sauter_diameter: Vec<f64>,
+}
+
+impl FarFieldEntry {
+    fn new(f: &FarField) -> Self {
+        let col = |k: usize| f.cells.iter().map(|c| c.index[k]).collect();
+        FarFieldEntry {
+            cell_size: f.cell_size,
+            cells: f.cells.len() as u64,
+            i: col(0),
+            j: col(1),
+            k: col(2),
+            bubbles: f.cells.iter().map(|c| c.bubbles).collect(),
+            volume_fraction: f.cells.iter().map(|c| c.volume_fraction).collect(),
+            sauter_diameter: f.cells.iter().map(|c| c.sauter_diameter).collect(),
+        }
+    }
+
+    /// The far field, or which column disagrees with `cells` in length.
+    fn into_far_field(self) -> Result<FarField, String> {
+        let n = self.cells as usize;
+        for (name, len) in [
+            ("i", self.i.len()),
+            ("j", self.j.len()),
+            ("k", self.k.len()),
+            ("bubbles", self.bubbles.len()),
+            ("volume_fraction", self.volume_fraction.len()),
+            ("sauter_diameter", self.sauter_diameter.len()),
+        ] {
+            if len != n {
+                return Err(format!(
+                    "`far_field.{name}` has {len} values, `far_field.cells` says {n}"
+                ));
+            }
+        }
+        Ok(FarField {
+            cell_size: self.cell_size,
+            cells: (0..n)
+                .map(|c| FarCell {
+                    index: [self.i[c], self.j[c], self.k[c]],
+                    bubbles: self.bubbles[c],
+                    volume_fraction: self.volume_fraction[c],
+                    sauter_diameter: self.sauter_diameter[c],
+                })
+                .collect(),
+        })
+    }
 }
 
 #[derive(Serialize, Deserialize)]

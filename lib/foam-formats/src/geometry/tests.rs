@@ -88,6 +88,7 @@ fn frame() -> GeometryFrame {
             },
         ],
         film_thickness_nm: None,
+        far_field: None,
     }
 }
 

@@ -158,6 +158,7 @@ pub fn geometry_frame() -> GeometryFrame {
             visible: true,
         }],
         film_thickness_nm: None,
+        far_field: None,
     }
 }
 

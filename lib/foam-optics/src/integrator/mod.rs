@@ -16,6 +16,7 @@ use crate::decide::{walk_between, Shade};
 use crate::environment::Environment;
 use crate::event::{sort_events, Event};
 use crate::materials::Materials;
+use crate::medium::Medium;
 use crate::objects::{nearest, opaque_objects, ObjectHit, Opaque};
 use crate::state::RayState;
 use crate::RenderStats;
@@ -150,6 +151,8 @@ pub struct Scene<'a> {
     /// What the physical model's light does at films, borders and objects (built only for
     /// that model).
     materials: Option<Materials>,
+    /// The far field as a scattering medium (physical model only).
+    medium: Option<Medium>,
     /// Sum of all light intensities (the diffusion term's base).
     light_sum: [f64; 3],
     /// The probability with which the physical model picks each light for next-event
@@ -236,6 +239,10 @@ impl<'a> Scene<'a> {
         }
         let materials = (shader.model == ShaderModel::Physical)
             .then(|| Materials::new(&shader.foam, &shader.physical));
+        let medium = match (&materials, &geom.far_field) {
+            (Some(m), Some(far)) => Medium::new(far, m.border.albedo),
+            _ => None,
+        };
         Scene {
             geom,
             bvh,
@@ -272,6 +279,7 @@ impl<'a> Scene<'a> {
             params: &shader.foam,
             physical: &shader.physical,
             materials,
+            medium,
             light_sum,
             eps: 1e-9 * (1.0 + scale),
             periodic: None,

@@ -242,6 +242,8 @@ mod tests {
             }],
             environment: [0.0; 3],
             environment_map: None,
+            camera_keys: vec![],
+            lod: foam_scene::Lod::default(),
         };
         let shader = Shader::parse(
             "format = \"foam.shader/1\"\n[foam]\nplateau_opacity = 1.0\ndiffusion = 0.0\nplateau_exponent = 30\n",

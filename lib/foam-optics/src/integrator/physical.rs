@@ -17,12 +17,16 @@
 use super::{add_scaled, light_at, SampleResult, Scene, Scratch};
 use crate::decide::Shade;
 use crate::materials::{sample_film, sample_lambert};
-use crate::prism::around;
+use crate::prism::{around, uniform_sphere};
 use crate::scatter::reflect;
 use crate::state::RayState;
 use foam_core::{Ray, Rng, Vec3};
 use foam_scene::Light;
 use std::f64::consts::FRAC_1_PI;
+
+/// The density (and value) of isotropic scattering, per steradian: the far field's phase
+/// function.
+const ISOTROPIC: f64 = 0.25 * FRAC_1_PI;
 
 /// Scatterings before Russian roulette may end a path.
 pub const ROULETTE_DEPTH: u32 = 8;
@@ -114,8 +118,16 @@ impl Scene<'_> {
             let mut vertex = None;
             let on_camera_ray = first.is_none();
             let side = self.to_cell_side(&mut ray);
+            // Where the far field's medium would scatter the path first (delta tracking);
+            // the explicit foam is walked up to there. By the exponential's lack of
+            // memory, a collision drawn anew on the next segment is as good as this one.
+            let collision = self
+                .medium
+                .as_ref()
+                .and_then(|md| md.collide(&ray, side, &mut rng));
+            let limit = collision.map_or(side, |c| c.t);
             let mut departure = Departure::new(&ray, from_border, 4.0 * self.eps);
-            let walked = self.walk_ray(&ray, side, self.piece, s, |ev, shade, st| {
+            let walked = self.walk_ray(&ray, limit, self.piece, s, |ev, shade, st| {
                 let shade = departure.filter(shade, st);
                 let (point, n) = match shade {
                     Shade::Nothing => return true,
@@ -150,7 +162,8 @@ impl Scene<'_> {
             shaded += walked.shaded;
             if on_camera_ray {
                 s.stats.object_hits += u64::from(walked.obj.is_some());
-                first = Some((walked.depth, first_normal.or(walked.obj.map(|h| h.normal))));
+                let depth = walked.depth.min(collision.map_or(f64::INFINITY, |c| c.t));
+                first = Some((depth, first_normal.or(walked.obj.map(|h| h.normal))));
             }
             from_border = matches!(vertex, Some(Vertex::Border { .. }));
             let (origin, dir) = match vertex {
@@ -160,58 +173,49 @@ impl Scene<'_> {
                 }
                 Some(Vertex::Border { point }) => {
                     let b = &m.border;
-                    if let Some((l, chosen)) = self.pick_light(rng.next_f64()) {
-                        let cone = ConeLight::at(l, &point, m.light_cos_max);
-                        let w = cone.sample(rng.next_f64(), rng.next_f64());
-                        let p = b.eval(ray.dir.dot(&w));
-                        let t = self.transmittance(&point, &w, cone.distance, true, s);
-                        let light_pdf = chosen * cone.pdf();
-                        let f = mis(light_pdf, p) / light_pdf * p;
-                        for k in 0..3 {
-                            radiance[k] += beta[k] * b.albedo[k] * f * cone.radiance[k] * t[k];
-                        }
-                    }
-                    for (bk, a) in beta.iter_mut().zip(b.albedo) {
-                        *bk *= a;
+                    let phase = |w: &Vec3| b.eval(ray.dir.dot(w));
+                    let d = self.direct(&point, &point, true, phase, &mut rng, s);
+                    for k in 0..3 {
+                        radiance[k] += beta[k] * b.albedo[k] * d[k];
+                        beta[k] *= b.albedo[k];
                     }
                     let dir = b.sample(&ray.dir, rng.next_f64(), rng.next_f64(), rng.next_f64());
-                    nee_pdf = Some(b.eval(ray.dir.dot(&dir)));
+                    nee_pdf = Some(phase(&dir));
                     (point, dir)
                 }
-                None => match walked.obj {
-                    Some(h) => {
+                None => match (walked.obj, collision) {
+                    (Some(h), _) => {
                         let point = ray.at(h.t);
                         let albedo = self.objects[h.object].albedo;
                         let lift = point + h.normal * (self.eps * (1.0 + h.t));
-                        if let Some((l, chosen)) = self.pick_light(rng.next_f64()) {
-                            let cone = ConeLight::at(l, &point, m.light_cos_max);
-                            let w = cone.sample(rng.next_f64(), rng.next_f64());
-                            let cos = h.normal.dot(&w);
-                            if cos > 0.0 {
-                                let t = self.transmittance(&lift, &w, cone.distance, false, s);
-                                let p = cos * FRAC_1_PI;
-                                let light_pdf = chosen * cone.pdf();
-                                let f = mis(light_pdf, p) / light_pdf * p;
-                                for k in 0..3 {
-                                    radiance[k] +=
-                                        beta[k] * albedo[k] * f * cone.radiance[k] * t[k];
-                                }
-                            }
-                        }
+                        let lambert = |w: &Vec3| h.normal.dot(w).max(0.0) * FRAC_1_PI;
+                        let d = self.direct(&point, &lift, false, lambert, &mut rng, s);
                         for k in 0..3 {
+                            radiance[k] += beta[k] * albedo[k] * d[k];
                             beta[k] *= albedo[k];
                         }
                         let dir = sample_lambert(&h.normal, rng.next_f64(), rng.next_f64());
-                        nee_pdf = Some(h.normal.dot(&dir).max(0.0) * FRAC_1_PI);
+                        nee_pdf = Some(lambert(&dir));
                         (lift, dir)
                     }
-                    None if side.is_finite() => {
+                    (None, Some(c)) => {
+                        s.stats.medium_scatterings += 1;
+                        let point = ray.at(c.t);
+                        let d = self.direct(&point, &point, false, |_| ISOTROPIC, &mut rng, s);
+                        for k in 0..3 {
+                            radiance[k] += beta[k] * c.albedo[k] * d[k];
+                            beta[k] *= c.albedo[k];
+                        }
+                        nee_pdf = Some(ISOTROPIC);
+                        (point, uniform_sphere(&mut rng))
+                    }
+                    (None, None) if side.is_finite() => {
                         // On through the periodic cell's side: not a scattering.
                         ray.origin = ray.at(side);
                         from_border = false;
                         continue;
                     }
-                    None => {
+                    (None, None) => {
                         add_scaled(&mut radiance, &beta, &self.environment.radiance(&ray.dir));
                         // The lights this path looks into: all of their light when only
                         // mirrors led here, shared with next-event estimation otherwise.
@@ -258,6 +262,40 @@ impl Scene<'_> {
         }
     }
 
+    /// Next-event estimation where the path scatters at `point` with the density (and
+    /// value: for the phase functions and the Lambertian `cos/π` used here they are the
+    /// same) `density(w)` towards `w`: one light drawn, a direction in its cone, and the
+    /// light that arrives along it, shadowed by what lies between (from `from`, `point`
+    /// lifted off a surface), weighted against the path's own sampling by the balance
+    /// heuristic. Zero without lights or when the density towards the light is zero.
+    fn direct(
+        &self,
+        point: &Vec3,
+        from: &Vec3,
+        from_border: bool,
+        density: impl Fn(&Vec3) -> f64,
+        rng: &mut Rng,
+        s: &mut Scratch,
+    ) -> [f64; 3] {
+        let m = self
+            .materials
+            .as_ref()
+            .expect("the scene builds its materials for the physical model");
+        let Some((l, chosen)) = self.pick_light(rng.next_f64()) else {
+            return [0.0; 3];
+        };
+        let cone = ConeLight::at(l, point, m.light_cos_max);
+        let w = cone.sample(rng.next_f64(), rng.next_f64());
+        let p = density(&w);
+        if p <= 0.0 {
+            return [0.0; 3];
+        }
+        let t = self.transmittance(from, &w, cone.distance, from_border, rng, s);
+        let light_pdf = chosen * cone.pdf();
+        let f = mis(light_pdf, p) / light_pdf * p;
+        std::array::from_fn(|k| f * cone.radiance[k] * t[k])
+    }
+
     /// One light for next-event estimation, drawn with `u` in proportion to its
     /// intensity (the sum of its channels; all alike when every light is black), and the
     /// probability it had. `None` without lights.
@@ -276,14 +314,16 @@ impl Scene<'_> {
     /// The share of the light arriving at `from` along `-to_light` (unit) from `distance`
     /// away that comes straight: the product of the transmittances of the films on the way;
     /// zero when a border or an opaque object is in the way (a border scatters what it
-    /// does not reflect, and that light arrives by other paths). `from_border`: `from` is
-    /// where a border scattered (see [`Departure`]).
+    /// does not reflect, and that light arrives by other paths), and the far field's medium's
+    /// transmittance. `from_border`: `from` is where a border scattered (see
+    /// [`Departure`]).
     fn transmittance(
         &self,
         from: &Vec3,
         to_light: &Vec3,
         distance: f64,
         from_border: bool,
+        rng: &mut Rng,
         s: &mut Scratch,
     ) -> [f64; 3] {
         let m = self
@@ -295,7 +335,11 @@ impl Scene<'_> {
             origin: from + to_light * self.eps,
             dir: *to_light,
         };
-        let mut t = [1.0; 3];
+        // The far field's share (ratio tracking), then the explicit foam's.
+        let mut t = [self
+            .medium
+            .as_ref()
+            .map_or(1.0, |md| md.transmittance(&ray, distance, rng)); 3];
         let mut left = distance;
         let mut from_border = from_border;
         loop {
