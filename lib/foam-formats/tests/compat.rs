@@ -297,23 +297,33 @@ fn the_frozen_files_carry_their_versions_and_a_damaged_one_is_still_refused() {
     }
 }
 
-/// A frame without film thicknesses is written as 1.1 wrote it: the frozen 1.1 file, read
-/// and written again, gives its own bytes (and so its checksum). This holds while this
-/// build's parquet-rs encodes as the one that wrote the file, and the crate's version in
+/// A frame without film thicknesses is written as 1.1 wrote it, and one with them but
+/// without a far field as 1.2 wrote it: the frozen 1.1 and 1.2 files, read and written
+/// again, give their own bytes (and so their checksums). This holds while this build's
+/// parquet-rs encodes as the one that wrote the files, and the crate's version in
 /// Parquet's `created_by` is the same; when either changes, compare the `foam` entries
 /// instead.
 #[test]
-fn a_1_1_file_written_again_gives_its_own_bytes() {
-    let frozen = dir().join("foam.geometry-1.1.parquet");
-    let (g, m) = read_geometry(&frozen).unwrap();
-    assert_eq!(g.film_thickness_nm, None);
+fn the_1_1_and_1_2_files_written_again_give_their_own_bytes() {
     let tmp = tempfile::tempdir().unwrap();
-    let p = tmp.path().join("again.parquet");
-    write_geometry(&p, &g, &m).unwrap();
-    assert!(
-        std::fs::read(&p).unwrap() == std::fs::read(&frozen).unwrap(),
-        "the 1.1 file written again differs"
-    );
+    for (name, films) in [
+        ("foam.geometry-1.1.parquet", false),
+        ("foam.geometry-1.2.parquet", true),
+    ] {
+        let frozen = dir().join(name);
+        let (g, m) = read_geometry(&frozen).unwrap();
+        assert_eq!(
+            (g.film_thickness_nm.is_some(), &g.far_field),
+            (films, &None),
+            "{name}"
+        );
+        let p = tmp.path().join(name);
+        write_geometry(&p, &g, &m).unwrap();
+        assert!(
+            std::fs::read(&p).unwrap() == std::fs::read(&frozen).unwrap(),
+            "{name} written again differs"
+        );
+    }
 }
 
 #[test]

@@ -101,8 +101,8 @@ fn check_far_field(f: &FarField) -> Result<(), String> {
     }
     if let Some(w) = f.cells.windows(2).position(|w| w[0].index >= w[1].index) {
         return Err(format!(
-            "far-field cell {} ({:?}) does not come after cell {w} ({:?}): cells are sorted \
-             by index, each once",
+            "`far_field` cell {} ({:?}) does not come after cell {w} ({:?}): cells are \
+             sorted by index, each once",
             w + 1,
             f.cells[w + 1].index,
             f.cells[w].index
@@ -113,7 +113,7 @@ fn check_far_field(f: &FarField) -> Result<(), String> {
         c.bubbles == 0 || !positive(c.volume_fraction) || !positive(c.sauter_diameter)
     }) {
         return Err(format!(
-            "far-field cell {c} ({:?}): {} bubbles, volume fraction {}, Sauter diameter {}; \
+            "`far_field` cell {c} ({:?}): {} bubbles, volume fraction {}, Sauter diameter {}; \
              expected at least one bubble and a finite volume fraction and diameter > 0",
             cell.index, cell.bubbles, cell.volume_fraction, cell.sauter_diameter
         ));

@@ -7,8 +7,8 @@
 use super::check::check_frame;
 use super::checksum;
 use super::{
-    Entry, GeometryMeta, CHECKSUM_KEY, FILM_THICKNESS_NM, MAX_CLIPS, MAX_ROWS, META_KEY,
-    READ_BATCH_ROWS, SCHEMA,
+    Entry, FarFieldEntry, GeometryMeta, CHECKSUM_KEY, FILM_THICKNESS_NM, MAX_CLIPS, MAX_ROWS,
+    META_KEY, READ_BATCH_ROWS, SCHEMA,
 };
 use crate::table::{self, column, Column, OptionalColumns};
 use crate::{check_schema, FormatError, Version};
@@ -17,6 +17,7 @@ use arrow_array::{
 };
 use foam_core::{Clip, GeomObject, GeometryFrame, Plane, Vec3};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use serde::Deserialize;
 use std::path::Path;
 
 /// Runs a Parquet decoding step, turning a panic inside the decoder (parquet-rs panics on
@@ -42,6 +43,16 @@ fn parse_entry(path: &Path, json: &str) -> Result<(Entry, Version), FormatError>
     })?;
     let schema = v.get("schema").and_then(|s| s.as_str()).unwrap_or("");
     let version = check_schema(path, schema, SCHEMA)?;
+    // The far field first, so that a malformed one (a missing column, a value of another
+    // type, a non-finite number, which JSON writes as null) is named as such.
+    if let Some(f) = v.get("far_field") {
+        FarFieldEntry::deserialize(f).map_err(|e| {
+            FormatError::invalid(
+                path,
+                format!("the `{META_KEY}` entry's `far_field` does not match {SCHEMA} ({e})"),
+            )
+        })?;
+    }
     let entry = serde_json::from_value(v).map_err(|e| {
         FormatError::invalid(
             path,

@@ -2,7 +2,7 @@ use super::*;
 use crate::table::{self, Column, ColumnType::*};
 use arrow_array::{RecordBatch, UInt64Array};
 use arrow_schema::{DataType, Field, Schema};
-use foam_core::{Clip, Face, GeomObject, Plane, Vec3};
+use foam_core::{Clip, Face, FarCell, FarField, GeomObject, Plane, Vec3};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::arrow::ArrowWriter;
 use parquet::file::metadata::KeyValue;
@@ -397,9 +397,9 @@ fn inconsistent_frames_are_not_written() {
 
 #[test]
 fn an_optional_column_reads_as_absent_in_older_files_and_is_ignored_by_older_readers() {
-    // A later build's column, added in 1.3.
+    // A later build's column, added in 1.4.
     let mut v = COLUMNS.to_vec();
-    v.push(Column::optional("drained_s", Float64, 3));
+    v.push(Column::optional("drained_s", Float64, 4));
     let newer: &'static [Column] = Box::leak(v.into_boxed_slice());
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("new.parquet");
@@ -410,7 +410,7 @@ fn an_optional_column_reads_as_absent_in_older_files_and_is_ignored_by_older_rea
     std::fs::write(&p, bytes).unwrap();
     assert_eq!(
         entry(&p)["schema"],
-        "foam.geometry/1.3",
+        "foam.geometry/1.4",
         "the newest column's version"
     );
     assert!(!crate::version::warned(&p));
@@ -420,7 +420,7 @@ fn an_optional_column_reads_as_absent_in_older_files_and_is_ignored_by_older_rea
         "a newer minor version is warned about"
     );
     assert_eq!((back, m, got.clone()), (g.clone(), meta(), extra));
-    // This build (1.2) reads the 1.3 file, ignoring the unknown column.
+    // This build (1.3) reads the 1.4 file, ignoring the unknown column.
     let (back, _, got) = read_geometry_with_optional(&p).unwrap();
     assert_eq!((&back, got.is_empty()), (&g, true));
     // A file without the column reads as absent.
@@ -463,10 +463,13 @@ fn film_thickness_round_trips_as_a_float32_column_of_version_1_2() {
     assert!(extra.is_empty(), "the frame holds the column: {extra:?}");
     assert!(
         !crate::version::warned(&a),
-        "1.2 is this build's own version"
+        "1.2 is older than this build's own version"
     );
-    assert_eq!(entry(&a)["schema"], "foam.geometry/1.2");
-    assert_eq!(SCHEMA, "foam.geometry/1.2");
+    assert_eq!(
+        entry(&a)["schema"],
+        "foam.geometry/1.2",
+        "the oldest version with the column"
+    );
     // In the file: after `clip`, float32, not nullable, the values as given.
     let r =
         ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(std::fs::read(&a).unwrap()))
@@ -619,5 +622,212 @@ fn the_checksum_has_its_own_key_and_covers_the_whole_entry() {
     assert_eq!(
         table::key_value(b.metadata(), CHECKSUM_KEY),
         Some(crate::meta::content_hash(&covered).as_str())
+    );
+}
+
+/// A cell of a far field.
+fn cell(index: [i32; 3], bubbles: u32, volume_fraction: f64, sauter_diameter: f64) -> FarCell {
+    FarCell {
+        index,
+        bubbles,
+        volume_fraction,
+        sauter_diameter,
+    }
+}
+
+/// [`frame`] with a far field: indices negative and at the ends of i32, sorted by
+/// (i, j, k) with each component deciding once; floats that print long; a dry cell
+/// (volume fraction > 1); counts up to u32::MAX.
+fn with_far_field(mut g: GeometryFrame) -> GeometryFrame {
+    g.far_field = Some(FarField {
+        cell_size: 0.0625,
+        cells: vec![
+            cell([i32::MIN, 0, 5], 1, 1e-300, 0.1),
+            cell([-1, -1, -1], 3, 1.0 / 3.0, std::f64::consts::PI),
+            cell([-1, -1, 0], u32::MAX, 2.5, 5e-324),
+            cell([-1, 0, i32::MIN], 7, 0.1 + 0.2, 1e300),
+            cell([0, i32::MAX, -7], 2, f64::MIN_POSITIVE, 0.02),
+        ],
+    });
+    g
+}
+
+#[test]
+fn a_far_field_round_trips_exactly_as_version_1_3() {
+    assert_eq!(SCHEMA, "foam.geometry/1.3");
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (
+        dir.path().join("far.parquet"),
+        dir.path().join("again.parquet"),
+    );
+    for g in [with_far_field(frame()), with_far_field(with_film(frame()))] {
+        write_geometry(&a, &g, &meta()).unwrap();
+        write_geometry(&b, &g, &meta()).unwrap();
+        assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+        let (back, m, extra) = read_geometry_with_optional(&a).unwrap();
+        assert_eq!((&back, &m, extra.is_empty()), (&g, &meta(), true));
+        assert!(!crate::version::warned(&a), "1.3 is this build's version");
+        let e = entry(&a);
+        assert_eq!(e["schema"], "foam.geometry/1.3", "with or without films");
+        // In the entry: the cells as columns of JSON arrays, `cells` long.
+        let f = &e["far_field"];
+        assert_eq!(
+            (f["cell_size"].as_f64(), f["cells"].as_u64()),
+            (Some(0.0625), Some(5))
+        );
+        assert_eq!(f["i"], serde_json::json!([i32::MIN, -1, -1, -1, 0]));
+        assert_eq!(f["k"], serde_json::json!([5, -1, 0, i32::MIN, -7]));
+        assert_eq!(f["bubbles"], serde_json::json!([1, 3, u32::MAX, 7, 2]));
+        assert_eq!(f["volume_fraction"][1], serde_json::json!(1.0 / 3.0));
+    }
+    // A frame that is all far field: no rows, and still the cells.
+    let all_far = GeometryFrame {
+        clip_offsets: vec![0],
+        objects: frame().objects,
+        ..with_far_field(GeometryFrame::default())
+    };
+    write_geometry(&a, &all_far, &meta()).unwrap();
+    assert_eq!(read_geometry(&a).unwrap().0, all_far);
+    assert_eq!(entry(&a)["schema"], "foam.geometry/1.3");
+}
+
+#[test]
+fn a_frame_without_a_far_field_has_no_far_field_key_and_keeps_its_version() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("near.parquet");
+    for (g, schema) in [
+        (frame(), "foam.geometry/1.1"),
+        (with_film(frame()), "foam.geometry/1.2"),
+    ] {
+        write_geometry(&p, &g, &meta()).unwrap();
+        let e = entry(&p);
+        assert_eq!(e["schema"], schema);
+        assert!(e.get("far_field").is_none(), "{e}");
+        assert_eq!(read_geometry(&p).unwrap().0.far_field, None);
+    }
+}
+
+/// Writes `g` as a writer that skips the checks would, its `foam` entry changed by
+/// `edit`, and asserts that the reader refuses it with exit code 1, naming the file, the
+/// `far_field` and `want`.
+fn far_field_refused(g: &GeometryFrame, edit: &dyn Fn(&mut serde_json::Value), want: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("far.parquet");
+    let bytes =
+        super::encode::encode_unchecked(&p, COLUMNS, g, &meta(), &OptionalColumns::new(), edit)
+            .unwrap();
+    std::fs::write(&p, bytes).unwrap();
+    let e = read_geometry(&p).expect_err(want);
+    let msg = e.to_string();
+    assert_eq!(e.exit_code(), 1, "{msg}");
+    assert!(
+        msg.contains(&p.display().to_string()) && msg.contains("`far_field") && msg.contains(want),
+        "expected the file, `far_field` and {want:?} in: {msg}"
+    );
+}
+
+/// [`with_far_field`] with `change` made to its far field.
+fn far(change: impl FnOnce(&mut FarField)) -> GeometryFrame {
+    let mut g = with_far_field(frame());
+    change(g.far_field.as_mut().unwrap());
+    g
+}
+
+#[test]
+fn far_field_cells_out_of_order_or_repeated_are_refused() {
+    let unsorted = far(|f| f.cells.swap(1, 2));
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("unsorted.parquet");
+    let e = write_geometry(&p, &unsorted, &meta()).unwrap_err();
+    assert!(
+        e.to_string().contains("does not come after"),
+        "not written: {e}"
+    );
+    assert!(!p.exists());
+    far_field_refused(
+        &unsorted,
+        &|_| {},
+        "cell 2 ([-1, -1, -1]) does not come after cell 1 ([-1, -1, 0])",
+    );
+    let repeated = far(|f| f.cells[4].index = f.cells[3].index);
+    far_field_refused(
+        &repeated,
+        &|_| {},
+        "cell 4 ([-1, 0, -2147483648]) does not come after cell 3",
+    );
+}
+
+#[test]
+fn far_field_cells_without_bubbles_or_with_bad_means_are_refused() {
+    far_field_refused(
+        &far(|f| f.cells[2].bubbles = 0),
+        &|_| {},
+        "cell 2 ([-1, -1, 0]): 0 bubbles",
+    );
+    for v in [0.0, -0.25] {
+        far_field_refused(
+            &far(|f| f.cells[1].volume_fraction = v),
+            &|_| {},
+            &format!("volume fraction {v}"),
+        );
+        far_field_refused(
+            &far(|f| f.cells[3].sauter_diameter = v),
+            &|_| {},
+            &format!("Sauter diameter {v}"),
+        );
+        far_field_refused(
+            &far(|f| f.cell_size = v),
+            &|_| {},
+            &format!("`far_field.cell_size` is {v}"),
+        );
+    }
+    // JSON has no non-finite numbers: the writer's null, or a number beyond float64.
+    for v in [f64::NAN, f64::INFINITY, -f64::INFINITY] {
+        far_field_refused(
+            &far(|f| f.cells[0].volume_fraction = v),
+            &|_| {},
+            "expected f64",
+        );
+        far_field_refused(
+            &far(|f| f.cells[4].sauter_diameter = v),
+            &|_| {},
+            "expected f64",
+        );
+        far_field_refused(&far(|f| f.cell_size = v), &|_| {}, "expected f64");
+    }
+    // Another type: a number written as a string.
+    let text = |v: &mut serde_json::Value| v["far_field"]["cell_size"] = "0.0625".into();
+    far_field_refused(&with_far_field(frame()), &text, "expected f64");
+}
+
+#[test]
+fn far_field_columns_of_another_length_than_cells_or_missing_are_refused() {
+    let g = with_far_field(frame());
+    for name in [
+        "i",
+        "j",
+        "k",
+        "bubbles",
+        "volume_fraction",
+        "sauter_diameter",
+    ] {
+        let shorter = |v: &mut serde_json::Value| {
+            v["far_field"][name].as_array_mut().unwrap().pop();
+        };
+        far_field_refused(
+            &g,
+            &shorter,
+            &format!("`far_field.{name}` has 4 values, `far_field.cells` says 5"),
+        );
+        let missing = |v: &mut serde_json::Value| {
+            v["far_field"].as_object_mut().unwrap().remove(name);
+        };
+        far_field_refused(&g, &missing, &format!("missing field `{name}`"));
+    }
+    let more = |v: &mut serde_json::Value| v["far_field"]["cells"] = u64::MAX.into();
+    far_field_refused(
+        &g,
+        &more,
+        "`far_field.i` has 5 values, `far_field.cells` says",
     );
 }
