@@ -103,6 +103,8 @@ mod tests {
                 "environment.rotation_deg",
                 ENVIRONMENT_ROTATION_DEG.to_string(),
             ),
+            ("lod.min_pixels", LOD_MIN_PIXELS.to_string()),
+            ("lod.band", LOD_BAND.to_string()),
             ("foam.ior", IOR.to_string()),
             ("foam.plateau_width", PLATEAU_WIDTH.to_string()),
             ("foam.plateau_exponent", PLATEAU_EXPONENT.to_string()),

@@ -336,7 +336,8 @@ impl View {
     /// and the camera's offset from it turns from one key's direction to the next
     /// (normalised linear blend) while its length changes geometrically: a camera that
     /// travels from far away to a close-up approaches at a constant relative speed, as a
-    /// dolly shot does. Before the first key and after the last the camera holds still.
+    /// dolly shot does. At frame 0 the camera is exactly `camera`, at a key's frame
+    /// exactly that key, and after the last key it holds still.
     pub fn at_frame(&self, frame: u32) -> View {
         let mut v = self.clone();
         let mut from = CameraKey {
@@ -348,6 +349,10 @@ impl View {
             if frame >= to.frame {
                 from = *to;
                 continue;
+            }
+            if frame == from.frame {
+                // At a key (or frame 0) the camera is exactly there, not a blend's rounding.
+                break;
             }
             let s = (frame - from.frame) as f64 / (to.frame - from.frame) as f64;
             let look_at = from.look_at + (to.look_at - from.look_at) * s;
@@ -562,5 +567,214 @@ mod tests {
         assert!(e.message.contains("finite"), "{e}");
         let e = with_environment("map = \"a.exr\"\nrotation = 90\n", "v.toml").unwrap_err();
         assert!(e.message.contains("unknown key `rotation`"), "{e}");
+    }
+
+    fn with(tables: &str) -> Result<View, InputError> {
+        View::parse(&format!("{CAMERA}{tables}"), "v.toml")
+    }
+
+    #[test]
+    fn lod_takes_its_defaults_and_zero_turns_it_off() {
+        let lod = |t: &str| with(t).unwrap().lod;
+        let default = Lod {
+            min_pixels: d::LOD_MIN_PIXELS,
+            band: d::LOD_BAND,
+        };
+        assert_eq!((d::LOD_MIN_PIXELS, d::LOD_BAND), (1.0, 2.0));
+        assert_eq!(lod(""), default);
+        assert_eq!(lod("[lod]\n"), default);
+        assert!(default.is_on());
+        let l = lod("[lod]\nmin_pixels = 3\n");
+        assert_eq!((l.min_pixels, l.band), (3.0, 2.0));
+        let l = lod("[lod]\nband = 1\n");
+        assert_eq!((l.min_pixels, l.band), (1.0, 1.0));
+        let l = lod("[lod]\nmin_pixels = 0\nband = 4.5\n");
+        assert_eq!((l.min_pixels, l.band, l.is_on()), (0.0, 4.5, false));
+    }
+
+    #[test]
+    fn bad_lod_keys_are_named() {
+        let e = with("[lod]\nmin_pixels = -0.5\n").unwrap_err();
+        assert_eq!((e.key.as_str(), e.line), ("lod.min_pixels", Some(6)));
+        assert!(
+            e.message.contains("expected a number >= 0, found -0.5"),
+            "{e}"
+        );
+        for (band, found) in [("0.99", "found 0.99"), ("0", "found 0"), ("-2", "found -2")] {
+            let e = with(&format!("[lod]\nband = {band}\n")).unwrap_err();
+            assert_eq!(e.key, "lod.band", "{e}");
+            assert!(
+                e.message.contains(">= 1") && e.message.contains(found),
+                "{e}"
+            );
+        }
+        let e = with("[lod]\nband = inf\n").unwrap_err();
+        assert_eq!(e.key, "lod.band", "{e}");
+        let e = with("[lod]\nmin_pixels = nan\n").unwrap_err();
+        assert_eq!(e.key, "lod.min_pixels", "{e}");
+        let e = with("[lod]\nmin_pixels = 1\nmax_pixels = 4\n").unwrap_err();
+        assert_eq!((e.key.as_str(), e.line), ("lod.max_pixels", Some(7)));
+        assert!(e.message.contains("unknown key `max_pixels`"), "{e}");
+        let e = with("[lod]\nband = \"wide\"\n").unwrap_err();
+        assert!(e.message.contains("expected a number"), "{e}");
+    }
+
+    /// `[[camera.key]]` tables after [`CAMERA`].
+    fn keys(keys: &[&str]) -> Result<View, InputError> {
+        with(
+            &keys
+                .iter()
+                .map(|k| format!("[[camera.key]]\n{k}"))
+                .collect::<String>(),
+        )
+    }
+
+    #[test]
+    fn camera_keys_read_in_order_and_look_at_carries_over() {
+        assert!(with("").unwrap().camera_keys.is_empty());
+        let v = keys(&[
+            "frame = 10\nposition = [0, 1, 5]\n",
+            "frame = 20\nposition = [1, 1, 5]\nlook_at = [1, 0, 0]\n",
+            "frame = 21\nposition = [2, 1, 5]\n",
+        ])
+        .unwrap();
+        let got: Vec<(u32, Vec3, Vec3)> = v
+            .camera_keys
+            .iter()
+            .map(|k| (k.frame, k.position, k.look_at))
+            .collect();
+        assert_eq!(
+            got,
+            [
+                (10, Vec3::new(0.0, 1.0, 5.0), Vec3::zeros()),
+                (20, Vec3::new(1.0, 1.0, 5.0), Vec3::new(1.0, 0.0, 0.0)),
+                (21, Vec3::new(2.0, 1.0, 5.0), Vec3::new(1.0, 0.0, 0.0)),
+            ]
+        );
+    }
+
+    #[test]
+    fn bad_camera_keys_are_named() {
+        let e = keys(&["frame = 0\nposition = [0, 1, 5]\n"]).unwrap_err();
+        assert_eq!(e.key, "camera.key[0].frame", "{e}");
+        assert!(e.message.contains("expected a frame after 0"), "{e}");
+        assert!(e.message.contains("frame 0 is `camera` itself"), "{e}");
+        for second in [5, 10] {
+            let e = keys(&[
+                "frame = 10\nposition = [0, 1, 5]\n",
+                &format!("frame = {second}\nposition = [0, 2, 5]\n"),
+            ])
+            .unwrap_err();
+            assert_eq!((e.key.as_str(), e.line), ("camera.key[1].frame", Some(9)));
+            assert!(
+                e.message.contains("expected a frame after 10 (")
+                    && e.message.contains(&format!("found {second}")),
+                "{e}"
+            );
+        }
+        let e = keys(&["frame = 3\n"]).unwrap_err();
+        assert_eq!(e.key, "camera.key[0].position", "{e}");
+        assert!(e.message.contains("missing required key `position`"), "{e}");
+        let e = keys(&["position = [0, 1, 5]\n"]).unwrap_err();
+        assert_eq!(e.key, "camera.key[0].frame", "{e}");
+        let e = keys(&["frame = -1\nposition = [0, 1, 5]\n"]).unwrap_err();
+        assert_eq!(e.key, "camera.key[0].frame", "{e}");
+        for (key, what) in [
+            ("position = [0, 0, 0]\n", "look_at equals position"),
+            ("position = [0, 7, 0]\n", "parallel to `camera.up`"),
+        ] {
+            let e = keys(&[&format!("frame = 4\n{key}")]).unwrap_err();
+            assert_eq!(e.key, "camera.key[0]", "{e}");
+            assert!(e.message.contains(what), "{e}");
+        }
+        let e = keys(&["frame = 4\nposition = [0, 1, 5]\nfov_y_deg = 20\n"]).unwrap_err();
+        assert_eq!(e.key, "camera.key[0].fov_y_deg", "{e}");
+        assert!(e.message.contains("unknown key"), "{e}");
+    }
+
+    fn close(a: Vec3, b: Vec3) -> bool {
+        (a - b).norm() <= 1e-12 * (1.0 + b.norm())
+    }
+
+    #[test]
+    fn at_frame_holds_before_and_after_the_keys_and_is_each_key_at_its_frame() {
+        // `camera` at frame 0: position [0, 0, 1], looking at the origin.
+        let v = keys(&[
+            "frame = 10\nposition = [0, 3, 4]\nlook_at = [0, 1, 0]\n",
+            "frame = 30\nposition = [8, 1, 6]\n",
+        ])
+        .unwrap();
+        let at = |f: u32| {
+            let c = v.at_frame(f).camera;
+            (c.position, c.look_at)
+        };
+        assert_eq!(at(0), (v.camera.position, v.camera.look_at));
+        assert_eq!(at(0), (Vec3::new(0.0, 0.0, 1.0), Vec3::zeros()));
+        for (k, key) in v.camera_keys.iter().enumerate() {
+            assert_eq!(at(key.frame), (key.position, key.look_at), "key {k}");
+        }
+        for f in [31, 1000, u32::MAX] {
+            assert_eq!(at(f), (Vec3::new(8.0, 1.0, 6.0), Vec3::new(0.0, 1.0, 0.0)));
+        }
+        // Only the camera moves; the rest of the view is the same.
+        let mut moved = v.at_frame(20);
+        moved.camera = v.camera;
+        assert_eq!(moved, v);
+        // No keys: every frame is `camera`.
+        let still = with("").unwrap();
+        assert_eq!(still.at_frame(7), still);
+        // Exactly, also where a blend would round: a camera off the axes, keys at
+        // consecutive frames.
+        let v = View::parse(
+            "format = \"foam.view/1\"\n[camera]\nposition = [0.3, 0.7, 1.1]\nlook_at = [0.1, 0.2, 0]\n\
+             [[camera.key]]\nframe = 1\nposition = [0.7, 0.3, 2.9]\n\
+             [[camera.key]]\nframe = 2\nposition = [1.3, 0.1, 0.9]\nlook_at = [0.3, 0.1, 0.7]\n",
+            "v.toml",
+        )
+        .unwrap();
+        assert_eq!(v.at_frame(0).camera, v.camera);
+        for key in &v.camera_keys {
+            let c = v.at_frame(key.frame).camera;
+            assert_eq!((c.position, c.look_at), (key.position, key.look_at));
+        }
+    }
+
+    #[test]
+    fn half_way_the_look_at_is_the_midpoint_and_the_distance_the_geometric_mean() {
+        // Distances from the point looked at: 1 (`camera`), 16 and 4, in three directions.
+        let v = keys(&[
+            "frame = 10\nposition = [11.6, 1, 12.8]\nlook_at = [2, 1, 0]\n",
+            "frame = 30\nposition = [2, 1, 4]\nlook_at = [2, 1, 0]\n",
+        ])
+        .unwrap();
+        let dist = |c: &Camera| (c.position - c.look_at).norm();
+        let [a, b] = [v.camera_keys[0], v.camera_keys[1]];
+        for (f, from, to) in [
+            (5, (v.camera.position, v.camera.look_at), a),
+            (20, (a.position, a.look_at), b),
+        ] {
+            let c = v.at_frame(f).camera;
+            let mid = (from.1 + to.look_at) / 2.0;
+            assert!(close(c.look_at, mid), "frame {f}: {} {mid}", c.look_at);
+            let want = ((from.0 - from.1).norm() * (to.position - to.look_at).norm()).sqrt();
+            assert!(
+                (dist(&c) - want).abs() < 1e-12 * want,
+                "frame {f}: {} {want}",
+                dist(&c)
+            );
+            // The offset points half way between the two keys' directions.
+            let dir = (from.0 - from.1).normalize() + (to.position - to.look_at).normalize();
+            assert!(
+                close((c.position - c.look_at).normalize(), dir.normalize()),
+                "frame {f}"
+            );
+        }
+        assert!((dist(&v.at_frame(5).camera) - 4.0).abs() < 1e-12);
+        assert!((dist(&v.at_frame(20).camera) - 8.0).abs() < 1e-12);
+        // A fifth of the way: the distance is 1^(4/5) 16^(1/5), the look_at a fifth of the
+        // way from the origin to [2, 1, 0].
+        let c = v.at_frame(2).camera;
+        assert!(close(c.look_at, Vec3::new(0.4, 0.2, 0.0)), "{}", c.look_at);
+        assert!((dist(&c) - 16f64.powf(0.2)).abs() < 1e-12, "{}", dist(&c));
     }
 }

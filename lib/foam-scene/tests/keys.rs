@@ -134,6 +134,13 @@ position = [0, 1, 4]
 look_at = [0, 0, 0]
 up = [0, 1, 0]
 fov_y_deg = 40
+[[camera.key]]
+frame = 10
+position = [0, 2, 8]
+look_at = [0, 0.5, 0]
+[[camera.key]]
+frame = 20
+position = [1, 1, 4]
 [image]
 width = 32
 height = 24
@@ -148,6 +155,9 @@ direction = [0, -1, 0]
 intensity = [0.5, 0.5, 0.5]
 [environment]
 color = [0.1, 0.1, 0.1]
+[lod]
+min_pixels = 1.5
+band = 3
 "#;
 
 /// The environment keys that go with a map instead of `color` (the reader refuses both at
