@@ -168,10 +168,10 @@ fn the_schema_page_matches_the_writer() {
         let since = format!("from 1.{}", c.since_minor.unwrap());
         assert!(row.contains(&since), "`{}`: {since} not in {row}", c.name);
     }
-    // Every key of the `foam` entry is described.
+    // Every key of the `foam` entry is described (a far field's too).
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("keys.parquet");
-    let b = encode(&p, &frame(), &meta(), &|_| {}).unwrap();
+    let b = encode(&p, &with_far_field(frame()), &meta(), &|_| {}).unwrap();
     let b = ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(b)).unwrap();
     let kv = b.metadata().file_metadata().key_value_metadata().unwrap();
     let json = kv
@@ -188,6 +188,34 @@ fn the_schema_page_matches_the_writer() {
             keys.iter()
                 .any(|(name, _)| name.split(", ").any(|n| n == format!("`{k}`"))),
             "key `{k}` is not in the page"
+        );
+    }
+    // And every member of `far_field`, with its type.
+    let members = [
+        ("cell_size", "float64"),
+        ("cells", "uint64"),
+        ("i", "array of int32"),
+        ("j", "array of int32"),
+        ("k", "array of int32"),
+        ("bubbles", "array of uint32"),
+        ("volume_fraction", "array of float64"),
+        ("sauter_diameter", "array of float64"),
+    ];
+    let mut written: Vec<&str> = v["far_field"]
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(|k| k.as_str())
+        .collect();
+    written.sort_unstable();
+    let mut listed: Vec<&str> = members.iter().map(|(m, _)| *m).collect();
+    listed.sort_unstable();
+    assert_eq!(written, listed, "the members the writer writes");
+    for (m, ty) in members {
+        assert!(
+            keys.iter()
+                .any(|(name, t)| t == ty && name.split(", ").any(|n| n == format!("`{m}`"))),
+            "far_field member `{m}` ({ty}) is not in the page"
         );
     }
 }
