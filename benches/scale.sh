@@ -3,7 +3,8 @@
 # a dense block (a jittered cubic lattice of spacing 1.7 r, r = 0.03 ± 15 %, on a floor,
 # as bench_table's dense foams) from a file source, 4 frames simulated, frame 3 flattened
 # and rendered at 800×630 in both light models (1 sample a pixel), the camera far enough
-# to see the whole 10^6 block.
+# to see the whole 10^6 block; then the 10^6 block from far away with and without level of
+# detail.
 # Usage: benches/scale.sh [BIN] [WORK]   (BIN: target/release; WORK: a temp folder)
 # Needs .venv (make venv) for pyarrow, and GNU time (/usr/bin/time).
 set -euo pipefail
@@ -85,5 +86,32 @@ for n in 100000 1000000; do
     t "foam-render $n, paper model" "$BIN/foam-render" --geom "geom$n.parquet" --view view.toml --shader paper.toml --out "paper$n.png" --threads 2 --quiet
     t "foam-render $n, physical, 1 spp" "$BIN/foam-render" --geom "geom$n.parquet" --view view.toml --shader physical.toml --samples 1 --out "physical$n.png" --threads 2 --quiet
     ls -l "sim$n"/bubbles.* | awk '{print "  " $9 ": " $5 " bytes"}'
+done
+# Level of detail on the 10^6 block seen from far away (a bubble 0.7 px at the block's
+# middle, 256x192, 16 spp, physical): every bubble explicit against the default [lod].
+for lod in 0 1; do
+    cat >"far$lod.toml" <<TOML
+format = "foam.view/1"
+[camera]
+position = [46.06, 37.14, 77.74]
+look_at = [2.5, 1.5, 2.5]
+up = [0.0, 1.0, 0.0]
+fov_y_deg = 10.0
+[image]
+width = 256
+height = 192
+samples = 16
+[[light]]
+kind = "directional"
+direction = [-0.4, -1.0, -0.5]
+intensity = [1.0, 0.97, 0.92]
+[environment]
+color = [0.3, 0.32, 0.35]
+[lod]
+min_pixels = $lod
+TOML
+    t "foam-geom 1000000 far, min_pixels $lod" "$BIN/foam-geom" --sim sim1000000/bubbles.parquet --view "far$lod.toml" --frame 3 --out "far$lod.parquet" --threads 2 --quiet
+    t "foam-render 1000000 far, min_pixels $lod, physical, 16 spp" "$BIN/foam-render" --geom "far$lod.parquet" --view "far$lod.toml" --shader physical.toml --out "far$lod.png" --threads 2 --quiet
+    ls -l "far$lod.parquet" | awk '{print "  " $9 ": " $5 " bytes"}'
 done
 echo "files in $WORK"

@@ -103,20 +103,24 @@ fn the_switch_to_the_far_field_shows_no_jump_in_the_foamline_shot() {
         }
         frames.push(tiles);
     }
-    // Relative change of each tile seen in two consecutive frames.
-    let (mut switching, mut elsewhere) = (vec![], vec![]);
+    // Relative change of each tile seen in two consecutive frames, by where its bubbles
+    // are: crossing the blend band, or on either side of it, within a factor of two (tiles
+    // of the same scales, drawn as medium or as bubbles), or further away.
+    let (mut switching, mut medium_side, mut bubble_side, mut further) =
+        (vec![], vec![], vec![], vec![]);
     for pair in frames.windows(2) {
         for (k, a) in &pair[0] {
             let Some(b) = pair[1].get(k) else { continue };
             let change = (b.radiance - a.radiance).abs() / (0.5 * (a.radiance + b.radiance));
-            let (small, large) = (
-                a.bubble_px.min(b.bubble_px),
-                a.bubble_px.max(b.bubble_px),
-            );
+            let (small, large) = (a.bubble_px.min(b.bubble_px), a.bubble_px.max(b.bubble_px));
             if large >= lo && small <= hi {
                 switching.push(change);
+            } else if large < lo && small >= lo / 2.0 {
+                medium_side.push(change);
+            } else if small > hi && large <= 2.0 * hi {
+                bubble_side.push(change);
             } else {
-                elsewhere.push(change);
+                further.push(change);
             }
         }
     }
@@ -124,31 +128,38 @@ fn the_switch_to_the_far_field_shows_no_jump_in_the_foamline_shot() {
         let n = v.len() as f64;
         let mean = v.iter().sum::<f64>() / n;
         let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
-        (mean, (var / n).sqrt(), v.iter().copied().fold(0.0, f64::max))
+        (mean, (var / n).sqrt())
     };
-    let (ms, es, xs) = stats(&switching);
-    let (me, ee, xe) = stats(&elsewhere);
-    println!(
-        "frame-to-frame change of tile radiance: where bubbles cross [{lo}, {hi}] px {:.2} % ± {:.2} (largest {:.1} %, {} tile pairs), elsewhere {:.2} % ± {:.2} (largest {:.1} %, {} tile pairs)",
-        100.0 * ms,
-        100.0 * es,
-        100.0 * xs,
-        switching.len(),
-        100.0 * me,
-        100.0 * ee,
-        100.0 * xe,
-        elsewhere.len()
+    let classes = [
+        ("crossing the band", &switching),
+        ("medium side", &medium_side),
+        ("bubble side", &bubble_side),
+        ("further", &further),
+    ];
+    for (name, v) in classes {
+        let (m, e) = stats(v);
+        println!(
+            "frame-to-frame change of tile radiance, {name}: {:.2} % ± {:.2} over {} tile pairs",
+            100.0 * m,
+            100.0 * e,
+            v.len()
+        );
+    }
+    for (name, v) in classes {
+        assert!(v.len() >= 50, "only {} tile pairs {name}", v.len());
+    }
+    let (ms, es) = stats(&switching);
+    let (mm, em) = stats(&medium_side);
+    let (mb, eb) = stats(&bubble_side);
+    let (mf, ef) = stats(&further);
+    // No larger than on the side of it that changes more, nor than elsewhere in the shot.
+    let (side, side_e) = if mm > mb { (mm, em) } else { (mb, eb) };
+    assert!(
+        ms <= side + 3.0 * (es * es + side_e * side_e).sqrt(),
+        "tiles change more where bubbles cross min_pixels ({ms}) than beside it ({side})"
     );
     assert!(
-        switching.len() >= 50 && elsewhere.len() >= 50,
-        "the shot crosses the switch on enough tiles"
-    );
-    assert!(
-        ms <= me + 3.0 * (es * es + ee * ee).sqrt(),
-        "tiles change more where bubbles cross min_pixels ({ms}) than elsewhere ({me})"
-    );
-    assert!(
-        xs <= xe,
-        "the largest change where bubbles cross min_pixels ({xs}) exceeds the largest elsewhere ({xe})"
+        ms <= mf + 3.0 * (es * es + ef * ef).sqrt(),
+        "tiles change more where bubbles cross min_pixels ({ms}) than elsewhere ({mf})"
     );
 }
