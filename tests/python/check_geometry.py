@@ -9,6 +9,10 @@ then checks (with a scene that has a film model, each kept bubble's `film_thickn
 its bubble's own, from foam.bubbles/1.1; without, the column must be absent); COMPAT_DIR holds
 the frozen files: 1.0 (its checksum checked the 1.0 way), 1.1,
 and 1.2 with the optional `film_thickness_nm` column (checked wherever a file has it).
+Then makes geometry again with VIEW's camera moved far away and [lod] min_pixels = 1, so that
+bubbles are a pixel or two across, and checks the far field (foam.geometry/1.3) against the
+simulation frame: the bubbles foam-geom neither kept nor culled are the ones counted in the
+cells, with the counts, volume fractions and Sauter diameters the schema page defines.
 Prints 'N passed, N failed'.
 """
 import hashlib
@@ -17,6 +21,7 @@ import math
 import subprocess
 import sys
 import tempfile
+import tomllib
 from pathlib import Path
 
 import pyarrow as pa
@@ -79,11 +84,16 @@ def check_checksum(p):
             assert start + chunk.total_compressed_size <= data_bytes, (p, chunk.path_in_schema)
 
 
+# The minor version that added the `far_field` member of the `foam` entry.
+FAR_FIELD_MINOR = 3
+
+
 def check_version_and_film(p, optional):
-    """The version is the oldest that has the file's columns; film thicknesses are one
-    finite value >= 0 per row, and the entry's rows count them."""
+    """The version is the oldest that has the file's columns and far field; film thicknesses
+    are one finite value >= 0 per row, and the entry's rows count them."""
     meta = json.loads(pq.ParquetFile(p).metadata.metadata[b"foam"])
-    minor = max([1] + [OPTIONAL[n][1] for n in optional])
+    far = [FAR_FIELD_MINOR] if "far_field" in meta else []
+    minor = max([1] + [OPTIONAL[n][1] for n in optional] + far)
     assert meta["schema"] == f"foam.geometry/1.{minor}", (p, meta["schema"], optional)
     if "film_thickness_nm" in optional:
         table = pq.read_table(p)
@@ -91,6 +101,81 @@ def check_version_and_film(p, optional):
         assert film.null_count == 0 and len(film) == table.num_rows == meta["rows"], p
         for row, v in enumerate(film.to_pylist()):
             assert math.isfinite(v) and v >= 0.0, (p, row, v)
+
+
+# What docs/inputs.md gives a view.toml that does not set these.
+VIEW_DEFAULTS = {"up": [0.0, 1.0, 0.0], "fov_y_deg": 35.0, "width": 800, "height": 630}
+
+
+def far_view(view, factor):
+    """The text of VIEW with its camera `factor` times as far from the point it looks at,
+    and level of detail at 1 pixel with a blend band up to 2; with the camera it describes."""
+    v = tomllib.loads(view.read_text())
+    cam, img = v["camera"], v.get("image", {})
+    assert "key" not in cam, f"{view}: a moving camera ([[camera.key]]) is not what this check moves"
+    look = [float(x) for x in cam["look_at"]]
+    eye = [l + factor * (float(p) - l) for p, l in zip(cam["position"], look)]
+    camera = {
+        "eye": eye,
+        "look_at": look,
+        "up": [float(x) for x in cam.get("up", VIEW_DEFAULTS["up"])],
+        "fov_y_deg": float(cam.get("fov_y_deg", VIEW_DEFAULTS["fov_y_deg"])),
+        "width": int(img.get("width", VIEW_DEFAULTS["width"])),
+        "height": int(img.get("height", VIEW_DEFAULTS["height"])),
+        "min_pixels": 1.0,
+        "band": 2.0,
+    }
+    text = "\n".join([
+        'format = "foam.view/1"',
+        "[camera]",
+        f"position = {camera['eye']!r}",
+        f"look_at = {camera['look_at']!r}",
+        f"up = {camera['up']!r}",
+        f"fov_y_deg = {camera['fov_y_deg']!r}",
+        "[image]",
+        f"width = {camera['width']}",
+        f"height = {camera['height']}",
+        "[lod]",
+        f"min_pixels = {camera['min_pixels']!r}",
+        f"band = {camera['band']!r}",
+        "",
+    ])
+    return text, camera
+
+
+def projected_diameter(camera, c, r):
+    """A sphere's diameter in pixels as docs/inputs.md defines it: 2 r f / z, with z the depth of
+    its centre along the viewing direction and f = height / (2 tan(fov_y / 2)); infinite for one
+    that reaches the camera's plane."""
+    fwd = [l - e for l, e in zip(camera["look_at"], camera["eye"])]
+    n = math.sqrt(sum(x * x for x in fwd))
+    z = sum((ci - e) * f / n for ci, e, f in zip(c, camera["eye"], fwd))
+    if z <= r:
+        return math.inf
+    f = camera["height"] / (2.0 * math.tan(math.radians(camera["fov_y_deg"]) / 2.0))
+    return 2.0 * r * f / z
+
+
+def culled_by_an_object(objects, c, r):
+    """Whether the objects of a `foam` entry leave nothing of the sphere (c, r) on their own:
+    entirely below a plane, or entirely inside a sphere obstacle (the cases this check's scenes
+    have; another kind of object is refused, so that the check does not silently mean less)."""
+    for o in objects:
+        shape = o["shape"]
+        if shape["kind"] == "plane":
+            p, n = shape["point"], shape["normal"]
+            if sum((ci - pi) * ni for ci, pi, ni in zip(c, p, n)) <= -r:
+                return True
+        elif shape["kind"] == "sphere":
+            if math.dist(c, shape["center"]) + r <= shape["radius"]:
+                return True
+        else:
+            raise AssertionError(f"object {o['name']!r} of kind {shape['kind']!r}: this check knows planes and spheres")
+    return False
+
+
+def close(a, b):
+    return abs(a - b) <= 1e-12 * abs(b)
 
 
 def main():
@@ -199,9 +284,94 @@ def main():
     check("rows are bubbles of the frame they came from, unchanged", rows_are_the_frames_bubbles)
     check("film thicknesses are each kept bubble's own (absent without films)",
           film_thicknesses_are_the_bubbles_own)
+    # The same frames again, seen from far away: bubbles a pixel or two across.
+    text, camera = far_view(view, 8.0)
+    (out / "far-view.toml").write_text(text)
+    subprocess.run(
+        [bin_dir / "foam-geom", "--sim", out / "sim", "--view", out / "far-view.toml",
+         "--frames", f"0..{last}", "--out", out / "far", "--quiet"],
+        check=True,
+    )
+    far_files = sorted((out / "far").glob("*.parquet"))
+
+    def far_field_files_are_1_3_with_their_stats():
+        assert [p.name for p in far_files] == [p.name for p in files], far_files
+        cells_seen = 0
+        for p in far_files:
+            meta = json.loads(pq.ParquetFile(p).metadata.metadata[b"foam"])
+            check_checksum(p)
+            check_version_and_film(p, check_columns(p))
+            stats, far = meta["stats"], meta.get("far_field")
+            culled = sum(stats[k] for k in stats if k.startswith("culled_"))
+            if far is None:
+                assert "far_field" not in stats and "far_cells" not in stats, (p, stats)
+                assert stats["input"] == stats["kept"] + culled, (p, stats)
+                continue
+            n = far["cells"]
+            for name in ["i", "j", "k", "bubbles", "volume_fraction", "sauter_diameter"]:
+                assert len(far[name]) == n, (p, name, len(far[name]), n)
+            assert stats["far_cells"] == n > 0, (p, stats, n)
+            assert stats["far_field"] == sum(far["bubbles"]), (p, stats, sum(far["bubbles"]))
+            assert stats["input"] == stats["kept"] + stats["far_field"] + culled, (p, stats)
+            index = list(zip(far["i"], far["j"], far["k"]))
+            assert all(a < b for a, b in zip(index, index[1:])), f"{p}: cells not sorted by (i, j, k), each once"
+            assert all(b >= 1 for b in far["bubbles"]), p
+            h = far["cell_size"]
+            assert h > 0 and math.log2(h) == round(math.log2(h)), (p, h, "not a power of two")
+            cells_seen += n
+        assert cells_seen > 0, "the far view put no bubble in a far field: nothing was checked"
+
+    def far_field_cells_hold_the_bubbles_that_were_neither_kept_nor_culled():
+        far_total = kept_total = 0
+        for p in far_files:
+            meta = json.loads(pq.ParquetFile(p).metadata.metadata[b"foam"])
+            stats, far = meta["stats"], meta.get("far_field")
+            frame = bubbles.filter(pc.equal(bubbles.column("frame"), int(p.stem)))
+            kept = set(pq.read_table(p).column("id").to_pylist())
+            rows = zip(*(frame.column(c).to_pylist() for c in ["id", "x", "y", "z", "radius"]))
+            # Seen from this far, every bubble is in view: only the objects cull.
+            assert stats["culled_frustum"] == 0, (p, stats)
+            culled, expected = 0, {}
+            for i, x, y, z, r in rows:
+                c = (x, y, z)
+                if culled_by_an_object(meta["objects"], c, r):
+                    assert i not in kept, (p, i, "kept, but nothing of it is left")
+                    culled += 1
+                    continue
+                d = projected_diameter(camera, c, r)
+                if i in kept:
+                    assert d >= camera["min_pixels"], (p, i, d, "kept below min_pixels")
+                    kept_total += 1
+                    continue
+                assert d < camera["min_pixels"] * camera["band"], (p, i, d, "in the far field above the band")
+                assert far is not None, (p, i, "neither kept nor culled, and no far field")
+                h = far["cell_size"]
+                cell = tuple(math.floor(v / h) for v in c)
+                expected.setdefault(cell, []).append(2.0 * r)
+            assert culled == sum(stats[k] for k in stats if k.startswith("culled_")), (p, culled, stats)
+            if far is None:
+                continue
+            h = far["cell_size"]
+            got = list(zip(zip(far["i"], far["j"], far["k"]), far["bubbles"], far["volume_fraction"],
+                           far["sauter_diameter"]))
+            assert [g[0] for g in got] == sorted(expected), (p, "the cells are not those of the far bubbles")
+            for cell, n, phi, d32 in got:
+                d = expected[cell]
+                assert n == len(d), (p, cell, n, len(d))
+                want_phi = sum(math.pi / 6.0 * x**3 for x in d) / h**3
+                want_d32 = sum(x**3 for x in d) / sum(x**2 for x in d)
+                assert close(phi, want_phi), (p, cell, phi, want_phi)
+                assert close(d32, want_d32), (p, cell, d32, want_d32)
+            far_total += sum(far["bubbles"])
+        assert far_total > 0 and kept_total > 0, (far_total, kept_total, "the far view must keep some bubbles and not others")
+
     check("the frozen 1.0 file's checksum checks the 1.0 way", a_version_1_0_file_checks_the_1_0_way)
     check("the frozen 1.1 and 1.2 files: columns, versions, checksums, film thicknesses",
           the_frozen_1_1_and_1_2_files)
+    check("seen from far away: files with a far field are 1.3, cells sorted, stats add up",
+          far_field_files_are_1_3_with_their_stats)
+    check("the far field's cells hold the bubbles neither kept nor culled: counts, volume fractions, "
+          "Sauter diameters", far_field_cells_hold_the_bubbles_that_were_neither_kept_nor_culled)
     finish()
 
 
