@@ -71,7 +71,7 @@ pub fn cell_size(radii: &[f64]) -> Option<f64> {
         return None;
     }
     let mean_diameter = 2.0 * radii.iter().sum::<f64>() / radii.len() as f64;
-    Some(mean_diameter.log2().round().exp2())
+    Some((2.0 * mean_diameter).log2().round().exp2())
 }
 
 /// The far field of `bubbles` (centre and radius each) on cells of edge `h`: each bubble

@@ -20,6 +20,7 @@ use crate::prism::uniform_sphere;
 use foam_core::{FarField, Ray, Rng, Vec3};
 use std::collections::HashMap;
 use std::f64::consts::PI;
+use std::hash::{BuildHasherDefault, Hasher};
 
 /// A foam whose light diffusion the slab program measured (`cargo run --release -p
 /// foam-optics --example slab`): bubbles of radius `radius` (±10 %) on a jittered FCC
@@ -114,7 +115,7 @@ pub struct Collision {
 #[derive(Clone, Debug)]
 pub struct Medium {
     h: f64,
-    index: HashMap<[i32; 3], u32>,
+    index: CellIndex,
     sigma: Vec<f64>,
     albedo: Vec<[f64; 3]>,
     /// The largest coefficient: delta tracking's majorant (trilinear weights never exceed
@@ -132,15 +133,13 @@ impl Medium {
         let h = far.cell_size;
         let first = far.cells.first()?;
         let (mut lo, mut hi) = (first.index, first.index);
-        let mut index = HashMap::with_capacity(far.cells.len());
         let mut sigma = Vec::with_capacity(far.cells.len());
         let mut albedo = Vec::with_capacity(far.cells.len());
-        for (n, c) in far.cells.iter().enumerate() {
+        for c in &far.cells {
             for a in 0..3 {
                 lo[a] = lo[a].min(c.index[a]);
                 hi[a] = hi[a].max(c.index[a]);
             }
-            index.insert(c.index, n as u32);
             let (k, borders) = coefficients(c.volume_fraction);
             sigma.push(k * c.area_density());
             albedo.push(border_albedo.map(|a| a.powf(borders)));
@@ -150,7 +149,7 @@ impl Medium {
         };
         Some(Medium {
             h,
-            index,
+            index: CellIndex::new(far, lo, hi),
             majorant: sigma.iter().copied().fold(0.0, f64::max),
             sigma,
             albedo,
@@ -175,11 +174,11 @@ impl Medium {
                 i[a] = base[a] as i32 + i32::from(up);
                 w *= if up { f[a] } else { 1.0 - f[a] };
             }
-            if let Some(&n) = self.index.get(&i) {
-                let s = w * self.sigma[n as usize];
+            if let Some(n) = self.index.get(i) {
+                let s = w * self.sigma[n];
                 sigma += s;
                 for k in 0..3 {
-                    weighted[k] += s * self.albedo[n as usize][k];
+                    weighted[k] += s * self.albedo[n][k];
                 }
             }
         }
@@ -242,6 +241,96 @@ impl Medium {
             }
             tr *= 1.0 - self.at(&ray.at(t)).0 / self.majorant;
         }
+    }
+}
+
+/// Where each cell's coefficients are, by cell index: a dense table over the cells' box
+/// when it holds no more than 8 times as many cells as there are (a foam block, a layer;
+/// or 2^20 cells in all), a hash map otherwise (scattered far fields).
+#[derive(Clone, Debug)]
+enum CellIndex {
+    Dense {
+        lo: [i32; 3],
+        dims: [usize; 3],
+        /// The cell's position in the coefficients, `u32::MAX` where there is none.
+        slot: Vec<u32>,
+    },
+    Sparse(HashMap<[i32; 3], u32, BuildHasherDefault<CellHasher>>),
+}
+
+impl CellIndex {
+    fn new(far: &FarField, lo: [i32; 3], hi: [i32; 3]) -> CellIndex {
+        let dims = std::array::from_fn(|a| (hi[a] as i64 - lo[a] as i64 + 1) as usize);
+        let volume = dims.iter().try_fold(1usize, |v, &d| v.checked_mul(d));
+        match volume {
+            Some(v) if v <= 8 * far.cells.len().max(1 << 17) => {
+                let mut slot = vec![u32::MAX; v];
+                for (n, c) in far.cells.iter().enumerate() {
+                    let at = Self::offset(lo, dims, c.index).expect("a cell of the box");
+                    slot[at] = n as u32;
+                }
+                CellIndex::Dense { lo, dims, slot }
+            }
+            _ => CellIndex::Sparse(
+                far.cells
+                    .iter()
+                    .enumerate()
+                    .map(|(n, c)| (c.index, n as u32))
+                    .collect(),
+            ),
+        }
+    }
+
+    fn offset(lo: [i32; 3], dims: [usize; 3], i: [i32; 3]) -> Option<usize> {
+        let mut at = 0;
+        for a in 0..3 {
+            let k = usize::try_from(i[a] as i64 - lo[a] as i64).ok()?;
+            if k >= dims[a] {
+                return None;
+            }
+            at = at * dims[a] + k;
+        }
+        Some(at)
+    }
+
+    fn get(&self, i: [i32; 3]) -> Option<usize> {
+        match self {
+            CellIndex::Dense { lo, dims, slot } => Self::offset(*lo, *dims, i)
+                .map(|at| slot[at])
+                .filter(|&n| n != u32::MAX)
+                .map(|n| n as usize),
+            CellIndex::Sparse(map) => map.get(&i).map(|&n| n as usize),
+        }
+    }
+}
+
+/// The hash of a cell index for the medium's lookups, which run at every tentative
+/// collision: a multiply-rotate mix of the three coordinates (FxHash's), not the
+/// DoS-resistant default, since the keys come from the geometry file, not from a network.
+#[derive(Default)]
+struct CellHasher(u64);
+
+impl Hasher for CellHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(b as u64);
+        }
+    }
+
+    fn write_usize(&mut self, x: usize) {
+        self.write_u64(x as u64);
+    }
+
+    fn write_i32(&mut self, i: i32) {
+        self.write_u64(i as u32 as u64);
+    }
+
+    fn write_u64(&mut self, x: u64) {
+        self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
     }
 }
 
@@ -356,5 +445,34 @@ mod tests {
         let past = Ray::new(Vec3::new(0.0, 20.0, 0.0), Vec3::x());
         assert_eq!(m.transmittance(&past, 100.0, &mut rng), 1.0);
         assert!(m.collide(&past, 100.0, &mut rng).is_none());
+    }
+
+    /// A far field scattered over a huge box is looked up by hash, a compact one by a
+    /// dense table: the coefficients are the same.
+    #[test]
+    fn dense_and_sparse_lookups_agree() {
+        let compact = slab_far(1.1, 0.1, 0.25, 4);
+        let mut scattered = compact.clone();
+        scattered.cells.push(FarCell {
+            index: [5_000_000, 0, 0],
+            bubbles: 1,
+            volume_fraction: 1.1,
+            sauter_diameter: 0.1,
+        });
+        let (a, b) = (
+            Medium::new(&compact, [0.9; 3]).unwrap(),
+            Medium::new(&scattered, [0.9; 3]).unwrap(),
+        );
+        assert!(matches!(a.index, CellIndex::Dense { .. }));
+        assert!(matches!(b.index, CellIndex::Sparse(_)));
+        let mut rng = Rng::seed_from_u64(2);
+        for _ in 0..2000 {
+            let p = Vec3::new(
+                rng.uniform(-6.0, 6.0),
+                rng.uniform(-0.5, 1.5),
+                rng.uniform(-6.0, 6.0),
+            );
+            assert_eq!(a.at(&p), b.at(&p));
+        }
     }
 }
