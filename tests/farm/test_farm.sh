@@ -61,6 +61,9 @@ cp "$ROOT/pipelines/slant/view.toml" "$ROOT/pipelines/slant/shader.toml" \
 sed -e 's/^frames = .*/frames = 3/' -e 's/^count = .*/count = 30/' \
     "$ROOT/pipelines/slant/scene.toml" >"$SHOT/scene.toml"
 sed -i -e 's/^width = .*/width = 64/' -e 's/^height = .*/height = 48/' "$SHOT/view.toml"
+# At 64x48 the slant bubbles are 1-2 pixels across: keep every one explicit, since the
+# paper's shader, which these frames use, draws no far field (docs/model.md §12).
+printf '\n[lod]\nmin_pixels = 0\n' >>"$SHOT/view.toml"
 sed 's/^plateau_opacity = .*/plateau_opacity = 0.6/' "$SHOT/shader.toml" >"$SHOT/shader-soft.toml"
 cat >"$SHOT/Makefile" <<EOF
 OUT ?= out

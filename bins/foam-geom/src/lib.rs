@@ -13,9 +13,9 @@ use std::path::{Path, PathBuf};
 /// Build render geometry for frames of a simulation: bubbles flattened where they meet
 /// objects (a clipping plane per contact), culled where no camera ray can reach them,
 /// and the scene's objects placed at the frame's time (docs/model.md §8). With level of
-/// detail (view.toml [lod] min_pixels, on by default), bubbles smaller on screen than that
+/// detail (view.toml `[lod] min_pixels`, on by default), bubbles smaller on screen than that
 /// go into the far field, a sparse grid of cells that foam-render's physical model draws as
-/// a scattering medium (§12). A camera with [[camera.key]] entries is placed at each
+/// a scattering medium (§12). A camera with `[[camera.key]]` entries is placed at each
 /// frame's time.
 ///
 /// Reads either encoding of foam.bubbles/1 (Parquet or MCAP), only the frames asked for,

@@ -35,7 +35,7 @@ const TOOL: &str = "foam-render";
 /// the debug views "classify" and "normals".
 ///
 /// Level of detail: a geometry file with a far field (foam-geom's cells of bubbles too
-/// small on screen, view.toml [lod]) needs the physical model, which draws the far field
+/// small on screen, view.toml `[lod]`) needs the physical model, which draws the far field
 /// as a scattering medium (docs/model.md §12); the other models refuse such a file,
 /// saying so.
 ///

@@ -461,3 +461,46 @@ fn golden_image_matches_by_psnr() {
     );
     assert!(std::fs::metadata(&golden).unwrap().len() < 100_000);
 }
+
+/// A frame with a far field (level of detail) is drawn by the physical model, and refused
+/// by the others, saying why and how to keep every bubble explicit.
+#[test]
+fn a_far_field_needs_the_physical_model() {
+    let with_far_field = |inp: &Inputs| {
+        let p = std::path::PathBuf::from(inp.path("geom.parquet"));
+        let (mut g, meta) = foam_formats::geometry::read_geometry(&p).unwrap();
+        g.far_field = Some(foam_core::FarField {
+            cell_size: 0.05,
+            cells: vec![foam_core::FarCell {
+                index: [0, 4, -2],
+                bubbles: 12,
+                volume_fraction: 1.1,
+                sauter_diameter: 0.02,
+            }],
+        });
+        foam_formats::geometry::write_geometry(&p, &g, &meta).unwrap();
+    };
+    for model in ["kueck2002", "classify", "normals"] {
+        let inp = Inputs::new(model);
+        with_far_field(&inp);
+        let o = inp.render("x.png", &[]);
+        refused(
+            &inp,
+            &o,
+            1,
+            &[
+                "geom.parquet",
+                "far field",
+                "model = \"physical\"",
+                "min_pixels = 0",
+                model,
+            ],
+        );
+    }
+    let inp = Inputs::new("physical");
+    with_far_field(&inp);
+    let o = inp.render("x.png", &["--samples", "1"]);
+    o.assert_ok();
+    assert!(o.stderr.contains("far field of 1 cells"), "{}", o.stderr);
+    assert_eq!(inp.out_names(), ["x.png"]);
+}

@@ -177,8 +177,8 @@ impl Medium {
             if let Some(n) = self.index.get(i) {
                 let s = w * self.sigma[n];
                 sigma += s;
-                for k in 0..3 {
-                    weighted[k] += s * self.albedo[n][k];
+                for (w, a) in weighted.iter_mut().zip(self.albedo[n]) {
+                    *w += s * a;
                 }
             }
         }
