@@ -63,6 +63,65 @@ fn furnace_a_foam_vanishes_in_a_uniform_environment() {
     }
 }
 
+/// A far field (level of detail) over the same place as the explicit foam, sharing its
+/// space as in the blend band: its cells, one bubble diameter wide over the foam's box.
+fn with_far_field(mut g: GeometryFrame) -> GeometryFrame {
+    let h = 0.1;
+    let (mut lo, mut hi) = ([i32::MAX; 3], [i32::MIN; 3]);
+    for c in &g.center {
+        for a in 0..3 {
+            let i = (c[a] / h).floor() as i32;
+            lo[a] = lo[a].min(i);
+            hi[a] = hi[a].max(i);
+        }
+    }
+    let mut cells = vec![];
+    for i in lo[0]..=hi[0] {
+        for j in lo[1]..=hi[1] {
+            for k in lo[2]..=hi[2] {
+                cells.push(foam_core::FarCell {
+                    index: [i, j, k],
+                    bubbles: 8,
+                    volume_fraction: 1.0,
+                    sauter_diameter: 0.1,
+                });
+            }
+        }
+    }
+    g.far_field = Some(foam_core::FarField {
+        cell_size: h,
+        cells,
+    });
+    g
+}
+
+/// The furnace with paths that go between explicit bubbles and the far field's medium
+/// (docs/model.md §12): every medium scattering keeps the weight too (its albedo is the
+/// borders' of no absorption, 1), so the foam still vanishes; with absorbing liquid the
+/// medium takes light.
+#[test]
+fn furnace_holds_where_explicit_foam_and_medium_share_space() {
+    let env = [0.3, 0.5, 0.8];
+    let g = with_far_field(bare_foam(700));
+    let out = render(&g, &furnace_view(40, 4, env), &shader(""), &|_, _| {});
+    assert!(out.stats.medium_scatterings > 1000, "{:?}", out.stats);
+    assert!(out.stats.plateau_borders > 100 && out.stats.separating_films > 100);
+    assert_eq!(out.stats.paths_cut, 0);
+    for p in &out.rgb {
+        for k in 0..3 {
+            assert!((p[k] as f64 - env[k]).abs() < 1e-6, "{p:?} vs {env:?}");
+        }
+    }
+    let absorbing =
+        shader("[foam]\nplateau_width = 0.02\n[physical]\nabsorption = [2.0, 2.0, 2.0]\n");
+    let dark = render(&g, &furnace_view(40, 4, env), &absorbing, &|_, _| {});
+    let m = mean(&dark);
+    assert!(
+        (0..3).all(|k| m[k] < 0.99 * env[k]),
+        "the medium and the borders absorb: {m:?}"
+    );
+}
+
 /// A white Lambertian floor under the foam keeps the furnace: it reflects all it gets.
 #[test]
 fn furnace_holds_with_a_white_diffuse_floor() {
