@@ -3,7 +3,7 @@
 //! and get exactly the results recorded in `tests/compat/expected.txt`: a reader that stops
 //! reading an old file, or reads it differently, fails here.
 
-use foam_core::{BubbleFrame, FilmColumns, GeometryFrame};
+use foam_core::{BubbleFrame, FarField, FilmColumns, GeometryFrame};
 use foam_formats::bubbles::{film_columns, BubblesReader, ParquetFrameWriter};
 use foam_formats::geometry::{read_geometry, read_geometry_with_optional, write_geometry};
 use sha2::{Digest, Sha256};
@@ -115,17 +115,59 @@ fn film_digest(g: &GeometryFrame) -> String {
     }
 }
 
+/// What a far line records: the cell size (as Rust's `{}` writes an f64), the cells, the
+/// bubbles counted into them, and the sha256 of the cells (per cell, in file order: i j k
+/// i32, bubbles u32, volume_fraction sauter_diameter f64; little-endian).
+fn far_fields(far: &FarField) -> [String; 4] {
+    let mut h = Sha256::new();
+    for c in &far.cells {
+        for i in c.index {
+            h.update(i.to_le_bytes());
+        }
+        h.update(c.bubbles.to_le_bytes());
+        h.update(c.volume_fraction.to_le_bytes());
+        h.update(c.sauter_diameter.to_le_bytes());
+    }
+    let bubbles: u64 = far.cells.iter().map(|c| u64::from(c.bubbles)).sum();
+    [
+        far.cell_size.to_string(),
+        far.cells.len().to_string(),
+        bubbles.to_string(),
+        hex(h.finalize()),
+    ]
+}
+
+/// The bubbles of `f` that are not rows of `g`, counted into the cells of edge `h` that
+/// hold their centres (`floor(x / h)` and so on), sorted by index: what `g`'s far field
+/// must count when everything else was kept.
+fn far_counts(g: &GeometryFrame, f: &BubbleFrame, h: f64) -> Vec<([i32; 3], u32)> {
+    let mut cells = std::collections::BTreeMap::<[i32; 3], u32>::new();
+    for i in (0..f.len()).filter(|&i| !g.id.contains(&f.id[i])) {
+        let p = f.pos[i];
+        let index = [p.x, p.y, p.z].map(|x| (x / h).floor() as i32);
+        *cells.entry(index).or_default() += 1;
+    }
+    cells.into_iter().collect()
+}
+
 #[test]
 fn every_frozen_file_reads_and_gives_its_recorded_results() {
     let expected = std::fs::read_to_string(dir().join("expected.txt")).unwrap();
     let mut wrong = vec![];
     let mut checked = 0;
     let mut frames_read: Vec<(String, BubbleFrame)> = vec![];
-    for line in expected
+    let lines: Vec<Vec<&str>> = expected
         .lines()
         .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
-    {
-        let w: Vec<&str> = line.split_whitespace().collect();
+        .map(|l| l.split_whitespace().collect())
+        .collect();
+    // The geometry files with a far field: those with a far line.
+    let with_far: Vec<&str> = lines
+        .iter()
+        .filter(|w| w[0] == "far")
+        .map(|w| w[1])
+        .collect();
+    for w in &lines {
         let path = dir().join(w[1]);
         match w[0] {
             "bubbles" => {
@@ -195,12 +237,55 @@ fn every_frozen_file_reads_and_gives_its_recorded_results() {
                     }
                 }
                 assert_eq!(m.sim_schema, "foam.bubbles/1");
-                // Made from frame 5 of the 1.0 bubbles file, nothing culled: the same bubbles.
+                // Made from frame 5 of the 1.0 bubbles file, nothing culled: the same bubbles,
+                // or, in a file with a far field, some of them as rows (in id order) and the
+                // others counted into the far field's cells.
                 let (_, f) = frames_read
                     .iter()
                     .find(|(n, f)| n == "foam.bubbles-1.parquet" && f.frame == g.frame)
                     .expect("the bubbles lines come first");
-                assert_eq!((&g.id, &g.center, &g.radius), (&f.id, &f.pos, &f.radius));
+                match (&g.far_field, with_far.contains(&w[1])) {
+                    (None, false) => {
+                        assert_eq!((&g.id, &g.center, &g.radius), (&f.id, &f.pos, &f.radius))
+                    }
+                    (Some(far), true) => {
+                        let rows: Vec<usize> =
+                            g.id.iter()
+                                .map(|id| f.id.iter().position(|i| i == id).unwrap())
+                                .collect();
+                        assert!(rows.windows(2).all(|r| r[0] < r[1]), "{}: {rows:?}", w[1]);
+                        for (k, &i) in rows.iter().enumerate() {
+                            assert_eq!((g.center[k], g.radius[k]), (f.pos[i], f.radius[i]));
+                        }
+                        let got: Vec<([i32; 3], u32)> =
+                            far.cells.iter().map(|c| (c.index, c.bubbles)).collect();
+                        assert_eq!(got, far_counts(&g, f, far.cell_size), "{}", w[1]);
+                    }
+                    (far, _) => wrong.push(format!(
+                        "{}: far field {}, expected {}",
+                        w[1],
+                        if far.is_some() { "read" } else { "absent" },
+                        if far.is_some() { "none" } else { "one" }
+                    )),
+                }
+            }
+            "far" => {
+                let (g, _) = read_geometry(&path)
+                    .unwrap_or_else(|e| panic!("{} no longer reads: {e}", w[1]));
+                let Some(far) = &g.far_field else {
+                    wrong.push(format!("{}: no far field read", w[1]));
+                    continue;
+                };
+                for (k, v) in far_fields(far).iter().enumerate() {
+                    if *v != w[2 + k] {
+                        wrong.push(format!(
+                            "{} far field: field {} is {v}, expected {}",
+                            w[1],
+                            2 + k,
+                            w[2 + k]
+                        ));
+                    }
+                }
             }
             other => panic!("expected.txt: unknown kind {other}"),
         }
@@ -208,8 +293,8 @@ fn every_frozen_file_reads_and_gives_its_recorded_results() {
     }
     assert!(wrong.is_empty(), "{}", wrong.join("\n"));
     assert_eq!(
-        checked, 27,
-        "six frames in each bubbles encoding of 1.0 and 1.1, and three geometry files"
+        checked, 29,
+        "six frames in each bubbles encoding of 1.0 and 1.1, four geometry files and one far field"
     );
     // Both encodings of a release hold the same frames.
     for stem in ["foam.bubbles-1", "foam.bubbles-1.1"] {
@@ -261,11 +346,12 @@ fn the_frozen_files_carry_their_versions_and_a_damaged_one_is_still_refused() {
         let e = read_geometry(&p).unwrap_err();
         assert!(e.to_string().contains("checksum"), "flip at {at}: {e}");
     }
-    // 1.1 and 1.2 carry their versions, and the checksum under its own key; in the 1.2
-    // file it covers the film thicknesses: a flip in their values is refused.
+    // 1.1, 1.2 and 1.3 carry their versions, and the checksum under its own key; in the
+    // 1.2 file it covers the film thicknesses: a flip in their values is refused.
     for (name, schema) in [
         ("foam.geometry-1.1.parquet", "foam.geometry/1.1"),
         ("foam.geometry-1.2.parquet", "foam.geometry/1.2"),
+        ("foam.geometry-1.3.parquet", "foam.geometry/1.3"),
     ] {
         let bytes = std::fs::read(dir().join(name)).unwrap();
         let text = String::from_utf8_lossy(&bytes).into_owned();
@@ -297,24 +383,25 @@ fn the_frozen_files_carry_their_versions_and_a_damaged_one_is_still_refused() {
     }
 }
 
-/// A frame without film thicknesses is written as 1.1 wrote it, and one with them but
-/// without a far field as 1.2 wrote it: the frozen 1.1 and 1.2 files, read and written
-/// again, give their own bytes (and so their checksums). This holds while this build's
-/// parquet-rs encodes as the one that wrote the files, and the crate's version in
-/// Parquet's `created_by` is the same; when either changes, compare the `foam` entries
-/// instead.
+/// A frame without film thicknesses is written as 1.1 wrote it, one with them but without
+/// a far field as 1.2 wrote it, and one with a far field as 1.3 wrote it: the frozen 1.1,
+/// 1.2 and 1.3 files, read and written again, give their own bytes (and so their
+/// checksums). This holds while this build's parquet-rs encodes as the one that wrote
+/// the files, and the crate's version in Parquet's `created_by` is the same; when either
+/// changes, compare the `foam` entries instead.
 #[test]
-fn the_1_1_and_1_2_files_written_again_give_their_own_bytes() {
+fn the_1_1_1_2_and_1_3_files_written_again_give_their_own_bytes() {
     let tmp = tempfile::tempdir().unwrap();
-    for (name, films) in [
-        ("foam.geometry-1.1.parquet", false),
-        ("foam.geometry-1.2.parquet", true),
+    for (name, films, far) in [
+        ("foam.geometry-1.1.parquet", false, false),
+        ("foam.geometry-1.2.parquet", true, false),
+        ("foam.geometry-1.3.parquet", false, true),
     ] {
         let frozen = dir().join(name);
         let (g, m) = read_geometry(&frozen).unwrap();
         assert_eq!(
-            (g.film_thickness_nm.is_some(), &g.far_field),
-            (films, &None),
+            (g.film_thickness_nm.is_some(), g.far_field.is_some()),
+            (films, far),
             "{name}"
         );
         let p = tmp.path().join(name);
