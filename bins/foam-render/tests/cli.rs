@@ -471,12 +471,15 @@ fn a_far_field_needs_the_physical_model() {
         let (mut g, meta) = foam_formats::geometry::read_geometry(&p).unwrap();
         g.far_field = Some(foam_core::FarField {
             cell_size: 0.05,
-            cells: vec![foam_core::FarCell {
-                index: [0, 4, -2],
-                bubbles: 12,
-                volume_fraction: 1.1,
-                sauter_diameter: 0.02,
-            }],
+            // A block of 64 cells beside the heap, in view.
+            cells: (0..64)
+                .map(|n| foam_core::FarCell {
+                    index: [n / 16 - 2, n / 4 % 4 + 1, n % 4 - 4],
+                    bubbles: 12,
+                    volume_fraction: 1.1,
+                    sauter_diameter: 0.02,
+                })
+                .collect(),
         });
         foam_formats::geometry::write_geometry(&p, &g, &meta).unwrap();
     };
@@ -499,8 +502,13 @@ fn a_far_field_needs_the_physical_model() {
     }
     let inp = Inputs::new("physical");
     with_far_field(&inp);
-    let o = inp.render("x.png", &["--samples", "1"]);
+    let o = inp.render("x.png", &["--samples", "2", "--threads", "1"]);
     o.assert_ok();
-    assert!(o.stderr.contains("far field of 1 cells"), "{}", o.stderr);
-    assert_eq!(inp.out_names(), ["x.png"]);
+    assert!(o.stderr.contains("far field of 64 cells"), "{}", o.stderr);
+    // The same bytes on more threads.
+    inp.render("y.png", &["--samples", "2", "--threads", "3"])
+        .assert_ok();
+    assert_eq!(inp.out_names(), ["x.png", "y.png"]);
+    let read = |n: &str| std::fs::read(inp.path(&format!("out/{n}"))).unwrap();
+    assert_eq!(read("x.png"), read("y.png"));
 }
