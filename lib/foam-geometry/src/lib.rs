@@ -452,7 +452,9 @@ mod tests {
         let one = run(1);
         assert_eq!(one, run(3));
         assert_eq!(one.1.input, n);
-        assert_eq!(one.1.kept + one.1.culled(), n);
+        assert_eq!(one.1.kept + one.1.far_field + one.1.culled(), n);
         assert!(one.1.culled_frustum > 0 && one.1.culled_swallowed > 0 && one.1.kept > 0);
+        // The far field too (the smallest, farthest bubbles).
+        assert!(one.1.far_field > 0 && one.0.far_field.is_some());
     }
 }
