@@ -55,17 +55,21 @@ k_r = 2.0
 k_of = 0.5
 TOML
 done
-cat >view.toml <<'TOML'
+# view POSITION FOV WIDTH HEIGHT SAMPLES [MIN_PIXELS]: the views, all looking at the
+# block's middle under the same sun and sky (level of detail at its default without
+# MIN_PIXELS).
+view() {
+    cat <<TOML
 format = "foam.view/1"
 [camera]
-position = [8.0, 6.0, 12.0]
+position = $1
 look_at = [2.5, 1.5, 2.5]
 up = [0.0, 1.0, 0.0]
-fov_y_deg = 35.0
+fov_y_deg = $2
 [image]
-width = 800
-height = 630
-samples = 1
+width = $3
+height = $4
+samples = $5
 [[light]]
 kind = "directional"
 direction = [-0.4, -1.0, -0.5]
@@ -73,6 +77,9 @@ intensity = [1.0, 0.97, 0.92]
 [environment]
 color = [0.3, 0.32, 0.35]
 TOML
+    if [ $# -gt 5 ]; then printf '[lod]\nmin_pixels = %s\n' "$6"; fi
+}
+view "[8.0, 6.0, 12.0]" 35.0 800 630 1 >view.toml
 printf 'format = "foam.shader/1"\n[foam]\nior = 1.33\nplateau_width = 0.004\n[material.floor]\ncolor = [0.5, 0.5, 0.5]\n' >paper.toml
 printf 'format = "foam.shader/1"\nmodel = "physical"\n[foam]\nior = 1.33\nplateau_width = 0.004\n[material.floor]\ncolor = [0.5, 0.5, 0.5]\n' >physical.toml
 t() { # t LABEL COMMAND...: wall time and peak resident memory
@@ -90,26 +97,7 @@ done
 # Level of detail on the 10^6 block seen from far away (a bubble 0.7 px at the block's
 # middle, 256x192, 16 spp, physical): every bubble explicit against the default [lod].
 for lod in 0 1; do
-    cat >"far$lod.toml" <<TOML
-format = "foam.view/1"
-[camera]
-position = [46.06, 37.14, 77.74]
-look_at = [2.5, 1.5, 2.5]
-up = [0.0, 1.0, 0.0]
-fov_y_deg = 10.0
-[image]
-width = 256
-height = 192
-samples = 16
-[[light]]
-kind = "directional"
-direction = [-0.4, -1.0, -0.5]
-intensity = [1.0, 0.97, 0.92]
-[environment]
-color = [0.3, 0.32, 0.35]
-[lod]
-min_pixels = $lod
-TOML
+    view "[46.06, 37.14, 77.74]" 10.0 256 192 16 "$lod" >"far$lod.toml"
     t "foam-geom 1000000 far, min_pixels $lod" "$BIN/foam-geom" --sim sim1000000/bubbles.parquet --view "far$lod.toml" --frame 3 --out "far$lod.parquet" --threads 2 --quiet
     t "foam-render 1000000 far, min_pixels $lod, physical, 16 spp" "$BIN/foam-render" --geom "far$lod.parquet" --view "far$lod.toml" --shader physical.toml --out "far$lod.png" --threads 2 --quiet
     ls -l "far$lod.parquet" | awk '{print "  " $9 ": " $5 " bytes"}'
