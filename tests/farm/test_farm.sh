@@ -55,21 +55,8 @@ trap cleanup EXIT
 
 # The shot, and the make reference of both variants.
 SHOT=$TMP/shot
-mkdir -p "$SHOT"
-cp "$ROOT/pipelines/slant/view.toml" "$ROOT/pipelines/slant/shader.toml" \
-    "$ROOT/pipelines/slant/shader-iridescent.toml" "$SHOT/"
-sed -e 's/^frames = .*/frames = 3/' -e 's/^count = .*/count = 30/' \
-    "$ROOT/pipelines/slant/scene.toml" >"$SHOT/scene.toml"
-sed -i -e 's/^width = .*/width = 64/' -e 's/^height = .*/height = 48/' "$SHOT/view.toml"
-# At 64x48 the slant bubbles are 1-2 pixels across: keep every one explicit, since the
-# paper's shader, which these frames use, draws no far field (docs/model.md §12).
-printf '\n[lod]\nmin_pixels = 0\n' >>"$SHOT/view.toml"
+tiny_slant "$SHOT" 3 "$ROOT/pipelines/common.mk" shader-iridescent.toml
 sed 's/^plateau_opacity = .*/plateau_opacity = 0.6/' "$SHOT/shader.toml" >"$SHOT/shader-soft.toml"
-cat >"$SHOT/Makefile" <<EOF
-OUT ?= out
-BIN = $BIN
-include $ROOT/pipelines/common.mk
-EOF
 REF=$TMP/make
 for shader in shader.toml shader-iridescent.toml shader-soft.toml; do
     if ! out=$($MAKE -C "$SHOT" -j2 OUT="$REF" SHADER=$shader 2>&1); then

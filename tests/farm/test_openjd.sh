@@ -33,20 +33,7 @@ done
 TMP=$(mktemp -d "${TMPDIR:-/tmp}/foam-openjd-test.XXXXXX")
 trap 'rm -rf "$TMP"' EXIT
 SHOT=$TMP/shot
-mkdir -p "$SHOT"
-cp "$ROOT/pipelines/slant/view.toml" "$ROOT/pipelines/slant/shader.toml" \
-    "$ROOT/pipelines/slant/shader-iridescent.toml" "$SHOT/"
-sed -e 's/^frames = .*/frames = 3/' -e 's/^count = .*/count = 30/' \
-    "$ROOT/pipelines/slant/scene.toml" >"$SHOT/scene.toml"
-sed -i -e 's/^width = .*/width = 64/' -e 's/^height = .*/height = 48/' "$SHOT/view.toml"
-# At 64x48 the slant bubbles are 1-2 pixels across: keep every one explicit, since the
-# paper's shader, which these frames use, draws no far field (docs/model.md §12).
-printf '\n[lod]\nmin_pixels = 0\n' >>"$SHOT/view.toml"
-cat >"$SHOT/Makefile" <<EOF
-OUT ?= out
-BIN = $BIN
-include $ROOT/pipelines/common.mk
-EOF
+tiny_slant "$SHOT" 3 "$ROOT/pipelines/common.mk" shader-iridescent.toml
 REF=$TMP/make
 for shader in shader.toml shader-iridescent.toml; do
     if ! out=$($MAKE -C "$SHOT" -j2 OUT="$REF" SHADER=$shader 2>&1); then
