@@ -16,7 +16,7 @@
 
 use super::{add_scaled, light_at, SampleResult, Scene, Scratch};
 use crate::decide::Shade;
-use crate::materials::{sample_film, sample_lambert};
+use crate::materials::{sample_film, sample_lambert, Materials};
 use crate::prism::{around, uniform_sphere};
 use crate::scatter::reflect;
 use crate::state::RayState;
@@ -94,10 +94,7 @@ impl Scene<'_> {
         stream: u64,
         s: &mut Scratch,
     ) -> SampleResult {
-        let m = self
-            .materials
-            .as_ref()
-            .expect("the scene builds its materials for the physical model");
+        let m = self.physical_materials();
         let mut rng = Rng::seed_from_u64(stream);
         let mut radiance = [0.0; 3];
         let mut beta = [1.0; 3];
@@ -262,6 +259,13 @@ impl Scene<'_> {
         }
     }
 
+    /// What light does at films, borders and objects, which the scene builds for this model.
+    fn physical_materials(&self) -> &Materials {
+        self.materials
+            .as_ref()
+            .expect("the scene builds its materials for the physical model")
+    }
+
     /// Next-event estimation where the path scatters at `point` with the density (and
     /// value: for the phase functions and the Lambertian `cos/π` used here they are the
     /// same) `density(w)` towards `w`: one light drawn, a direction in its cone, and the
@@ -277,10 +281,7 @@ impl Scene<'_> {
         rng: &mut Rng,
         s: &mut Scratch,
     ) -> [f64; 3] {
-        let m = self
-            .materials
-            .as_ref()
-            .expect("the scene builds its materials for the physical model");
+        let m = self.physical_materials();
         let Some((l, chosen)) = self.pick_light(rng.next_f64()) else {
             return [0.0; 3];
         };
@@ -326,10 +327,7 @@ impl Scene<'_> {
         rng: &mut Rng,
         s: &mut Scratch,
     ) -> [f64; 3] {
-        let m = self
-            .materials
-            .as_ref()
-            .expect("the scene builds its materials for the physical model");
+        let m = self.physical_materials();
         s.stats.shadow_rays += 1;
         let mut ray = Ray {
             origin: from + to_light * self.eps,
