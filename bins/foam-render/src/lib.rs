@@ -281,7 +281,7 @@ pub fn run(args: &Args) -> Result<()> {
     let paths = if shader.model == ShaderModel::Physical {
         let medium = match &geom.far_field {
             Some(far) => format!(
-                ", far field of {} cells ({:.1} of the scatterings/path)",
+                ", far field of {} cells ({:.1} of them in the medium)",
                 far.cells.len(),
                 st.medium_scatterings as f64 / st.primary_rays.max(1) as f64
             ),

@@ -504,7 +504,7 @@ fn a_far_field_needs_the_physical_model() {
     with_far_field(&inp);
     let o = inp.render("x.png", &["--samples", "2", "--threads", "1"]);
     o.assert_ok();
-    assert!(o.stderr.contains("far field of 64 cells"), "{}", o.stderr);
+    assert!(o.stderr.contains("far field of 64 cells ("), "{}", o.stderr);
     // The same bytes on more threads.
     inp.render("y.png", &["--samples", "2", "--threads", "3"])
         .assert_ok();

@@ -3,8 +3,8 @@
 //! bubble diameters to a close-up. Every frame is simulated, flattened and rendered (at
 //! 4 samples a pixel) as the shot's Makefile would, and cut into tiles of 16 × 16 pixels
 //! that see the layer. The frame-to-frame change of a tile's radiance where bubbles cross
-//! `min_pixels` (the blend band lies between the tile's projected bubble size in one
-//! frame and the next) must be no larger than elsewhere in the shot.
+//! `min_pixels` (the blend band overlaps the range of the tile's projected bubble sizes
+//! over the two frames) must be no larger than beside the band or elsewhere in the shot.
 
 use foam_dynamics::Simulation;
 use foam_geometry::{build_geometry, Detail};

@@ -28,9 +28,8 @@ use rayon::prelude::*;
 pub const BLOCK: usize = 2048;
 
 /// What happened to a frame's bubbles. `input` is `kept` plus `far_field` plus the culled
-/// counts: a culled
-/// bubble counts once, under what its cuts did (first object in scene order) before the
-/// frustum, so those counts do not depend on the view.
+/// counts: a culled bubble counts once, under what its cuts did (first object in scene
+/// order) before the frustum, so those counts do not depend on the view.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct GeomStats {
     pub input: usize,
@@ -163,6 +162,12 @@ fn build(
         .collect();
     let cutters: Vec<Cutter> = objects.iter().map(|o| Cutter::new(&o.shape)).collect();
     let cull = frustum.is_some();
+    // The far field's grid, and whether a bubble may go into it.
+    let cell = lod::cell_size(&frame.radius);
+    let far = |i: usize, c: &Vec3, r: f64| match (detail, cell) {
+        (Some(d), Some(h)) => d.is_far(frame.id[i], c, r) && lod::cell_of(c, h).is_some(),
+        _ => false,
+    };
     let parts: Vec<Part> = (0..n.div_ceil(BLOCK))
         .into_par_iter()
         .map(|b| {
@@ -201,7 +206,7 @@ fn build(
                         continue;
                     }
                 }
-                if detail.is_some_and(|d| d.is_far(frame.id[i], &c, r)) {
+                if far(i, &c, r) {
                     p.clip.truncate(start);
                     p.stats.far_field += 1;
                     p.far.push((c, r));
@@ -242,12 +247,12 @@ fn build(
         far_field: None,
     };
     g.clip_offsets.push(0);
-    let mut far = vec![];
+    let mut far_bubbles = vec![];
     for p in &parts {
-        far.extend_from_slice(&p.far);
+        far_bubbles.extend_from_slice(&p.far);
     }
-    if let (false, Some(h)) = (far.is_empty(), lod::cell_size(&frame.radius)) {
-        let f = lod::far_field(&far, h);
+    if let (false, Some(h)) = (far_bubbles.is_empty(), cell) {
+        let f = lod::far_field(&far_bubbles, h);
         stats.far_cells = f.cells.len();
         g.far_field = Some(f);
     }

@@ -74,16 +74,25 @@ pub fn cell_size(radii: &[f64]) -> Option<f64> {
     Some((2.0 * mean_diameter).log2().round().exp2())
 }
 
+/// The index of the cell of edge `h` that holds `c`; `None` beyond the grid's range (more
+/// than 2³¹ cells from the origin on some axis), where [`crate::build_geometry`] keeps
+/// bubbles explicit.
+pub fn cell_of(c: &Vec3, h: f64) -> Option<[i32; 3]> {
+    let cell = |x: f64| {
+        let k = (x / h).floor();
+        (k >= i32::MIN as f64 && k <= i32::MAX as f64).then_some(k as i32)
+    };
+    Some([cell(c.x)?, cell(c.y)?, cell(c.z)?])
+}
+
 /// The far field of `bubbles` (centre and radius each) on cells of edge `h`: each bubble
-/// counts in the cell that holds its centre. The result does not depend on the order of
-/// `bubbles` beyond the rounding of sums, which run in that order; cells come sorted.
+/// counts in the cell that holds its centre ([`cell_of`]; one beyond the grid's range is
+/// left out). The result does not depend on the order of `bubbles` beyond the rounding of
+/// sums, which run in that order; cells come sorted.
 pub fn far_field(bubbles: &[(Vec3, f64)], h: f64) -> FarField {
     let mut keyed: Vec<([i32; 3], f64)> = bubbles
         .iter()
-        .map(|(c, r)| {
-            let cell = |x: f64| (x / h).floor() as i32;
-            ([cell(c.x), cell(c.y), cell(c.z)], 2.0 * r)
-        })
+        .filter_map(|(c, r)| Some((cell_of(c, h)?, 2.0 * r)))
         .collect();
     // Stable: bubbles of one cell keep their order, so the sums do too.
     keyed.sort_by_key(|(k, _)| *k);

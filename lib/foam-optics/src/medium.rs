@@ -16,7 +16,6 @@
 //! per unit length; a path that diffuses over one `l*` meets `ρ l*` of them, so each
 //! scattering of the medium takes the albedo `a^(ρ l*)`.
 
-use crate::prism::uniform_sphere;
 use foam_core::{FarField, Ray, Rng, Vec3};
 use std::collections::HashMap;
 use std::f64::consts::PI;
@@ -128,7 +127,8 @@ pub struct Medium {
 
 impl Medium {
     /// The medium of `far`, with the explicit foam's border albedo per channel. `None` for a
-    /// far field without cells.
+    /// far field without cells, or whose coefficients are not finite and positive (which a
+    /// geometry file's reader refuses).
     pub fn new(far: &FarField, border_albedo: [f64; 3]) -> Option<Medium> {
         let h = far.cell_size;
         let first = far.cells.first()?;
@@ -147,10 +147,14 @@ impl Medium {
         let corner = |i: [i32; 3], off: f64| {
             Vec3::new(i[0] as f64 + off, i[1] as f64 + off, i[2] as f64 + off) * h
         };
+        let majorant = sigma.iter().copied().fold(0.0, f64::max);
+        if !(majorant.is_finite() && sigma.iter().all(|&s| s > 0.0)) {
+            return None;
+        }
         Some(Medium {
             h,
             index: CellIndex::new(far, lo, hi),
-            majorant: sigma.iter().copied().fold(0.0, f64::max),
+            majorant,
             sigma,
             albedo,
             // Half a cell beyond the outermost cells' centres.
@@ -166,12 +170,17 @@ impl Medium {
         let base = [u.x.floor(), u.y.floor(), u.z.floor()];
         let f = [u.x - base[0], u.y - base[1], u.z - base[2]];
         let (mut sigma, mut weighted) = (0.0, [0.0; 3]);
-        for corner in 0..8 {
+        'corners: for corner in 0..8 {
             let mut w = 1.0;
             let mut i = [0i32; 3];
             for a in 0..3 {
                 let up = (corner >> a) & 1 == 1;
-                i[a] = base[a] as i32 + i32::from(up);
+                // In i64, so the outermost cells' neighbours (and points far outside)
+                // never wrap around to other cells.
+                match i32::try_from(base[a] as i64 + i64::from(up)) {
+                    Ok(k) => i[a] = k,
+                    Err(_) => continue 'corners,
+                }
                 w *= if up { f[a] } else { 1.0 - f[a] };
             }
             if let Some(n) = self.index.get(i) {
@@ -239,7 +248,8 @@ impl Medium {
             if t >= t1 {
                 return tr;
             }
-            tr *= 1.0 - self.at(&ray.at(t)).0 / self.majorant;
+            // Rounding can put the interpolated coefficient a hair above the majorant.
+            tr *= (1.0 - self.at(&ray.at(t)).0 / self.majorant).max(0.0);
         }
     }
 }
@@ -305,7 +315,7 @@ impl CellIndex {
 }
 
 /// The hash of a cell index for the medium's lookups, which run at every tentative
-/// collision: a multiply-rotate mix of the three coordinates (FxHash's), not the
+/// collision: a multiply-rotate mix (FxHash's) of the three coordinates, not the
 /// DoS-resistant default, since the keys come from the geometry file, not from a network.
 #[derive(Default)]
 struct CellHasher(u64);
@@ -315,9 +325,13 @@ impl Hasher for CellHasher {
         self.0
     }
 
+    /// An `[i32; 3]` arrives here in one piece (after its length): mixed a coordinate (4
+    /// bytes) at a time.
     fn write(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.write_u64(b as u64);
+        for chunk in bytes.chunks(4) {
+            let mut b = [0u8; 4];
+            b[..chunk.len()].copy_from_slice(chunk);
+            self.write_u64(u32::from_le_bytes(b) as u64);
         }
     }
 
@@ -332,11 +346,6 @@ impl Hasher for CellHasher {
     fn write_u64(&mut self, x: u64) {
         self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x51_7c_c1_b7_27_22_0a_95);
     }
-}
-
-/// A direction for isotropic scattering, and its density per steradian.
-pub fn scatter(rng: &mut Rng) -> (Vec3, f64) {
-    (uniform_sphere(rng), 1.0 / (4.0 * PI))
 }
 
 #[cfg(test)]

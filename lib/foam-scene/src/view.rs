@@ -234,6 +234,25 @@ impl View {
                      camera has no direction at this key",
                 ));
             }
+            // On the way from the previous key the view direction, the offsets' normalised
+            // blend (`at_frame`), must never lie along `camera.up` (nor vanish, half a turn
+            // away): it does exactly when the offsets' parts across `up` point opposite ways.
+            let (a, b) = match camera_keys.last() {
+                Some(p) => (p.position - p.look_at, key.position - key.look_at),
+                None => (camera.position - camera.look_at, key.position - key.look_at),
+            };
+            let up = camera.up.normalize();
+            let across = |v: Vec3| {
+                let v = v.normalize();
+                v - up * v.dot(&up)
+            };
+            let (p, q) = (across(a), across(b));
+            if p.cross(&q).norm() <= 1e-9 * p.norm() * q.norm() && p.dot(&q) <= 0.0 {
+                return Err(k.error(
+                    "on the way from the previous key the camera would look straight along \
+                     `camera.up`, or turn by half a turn: add a key between the two",
+                ));
+            }
             k.finish()?;
             camera_keys.push(key);
         }
@@ -298,7 +317,16 @@ impl View {
         };
         let lod = match root.table("lod")? {
             Some(t) => {
-                let min_pixels = t.opt("min_pixels", |v| v.non_negative())?;
+                let min_pixels = t.opt("min_pixels", |v| {
+                    let m = v.non_negative()?;
+                    if m.is_finite() {
+                        Ok(m)
+                    } else {
+                        Err(v.error(format!(
+                            "expected a finite number of pixels >= 0 (0: level of detail off), found {m}"
+                        )))
+                    }
+                })?;
                 let band = t.opt("band", |v| {
                     let b = v.f64()?;
                     if b.is_finite() && b >= 1.0 {
@@ -776,5 +804,31 @@ mod tests {
         let c = v.at_frame(2).camera;
         assert!(close(c.look_at, Vec3::new(0.4, 0.2, 0.0)), "{}", c.look_at);
         assert!((dist(&c) - 16f64.powf(0.2)).abs() < 1e-12, "{}", dist(&c));
+    }
+
+    #[test]
+    fn a_key_path_through_up_or_half_a_turn_is_refused() {
+        let base =
+            "format = \"foam.view/1\"\n[camera]\nposition = [0, 0, 5]\nlook_at = [0, 0, 0]\n";
+        // Half a turn: from +z to -z.
+        let e = View::parse(
+            &format!("{base}[[camera.key]]\nframe = 10\nposition = [0, 0, -5]\n"),
+            "v.toml",
+        )
+        .unwrap_err();
+        assert!(e.message.contains("half a turn"), "{e}");
+        // Over the top: from +z to behind, by way of +y.
+        let e = View::parse(
+            &format!("{base}[[camera.key]]\nframe = 10\nposition = [0, 5, -5]\n"),
+            "v.toml",
+        )
+        .unwrap_err();
+        assert!(e.message.contains("camera.up"), "{e}");
+        // A quarter turn sideways is fine.
+        assert!(View::parse(
+            &format!("{base}[[camera.key]]\nframe = 10\nposition = [5, 0, 0]\n"),
+            "v.toml"
+        )
+        .is_ok());
     }
 }

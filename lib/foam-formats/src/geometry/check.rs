@@ -89,9 +89,13 @@ pub fn check_frame(g: &GeometryFrame) -> Result<(), String> {
     Ok(())
 }
 
+/// The largest `Σd²/h²` a far-field cell may have.
+const MAX_CELL_AREA: f64 = 1e6;
+
 /// A far field is well-formed: a finite positive cell size, cells in strictly increasing
 /// index order, each with at least one bubble, a finite positive volume fraction and Sauter
-/// diameter.
+/// diameter, and a bubble surface per cell the medium can track through
+/// ([`MAX_CELL_AREA`]).
 fn check_far_field(f: &FarField) -> Result<(), String> {
     if !(f.cell_size.is_finite() && f.cell_size > 0.0) {
         return Err(format!(
@@ -116,6 +120,22 @@ fn check_far_field(f: &FarField) -> Result<(), String> {
             "`far_field` cell {c} ({:?}): {} bubbles, volume fraction {}, Sauter diameter {}; \
              expected at least one bubble and a finite volume fraction and diameter > 0",
             cell.index, cell.bubbles, cell.volume_fraction, cell.sauter_diameter
+        ));
+    }
+    // Σd²/h²: the bubbles' surface per cell face, what the medium's coefficient over a
+    // cell scales with; beyond this a frame is not a foam, and tracking would crawl.
+    if let Some((c, cell)) = f.cells.iter().enumerate().find(|(_, c)| {
+        let s = c.area_density() * f.cell_size;
+        !(s.is_finite() && s > 0.0 && s <= MAX_CELL_AREA)
+    }) {
+        return Err(format!(
+            "`far_field` cell {c} ({:?}): volume fraction {:?} and Sauter diameter {:?} give \
+             Σd²/h² = {:?}, expected a finite value in (0, {MAX_CELL_AREA}] (no more than a \
+             million bubbles the cell's own size)",
+            cell.index,
+            cell.volume_fraction,
+            cell.sauter_diameter,
+            cell.area_density() * f.cell_size
         ));
     }
     Ok(())

@@ -672,7 +672,7 @@ fn with_far_field(mut g: GeometryFrame) -> GeometryFrame {
         cells: vec![
             cell([i32::MIN, 0, 5], 1, 1e-300, 0.1),
             cell([-1, -1, -1], 3, 1.0 / 3.0, std::f64::consts::PI),
-            cell([-1, -1, 0], u32::MAX, 2.5, 5e-324),
+            cell([-1, -1, 0], u32::MAX, 2.5, 1e-5),
             cell([-1, 0, i32::MIN], 7, 0.1 + 0.2, 1e300),
             cell([0, i32::MAX, -7], 2, f64::MIN_POSITIVE, 0.02),
         ],
@@ -823,6 +823,21 @@ fn far_field_cells_without_bubbles_or_with_bad_means_are_refused() {
         );
         far_field_refused(&far(|f| f.cell_size = v), &|_| {}, "expected f64");
     }
+    // Finite means whose bubble surface per cell no medium could be tracked through (or
+    // that underflows to none).
+    far_field_refused(
+        &far(|f| {
+            f.cells[1].volume_fraction = 1e300;
+            f.cells[1].sauter_diameter = 1e-300;
+        }),
+        &|_| {},
+        "cell 1 ([-1, -1, -1]): volume fraction 1e300 and Sauter diameter 1e-300",
+    );
+    far_field_refused(
+        &far(|f| f.cells[3].volume_fraction = 1e-300),
+        &|_| {},
+        "expected a finite value in (0, 1000000]",
+    );
     // Another type: a number written as a string.
     let text = |v: &mut serde_json::Value| v["far_field"]["cell_size"] = "0.0625".into();
     far_field_refused(&with_far_field(frame()), &text, "expected f64");

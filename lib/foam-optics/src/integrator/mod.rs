@@ -317,7 +317,8 @@ impl<'a> Scene<'a> {
     }
 
     /// The one trace loop every model uses: collects the ray's sphere events up to the
-    /// first opaque object (or `t_max`), sorts them, and walks them through the decision
+    /// first opaque object (or `t_max`, and the border width beyond it, which the decision
+    /// looks ahead into), sorts them, and walks them through the decision
     /// ([`crate::decide::walk`]), calling `visit(event, decision, state before it)` for
     /// each event at `t >= 0` until it returns `false`. Counts what it walked.
     ///
@@ -354,10 +355,20 @@ impl<'a> Scene<'a> {
             let last = end >= t_last;
             events.clear();
             let mut tr = TraversalStats::default();
-            let (t_min, t_max) = if last {
+            // The last piece ends at an object (nothing behind it matters) or at `t_max`,
+            // where, as at a piece's end, the decision still sees the events just past it
+            // (a film's exit, say, whose next event is a border's entry).
+            let stop = if last && obj.is_none() && t_end.is_finite() {
+                t_end
+            } else if last {
+                f64::INFINITY
+            } else {
+                end
+            };
+            let (t_min, t_max) = if last && stop.is_infinite() {
                 (start - w, t_end)
             } else {
-                (start - w, end + w)
+                (start - w, stop + w)
             };
             self.bvh
                 .events_between(ray, t_min.max(0.0), t_max, events, &mut tr);
@@ -365,8 +376,7 @@ impl<'a> Scene<'a> {
             stats.bvh_nodes_visited += tr.nodes_visited;
             stats.spheres_tested += tr.spheres_tested;
             stats.sphere_events += events.len() as u64;
-            let to = if last { f64::INFINITY } else { end };
-            let went_on = walk_between(events, ray, w, state, start, to, |_, ev, sh, st| {
+            let went_on = walk_between(events, ray, w, state, start, stop, |_, ev, sh, st| {
                 first_event.get_or_insert(ev.t);
                 match sh {
                     Shade::Film => stats.films += 1,

@@ -333,11 +333,8 @@ impl Scene<'_> {
             origin: from + to_light * self.eps,
             dir: *to_light,
         };
-        // The far field's share (ratio tracking), then the explicit foam's.
-        let mut t = [self
-            .medium
-            .as_ref()
-            .map_or(1.0, |md| md.transmittance(&ray, distance, rng)); 3];
+        let start = ray;
+        let mut t = [1.0; 3];
         let mut left = distance;
         let mut from_border = from_border;
         loop {
@@ -364,6 +361,11 @@ impl Scene<'_> {
                 return [0.0; 3];
             }
             if side >= left {
+                // The far field's share (ratio tracking), where any light gets through.
+                if let (Some(md), true) = (&self.medium, t.iter().any(|&x| x > 0.0)) {
+                    let medium = md.transmittance(&start, distance, rng);
+                    t = t.map(|x| x * medium);
+                }
                 return t;
             }
             left -= side;
