@@ -35,7 +35,7 @@ fn guarded<T>(
 }
 
 fn parse_entry(path: &Path, json: &str) -> Result<(Entry, Version), FormatError> {
-    let v: serde_json::Value = serde_json::from_str(json).map_err(|e| {
+    let mut v: serde_json::Value = serde_json::from_str(json).map_err(|e| {
         FormatError::invalid(
             path,
             format!("the `{META_KEY}` metadata is not valid JSON ({e})"),
@@ -43,22 +43,25 @@ fn parse_entry(path: &Path, json: &str) -> Result<(Entry, Version), FormatError>
     })?;
     let schema = v.get("schema").and_then(|s| s.as_str()).unwrap_or("");
     let version = check_schema(path, schema, SCHEMA)?;
-    // The far field first, so that a malformed one (a missing column, a value of another
-    // type, a non-finite number, which JSON writes as null) is named as such.
-    if let Some(f) = v.get("far_field") {
-        FarFieldEntry::deserialize(f).map_err(|e| {
+    // The far field on its own (taken out, so it is decoded once), so that a malformed one
+    // (a missing column, a value of another type, a non-finite number, which JSON writes
+    // as null) is named as such.
+    let far_field = match v.as_object_mut().and_then(|o| o.remove("far_field")) {
+        Some(f) => Some(FarFieldEntry::deserialize(f).map_err(|e| {
             FormatError::invalid(
                 path,
                 format!("the `{META_KEY}` entry's `far_field` does not match {SCHEMA} ({e})"),
             )
-        })?;
-    }
-    let entry = serde_json::from_value(v).map_err(|e| {
+        })?),
+        None => None,
+    };
+    let mut entry: Entry = serde_json::from_value(v).map_err(|e| {
         FormatError::invalid(
             path,
             format!("the `{META_KEY}` metadata does not match {SCHEMA} ({e})"),
         )
     })?;
+    entry.far_field = far_field;
     Ok((entry, version))
 }
 
