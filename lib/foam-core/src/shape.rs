@@ -10,7 +10,7 @@
 //! (`foam-formats`' MCAP writer) and its entry in the geometry schema's `objects`
 //! (`schemas/foam.geometry.md`).
 
-use crate::Vec3;
+use crate::{Ray, Vec3};
 use serde::{Deserialize, Serialize};
 
 /// An oriented plane: `normal` is unit length and points into the allowed side.
@@ -76,6 +76,26 @@ impl Aabb {
     }
     pub fn is_empty(&self) -> bool {
         !(self.min.x <= self.max.x && self.min.y <= self.max.y && self.min.z <= self.max.z)
+    }
+
+    /// The part `[t0, t1]` of `ray` within `[0, t_max]` that lies in the box (slab test),
+    /// `None` when the ray misses it there.
+    pub fn ray_span(&self, ray: &Ray, t_max: f64) -> Option<(f64, f64)> {
+        let (mut t0, mut t1) = (0.0f64, t_max);
+        for a in 0..3 {
+            let inv = 1.0 / ray.dir[a];
+            let (mut n, mut f) = (
+                (self.min[a] - ray.origin[a]) * inv,
+                (self.max[a] - ray.origin[a]) * inv,
+            );
+            if n > f {
+                std::mem::swap(&mut n, &mut f);
+            }
+            // NaN (origin on a slab face, direction along it) leaves the bound as is.
+            t0 = t0.max(n);
+            t1 = t1.min(f);
+        }
+        (t0 <= t1).then_some((t0, t1))
     }
 }
 

@@ -16,7 +16,7 @@
 //! per unit length; a path that diffuses over one `l*` meets `ρ l*` of them, so each
 //! scattering of the medium takes the albedo `a^(ρ l*)`.
 
-use foam_core::{FarField, Ray, Rng, Vec3};
+use foam_core::{Aabb, FarField, Ray, Rng, Vec3};
 use std::collections::HashMap;
 use std::f64::consts::PI;
 use std::hash::{BuildHasherDefault, Hasher};
@@ -121,8 +121,7 @@ pub struct Medium {
     /// it).
     majorant: f64,
     /// The box the coefficient is not zero in.
-    min: Vec3,
-    max: Vec3,
+    support: Aabb,
 }
 
 impl Medium {
@@ -158,8 +157,10 @@ impl Medium {
             sigma,
             albedo,
             // Half a cell beyond the outermost cells' centres.
-            min: corner(lo, -0.5),
-            max: corner(hi, 1.5),
+            support: Aabb {
+                min: corner(lo, -0.5),
+                max: corner(hi, 1.5),
+            },
         })
     }
 
@@ -199,31 +200,12 @@ impl Medium {
         (sigma, albedo)
     }
 
-    /// The part `[t0, t1]` of `ray` within `[0, t_max]` that lies in the medium's box.
-    fn span(&self, ray: &Ray, t_max: f64) -> Option<(f64, f64)> {
-        let (mut t0, mut t1) = (0.0f64, t_max);
-        for a in 0..3 {
-            let inv = 1.0 / ray.dir[a];
-            let (mut n, mut f) = (
-                (self.min[a] - ray.origin[a]) * inv,
-                (self.max[a] - ray.origin[a]) * inv,
-            );
-            if n > f {
-                std::mem::swap(&mut n, &mut f);
-            }
-            // NaN (origin on a face, direction along it) leaves the bound as is.
-            t0 = t0.max(n);
-            t1 = t1.min(f);
-        }
-        (t0 < t1).then_some((t0, t1))
-    }
-
     /// Delta tracking (Woodcock): the first real collision along `ray` (unit direction)
     /// before `t_max`, or `None` when the path gets there without one. Tentative
     /// collisions come at the majorant's rate and are real with probability
     /// `σ(x) / majorant`.
     pub fn collide(&self, ray: &Ray, t_max: f64, rng: &mut Rng) -> Option<Collision> {
-        let (mut t, t1) = self.span(ray, t_max)?;
+        let (mut t, t1) = self.support.ray_span(ray, t_max)?;
         loop {
             t -= (1.0 - rng.next_f64()).ln() / self.majorant;
             if t >= t1 {
@@ -239,7 +221,7 @@ impl Medium {
     /// Ratio tracking: an unbiased estimate of the transmittance `exp(-∫ σ)` along `ray`
     /// over `[0, t_max]`, the product of `1 - σ(x) / majorant` over tentative collisions.
     pub fn transmittance(&self, ray: &Ray, t_max: f64, rng: &mut Rng) -> f64 {
-        let Some((mut t, t1)) = self.span(ray, t_max) else {
+        let Some((mut t, t1)) = self.support.ray_span(ray, t_max) else {
             return 1.0;
         };
         let mut tr = 1.0;

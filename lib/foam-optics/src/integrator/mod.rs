@@ -355,23 +355,20 @@ impl<'a> Scene<'a> {
             let last = end >= t_last;
             events.clear();
             let mut tr = TraversalStats::default();
-            // The last piece ends at an object (nothing behind it matters) or at `t_max`,
-            // where, as at a piece's end, the decision still sees the events just past it
-            // (a film's exit, say, whose next event is a border's entry).
-            let stop = if last && obj.is_none() && t_end.is_finite() {
-                t_end
-            } else if last {
-                f64::INFINITY
+            // Where this piece's visits stop, and how far its events are gathered: a piece
+            // ends at its end, or at `t_max`, with the events a border width past it that
+            // the decision looks ahead into (a film's exit, say, whose next event is a
+            // border's entry); the last piece before an object, or of an endless ray, is
+            // visited to its last event.
+            let (stop, gather_to) = if !last {
+                (end, end + w)
+            } else if obj.is_none() && t_end.is_finite() {
+                (t_end, t_end + w)
             } else {
-                end
-            };
-            let (t_min, t_max) = if last && stop.is_infinite() {
-                (start - w, t_end)
-            } else {
-                (start - w, stop + w)
+                (f64::INFINITY, t_end)
             };
             self.bvh
-                .events_between(ray, t_min.max(0.0), t_max, events, &mut tr);
+                .events_between(ray, (start - w).max(0.0), gather_to, events, &mut tr);
             sort_events(events);
             stats.bvh_nodes_visited += tr.nodes_visited;
             stats.spheres_tested += tr.spheres_tested;
@@ -412,25 +409,10 @@ impl<'a> Scene<'a> {
         if b.is_empty() {
             return 0.0;
         }
-        let (mut t0, mut t1) = (0.0f64, f64::INFINITY);
-        for a in 0..3 {
-            let inv = 1.0 / ray.dir[a];
-            let (mut n, mut f) = (
-                (b.min[a] - ray.origin[a]) * inv,
-                (b.max[a] - ray.origin[a]) * inv,
-            );
-            if n > f {
-                std::mem::swap(&mut n, &mut f);
-            }
-            // NaN (origin on a slab face, direction along it) leaves the bound as is.
-            t0 = t0.max(n);
-            t1 = t1.min(f);
-        }
-        if t0 > t1 {
-            0.0
-        } else {
+        match b.ray_span(ray, f64::INFINITY) {
             // A little past it: events on the box's faces are still gathered.
-            t1 * (1.0 + 1e-12) + self.eps
+            Some((_, t1)) => t1 * (1.0 + 1e-12) + self.eps,
+            None => 0.0,
         }
     }
 
