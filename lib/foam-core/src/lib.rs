@@ -10,7 +10,7 @@ pub mod shape;
 pub use frame::{BubbleFrame, FilmColumns};
 pub use geometry::{Clip, FarCell, FarField, GeomObject, GeometryFrame};
 pub use nalgebra;
-pub use rng::Rng;
+pub use rng::{mix64, unit_f64, Rng, GOLDEN_GAMMA};
 pub use shape::{Aabb, ContactPlane, Face, Motion, Plane, Shape};
 
 /// A point or direction in scene units.

@@ -9,7 +9,7 @@
 //! moves away. Each bubble switches once, at its own distance, so a travelling camera sees
 //! the foam turn into medium a few bubbles at a time, never a whole region at once.
 
-use foam_core::{FarCell, FarField, Vec3};
+use foam_core::{mix64, unit_f64, FarCell, FarField, Vec3, GOLDEN_GAMMA};
 use foam_scene::{Lod, View};
 
 /// What decides, for one view, which bubbles go to the far field.
@@ -56,11 +56,7 @@ impl Detail {
 /// A number in `[0, 1)` fixed by `id` alone (SplitMix64's finaliser): where in the blend
 /// band the bubble switches.
 pub fn draw(id: u64) -> f64 {
-    let mut z = id.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^= z >> 31;
-    (z >> 11) as f64 / (1u64 << 53) as f64
+    unit_f64(mix64(id.wrapping_add(GOLDEN_GAMMA)))
 }
 
 /// The far field's cell edge for a frame whose bubbles have these radii: twice the mean

@@ -1,6 +1,6 @@
 //! The pinhole camera of `view.toml` and the per-pixel sample positions.
 
-use foam_core::{Ray, Vec3};
+use foam_core::{mix64, unit_f64, Ray, Vec3, GOLDEN_GAMMA};
 use foam_scene::View;
 
 /// World-from-camera frame of a pinhole camera, with the image plane scaled so that pixel
@@ -53,12 +53,9 @@ impl PinholeCamera {
 /// SplitMix64's finaliser over their mix. A pure function, so every pixel's samples are the
 /// same whichever thread renders it and in whatever order.
 pub fn hash_uniform(pixel: u64, sample: u32, dim: u32) -> f64 {
-    let mut z = pixel.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+    let z = pixel.wrapping_mul(GOLDEN_GAMMA)
         ^ (((sample as u64) << 32) | dim as u64).wrapping_mul(0xD1B5_4A32_D192_ED03);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^= z >> 31;
-    (z >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    unit_f64(mix64(z))
 }
 
 /// Offset in the pixel, in `[0, 1)²`, of sample `k` of `n`.
