@@ -207,7 +207,7 @@ impl Medium {
     pub fn collide(&self, ray: &Ray, t_max: f64, rng: &mut Rng) -> Option<Collision> {
         let (mut t, t1) = self.support.ray_span(ray, t_max)?;
         loop {
-            t -= (1.0 - rng.next_f64()).ln() / self.majorant;
+            t += rng.exponential(self.majorant);
             if t >= t1 {
                 return None;
             }
@@ -226,7 +226,7 @@ impl Medium {
         };
         let mut tr = 1.0;
         loop {
-            t -= (1.0 - rng.next_f64()).ln() / self.majorant;
+            t += rng.exponential(self.majorant);
             if t >= t1 {
                 return tr;
             }
