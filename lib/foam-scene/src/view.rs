@@ -202,60 +202,7 @@ impl View {
         if dir.normalize().cross(&camera.up).norm() < 1e-9 {
             return Err(cam.error_at("up", "up is parallel to the viewing direction"));
         }
-        let mut camera_keys: Vec<CameraKey> = vec![];
-        for k in cam.tables("key")? {
-            let frame = k.req("frame", "the frame this key places the camera at", |v| {
-                let f = v.u32()?;
-                let after = camera_keys.last().map_or(0, |p| p.frame);
-                if f > after {
-                    Ok(f)
-                } else {
-                    Err(v.error(format!(
-                        "expected a frame after {after} (frame 0 is `camera` itself, and keys \
-                         go in increasing frame order), found {f}"
-                    )))
-                }
-            })?;
-            let key = CameraKey {
-                frame,
-                position: k.req(
-                    "position",
-                    "the camera position [x, y, z] at `frame`",
-                    |v| v.vec3(),
-                )?,
-                look_at: k
-                    .opt("look_at", |v| v.vec3())?
-                    .unwrap_or(camera_keys.last().map_or(camera.look_at, |p| p.look_at)),
-            };
-            let dir = key.look_at - key.position;
-            if dir.norm() == 0.0 || dir.normalize().cross(&camera.up).norm() < 1e-9 {
-                return Err(k.error(
-                    "look_at equals position, or the view is parallel to `camera.up`: the \
-                     camera has no direction at this key",
-                ));
-            }
-            // On the way from the previous key the view direction, the offsets' normalised
-            // blend (`at_frame`), must never lie along `camera.up` (nor vanish, half a turn
-            // away): it does exactly when the offsets' parts across `up` point opposite ways.
-            let (a, b) = match camera_keys.last() {
-                Some(p) => (p.position - p.look_at, key.position - key.look_at),
-                None => (camera.position - camera.look_at, key.position - key.look_at),
-            };
-            let up = camera.up.normalize();
-            let across = |v: Vec3| {
-                let v = v.normalize();
-                v - up * v.dot(&up)
-            };
-            let (p, q) = (across(a), across(b));
-            if p.cross(&q).norm() <= 1e-9 * p.norm() * q.norm() && p.dot(&q) <= 0.0 {
-                return Err(k.error(
-                    "on the way from the previous key the camera would look straight along \
-                     `camera.up`, or turn by half a turn: add a key between the two",
-                ));
-            }
-            k.finish()?;
-            camera_keys.push(key);
-        }
+        let camera_keys = read_camera_keys(&cam, &camera)?;
         cam.finish()?;
         let (mut width, mut height, mut samples) = (d::WIDTH, d::HEIGHT, d::SAMPLES);
         if let Some(img) = root.table("image")? {
@@ -398,6 +345,66 @@ impl View {
         v.camera.look_at = from.look_at;
         v
     }
+}
+
+/// The `[[camera.key]]` tables of `[camera]` (`cam`), checked against `camera` (frame 0):
+/// frames increasing, a direction at every key, and one all the way between keys.
+fn read_camera_keys(cam: &Table<'_, '_>, camera: &Camera) -> Result<Vec<CameraKey>, InputError> {
+    let mut camera_keys: Vec<CameraKey> = vec![];
+    for k in cam.tables("key")? {
+        let frame = k.req("frame", "the frame this key places the camera at", |v| {
+            let f = v.u32()?;
+            let after = camera_keys.last().map_or(0, |p| p.frame);
+            if f > after {
+                Ok(f)
+            } else {
+                Err(v.error(format!(
+                    "expected a frame after {after} (frame 0 is `camera` itself, and keys \
+                     go in increasing frame order), found {f}"
+                )))
+            }
+        })?;
+        let key = CameraKey {
+            frame,
+            position: k.req(
+                "position",
+                "the camera position [x, y, z] at `frame`",
+                |v| v.vec3(),
+            )?,
+            look_at: k
+                .opt("look_at", |v| v.vec3())?
+                .unwrap_or(camera_keys.last().map_or(camera.look_at, |p| p.look_at)),
+        };
+        let dir = key.look_at - key.position;
+        if dir.norm() == 0.0 || dir.normalize().cross(&camera.up).norm() < 1e-9 {
+            return Err(k.error(
+                "look_at equals position, or the view is parallel to `camera.up`: the \
+                 camera has no direction at this key",
+            ));
+        }
+        // On the way from the previous key the view direction, the offsets' normalised
+        // blend (`at_frame`), must never lie along `camera.up` (nor vanish, half a turn
+        // away): it does exactly when the offsets' parts across `up` point opposite ways.
+        let a = camera_keys
+            .last()
+            .map_or(camera.position - camera.look_at, |p| p.position - p.look_at);
+        let b = key.position - key.look_at;
+        let up = camera.up.normalize();
+        let across = |v: Vec3| {
+            let v = v.normalize();
+            v - up * v.dot(&up)
+        };
+        let (p, q) = (across(a), across(b));
+        if p.cross(&q).norm() <= 1e-9 * p.norm() * q.norm() && p.dot(&q) <= 0.0 {
+            return Err(k.error(
+                "on the way from the previous key the camera would look straight along \
+                 `camera.up`, or turn by half a turn: add a key between the two",
+            ));
+        }
+        k.finish()?;
+        camera_keys.push(key);
+    }
+    Ok(camera_keys)
 }
 
 /// The `[environment]` table: a constant `color`, or a `map` with its `intensity` and
