@@ -72,10 +72,10 @@
 //! is at most 1.4·10⁻⁵ over the tests' films (0–12 µm, cos θ from 0.03 to 1, indices 1.33
 //! and 1.5): the table's quadrature, its interpolation and its truncation together.
 //!
-//! **Cost (measured).** 70–100 ns a call near normal incidence (four or five orders),
-//! about 150 ns averaged over all angles (more orders toward grazing), on a shared
-//! 2-core development machine; building the table on the first call takes about 0.25 s
-//! (40 001 nodes × 1 881 wavelengths).
+//! **Cost.** A table look-up per order of the series: four or five orders near normal
+//! incidence, more toward grazing; the table is built on the first call (40 001 nodes ×
+//! 1 881 wavelengths). BENCHMARKS.md has the times
+//! (`cargo run --release -p foam-optics --example film_cost`).
 //!
 //! **Clamping.** The sRGB sensitivities have negative lobes (most, red's between about
 //! 440 and 540 nm): the saturated spectra of interference lie partly outside the sRGB
@@ -525,29 +525,5 @@ mod tests {
         );
         // The negative lobes matter (a colour outside the gamut) but stay bounded.
         assert!((0.01..0.15).contains(&most_clamped), "{most_clamped}");
-    }
-
-    #[test]
-    fn cost_per_call() {
-        let _ = coherence_table();
-        let calls = 100_000;
-        let time = |cos_of: &dyn Fn(usize) -> f64| {
-            let start = std::time::Instant::now();
-            let mut sum = 0.0;
-            for i in 0..calls {
-                let h = 100.0 + (i % 1009) as f64;
-                let r = film_reflectance_rgb(std::hint::black_box(cos_of(i)), 1.33, h);
-                sum += std::hint::black_box(r)[1];
-            }
-            assert!(sum.is_finite());
-            start.elapsed().as_secs_f64() * 1e9 / calls as f64
-        };
-        let near_normal = time(&|i| 0.9 + 0.1 * (i % 997) as f64 / 997.0);
-        let at_60_degrees = time(&|_| 0.5);
-        let uniform = time(&|i| (i % 997) as f64 / 996.0);
-        eprintln!(
-            "film_reflectance_rgb, h 100..1100 nm: {near_normal:.0} ns per call near normal \
-             incidence, {at_60_degrees:.0} ns at 60°, {uniform:.0} ns with cos θ uniform in [0, 1]"
-        );
     }
 }
