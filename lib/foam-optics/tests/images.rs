@@ -316,9 +316,22 @@ fn a_lit_bubble_shows_a_highlight_and_stays_within_energy() {
     // highlight through the front film's transmittance).
     let r = film_reflectance_at(1.0, 1.33);
     assert!((c - (r + (1.0 - r) * r)).abs() < 1e-6, "{c}");
-    // Away from the highlight the bubble is dark, and nothing exceeds what two mirrors give.
-    assert!(out.rgb.iter().all(|p| (p[0] as f64) <= 2.0 * 1.0 + 1e-9));
-    assert!((px(&out, 20, 33)[0] as f64) < 0.5 * c);
+    // Nothing exceeds what the two mirrors give on the axis. A film adds its reflectance
+    // times the highlight lobe, cos^512 of the angle between the mirror direction and the
+    // light: off the axis the lobe falls (to about e^-7 one pixel off, where the normal
+    // has turned by about 4°) far faster than the Fresnel reflectance rises (by under 1 %
+    // there), so both films peak where they face the light and `c` is the image's
+    // maximum. Tolerance: the f32 rounding of the output.
+    let brightest = out
+        .rgb
+        .iter()
+        .flatten()
+        .fold(0.0f64, |m, &x| m.max(x as f64));
+    assert!(brightest <= c + 1e-6, "{brightest} > {c}");
+    // Away from the highlight the bubble is dark: half its radius off the axis (the
+    // bubble spans about 11.6 pixels either side of the centre).
+    assert_eq!(out.alpha[(26 * 41 + 20) as usize], 1.0);
+    assert!((px(&out, 20, 26)[0] as f64) < 0.5 * c);
 }
 
 /// For both light models: the paper's, and the physical one with coloured films (whose
