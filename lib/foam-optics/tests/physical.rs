@@ -2,6 +2,7 @@
 //! furnace), absorption, determinism, and the diffusion laws of light in foam slabs.
 
 use foam_core::{GeometryFrame, Vec3};
+use foam_optics::integrator::light_angular_radius;
 use foam_optics::slab::{fit_transport, measure, SlabFoam};
 use foam_optics::synthetic::{foam_view, jammed_foam};
 use foam_optics::{render, RenderOutput};
@@ -169,7 +170,18 @@ fn absorbing_liquid_darkens_the_foam() {
 }
 
 /// Under a lamp and nothing else, the foam is lit only through next-event estimation at
-/// borders (films are mirrors): it must show light, and no more than energy allows.
+/// borders and by paths that meet the lamp after film reflections (films are mirrors): it
+/// must show light, and no more than energy allows.
+///
+/// The bound, from the furnace: the renderer is linear in the light that arrives from
+/// beyond the foam, and without absorption a uniform sky of radiance `E` gives every pixel
+/// `E` (the furnace tests above): a pixel is a mean of its sky's radiance over the
+/// directions its paths leave in, with weights that sum to one. So no pixel is brighter
+/// than the brightest of its sky, here the lamp's disc, of the radiance `I / sin²α` that
+/// gives a surface facing it the irradiance `πI` (α the lights' angular radius; the sky is
+/// black elsewhere). A pixel comes near it only where most of its paths see the lamp in
+/// the films (a sample that meets it after mirrors alone brings exactly that radiance:
+/// its weight stays 1).
 #[test]
 fn a_lamp_lights_the_foam_through_its_borders() {
     let g = bare_foam(700);
@@ -185,6 +197,15 @@ fn a_lamp_lights_the_foam_through_its_borders() {
     let m = mean(&out);
     assert!(m[0] > 1e-3, "lit: {m:?}");
     assert!(out.stats.shadow_rays > 0);
+    assert_eq!(out.stats.paths_cut, 0);
+    let disc = 1.0 / light_angular_radius().sin().powi(2);
+    let brightest = out
+        .rgb
+        .iter()
+        .flatten()
+        .fold(0.0f64, |b, &x| b.max(x as f64));
+    eprintln!("brightest pixel {brightest}, the lamp's disc {disc}, mean {m:?}");
+    assert!(brightest <= disc * (1.0 + 1e-6), "{brightest} > {disc}");
 }
 
 /// `R + T = 1` without absorption; with absorption less.
