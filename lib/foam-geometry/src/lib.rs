@@ -1,7 +1,7 @@
 //! The geometry stage (docs/model.md §8): per frame, each bubble becomes a sphere plus the
 //! clipping half-spaces that flatten it against the objects it penetrates ([`flatten`]),
 //! and spheres no camera ray can reach are culled ([`Frustum`], and empty flattened
-//! bodies).
+//! bodies). The kept bubbles' power cells, the foam's cell network, come from [`cells`].
 //!
 //! Culling is conservative: a culled bubble is either outside the camera's view pyramid or
 //! has nothing left after its cuts, so every camera ray hits the same clipped spheres, in
@@ -12,6 +12,7 @@
 //! blocks' results are joined in block order, so the output does not depend on the thread
 //! count.
 
+pub mod cells;
 pub mod flatten;
 pub mod frustum;
 pub mod lod;

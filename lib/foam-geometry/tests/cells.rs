@@ -1,0 +1,573 @@
+//! The power cells against voro++ (through `voro_rs`) on random foams in a box, their
+//! topology, known lattices, degenerate inputs and thread-count independence.
+
+use foam_core::{Clip, GeomObject, GeometryFrame, Plane, Rng, Shape, Vec3};
+use foam_geometry::cells::polytope::Polytope;
+use foam_geometry::cells::{
+    object_code, power_cells, power_cells_with, Cell, CellError, Cells, OPEN, REACH,
+};
+use voro_rs::prelude::*;
+
+/// A frame of the given spheres (ids `10 + 3 k`, so that ids and rows differ), with no
+/// objects.
+fn frame(spheres: &[(Vec3, f64)]) -> GeometryFrame {
+    GeometryFrame {
+        frame: 0,
+        time_s: 0.0,
+        id: (0..spheres.len() as u64).map(|k| 10 + 3 * k).collect(),
+        center: spheres.iter().map(|s| s.0).collect(),
+        radius: spheres.iter().map(|s| s.1).collect(),
+        clip_offsets: vec![0; spheres.len() + 1],
+        clip: vec![],
+        objects: vec![],
+        film_thickness_nm: None,
+        far_field: None,
+    }
+}
+
+/// The frame inside the box `[0, l]³` made of six plane objects in voro++'s wall order
+/// (x min, x max, y min, y max, z min, z max: codes -1 to -6, voro++'s wall ids), every
+/// bubble cut by all six.
+fn in_box(spheres: &[(Vec3, f64)], l: f64) -> GeometryFrame {
+    let mut g = frame(spheres);
+    let planes: Vec<Plane> = (0..6)
+        .map(|k| {
+            let mut normal = Vec3::zeros();
+            normal[k / 2] = if k % 2 == 0 { 1.0 } else { -1.0 };
+            let mut point = Vec3::zeros();
+            point[k / 2] = if k % 2 == 0 { 0.0 } else { l };
+            Plane { point, normal }
+        })
+        .collect();
+    g.objects = planes
+        .iter()
+        .enumerate()
+        .map(|(k, p)| GeomObject {
+            name: format!("wall{k}"),
+            shape: Shape::Plane(*p),
+            visible: true,
+        })
+        .collect();
+    for (k, _) in spheres.iter().enumerate() {
+        for (o, p) in planes.iter().enumerate() {
+            g.clip.push(Clip {
+                plane: *p,
+                object: o as u32,
+            });
+        }
+        g.clip_offsets[k + 1] = g.clip.len() as u32;
+    }
+    g
+}
+
+/// `n` random spheres in `[0, l]³`, radii `r0` times a factor in `[0.6, 1.4]`.
+fn random(seed: u64, n: usize, l: f64, r0: f64) -> Vec<(Vec3, f64)> {
+    let mut rng = Rng::seed_from_u64(seed);
+    (0..n)
+        .map(|_| {
+            let c = Vec3::new(
+                rng.uniform(0.0, l),
+                rng.uniform(0.0, l),
+                rng.uniform(0.0, l),
+            );
+            (c, r0 * rng.uniform(0.6, 1.4))
+        })
+        .collect()
+}
+
+/// voro++'s radical cells in the box `[0, l]³`: per sphere, `None` for an empty cell, else
+/// the volume and the sorted distinct neighbours (walls -1 to -6).
+fn voro(spheres: &[(Vec3, f64)], l: f64) -> Vec<Option<(f64, Vec<i64>)>> {
+    let blocks = ((spheres.len() as f64 / 5.0).cbrt().ceil() as i32).max(1);
+    let mut con = ContainerRad::new([0.0; 3], [l; 3], [blocks; 3], [false; 3]);
+    for (k, (c, r)) in spheres.iter().enumerate() {
+        con.put(k as i32, [c.x, c.y, c.z], *r);
+    }
+    let mut out = vec![None; spheres.len()];
+    let mut lp = LoopAll::of_container_rad(&mut con);
+    if lp.start() {
+        loop {
+            let cell: Option<VoroCellNbr> = con.compute_cell(&mut lp);
+            if let Some(mut cell) = cell {
+                let mut nb: Vec<i64> = cell.neighbors().into_iter().map(i64::from).collect();
+                nb.sort_unstable();
+                nb.dedup();
+                out[lp.particle_id() as usize] = Some((cell.volume(), nb));
+            }
+            if !lp.inc() {
+                break;
+            }
+        }
+    }
+    out
+}
+
+/// Row of each id in a frame built by [`frame`].
+fn row_of(id: i64) -> usize {
+    ((id - 10) / 3) as usize
+}
+
+#[test]
+fn random_foams_in_a_box_match_voro_plus_plus() {
+    let l = 1.0;
+    for (seed, n, dense) in [
+        (1, 200, true),
+        (2, 200, false),
+        (3, 700, true),
+        (4, 1000, false),
+        (5, 2000, true),
+    ] {
+        let spacing = l / (n as f64).cbrt();
+        // Dense: neighbours overlap (radius well above half the spacing); sparse: they
+        // do not touch.
+        let r0 = if dense { 0.75 * spacing } else { 0.2 * spacing };
+        let spheres = random(seed, n, l, r0);
+        let g = in_box(&spheres, l);
+        let reach = 4.0 * l / (0.6 * r0);
+        let cells = power_cells_with(&g, reach).unwrap();
+        let want = voro(&spheres, l);
+        let mut total = 0.0;
+        let mut empty = 0;
+        // Cells whose volume differs from voro++'s by more than 1e-9 (relative).
+        let mut off = vec![];
+        for (k, (cell, want)) in cells.cells.iter().zip(&want).enumerate() {
+            let ctx = format!("seed {seed}, n {n}, bubble {k}");
+            // The box bounds every cell: no start-cube face is left.
+            assert!(!cell.across.contains(&OPEN), "{ctx}");
+            match want {
+                None => {
+                    assert!(cell.is_empty(), "{ctx}: voro++ has no cell");
+                    empty += 1;
+                }
+                Some((volume, nb)) => {
+                    assert!(!cell.is_empty(), "{ctx}: voro++ has a cell");
+                    if (cell.volume - volume).abs() > 1e-9 * volume {
+                        off.push(k);
+                    }
+                    let mut ours: Vec<i64> = cell
+                        .across
+                        .iter()
+                        .map(|&c| if c >= 0 { row_of(c) as i64 } else { c })
+                        .collect();
+                    ours.sort_unstable();
+                    ours.dedup();
+                    assert_eq!(&ours, nb, "{ctx}");
+                    total += cell.volume;
+                }
+            }
+        }
+        assert_eq!(cells.empty, empty);
+        assert!((total - l * l * l).abs() < 1e-13, "seed {seed}: {total}");
+        // voro++ is off by up to 5e-8 on a few cells of one foam (seed 4: five
+        // neighbouring cells), where its cells overlap: their volumes sum past the box's.
+        // There ours must be the cube cut by every plane, and voro++ the one off.
+        let voro_total: f64 = want.iter().flatten().map(|w| w.0).sum();
+        eprintln!(
+            "seed {seed}: {} of {n} cells off voro++ by more than 1e-9; box volume off by {:e} (ours), {:e} (voro++)",
+            off.len(),
+            total - l * l * l,
+            voro_total - l * l * l
+        );
+        assert!(off.len() <= n / 100, "seed {seed}: {off:?}");
+        if !off.is_empty() {
+            assert!((voro_total - l * l * l).abs() > 1e3 * (total - l * l * l).abs());
+        }
+        for &k in &off {
+            let exact = every_plane(&g, &spheres, k, reach);
+            let v = cells.cells[k].volume;
+            assert!(
+                (v - exact).abs() < 1e-13 * exact,
+                "seed {seed}, {k}: {v} vs {exact}"
+            );
+        }
+        if seed == 5 {
+            assert!(empty > 0, "the dense polydisperse foam has empty cells");
+        }
+        check_topology(&g, &cells, |_| true);
+    }
+}
+
+/// Sphere `i`'s cell by brute force: its start cube cut by its clips and then by the
+/// power plane of every other sphere, in row order, with a tolerance far below the
+/// search's.
+fn every_plane(g: &GeometryFrame, spheres: &[(Vec3, f64)], i: usize, reach: f64) -> f64 {
+    let mut p = Polytope::default();
+    let (c, r) = spheres[i];
+    p.reset_cube(reach * r, OPEN);
+    for clip in g.clips(i) {
+        let n = -clip.plane.normal;
+        p.cut(
+            &n,
+            clip.plane.signed_distance(&c),
+            object_code(clip.object),
+            1e-15,
+        );
+    }
+    for (j, &(cj, rj)) in spheres.iter().enumerate() {
+        if j != i {
+            let d = cj - c;
+            let len = d.norm();
+            let off = 0.5 * (len + (r - rj) * (r + rj) / len);
+            p.cut(&(d / len), off, j as i64, 1e-15);
+        }
+    }
+    p.volume()
+}
+
+/// Faces of cell `cell` as (code, outward area vector, vertices).
+fn faces(cell: &Cell) -> Vec<(i64, Vec3, Vec<Vec3>)> {
+    (0..cell.faces())
+        .map(|f| {
+            let v: Vec<Vec3> = cell
+                .face(f)
+                .iter()
+                .map(|&k| cell.vertices[k as usize])
+                .collect();
+            let mut a = Vec3::zeros();
+            for k in 1..v.len() - 1 {
+                a += (v[k] - v[0]).cross(&(v[k + 1] - v[0])) * 0.5;
+            }
+            (cell.across[f], a, v)
+        })
+        .collect()
+}
+
+/// Every film is shared by exactly two cells with the same polygon and opposite normals;
+/// every cell is closed with Euler characteristic 2; and, for generic inputs, every vertex
+/// of a cell has three edges there and is a vertex of the three cells across its faces
+/// (four cells at a vertex, three faces at an edge). Films are compared only between
+/// cells the start cube does not bound.
+fn check_topology(g: &GeometryFrame, cells: &Cells, generic: impl Fn(usize) -> bool) {
+    let scale = g.radius.iter().fold(0.0f64, |m, &r| m.max(r));
+    let tol = 1e-8 * scale;
+    let same = |a: &[Vec3], b: &[Vec3]| {
+        a.len() == b.len() && a.iter().all(|p| b.iter().any(|q| (p - q).norm() < tol))
+    };
+    for (i, cell) in cells.cells.iter().enumerate() {
+        if cell.is_empty() {
+            assert!(cell.neighbours.is_empty());
+            continue;
+        }
+        let fs = faces(cell);
+        // Closed: the area vectors sum to zero.
+        let total: f64 = cell.area.iter().sum();
+        let sum = fs.iter().fold(Vec3::zeros(), |s, f| s + f.1);
+        assert!(sum.norm() < 1e-10 * total, "cell {i} not closed: {sum:?}");
+        for (f, face) in fs.iter().enumerate() {
+            assert!((face.1.norm() - cell.area[f]).abs() < 1e-12 * total);
+        }
+        // Every directed edge once, with its reverse: a closed 2-manifold; V - E + F = 2.
+        let mut edges = std::collections::HashMap::new();
+        for f in 0..cell.faces() {
+            let v = cell.face(f);
+            for k in 0..v.len() {
+                let e = (v[k], v[(k + 1) % v.len()]);
+                assert!(edges.insert(e, f).is_none(), "cell {i}: edge {e:?} twice");
+            }
+        }
+        for &(a, b) in edges.keys() {
+            assert!(edges.contains_key(&(b, a)), "cell {i}: edge {a}-{b} open");
+        }
+        let (v, e, f) = (cell.vertices.len(), edges.len() / 2, cell.faces());
+        assert_eq!(
+            v as i64 - e as i64 + f as i64,
+            2,
+            "cell {i}: V {v} E {e} F {f}"
+        );
+        let own = g.id[i] as i64;
+        let bounded = !cell.across.contains(&OPEN);
+        for (code, area, poly) in &fs {
+            if *code < 0 {
+                continue;
+            }
+            let j = g.id.iter().position(|&x| x as i64 == *code).unwrap();
+            let other = &cells.cells[j];
+            if bounded && !other.across.contains(&OPEN) {
+                let theirs: Vec<_> = faces(other).into_iter().filter(|f| f.0 == own).collect();
+                assert_eq!(theirs.len(), 1, "film {i}|{j} not in both cells once");
+                assert!(same(poly, &theirs[0].2), "film {i}|{j}: other polygon");
+                assert!((area + theirs[0].1).norm() < 1e-9 * area.norm().max(tol));
+            }
+        }
+        // Symmetric lists: a film in one is in the other.
+        for &code in cell.neighbours.iter().filter(|&&c| c >= 0) {
+            let j = g.id.iter().position(|&x| x as i64 == code).unwrap();
+            assert!(
+                cells.cells[j].neighbours.binary_search(&own).is_ok(),
+                "film {i}|{j} listed by {i} only"
+            );
+        }
+        if generic(i) {
+            let mut degree = vec![0; v];
+            for &(a, _) in edges.keys() {
+                degree[a as usize] += 1;
+            }
+            assert!(
+                degree.iter().all(|&d| d == 3),
+                "cell {i}: degrees {degree:?}"
+            );
+            for (k, p) in cell.vertices.iter().enumerate() {
+                for (code, _, poly) in &fs {
+                    if *code >= 0 && poly.iter().any(|q| q == p) {
+                        let j = g.id.iter().position(|&x| x as i64 == *code).unwrap();
+                        if !bounded || cells.cells[j].across.contains(&OPEN) {
+                            continue;
+                        }
+                        let there = cells.cells[j].vertices.iter().any(|q| (p - q).norm() < tol);
+                        assert!(there, "cell {i} vertex {k} not in cell {j}");
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn two_spheres_meet_on_the_plane_of_their_circle() {
+    // d = 1.5, R = 1 and 0.8: x = (2.25 + 1 - 0.64) / 3 = 0.87.
+    let g = frame(&[(Vec3::zeros(), 1.0), (Vec3::new(1.5, 0.0, 0.0), 0.8)]);
+    let cells = power_cells(&g).unwrap();
+    let [a, b] = &cells.cells[..] else { panic!() };
+    assert_eq!(a.neighbours, vec![OPEN, 13]);
+    assert_eq!(b.neighbours, vec![OPEN, 10]);
+    assert!(a.open && b.open);
+    for (cell, other) in [(a, 13), (b, 10)] {
+        let f = cell.across.iter().position(|&c| c == other).unwrap();
+        for &v in cell.face(f) {
+            assert!((cell.vertices[v as usize].x - 0.87).abs() < 1e-14);
+        }
+        // The other faces are the start cube's.
+        assert_eq!(cell.faces(), 6);
+    }
+    // The cube of 1.5 radii cut at x = 0.87: 3 x 3 x 2.37.
+    let h = REACH;
+    assert!((a.volume - (2.0 * h) * (2.0 * h) * (0.87 + h)).abs() < 1e-12);
+    let hb = REACH * 0.8;
+    assert!((b.volume - (2.0 * hb) * (2.0 * hb) * (1.5 + hb - 0.87)).abs() < 1e-12);
+    // The circle where the spheres meet lies in the plane: at x = 0.87 both powers vanish.
+    let rho2 = 1.0 - 0.87 * 0.87;
+    assert!(((0.87f64 - 1.5).powi(2) + rho2 - 0.64).abs() < 1e-15);
+}
+
+/// Lattice points `(i, j, k) + basis` for `i, j, k` in `0..m`, radius `r`.
+fn lattice(basis: &[[f64; 3]], m: usize, r: f64) -> Vec<(Vec3, f64)> {
+    let mut s = vec![];
+    for i in 0..m {
+        for j in 0..m {
+            for k in 0..m {
+                for b in basis {
+                    let p = Vec3::new(i as f64 + b[0], j as f64 + b[1], k as f64 + b[2]);
+                    s.push((p, r));
+                }
+            }
+        }
+    }
+    s
+}
+
+/// The cells of lattice points at least 1.5 from the lattice's boundary.
+fn inner_cells(spheres: &[(Vec3, f64)], m: usize) -> (GeometryFrame, Cells, Vec<usize>) {
+    let g = frame(spheres);
+    let cells = power_cells(&g).unwrap();
+    let hi = (m - 1) as f64;
+    let inner: Vec<usize> = (0..spheres.len())
+        .filter(|&k| spheres[k].0.iter().all(|&x| (1.5..=hi - 1.5).contains(&x)))
+        .collect();
+    assert!(!inner.is_empty());
+    (g, cells, inner)
+}
+
+#[test]
+fn kelvin_and_fcc_lattices_give_truncated_octahedra_and_rhombic_dodecahedra() {
+    // BCC: truncated octahedra (8 hexagons, 6 squares, 24 vertices), volume 1/2.
+    let bcc = lattice(&[[0.0; 3], [0.5; 3]], 6, 0.6);
+    let (g, cells, inner) = inner_cells(&bcc, 6);
+    for &k in &inner {
+        let c = &cells.cells[k];
+        assert_eq!((c.faces(), c.vertices.len()), (14, 24), "bcc {k}");
+        assert!((c.volume - 0.5).abs() < 1e-12, "bcc {k}: {}", c.volume);
+        let mut sides: Vec<usize> = (0..14).map(|f| c.face(f).len()).collect();
+        sides.sort_unstable();
+        assert_eq!(sides, [vec![4; 6], vec![6; 8]].concat());
+        assert!(!c.open, "the ball of 0.6 holds the cell");
+    }
+    check_topology(&g, &cells, |k| inner.contains(&k));
+    // FCC: rhombic dodecahedra (12 rhombi, 14 vertices: 6 where four faces meet, on
+    // the planes of the next shell, which must not cut), volume 1/4.
+    let fcc = lattice(
+        &[[0.0; 3], [0.5, 0.5, 0.0], [0.5, 0.0, 0.5], [0.0, 0.5, 0.5]],
+        6,
+        0.5,
+    );
+    let (g, cells, inner) = inner_cells(&fcc, 6);
+    for &k in &inner {
+        let c = &cells.cells[k];
+        assert_eq!((c.faces(), c.vertices.len()), (12, 14), "fcc {k}");
+        assert!((c.volume - 0.25).abs() < 1e-12, "fcc {k}: {}", c.volume);
+        assert!((0..12).all(|f| c.face(f).len() == 4));
+        assert_eq!(c.neighbours.len(), 12);
+    }
+    check_topology(&g, &cells, |_| false);
+}
+
+#[test]
+fn mean_faces_of_a_dense_jittered_foam() {
+    // A jittered cubic packing, polydisperse and overlapping.
+    let m = 14;
+    let mut rng = Rng::seed_from_u64(9);
+    let mut spheres = vec![];
+    for i in 0..m {
+        for j in 0..m {
+            for k in 0..m {
+                let mut p = Vec3::new(i as f64, j as f64, k as f64);
+                p += Vec3::new(rng.normal(), rng.normal(), rng.normal()) * 0.3;
+                spheres.push((p, 0.75 * rng.uniform(0.8, 1.2)));
+            }
+        }
+    }
+    let g = frame(&spheres);
+    let cells = power_cells(&g).unwrap();
+    // Interior: bounded by other cells only (no face of the start cube).
+    let interior: Vec<&Cell> = cells
+        .cells
+        .iter()
+        .filter(|c| !c.is_empty() && !c.across.contains(&OPEN))
+        .collect();
+    let mean = interior.iter().map(|c| c.faces()).sum::<usize>() as f64 / interior.len() as f64;
+    eprintln!(
+        "dense jittered foam: {} interior cells of {}, {} empty, mean faces {mean:.3}",
+        interior.len(),
+        cells.cells.len(),
+        cells.empty
+    );
+    assert!(interior.len() > cells.cells.len() / 2);
+    assert!((12.0..16.0).contains(&mean), "{mean}");
+    check_topology(&g, &cells, |_| true);
+}
+
+#[test]
+fn degenerate_inputs_give_errors_or_empty_cells_not_panics() {
+    // Coincident centres: an error naming both ids.
+    let c = Vec3::new(0.5, 0.1, 0.2);
+    let g = frame(&[
+        (Vec3::zeros(), 1.0),
+        (c, 0.3),
+        (Vec3::new(2.0, 0.0, 0.0), 1.0),
+        (c, 0.5),
+    ]);
+    assert_eq!(
+        power_cells(&g),
+        Err(CellError::CoincidentCentres { a: 13, b: 19 })
+    );
+    // A small bubble inside a big one: its cell within its cube is empty; the big one's
+    // cell is its whole cube, and lists it not.
+    let g = frame(&[(Vec3::zeros(), 1.0), (Vec3::new(0.3, 0.0, 0.0), 0.2)]);
+    let cells = power_cells(&g).unwrap();
+    assert_eq!(cells.empty, 1);
+    assert!(cells.cells[1].is_empty() && cells.cells[1].volume == 0.0);
+    assert_eq!(cells.cells[0].neighbours, vec![OPEN]);
+    assert!((cells.cells[0].volume - 27.0).abs() < 1e-12);
+    // A cell squeezed to zero thickness: the planes of the middle bubble with both others
+    // fall together at x = 0 (to rounding); it is empty, the others meet there.
+    let s2 = 2f64.sqrt();
+    let g = frame(&[
+        (Vec3::new(-1.0, 0.0, 0.0), s2),
+        (Vec3::zeros(), 1.0),
+        (Vec3::new(1.0, 0.0, 0.0), s2),
+    ]);
+    let cells = power_cells(&g).unwrap();
+    assert_eq!(cells.empty, 1);
+    assert!(cells.cells[1].is_empty());
+    let h = REACH * s2;
+    for k in [0, 2] {
+        let want = 4.0 * h * h * (h + 1.0);
+        assert!((cells.cells[k].volume - want).abs() < 1e-9, "{k}");
+    }
+    // Bad spheres and reach.
+    let g = frame(&[(Vec3::zeros(), 1.0), (Vec3::new(f64::NAN, 0.0, 0.0), 1.0)]);
+    assert_eq!(power_cells(&g), Err(CellError::BadSphere { id: 13 }));
+    let g = frame(&[(Vec3::zeros(), 0.0)]);
+    assert_eq!(power_cells(&g), Err(CellError::BadSphere { id: 10 }));
+    assert!(matches!(
+        power_cells_with(&frame(&[]), 1.0),
+        Err(CellError::BadReach { .. })
+    ));
+    // No bubbles; one bubble (its cube).
+    assert_eq!(power_cells(&frame(&[])).unwrap(), Cells::default());
+    let one = power_cells(&frame(&[(Vec3::new(1.0, 2.0, 3.0), 0.5)])).unwrap();
+    assert!((one.cells[0].volume - 1.5f64.powi(3)).abs() < 1e-12);
+    assert_eq!(one.cells[0].neighbours, vec![OPEN]);
+}
+
+#[test]
+fn object_cuts_are_faces_against_the_object() {
+    // A bubble half sunk into a floor (object 2): its cell's face there is tagged -3, and
+    // the face is the floor plane.
+    let mut g = frame(&[
+        (Vec3::new(0.0, 0.2, 0.0), 0.5),
+        (Vec3::new(0.7, 0.3, 0.0), 0.5),
+    ]);
+    let floor = Plane {
+        point: Vec3::zeros(),
+        normal: Vec3::y(),
+    };
+    g.objects = (0..3)
+        .map(|k| GeomObject {
+            name: format!("o{k}"),
+            shape: Shape::Plane(floor),
+            visible: true,
+        })
+        .collect();
+    g.clip = vec![
+        Clip {
+            plane: floor,
+            object: 2,
+        },
+        Clip {
+            plane: floor,
+            object: 2,
+        },
+    ];
+    g.clip_offsets = vec![0, 1, 2];
+    let cells = power_cells(&g).unwrap();
+    for cell in &cells.cells {
+        assert_eq!(cell.neighbours[..2], [OPEN, object_code(2)]);
+        let f = cell.across.iter().position(|&c| c == -3).unwrap();
+        assert!(cell
+            .face(f)
+            .iter()
+            .all(|&v| cell.vertices[v as usize].y.abs() < 1e-15));
+        assert!(cell.vertices.iter().all(|v| v.y > -1e-15));
+    }
+    assert_eq!(cells.cells[0].neighbours, vec![OPEN, -3, 13]);
+}
+
+#[test]
+fn the_cells_do_not_depend_on_the_thread_count() {
+    let spheres = random(11, 5000, 1.0, 0.05);
+    let g = in_box(&spheres, 1.0);
+    let run = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| power_cells(&g).unwrap())
+    };
+    let (a, b) = (run(1), run(3));
+    assert_eq!(a.cells.len(), b.cells.len());
+    let bits = |c: &Cells| -> Vec<u64> {
+        c.cells
+            .iter()
+            .flat_map(|c| {
+                c.vertices
+                    .iter()
+                    .flat_map(|v| v.iter().copied())
+                    .chain(c.area.iter().copied())
+                    .chain([c.volume])
+                    .map(f64::to_bits)
+            })
+            .collect()
+    };
+    assert_eq!(bits(&a), bits(&b));
+    assert_eq!(a, b);
+}
