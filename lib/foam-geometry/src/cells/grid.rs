@@ -2,7 +2,8 @@
 
 use foam_core::Vec3;
 
-/// Bubble rows bucketed by grid cell (rows in increasing order within a cell).
+/// Bubble rows bucketed by grid cell (rows in increasing order within a cell), with their
+/// centres and radii stored beside them in the same order, for locality.
 pub struct Grid {
     min: Vec3,
     /// Cell edge.
@@ -10,6 +11,7 @@ pub struct Grid {
     dims: [usize; 3],
     start: Vec<u32>,
     rows: Vec<u32>,
+    spheres: Vec<(Vec3, f64)>,
 }
 
 /// About this many centres per cell on average.
@@ -18,7 +20,7 @@ const PER_CELL: f64 = 3.0;
 impl Grid {
     /// `centers` must be finite; `floor` is a length below which no extent counts (so that
     /// flat or single-point inputs still give cells of positive size).
-    pub fn new(centers: &[Vec3], floor: f64) -> Grid {
+    pub fn new(centers: &[Vec3], radii: &[f64], floor: f64) -> Grid {
         let (mut min, mut max) = (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
         for c in centers {
             min = min.inf(c);
@@ -34,6 +36,7 @@ impl Grid {
             dims,
             start: vec![0; dims[0] * dims[1] * dims[2] + 1],
             rows: vec![0; centers.len()],
+            spheres: vec![(Vec3::zeros(), 0.0); centers.len()],
         };
         let cell: Vec<usize> = centers.iter().map(|c| g.index(g.cell_of(c))).collect();
         for &k in &cell {
@@ -45,6 +48,7 @@ impl Grid {
         let mut fill = g.start.clone();
         for (row, &k) in cell.iter().enumerate() {
             g.rows[fill[k] as usize] = row as u32;
+            g.spheres[fill[k] as usize] = (centers[row], radii[row]);
             fill[k] += 1;
         }
         g
@@ -66,10 +70,15 @@ impl Grid {
         self.dims.iter().max().copied().unwrap_or(1)
     }
 
-    /// Calls `f` with every row whose cell is at Chebyshev distance exactly `k` from
+    /// Calls `f` with every row (and its centre and radius) whose cell is at Chebyshev distance exactly `k` from
     /// `home` (cells in a fixed order). Every centre in shell `k >= 1` is at least
     /// `(k - 1) h` from any point of the home cell.
-    pub fn for_each_in_shell(&self, home: [usize; 3], k: usize, mut f: impl FnMut(u32)) {
+    pub fn for_each_in_shell(
+        &self,
+        home: [usize; 3],
+        k: usize,
+        mut f: impl FnMut(u32, &Vec3, f64),
+    ) {
         let k = k as i64;
         let range = |a: usize| {
             let (c, d) = (home[a] as i64, self.dims[a] as i64);
@@ -82,8 +91,9 @@ impl Grid {
                 let rim = (z - h[2]).abs() == k || (y - h[1]).abs() == k;
                 let mut visit = |x: i64| {
                     let c = self.index([x as usize, y as usize, z as usize]);
-                    for &r in &self.rows[self.start[c] as usize..self.start[c + 1] as usize] {
-                        f(r);
+                    let (a, b) = (self.start[c] as usize, self.start[c + 1] as usize);
+                    for (row, (center, r)) in self.rows[a..b].iter().zip(&self.spheres[a..b]) {
+                        f(*row, center, *r);
                     }
                 };
                 if rim {

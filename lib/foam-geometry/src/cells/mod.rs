@@ -157,7 +157,7 @@ pub fn power_cells_with(g: &GeometryFrame, reach: f64) -> Result<Cells, CellErro
     }
     let r_max = g.radius.iter().fold(0.0f64, |m, &r| m.max(r));
     let r_mean = g.radius.iter().sum::<f64>() / n.max(1) as f64;
-    let grid = Grid::new(&g.center, 2.0 * r_mean);
+    let grid = Grid::new(&g.center, &g.radius, 2.0 * r_mean);
     let blocks: Vec<Result<Vec<Cell>, CellError>> = (0..n.div_ceil(BLOCK))
         .into_par_iter()
         .map(|b| {
@@ -225,15 +225,14 @@ impl Work {
             }
             self.shell.clear();
             let mut coincident = None;
-            grid.for_each_in_shell(home, k, |j| {
-                let j = j as usize;
-                if j == i {
+            grid.for_each_in_shell(home, k, |j, cj, rj| {
+                if j as usize == i {
                     return;
                 }
-                let d = g.center[j] - c;
+                let d = cj - c;
                 let d2 = d.norm_squared();
                 if d2 == 0.0 {
-                    coincident.get_or_insert(j);
+                    coincident.get_or_insert(j as usize);
                     return;
                 }
                 if d2 >= reach_d * reach_d {
@@ -241,10 +240,10 @@ impl Work {
                 }
                 let len = d2.sqrt();
                 // (D² + R_i² - R_j²) / 2D, the difference of squares factored.
-                let off = 0.5 * (len + (r - g.radius[j]) * (r + g.radius[j]) / len);
+                let off = 0.5 * (len + (r - rj) * (r + rj) / len);
                 self.shell.push(Candidate {
                     off,
-                    row: j as u32,
+                    row: j,
                     normal: d / len,
                 });
             });
