@@ -492,6 +492,10 @@ fn degenerate_inputs_give_errors_or_empty_cells_not_panics() {
         power_cells_with(&frame(&[]), 1.0),
         Err(CellError::BadReach { .. })
     ));
+    // Bubbles strung along a line a light year long: a coarse grid, two cubes.
+    let g = frame(&[(Vec3::zeros(), 1.0), (Vec3::new(1e16, 0.0, 0.0), 1.0)]);
+    let cells = power_cells(&g).unwrap();
+    assert!(cells.cells.iter().all(|c| (c.volume - 27.0).abs() < 1e-12));
     // No bubbles; one bubble (its cube).
     assert_eq!(power_cells(&frame(&[])).unwrap(), Cells::default());
     let one = power_cells(&frame(&[(Vec3::new(1.0, 2.0, 3.0), 0.5)])).unwrap();

@@ -28,8 +28,15 @@ impl Grid {
         }
         let n = centers.len().max(1);
         let extent = (max - min).map(|e| e.max(floor));
-        let h = (PER_CELL * extent.x * extent.y * extent.z / n as f64).cbrt();
-        let dims = [0, 1, 2].map(|a| ((extent[a] / h).floor() as usize + 1).max(1));
+        let mut h = (PER_CELL * extent.x * extent.y * extent.z / n as f64).cbrt();
+        let dims_for = |h: f64| [0, 1, 2].map(|a| (extent[a] / h).floor() as usize + 1);
+        let mut dims = dims_for(h);
+        // Long thin or scattered inputs: coarser cells, so that the grid stays within a
+        // few cells per bubble.
+        while dims.iter().map(|&d| d as f64).product::<f64>() > 8.0 * n as f64 + 64.0 {
+            h *= 1.5;
+            dims = dims_for(h);
+        }
         let mut g = Grid {
             min,
             h,
