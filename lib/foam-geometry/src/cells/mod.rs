@@ -42,18 +42,22 @@
 //! on the thread count.
 //!
 //! **Tolerance.** A cut treats a vertex within [`TOLERANCE`] `· ρ` of its plane (`ρ` the
-//! cell's farthest vertex from its centre, before the cut) as lying on it ([`polytope`]): it is neither moved nor duplicated, no sliver face is
-//! made, and a plane that only touches the cell at vertices, an edge or a face (a
-//! lattice's next shell, say) is no face of it. Of several planes through the same face
-//! (exact ties) the first in the order above tags it. A vertex counts as outside the ball
-//! when it is farther than the same tolerance beyond the radius.
+//! cell's farthest vertex from its centre, before the cut) as lying on it ([`polytope`]):
+//! it is neither moved nor duplicated, no sliver face is made, and a plane that only
+//! touches the cell at vertices, an edge or a face (a lattice's next shell, say) is no
+//! face of it. Of several planes through the same face (exact ties) the first in the
+//! order above tags it. A vertex counts as outside the ball when it is farther than the
+//! same tolerance beyond the radius.
 //!
 //! **Degenerate inputs.** Two bubbles with the same centre have no power plane: an error
-//! naming both ids ([`CellError::CoincidentCentres`]). A bubble whose cell is empty (a
-//! small bubble mostly inside a big one, or a cell squeezed thinner than the tolerance)
-//! gets an empty [`Cell`] (no vertices, no faces, volume 0, not [`Cell::open`]) and is
-//! counted in [`Cells::empty`]; other cells do not list it (but for exact ties, where a
-//! face on several coincident planes keeps the first tag).
+//! naming both ids ([`CellError::CoincidentCentres`]; not raised for a bubble whose own
+//! object cuts leave nothing, whose cell is empty before any neighbour is looked at). A
+//! bubble whose cell is empty within its start cube (a small bubble mostly inside a big
+//! one, or a cell squeezed thinner than the tolerance) gets an empty [`Cell`] (no
+//! vertices, no faces, volume 0, not [`Cell::open`]) and is counted in [`Cells::empty`];
+//! other cells do not list it (but for exact ties, where a face on several coincident
+//! planes keeps the first tag). Centres and radii must be finite, radii positive
+//! ([`CellError::BadSphere`]).
 
 mod grid;
 pub mod polytope;
