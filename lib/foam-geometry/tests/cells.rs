@@ -324,7 +324,8 @@ fn check_topology(g: &GeometryFrame, cells: &Cells, generic: impl Fn(usize) -> b
 
 #[test]
 fn two_spheres_meet_on_the_plane_of_their_circle() {
-    // d = 1.5, R = 1 and 0.8: x = (2.25 + 1 - 0.64) / 3 = 0.87.
+    // d = 1.5, R = 1 and 0.8: x = (2.25 + 1 - 0.64) / 3 = 0.87, where both spheres pass
+    // through the circle of radius sqrt(1 - 0.87²).
     let g = frame(&[(Vec3::zeros(), 1.0), (Vec3::new(1.5, 0.0, 0.0), 0.8)]);
     let cells = power_cells(&g).unwrap();
     let [a, b] = &cells.cells[..] else { panic!() };
@@ -344,9 +345,6 @@ fn two_spheres_meet_on_the_plane_of_their_circle() {
     assert!((a.volume - (2.0 * h) * (2.0 * h) * (0.87 + h)).abs() < 1e-12);
     let hb = REACH * 0.8;
     assert!((b.volume - (2.0 * hb) * (2.0 * hb) * (1.5 + hb - 0.87)).abs() < 1e-12);
-    // The circle where the spheres meet lies in the plane: at x = 0.87 both powers vanish.
-    let rho2 = 1.0 - 0.87 * 0.87;
-    assert!(((0.87f64 - 1.5).powi(2) + rho2 - 0.64).abs() < 1e-15);
 }
 
 /// Lattice points `(i, j, k) + basis` for `i, j, k` in `0..m`, radius `r`.
