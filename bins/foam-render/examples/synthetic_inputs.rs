@@ -1,7 +1,7 @@
 //! Writes a synthetic frame for timing and trying foam-render without a simulation:
-//! `DIR/geom.parquet` (foam.geometry/1: [`foam_optics::synthetic::jammed_foam`], a jammed
+//! `DIR/geom.parquet` (foam.geometry/1: [`foam_testkit::synthetic::jammed_foam`], a jammed
 //! foam cut flat by a visible floor named "floor"), `DIR/view.toml` (the matching
-//! [`foam_optics::synthetic::foam_view`]) and `DIR/shader.toml` (kueck2002, defaults).
+//! [`foam_testkit::synthetic::foam_view`]) and `DIR/shader.toml` (kueck2002, defaults).
 //!
 //! `cargo run --release -p foam-render --example synthetic_inputs -- DIR [bubbles] [width]
 //! [height] [samples]` (defaults: 3000 bubbles, 800×630, 4 samples), then
@@ -9,8 +9,8 @@
 //! --out DIR/frame.png --exr DIR/frame.exr`.
 
 use foam_formats::geometry::{write_geometry, GeometryMeta};
-use foam_optics::synthetic::{foam_view, jammed_foam};
 use foam_scene::Light;
+use foam_testkit::synthetic::{foam_view, jammed_foam};
 use std::fmt::Write;
 use std::path::PathBuf;
 

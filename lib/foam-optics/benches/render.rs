@@ -7,7 +7,7 @@
 //! thread count).
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use foam_optics::synthetic::{foam_view, jammed_foam};
+use foam_testkit::synthetic::{foam_view, jammed_foam};
 use foam_optics::{render, RenderStats};
 use foam_scene::Shader;
 use std::hint::black_box;

@@ -13,8 +13,8 @@
 //! radiance, linear RGB).
 
 use foam_core::{Shape, Vec3};
-use foam_optics::synthetic::{foam_view, jammed_foam};
 use foam_scene::Light;
+use foam_testkit::synthetic::{foam_view, jammed_foam};
 use std::fmt::Write;
 
 /// `[x, y, z]` with every digit f64 needs to round-trip.

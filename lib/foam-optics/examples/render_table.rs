@@ -1,7 +1,7 @@
 //! Prints the render benchmark tables of BENCHMARKS.md:
 //! `cargo run --release -p foam-optics --example render_table [-- OPTIONS]`.
 //!
-//! The synthetic jammed foam (`foam_optics::synthetic`) of 700, 3 000 and 30 000 bubbles,
+//! The synthetic jammed foam (`foam_testkit::synthetic`) of 700, 3 000 and 30 000 bubbles,
 //! 800×630.
 //!
 //! 1. The default kueck2002 shader at 1 and 4 samples per pixel, best of two runs after a
@@ -17,7 +17,7 @@
 //! `--physical-only` prints only the second table; `--bubbles N` (700, 3000 or 30000)
 //! runs only that frame, as when timing it beside another renderer.
 
-use foam_optics::synthetic::{foam_view, jammed_foam};
+use foam_testkit::synthetic::{foam_view, jammed_foam};
 use foam_optics::{render, RenderStats};
 use foam_scene::Shader;
 use std::time::Instant;

@@ -10,6 +10,7 @@
 //!   ([`crate::prism`]), and absorbs by its albedo;
 //! - an **opaque object** is Lambertian.
 
+use crate::color::Rgb;
 use crate::prism::{around, BorderPhase};
 use crate::scatter::film_reflectance_polarised;
 use foam_core::Vec3;
@@ -22,9 +23,6 @@ pub struct Materials {
     interference: bool,
     /// The Plateau borders' phase function and albedo.
     pub border: BorderPhase,
-    /// Cosine of the lights' angular radius
-    /// ([`crate::integrator::light_angular_radius`]).
-    pub light_cos_max: f64,
 }
 
 impl Materials {
@@ -36,17 +34,20 @@ impl Materials {
             ior: foam.ior,
             interference: foam.interference,
             border: BorderPhase::from_prism(foam.ior, foam.plateau_width, physical.absorption),
-            light_cos_max: crate::integrator::light_angular_radius().cos(),
         }
     }
 
     /// A film's reflectance per colour channel for light at `cos_theta` (either sign) to
     /// its normal; the film transmits the rest.
-    pub fn film_reflectance(&self, cos_theta: f64, thickness_nm: f64) -> [f64; 3] {
+    pub fn film_reflectance(&self, cos_theta: f64, thickness_nm: f64) -> Rgb {
         if self.interference {
-            crate::spectral::film_reflectance_rgb(cos_theta, self.ior, thickness_nm)
+            Rgb(crate::spectral::film_reflectance_rgb(
+                cos_theta,
+                self.ior,
+                thickness_nm,
+            ))
         } else {
-            [film_reflectance_polarised(cos_theta, self.ior); 3]
+            Rgb::splat(film_reflectance_polarised(cos_theta, self.ior))
         }
     }
 }
@@ -56,12 +57,12 @@ impl Materials {
 /// whether it reflects and the factor the path's weight takes (`r / P` or `(1 - r) /
 /// (1 - P)` per channel), so the expected weight is exactly `r` and `1 - r`: no light is
 /// lost or made. With a grey film the factor is 1.
-pub fn sample_film(r: &[f64; 3], u: f64) -> (bool, [f64; 3]) {
-    let p = (r[0] + r[1] + r[2]) / 3.0;
+pub fn sample_film(r: &Rgb, u: f64) -> (bool, Rgb) {
+    let p = r.mean();
     if u < p {
-        (true, r.map(|x| x / p))
+        (true, *r / p)
     } else {
-        (false, r.map(|x| (1.0 - x) / (1.0 - p)))
+        (false, (Rgb::WHITE - *r) / (1.0 - p))
     }
 }
 
@@ -79,26 +80,24 @@ mod tests {
 
     #[test]
     fn the_film_choice_keeps_the_expected_weight() {
-        let r = [0.02, 0.08, 0.2];
+        let r = Rgb([0.02, 0.08, 0.2]);
         let mut rng = Rng::seed_from_u64(7);
-        let (mut refl, mut trans) = ([0.0; 3], [0.0; 3]);
+        let (mut refl, mut trans) = (Rgb::BLACK, Rgb::BLACK);
         let n = 400_000;
         for _ in 0..n {
             let (is_r, f) = sample_film(&r, rng.next_f64());
             let acc = if is_r { &mut refl } else { &mut trans };
-            for k in 0..3 {
-                acc[k] += f[k] / n as f64;
-            }
+            *acc += f / n as f64;
         }
         for k in 0..3 {
             assert!((refl[k] - r[k]).abs() < 3e-3, "{refl:?}");
             assert!((trans[k] - (1.0 - r[k])).abs() < 3e-3, "{trans:?}");
         }
         // A grey film: the weight is untouched either way.
-        let (_, f) = sample_film(&[0.04; 3], 0.01);
-        assert_eq!(f, [1.0; 3]);
-        let (_, f) = sample_film(&[0.04; 3], 0.9);
-        assert_eq!(f, [1.0; 3]);
+        let (_, f) = sample_film(&Rgb::splat(0.04), 0.01);
+        assert_eq!(f, Rgb::WHITE);
+        let (_, f) = sample_film(&Rgb::splat(0.04), 0.9);
+        assert_eq!(f, Rgb::WHITE);
     }
 
     #[test]

@@ -1,13 +1,13 @@
 //! Light diffusion through slabs of foam (docs/model.md §10): the reflectance `R` and
 //! transmittance `T` of a foam slab of thickness `L`, lit by a beam at normal incidence,
-//! measured with the physical model's own path tracer ([`Scene::trace`], exactly as it
+//! measured with the physical model's own path tracer ([`PathTracer`], exactly as it
 //! renders), and the transport mean free path `l*` that diffusion theory reads off them.
 //!
 //! How `R` and `T` are read: the slab hangs in an environment that is red above the
 //! horizon and green below it, with nothing else in the scene, and no lights. A path that
 //! leaves upwards brings back red, downwards green; so the mean red of the beam's paths is
 //! `R` and the mean green is `T` (with no absorption `R + T = 1`). The slab is laterally
-//! periodic ([`crate::integrator::Periodic`]): a path that reaches a side of the cell goes
+//! periodic ([`Periodic`]): a path that reaches a side of the cell goes
 //! on from the opposite side, so the slab is infinitely wide and no light leaves by its
 //! sides.
 //!
@@ -16,10 +16,15 @@
 //! `z_e`, the extrapolation length, is `2/3 l*` when the slab's surface has no index
 //! step (a foam's surface is films and borders, not a liquid face).
 
+use crate::decide::Shade;
 use crate::environment::{Environment, LatLongMap};
-use crate::integrator::{Periodic, Scene, Scratch};
+use crate::integrator::physical::PathTracer;
+use crate::integrator::Integrator;
+use crate::periodic::Periodic;
+use crate::prism::uniform_sphere;
+use crate::scene::{RenderScene, Scratch};
 use foam_core::{GeometryFrame, Ray, Rng, Vec3};
-use foam_scene::{Camera, Shader, View};
+use foam_scene::{Camera, Light, Shader, View};
 
 /// A foam slab: bubbles on a jittered face-centred cubic lattice (nearest-neighbour
 /// distance `spacing`), with radii `radius ± polydispersity` (relative, uniform), their
@@ -226,7 +231,7 @@ pub fn measure(slab: &SlabFoam, shader: &Shader, paths: u64, seed: u64) -> SlabL
 pub fn measure_under(
     slab: &SlabFoam,
     shader: &Shader,
-    lights: Vec<foam_scene::Light>,
+    lights: Vec<Light>,
     environment: Environment,
     paths: u64,
     seed: u64,
@@ -238,24 +243,10 @@ pub fn measure_under(
         .zip(&geom.radius)
         .map(|(c, r)| c.y + r)
         .fold(0.0, f64::max);
-    let view = View {
-        camera: Camera {
-            position: Vec3::new(0.0, top + 1.0, 0.0),
-            look_at: Vec3::zeros(),
-            up: Vec3::z(),
-            fov_y_deg: 10.0,
-        },
-        width: 1,
-        height: 1,
-        samples: 1,
-        lights,
-        environment: [0.0; 3],
-        environment_map: None,
-        camera_keys: vec![],
-        lod: foam_scene::Lod::default(),
-    };
+    let view = beam_view(lights, top + 1.0);
     let cell = slab.cell();
-    let scene = Scene::new(&geom, &view, shader, environment).with_periodic_sides(cell);
+    let scene = RenderScene::new(&geom, &view, shader, environment);
+    let tracer = PathTracer::new(&scene, shader).with_periodic_sides(cell);
     let mut scratch = Scratch::default();
     let mut rng = Rng::seed_from_u64(seed);
     let (mut r, mut t, mut r2, mut t2) = (0.0, 0.0, 0.0, 0.0);
@@ -264,7 +255,7 @@ pub fn measure_under(
         let x = rng.uniform(cell.min[0], cell.max[0]);
         let z = rng.uniform(cell.min[1], cell.max[1]);
         let ray = Ray::new(Vec3::new(x, top + 1.0, z), -Vec3::y());
-        let out = scene.trace(&ray, seed ^ (i << 16), &mut scratch);
+        let out = tracer.trace(&ray, seed ^ (i << 16), &mut scratch);
         r += out.rgb[0];
         t += out.rgb[1];
         b += out.rgb[2];
@@ -297,8 +288,8 @@ pub fn measure_under(
 /// much a path absorbs per unit length it travels in the foam (docs/model.md §12).
 pub fn border_rate(slab: &SlabFoam, shader: &Shader, rays: u64, length: f64, seed: u64) -> f64 {
     let geom = slab.geometry();
-    let view = crate::synthetic::foam_view(1, 1, 1);
-    let scene = Scene::new(&geom, &view, shader, Environment::uniform([0.0; 3]));
+    let view = beam_view(vec![], slab.thickness);
+    let scene = RenderScene::new(&geom, &view, shader, Environment::uniform([0.0; 3]));
     let mut scratch = Scratch::default();
     let mut rng = Rng::seed_from_u64(seed);
     let half = slab.period() / 2.0 - length - 1.0;
@@ -314,13 +305,34 @@ pub fn border_rate(slab: &SlabFoam, shader: &Shader, rays: u64, length: f64, see
             rng.uniform(low, high),
             rng.uniform(-half, half),
         );
-        let ray = Ray::new(origin, crate::prism::uniform_sphere(&mut rng));
+        let ray = Ray::new(origin, uniform_sphere(&mut rng));
         scene.walk_ray(&ray, length, f64::INFINITY, &mut scratch, |_, shade, _| {
-            borders += u64::from(matches!(shade, crate::decide::Shade::PlateauBorder(_)));
+            borders += u64::from(matches!(shade, Shade::PlateauBorder(_)));
             true
         });
     }
     borders as f64 / (rays as f64 * length)
+}
+
+/// The view of the measurements: one pixel, a camera `height` above the slab's base looking
+/// down, and `lights` (the beam's rays are made apart from the camera).
+fn beam_view(lights: Vec<Light>, height: f64) -> View {
+    View {
+        camera: Camera {
+            position: Vec3::new(0.0, height, 0.0),
+            look_at: Vec3::zeros(),
+            up: Vec3::z(),
+            fov_y_deg: 10.0,
+        },
+        width: 1,
+        height: 1,
+        samples: 1,
+        lights,
+        environment: [0.0; 3],
+        environment_map: None,
+        camera_keys: vec![],
+        lod: foam_scene::Lod::default(),
+    }
 }
 
 /// The straight line `1/T = slope L + intercept` through slabs `(L, T, error of T)`, by

@@ -2,9 +2,9 @@
 
 use foam_core::{GeomObject, GeometryFrame, Plane, Shape, Vec3};
 use foam_optics::scatter::film_reflectance_at;
-use foam_optics::synthetic::{foam_view, jammed_foam};
 use foam_optics::{render, RenderOutput, TILE};
 use foam_scene::{Camera, Light, Shader, View};
+use foam_testkit::synthetic::{foam_view, jammed_foam};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 fn shader(text: &str) -> Shader {

@@ -3,9 +3,9 @@
 
 use foam_core::{GeometryFrame, Vec3};
 use foam_optics::slab::{fit_transport, measure, SlabFoam};
-use foam_optics::synthetic::{foam_view, jammed_foam};
 use foam_optics::{render, RenderOutput};
 use foam_scene::{Light, Shader, View};
+use foam_testkit::synthetic::{foam_view, jammed_foam};
 
 fn shader(text: &str) -> Shader {
     Shader::parse(

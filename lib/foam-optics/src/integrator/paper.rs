@@ -2,12 +2,15 @@
 //! environment and the lights' highlights, borders add the cone lobe of direct light and a
 //! diffusion term.
 
-use super::{add_scaled, light_at, SampleResult, Scene, Scratch};
+use super::Integrator;
+use crate::color::Rgb;
 use crate::decide::{Border, Shade};
+use crate::lights::highlight_lobe;
 use crate::objects::{occluded, ObjectHit};
 use crate::plateau::{border_lobe, principal_direction};
 use crate::scatter::{film_reflectance_at, reflect, thin_film_rgb};
-use crate::RenderStats;
+use crate::scene::{shade_normal, RenderScene, SampleResult, Scratch};
+use crate::stats::RenderStats;
 use foam_core::{Ray, Vec3};
 
 /// The ray stops when every channel of the weight it still carries (the share of what lies
@@ -16,50 +19,43 @@ use foam_core::{Ray, Vec3};
 /// up to about 4.
 pub const WEIGHT_CUTOFF: f64 = 1e-3;
 
-/// Exponent of the film highlight lobe `max(0, r·ω)^HIGHLIGHT_EXPONENT`, with `r` the mirror
-/// direction and `ω` the direction to the light. A film is a perfect mirror, so a point or
-/// directional light would be a single point in it; the lobe gives that point a small
-/// size (half the peak at about 3°) and a peak of `R_film * I`, like a light source of
-/// small angular size. A power of two, so that [`highlight_lobe`] computes it by squaring.
-pub const HIGHLIGHT_EXPONENT: u32 = 512;
-
-const _: () = assert!(
-    HIGHLIGHT_EXPONENT.is_power_of_two(),
-    "highlight_lobe squares: the exponent must be a power of two"
-);
-
-/// The lobe `max(0, x)^HIGHLIGHT_EXPONENT`, by squaring `log2(HIGHLIGHT_EXPONENT)` times.
-#[inline]
-pub fn highlight_lobe(x: f64) -> f64 {
-    if x <= 0.0 {
-        return 0.0;
-    }
-    let mut y = x.min(1.0);
-    for _ in 0..HIGHLIGHT_EXPONENT.trailing_zeros() {
-        y *= y;
-    }
-    y
+/// The paper's shader over `scene`, with the one thing only it needs: the sum of the
+/// lights' intensities (the diffusion term's base).
+pub struct PaperShader<'a> {
+    pub scene: &'a RenderScene<'a>,
+    light_sum: Rgb,
 }
 
-impl Scene<'_> {
-    pub(super) fn trace_kueck(&self, ray: &Ray, s: &mut Scratch) -> SampleResult {
-        let mut rgb = [0.0; 3];
-        let mut weight = [1.0; 3];
+impl<'a> PaperShader<'a> {
+    pub fn new(scene: &'a RenderScene<'a>, lights: &[foam_scene::Light]) -> Self {
+        let mut light_sum = Rgb::BLACK;
+        for l in lights {
+            light_sum += Rgb(l.intensity());
+        }
+        PaperShader { scene, light_sum }
+    }
+}
+
+impl Integrator for PaperShader<'_> {
+    fn trace(&self, ray: &Ray, _: u64, s: &mut Scratch) -> SampleResult {
+        let mut rgb = Rgb::BLACK;
+        let mut weight = Rgb::WHITE;
         let mut normal = None;
         let mut early_exit = false;
-        let centers = &self.geom.center;
-        let walked = self.walk_ray(ray, f64::INFINITY, f64::INFINITY, s, |ev, shade, st| {
+        let scene = self.scene;
+        let centers = &scene.geom.center;
+        let walked = scene.walk_ray(ray, f64::INFINITY, f64::INFINITY, s, |ev, shade, st| {
             if !shade.is_shaded() {
                 return true;
             }
-            normal.get_or_insert(Self::shade_normal(ev, &shade));
+            normal.get_or_insert(shade_normal(ev, &shade));
             match shade {
                 Shade::Film => {
-                    let h = self.film_thickness_nm(ev, &shade, st);
+                    let h = scene.film_thickness_nm(ev, &shade, st);
                     self.film(&ray.at(ev.t), &ev.normal, h, ray, &mut rgb, &mut weight)
                 }
                 Shade::SeparatingFilm { point, normal } => {
-                    let h = self.film_thickness_nm(ev, &shade, st);
+                    let h = scene.film_thickness_nm(ev, &shade, st);
                     self.film(&point, &normal, h, ray, &mut rgb, &mut weight)
                 }
                 Shade::PlateauBorder(b) => {
@@ -91,7 +87,7 @@ impl Scene<'_> {
                 }
                 Shade::Nothing => {}
             }
-            let go_on = weight.iter().any(|&w| w >= WEIGHT_CUTOFF);
+            let go_on = weight.any(|w| w >= WEIGHT_CUTOFF);
             early_exit = !go_on;
             go_on
         });
@@ -101,13 +97,15 @@ impl Scene<'_> {
         if walked.complete {
             let behind = match walked.obj {
                 Some(h) => self.shade_object(ray, &h, stats),
-                None => self.environment.radiance(&ray.dir),
+                None => Rgb(scene.environment.radiance(&ray.dir)),
             };
-            add_scaled(&mut rgb, &weight, &behind);
+            rgb += weight * behind;
         }
         walked.sample(rgb, normal)
     }
+}
 
+impl PaperShader<'_> {
     /// A film at `point` with unit normal `n` and thickness `thickness_nm` (for
     /// interference): reflects the environment and the lights' highlights with the film
     /// reflectance; the ray carries on with the transmittance times `film_tint`.
@@ -118,62 +116,45 @@ impl Scene<'_> {
         n: &Vec3,
         thickness_nm: f64,
         ray: &Ray,
-        rgb: &mut [f64; 3],
-        weight: &mut [f64; 3],
+        rgb: &mut Rgb,
+        weight: &mut Rgb,
     ) {
-        let p = self.params;
+        let p = self.scene.foam;
         let cos = n.dot(&ray.dir);
         let r = if p.interference {
-            thin_film_rgb(cos, p.ior, thickness_nm)
+            Rgb(thin_film_rgb(cos, p.ior, thickness_nm))
         } else {
-            [film_reflectance_at(cos, p.ior); 3]
+            Rgb::splat(film_reflectance_at(cos, p.ior))
         };
         let mirror = reflect(&ray.dir, n);
-        let mut seen = self.environment.radiance(&mirror);
-        for l in &self.lights {
-            let la = light_at(l, point);
+        let mut seen = Rgb(self.scene.environment.radiance(&mirror));
+        for la in self.scene.lights.at(point) {
             let lobe = highlight_lobe(mirror.dot(&la.to_light));
             if lobe > 0.0 {
-                for (s, i) in seen.iter_mut().zip(la.intensity) {
-                    *s += i * lobe;
-                }
+                seen += la.intensity * lobe;
             }
         }
-        for k in 0..3 {
-            rgb[k] += weight[k] * r[k] * seen[k];
-            weight[k] *= (1.0 - r[k]) * p.film_tint[k];
-        }
+        *rgb += *weight * r * seen;
+        *weight *= (Rgb::WHITE - r) * Rgb(p.film_tint);
     }
 
     /// A Plateau border at `point` between spheres with the given normals: each light's
     /// `cos^n` cone lobe plus the diffusion term, times `plateau_color`, weighted by the
     /// border's opacity; the ray carries on with `1 - opacity`.
-    pub(super) fn border(
-        &self,
-        point: &Vec3,
-        normals: &[Vec3],
-        ray: &Ray,
-        rgb: &mut [f64; 3],
-        weight: &mut [f64; 3],
-    ) {
-        let p = self.params;
-        let mut light = [0.0; 3];
+    fn border(&self, point: &Vec3, normals: &[Vec3], ray: &Ray, rgb: &mut Rgb, weight: &mut Rgb) {
+        let p = self.scene.foam;
+        let mut light = Rgb::BLACK;
         if let Some(d) = principal_direction(normals) {
-            for l in &self.lights {
-                let la = light_at(l, point);
+            for la in self.scene.lights.at(point) {
                 // The light travels along -to_light; the camera lies back along the ray.
                 let lobe = border_lobe(&-la.to_light, &-ray.dir, &d, p.plateau_exponent);
-                for (acc, i) in light.iter_mut().zip(la.intensity) {
-                    *acc += i * lobe;
-                }
+                light += la.intensity * lobe;
             }
         }
-        for k in 0..3 {
-            light[k] += p.diffusion * self.light_sum[k];
-            let c = light[k] * p.plateau_color[k];
-            rgb[k] += weight[k] * p.plateau_opacity * c;
-            weight[k] *= 1.0 - p.plateau_opacity;
-        }
+        light += self.light_sum * p.diffusion;
+        let c = light * Rgb(p.plateau_color);
+        *rgb += *weight * p.plateau_opacity * c;
+        *weight *= 1.0 - p.plateau_opacity;
     }
 
     /// Lambertian shading of an opaque object: `albedo * (environment + sum I max(0, n·ω)
@@ -183,13 +164,13 @@ impl Scene<'_> {
     /// `V` is 0 when another opaque object (or the object itself) lies between the point
     /// and the light. Foam casts no shadows (choice: the paper's shader is local, and films
     /// pass almost all light).
-    fn shade_object(&self, ray: &Ray, h: &ObjectHit, stats: &mut RenderStats) -> [f64; 3] {
-        let o = &self.objects[h.object];
+    fn shade_object(&self, ray: &Ray, h: &ObjectHit, stats: &mut RenderStats) -> Rgb {
+        let scene = self.scene;
+        let o = &scene.objects[h.object];
         let point = ray.at(h.t);
-        let mut e = self.environment.diffuse(&h.normal);
-        let origin = point + h.normal * self.eps * (1.0 + h.t);
-        for l in &self.lights {
-            let la = light_at(l, &point);
+        let mut e = Rgb(scene.environment.diffuse(&h.normal));
+        let origin = point + h.normal * scene.eps * (1.0 + h.t);
+        for la in scene.lights.at(&point) {
             let cos = h.normal.dot(&la.to_light);
             if cos <= 0.0 {
                 continue;
@@ -199,14 +180,12 @@ impl Scene<'_> {
                 origin,
                 dir: la.to_light,
             };
-            if occluded(&self.objects, &shadow, 0.0, la.distance) {
+            if occluded(&scene.objects, &shadow, 0.0, la.distance) {
                 continue;
             }
-            for (acc, i) in e.iter_mut().zip(la.intensity) {
-                *acc += i * cos;
-            }
+            e += la.intensity * cos;
         }
-        [o.albedo[0] * e[0], o.albedo[1] * e[1], o.albedo[2] * e[2]]
+        Rgb(o.albedo) * e
     }
 }
 
@@ -254,11 +233,12 @@ mod tests {
             clip_offsets: vec![0],
             ..GeometryFrame::default()
         };
-        let scene = Scene::new(&geom, &view, &shader, Environment::uniform([0.0; 3]));
+        let scene = RenderScene::new(&geom, &view, &shader, Environment::uniform([0.0; 3]));
+        let paper = PaperShader::new(&scene, &view.lights);
         let seen_from = |camera: Vec3| {
             let ray = Ray::new(camera, -camera);
-            let (mut rgb, mut weight) = ([0.0; 3], [1.0; 3]);
-            scene.border(
+            let (mut rgb, mut weight) = (Rgb::BLACK, Rgb::WHITE);
+            paper.border(
                 &Vec3::zeros(),
                 &[Vec3::x(), Vec3::y()],
                 &ray,
@@ -273,20 +253,5 @@ mod tests {
             assert!((below[k] - 1.0).abs() < 1e-9, "below: {below:?}");
             assert!(above[k].abs() < 1e-9, "above: {above:?}");
         }
-    }
-
-    #[test]
-    fn highlight_lobe_is_x_to_the_highlight_exponent() {
-        for x in [0.0, 0.5, 0.99, 0.999, 1.0] {
-            let want = f64::powi(x, HIGHLIGHT_EXPONENT as i32);
-            assert!((highlight_lobe(x) - want).abs() < 1e-12);
-        }
-        assert_eq!(highlight_lobe(-0.3), 0.0);
-        // Half the peak near 3 degrees, as the constant's doc says.
-        let half = (0.5f64.ln() / HIGHLIGHT_EXPONENT as f64)
-            .exp()
-            .acos()
-            .to_degrees();
-        assert!((2.5..4.0).contains(&half), "{half}");
     }
 }

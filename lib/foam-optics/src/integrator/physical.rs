@@ -4,24 +4,32 @@
 //! A path starts at the camera and is walked like any ray. At a film it is reflected or
 //! goes straight on, chosen by the film's reflectance (a transmission continues the same
 //! walk); at a Plateau border it scatters by the border's phase function; at an opaque
-//! object it bounces diffusely. Where it scatters off a border or an object, one light,
-//! chosen in proportion to its intensity, is sampled directly (next-event estimation: a
-//! shadow ray through the foam's films, stopped by borders and objects); where it leaves the scene it takes the environment's
-//! radiance, and the radiance of any light it looks into. Lights are small discs
-//! ([`light_angular_radius`]), so a path that reaches one after film reflections, which no
-//! shadow ray can follow, still brings its light; where both strategies could find the
-//! same light they share it by the balance heuristic (Veach 1997). Russian roulette by the
-//! path's weight after [`ROULETTE_DEPTH`] scatterings, and a hard stop at
-//! `[physical] max_depth`.
+//! object it bounces diffusely; in the far field's medium it scatters isotropically. At
+//! each such scattering vertex one light, chosen in proportion to its intensity, is
+//! sampled directly (next-event estimation: a shadow ray through the foam's films,
+//! stopped by borders and objects); where the path leaves the scene it takes the
+//! environment's radiance, and the radiance of any light it looks into. Lights are small
+//! discs ([`crate::lights::light_angular_radius`]), so a path that reaches one after film
+//! reflections, which no shadow ray can follow, still brings its light; where both
+//! strategies could find the same light they share it by the balance heuristic (Veach
+//! 1997). Russian roulette by the path's weight after [`ROULETTE_DEPTH`] scatterings, and
+//! a hard stop at `[physical] max_depth`.
 
-use super::{add_scaled, light_at, SampleResult, Scene, Scratch};
+use super::Integrator;
+use crate::color::Rgb;
 use crate::decide::Shade;
+use crate::event::Event;
+use crate::lights::mis;
 use crate::materials::{sample_film, sample_lambert, Materials};
-use crate::prism::{around, uniform_sphere};
+use crate::medium::{Collision, Medium};
+use crate::objects::ObjectHit;
+use crate::periodic::Periodic;
+use crate::prism::{uniform_sphere, BorderPhase};
 use crate::scatter::reflect;
+use crate::scene::{RenderScene, SampleResult, Scratch};
 use crate::state::RayState;
 use foam_core::{Ray, Rng, Vec3};
-use foam_scene::Light;
+use foam_scene::{PhysicalParams, Shader};
 use std::f64::consts::FRAC_1_PI;
 
 /// The density (and value) of isotropic scattering, per steradian: the far field's phase
@@ -79,25 +87,120 @@ impl Departure {
     }
 }
 
-/// Where a path segment scattered.
-enum Vertex {
-    /// A film reflected it: the path goes on from `point` along `dir`.
-    Mirror { point: Vec3, dir: Vec3 },
-    /// A Plateau border at `point`.
-    Border { point: Vec3 },
+/// The path tracer over `scene`, with what only it needs: the materials, the far field's
+/// medium, the length of ray it walks at a time, and, for the slab measurements, a
+/// periodic cell.
+pub struct PathTracer<'a> {
+    pub scene: &'a RenderScene<'a>,
+    pub materials: Materials,
+    /// The far field as a scattering medium.
+    pub medium: Option<Medium>,
+    physical: &'a PhysicalParams,
+    /// The length of ray walked at a time ([`RenderScene::walk_ray`]): eight mean bubble
+    /// radii, so that a piece holds a few bubbles' events.
+    piece: f64,
+    /// Laterally periodic scenes (the slab measurements of [`crate::slab`]).
+    periodic: Option<Periodic>,
 }
 
-impl Scene<'_> {
-    pub(super) fn trace_physical(
-        &self,
-        camera_ray: &Ray,
-        stream: u64,
-        s: &mut Scratch,
-    ) -> SampleResult {
-        let m = self.physical_materials();
+/// The scattering at a vertex of the path: its density (and value: for the phase
+/// functions and the Lambertian `cos/π` used here they are the same) and how the next
+/// direction is drawn.
+enum Lobe<'m> {
+    /// A Plateau border's phase function, for a path that arrived along `incoming`.
+    Border {
+        phase: &'m BorderPhase,
+        incoming: Vec3,
+    },
+    /// A Lambertian surface with unit normal `normal`.
+    Lambert { normal: Vec3 },
+    /// The far field's medium.
+    Isotropic,
+}
+
+impl Lobe<'_> {
+    /// Density per steradian towards `w`.
+    fn density(&self, w: &Vec3) -> f64 {
+        match self {
+            Lobe::Border { phase, incoming } => phase.eval(incoming.dot(w)),
+            Lobe::Lambert { normal } => normal.dot(w).max(0.0) * FRAC_1_PI,
+            Lobe::Isotropic => ISOTROPIC,
+        }
+    }
+
+    fn sample(&self, rng: &mut Rng) -> Vec3 {
+        match self {
+            Lobe::Border { phase, incoming } => {
+                phase.sample(incoming, rng.next_f64(), rng.next_f64(), rng.next_f64())
+            }
+            Lobe::Lambert { normal } => sample_lambert(normal, rng.next_f64(), rng.next_f64()),
+            Lobe::Isotropic => uniform_sphere(rng),
+        }
+    }
+}
+
+/// A scattering vertex: where the path scatters, the point the next segment and the shadow
+/// ray start from (lifted off a surface), the share of the weight it keeps, and how it
+/// scatters.
+struct Vertex<'m> {
+    point: Vec3,
+    from: Vec3,
+    albedo: Rgb,
+    lobe: Lobe<'m>,
+}
+
+/// How a segment walked by [`PathTracer::walk_segment`] ended.
+struct Segment {
+    /// The opaque object it ended on.
+    obj: Option<ObjectHit>,
+    /// The visitor never stopped it.
+    complete: bool,
+    /// Where the far field's medium scattered it.
+    collision: Option<Collision>,
+    /// Distance to the first sphere event, object or collision on its first stretch (up to
+    /// a periodic cell's side); infinite when none.
+    depth: f64,
+    /// Shaded events walked.
+    shaded: u32,
+}
+
+impl<'a> PathTracer<'a> {
+    pub fn new(scene: &'a RenderScene<'a>, shader: &'a Shader) -> Self {
+        let materials = Materials::new(&shader.foam, &shader.physical);
+        let geom = scene.geom;
+        let medium = geom
+            .far_field
+            .as_ref()
+            .and_then(|far| Medium::new(far, materials.border.albedo));
+        PathTracer {
+            scene,
+            materials,
+            medium,
+            physical: &shader.physical,
+            piece: if geom.is_empty() {
+                f64::INFINITY
+            } else {
+                let mean_radius = geom.radius.iter().sum::<f64>() / geom.len() as f64;
+                (8.0 * mean_radius).max(4.0 * shader.foam.plateau_width)
+            },
+            periodic: None,
+        }
+    }
+
+    /// The same scene repeated along `x` and `z` (see [`Periodic`]).
+    pub fn with_periodic_sides(mut self, cell: Periodic) -> Self {
+        self.periodic = Some(cell);
+        self
+    }
+}
+
+impl Integrator for PathTracer<'_> {
+    fn trace(&self, camera_ray: &Ray, stream: u64, s: &mut Scratch) -> SampleResult {
+        let scene = self.scene;
+        let m = &self.materials;
         let mut rng = Rng::seed_from_u64(stream);
-        let mut radiance = [0.0; 3];
-        let mut beta = [1.0; 3];
+        let mut radiance = Rgb::BLACK;
+        let mut beta = Rgb::WHITE;
         let mut ray = *camera_ray;
         // The camera ray's own depth and normal (the AOVs).
         let mut first: Option<(f64, Option<Vec3>)> = None;
@@ -105,129 +208,112 @@ impl Scene<'_> {
         let mut shaded = 0;
         let mut scatterings = 0u32;
         let mut from_border = false;
-        // The density (per steradian) with which the last border or object drew the
+        // The density (per steradian) with which the last scattering vertex drew the
         // path's direction, while nothing but straight film transmissions followed: then
         // next-event estimation could also have found a light this path meets, and the two
         // share it by multiple importance sampling. `None` from the camera and after a film
         // reflection (which no shadow ray follows).
         let mut nee_pdf: Option<f64> = None;
         loop {
-            let mut vertex = None;
             let on_camera_ray = first.is_none();
-            let side = self.to_cell_side(&mut ray);
-            // Where the far field's medium would scatter the path first (delta tracking);
-            // the explicit foam is walked up to there. By the exponential's lack of
-            // memory, a collision drawn anew on the next segment is as good as this one.
-            let collision = self
-                .medium
-                .as_ref()
-                .and_then(|md| md.collide(&ray, side, &mut rng));
-            let limit = collision.map_or(side, |c| c.t);
-            let mut departure = Departure::new(&ray, from_border, 4.0 * self.eps);
-            let walked = self.walk_ray(&ray, limit, self.piece, s, |ev, shade, st| {
-                let shade = departure.filter(shade, st);
-                let (point, n) = match shade {
-                    Shade::Nothing => return true,
-                    Shade::PlateauBorder(_) => {
-                        if on_camera_ray {
-                            first_normal.get_or_insert(ev.normal);
+            // A film's mirror reflection (the point and the new direction), or the point
+            // of a Plateau border.
+            let mut mirror = None;
+            let mut border = None;
+            let seg = self.walk_segment(
+                &mut ray,
+                f64::INFINITY,
+                from_border,
+                true,
+                &mut rng,
+                s,
+                |ray, ev, shade, st, rng| {
+                    let (point, n) = match shade {
+                        Shade::Nothing => return true,
+                        Shade::PlateauBorder(_) => {
+                            if on_camera_ray {
+                                first_normal.get_or_insert(ev.normal);
+                            }
+                            border = Some(ray.at(ev.t));
+                            return false;
                         }
-                        vertex = Some(Vertex::Border {
-                            point: ray.at(ev.t),
-                        });
-                        return false;
+                        Shade::Film => (ray.at(ev.t), ev.normal),
+                        Shade::SeparatingFilm { point, normal } => (point, normal),
+                    };
+                    if on_camera_ray {
+                        first_normal.get_or_insert(n);
                     }
-                    Shade::Film => (ray.at(ev.t), ev.normal),
-                    Shade::SeparatingFilm { point, normal } => (point, normal),
-                };
-                if on_camera_ray {
-                    first_normal.get_or_insert(n);
-                }
-                let r = m.film_reflectance(n.dot(&ray.dir), self.film_thickness_nm(ev, &shade, st));
-                let (reflects, factor) = sample_film(&r, rng.next_f64());
-                for k in 0..3 {
-                    beta[k] *= factor[k];
-                }
-                if reflects {
-                    vertex = Some(Vertex::Mirror {
-                        point,
-                        dir: reflect(&ray.dir, &n),
-                    });
-                }
-                !reflects
-            });
-            shaded += walked.shaded;
+                    let h = scene.film_thickness_nm(ev, &shade, st);
+                    let r = m.film_reflectance(n.dot(&ray.dir), h);
+                    let (reflects, factor) = sample_film(&r, rng.next_f64());
+                    beta *= factor;
+                    if reflects {
+                        mirror = Some((point, reflect(&ray.dir, &n)));
+                    }
+                    !reflects
+                },
+            );
+            shaded += seg.shaded;
             if on_camera_ray {
-                s.stats.object_hits += u64::from(walked.obj.is_some());
-                let depth = walked.depth.min(collision.map_or(f64::INFINITY, |c| c.t));
-                first = Some((depth, first_normal.or(walked.obj.map(|h| h.normal))));
+                s.stats.object_hits += u64::from(seg.obj.is_some());
+                first = Some((seg.depth, first_normal.or(seg.obj.map(|h| h.normal))));
             }
-            from_border = matches!(vertex, Some(Vertex::Border { .. }));
-            let (origin, dir) = match vertex {
-                Some(Vertex::Mirror { point, dir }) => {
-                    nee_pdf = None;
-                    (point, dir)
-                }
-                Some(Vertex::Border { point }) => {
-                    let b = &m.border;
-                    let phase = |w: &Vec3| b.eval(ray.dir.dot(w));
-                    let d = self.direct(&point, &point, true, phase, &mut rng, s);
-                    for k in 0..3 {
-                        radiance[k] += beta[k] * b.albedo[k] * d[k];
-                        beta[k] *= b.albedo[k];
-                    }
-                    let dir = b.sample(&ray.dir, rng.next_f64(), rng.next_f64(), rng.next_f64());
-                    nee_pdf = Some(phase(&dir));
-                    (point, dir)
-                }
-                None => match (walked.obj, collision) {
-                    (Some(h), _) => {
+            let (origin, dir) = if let Some((point, dir)) = mirror {
+                from_border = false;
+                nee_pdf = None;
+                (point, dir)
+            } else {
+                let v = match (border, seg.obj, seg.collision) {
+                    (Some(point), _, _) => Vertex {
+                        point,
+                        from: point,
+                        albedo: Rgb(m.border.albedo),
+                        lobe: Lobe::Border {
+                            phase: &m.border,
+                            incoming: ray.dir,
+                        },
+                    },
+                    (None, Some(h), _) => {
                         let point = ray.at(h.t);
-                        let albedo = self.objects[h.object].albedo;
-                        let lift = point + h.normal * (self.eps * (1.0 + h.t));
-                        let lambert = |w: &Vec3| h.normal.dot(w).max(0.0) * FRAC_1_PI;
-                        let d = self.direct(&point, &lift, false, lambert, &mut rng, s);
-                        for k in 0..3 {
-                            radiance[k] += beta[k] * albedo[k] * d[k];
-                            beta[k] *= albedo[k];
+                        Vertex {
+                            point,
+                            from: point + h.normal * (scene.eps * (1.0 + h.t)),
+                            albedo: Rgb(scene.objects[h.object].albedo),
+                            lobe: Lobe::Lambert { normal: h.normal },
                         }
-                        let dir = sample_lambert(&h.normal, rng.next_f64(), rng.next_f64());
-                        nee_pdf = Some(lambert(&dir));
-                        (lift, dir)
                     }
-                    (None, Some(c)) => {
+                    (None, None, Some(c)) => {
                         s.stats.medium_scatterings += 1;
                         let point = ray.at(c.t);
-                        let d = self.direct(&point, &point, false, |_| ISOTROPIC, &mut rng, s);
-                        for k in 0..3 {
-                            radiance[k] += beta[k] * c.albedo[k] * d[k];
-                            beta[k] *= c.albedo[k];
+                        Vertex {
+                            point,
+                            from: point,
+                            albedo: Rgb(c.albedo),
+                            lobe: Lobe::Isotropic,
                         }
-                        nee_pdf = Some(ISOTROPIC);
-                        (point, uniform_sphere(&mut rng))
                     }
-                    (None, None) if side.is_finite() => {
-                        // On through the periodic cell's side: not a scattering.
-                        ray.origin = ray.at(side);
-                        from_border = false;
-                        continue;
-                    }
-                    (None, None) => {
-                        add_scaled(&mut radiance, &beta, &self.environment.radiance(&ray.dir));
+                    (None, None, None) => {
+                        radiance += beta * Rgb(scene.environment.radiance(&ray.dir));
                         // The lights this path looks into: all of their light when only
                         // mirrors led here, shared with next-event estimation otherwise.
-                        for (l, chosen) in self.lights.iter().zip(&self.light_choice) {
-                            let cone = ConeLight::at(l, &ray.origin, m.light_cos_max);
+                        for (cone, chosen) in scene.lights.cones_at(&ray.origin) {
                             if cone.contains(&ray.dir) {
                                 let w = nee_pdf.map_or(1.0, |p| mis(p, chosen * cone.pdf()));
-                                for k in 0..3 {
-                                    radiance[k] += beta[k] * w * cone.radiance[k];
-                                }
+                                radiance += beta * w * cone.radiance;
                             }
                         }
                         break;
                     }
-                },
+                };
+                // The scattering vertex: next-event estimation, the albedo, the next
+                // direction.
+                from_border = matches!(v.lobe, Lobe::Border { .. });
+                let d = self.direct(&v, from_border, &mut rng, s);
+                radiance += beta * v.albedo * d;
+                beta *= v.albedo;
+                let dir = v.lobe.sample(&mut rng);
+                nee_pdf = Some(v.lobe.density(&dir));
+                (v.from, dir)
             };
             scatterings += 1;
             if scatterings >= self.physical.max_depth {
@@ -235,16 +321,16 @@ impl Scene<'_> {
                 break;
             }
             if scatterings >= ROULETTE_DEPTH {
-                let q = beta.iter().copied().fold(0.0, f64::max).min(1.0);
+                let q = beta.max().min(1.0);
                 if q < 1.0 {
                     if rng.next_f64() >= q {
                         break;
                     }
-                    beta = beta.map(|b| b / q);
+                    beta = beta / q;
                 }
             }
             ray = Ray {
-                origin: origin + dir * self.eps,
+                origin: origin + dir * scene.eps,
                 dir,
             };
         }
@@ -258,58 +344,89 @@ impl Scene<'_> {
             shaded,
         }
     }
+}
 
-    /// What light does at films, borders and objects, which the scene builds for this model.
-    fn physical_materials(&self) -> &Materials {
-        self.materials
-            .as_ref()
-            .expect("the scene builds its materials for the physical model")
-    }
-
-    /// Next-event estimation where the path scatters at `point` with the density (and
-    /// value: for the phase functions and the Lambertian `cos/π` used here they are the
-    /// same) `density(w)` towards `w`: one light drawn, a direction in its cone, and the
-    /// light that arrives along it, shadowed by what lies between (from `from`, `point`
-    /// lifted off a surface), weighted against the path's own sampling by the balance
-    /// heuristic. Zero without lights or when the density towards the light is zero.
-    fn direct(
+impl PathTracer<'_> {
+    /// Walks one segment of a path, or a shadow ray, from `ray` to `t_max` through the
+    /// decisions as [`Departure`] takes them (`from_border`: the ray starts where a border
+    /// scattered), calling `visit(ray, event, decision, state before it, rng)` at each
+    /// shaded event until it returns `false`. It stops there, at an opaque object, or,
+    /// with `track_medium`, where the far field's medium scatters (delta tracking; by the
+    /// exponential's lack of memory, a collision drawn anew on the next segment is as good
+    /// as this one). In a periodic scene, a ray that reaches the cell's side goes on from
+    /// the opposite one (not a scattering); `ray` is left as its last stretch began.
+    #[allow(clippy::too_many_arguments)]
+    fn walk_segment(
         &self,
-        point: &Vec3,
-        from: &Vec3,
+        ray: &mut Ray,
+        t_max: f64,
         from_border: bool,
-        density: impl Fn(&Vec3) -> f64,
+        track_medium: bool,
         rng: &mut Rng,
         s: &mut Scratch,
-    ) -> [f64; 3] {
-        let m = self.physical_materials();
-        let Some((l, chosen)) = self.pick_light(rng.next_f64()) else {
-            return [0.0; 3];
-        };
-        let cone = ConeLight::at(l, point, m.light_cos_max);
-        let w = cone.sample(rng.next_f64(), rng.next_f64());
-        let p = density(&w);
-        if p <= 0.0 {
-            return [0.0; 3];
+        mut visit: impl FnMut(&Ray, &Event, Shade, &RayState, &mut Rng) -> bool,
+    ) -> Segment {
+        let mut left = t_max;
+        let mut from_border = from_border;
+        let mut first_depth = None;
+        let mut shaded = 0;
+        loop {
+            let side = match &self.periodic {
+                Some(cell) => cell.to_side(ray),
+                None => f64::INFINITY,
+            };
+            let reach = left.min(side);
+            let collision = match (&self.medium, track_medium) {
+                (Some(md), true) => md.collide(ray, reach, rng),
+                _ => None,
+            };
+            let limit = collision.map_or(reach, |c| c.t);
+            let r = *ray;
+            let mut departure = Departure::new(&r, from_border, 4.0 * self.scene.eps);
+            let walked = self
+                .scene
+                .walk_ray(&r, limit, self.piece, s, |ev, shade, st| {
+                    match departure.filter(shade, st) {
+                        Shade::Nothing => true,
+                        shade => visit(&r, ev, shade, st, rng),
+                    }
+                });
+            shaded += walked.shaded;
+            let depth = walked.depth.min(collision.map_or(f64::INFINITY, |c| c.t));
+            let depth = *first_depth.get_or_insert(depth);
+            if walked.obj.is_some() || !walked.complete || collision.is_some() || side >= left {
+                return Segment {
+                    obj: walked.obj,
+                    complete: walked.complete,
+                    collision,
+                    depth,
+                    shaded,
+                };
+            }
+            // On through the periodic cell's side.
+            left -= side;
+            ray.origin = ray.at(side);
+            from_border = false;
         }
-        let t = self.transmittance(from, &w, cone.distance, from_border, rng, s);
-        let light_pdf = chosen * cone.pdf();
-        let f = mis(light_pdf, p) / light_pdf * p;
-        std::array::from_fn(|k| f * cone.radiance[k] * t[k])
     }
 
-    /// One light for next-event estimation, drawn with `u` in proportion to its
-    /// intensity (the sum of its channels; all alike when every light is black), and the
-    /// probability it had. `None` without lights.
-    fn pick_light(&self, u: f64) -> Option<(&Light, f64)> {
-        let mut acc = 0.0;
-        for (l, &p) in self.lights.iter().zip(&self.light_choice) {
-            acc += p;
-            if u < acc {
-                return Some((l, p));
-            }
+    /// Next-event estimation at the vertex `v`: one light drawn, a direction in its cone,
+    /// and the light that arrives along it, shadowed by what lies between (from `v.from`),
+    /// weighted against the path's own sampling by the balance heuristic. Zero without
+    /// lights or when the vertex's density towards the light is zero.
+    fn direct(&self, v: &Vertex, from_border: bool, rng: &mut Rng, s: &mut Scratch) -> Rgb {
+        let Some((cone, chosen)) = self.scene.lights.pick_at(rng.next_f64(), &v.point) else {
+            return Rgb::BLACK;
+        };
+        let w = cone.sample(rng.next_f64(), rng.next_f64());
+        let p = v.lobe.density(&w);
+        if p <= 0.0 {
+            return Rgb::BLACK;
         }
-        // u just below 1 with rounding in the sum: the last light.
-        self.lights.last().zip(self.light_choice.last().copied())
+        let t = self.transmittance(&v.from, &w, cone.distance, from_border, rng, s);
+        let light_pdf = chosen * cone.pdf();
+        let f = mis(light_pdf, p) / light_pdf * p;
+        cone.radiance * f * t
     }
 
     /// The share of the light arriving at `from` along `-to_light` (unit) from `distance`
@@ -326,119 +443,46 @@ impl Scene<'_> {
         from_border: bool,
         rng: &mut Rng,
         s: &mut Scratch,
-    ) -> [f64; 3] {
-        let m = self.physical_materials();
+    ) -> Rgb {
+        let scene = self.scene;
+        let m = &self.materials;
         s.stats.shadow_rays += 1;
         let mut ray = Ray {
-            origin: from + to_light * self.eps,
+            origin: from + to_light * scene.eps,
             dir: *to_light,
         };
         let start = ray;
-        let mut t = [1.0; 3];
-        let mut left = distance;
-        let mut from_border = from_border;
-        loop {
-            let side = self.to_cell_side(&mut ray);
-            let mut departure = Departure::new(&ray, from_border, 4.0 * self.eps);
-            let walked = self.walk_ray(&ray, left.min(side), self.piece, s, |ev, shade, st| {
-                let shade = departure.filter(shade, st);
+        let mut t = Rgb::WHITE;
+        let seg = self.walk_segment(
+            &mut ray,
+            distance,
+            from_border,
+            false,
+            rng,
+            s,
+            |ray, ev, shade, st, _| {
                 let n = match shade {
                     Shade::Nothing => return true,
                     Shade::PlateauBorder(_) => {
-                        t = [0.0; 3];
+                        t = Rgb::BLACK;
                         return false;
                     }
                     Shade::Film => ev.normal,
                     Shade::SeparatingFilm { normal, .. } => normal,
                 };
-                let r = m.film_reflectance(n.dot(&ray.dir), self.film_thickness_nm(ev, &shade, st));
-                for k in 0..3 {
-                    t[k] *= 1.0 - r[k];
-                }
+                let r =
+                    m.film_reflectance(n.dot(&ray.dir), scene.film_thickness_nm(ev, &shade, st));
+                t *= Rgb::WHITE - r;
                 true
-            });
-            if walked.obj.is_some() || !walked.complete {
-                return [0.0; 3];
-            }
-            if side >= left {
-                // The far field's share (ratio tracking), where any light gets through.
-                if let (Some(md), true) = (&self.medium, t.iter().any(|&x| x > 0.0)) {
-                    let medium = md.transmittance(&start, distance, rng);
-                    t = t.map(|x| x * medium);
-                }
-                return t;
-            }
-            left -= side;
-            ray.origin = ray.at(side);
-            from_border = false;
+            },
+        );
+        if seg.obj.is_some() || !seg.complete {
+            return Rgb::BLACK;
         }
-    }
-}
-
-/// The angular radius of every light in the physical model, radians: the half width at
-/// half maximum of the paper's film highlight lobe ([`super::HIGHLIGHT_EXPONENT`]), so a
-/// lamp has the same size in both models. A light of no size could not be seen in a
-/// film: light that reaches a border or a surface after a film's mirror reflection would
-/// be lost (no shadow ray can follow a mirror), and a deep foam would be darker than it is.
-pub fn light_angular_radius() -> f64 {
-    (0.5f64.ln() / super::HIGHLIGHT_EXPONENT as f64)
-        .exp()
-        .acos()
-}
-
-/// A light as a point of the scene sees it: a disc of uniform radiance filling the cone
-/// of half angle [`light_angular_radius`] around the direction to it. Its radiance is set
-/// so that the irradiance it gives a surface facing it is `pi * intensity` (the
-/// convention under which a white diffuse plane facing a light of intensity `I` shows
-/// `I`, as in the paper's model).
-#[derive(Clone, Copy, Debug)]
-struct ConeLight {
-    axis: Vec3,
-    cos_max: f64,
-    radiance: [f64; 3],
-    /// Distance to the light (infinite for a directional one).
-    distance: f64,
-}
-
-impl ConeLight {
-    /// `cos_max`: the cosine of [`light_angular_radius`].
-    fn at(light: &Light, p: &Vec3, cos_max: f64) -> Self {
-        let la = light_at(light, p);
-        // Irradiance at normal incidence of a uniform cone: pi L sin²(alpha).
-        let sin2 = 1.0 - cos_max * cos_max;
-        ConeLight {
-            axis: la.to_light,
-            cos_max,
-            radiance: la.intensity.map(|i| i / sin2),
-            distance: la.distance,
+        // The far field's share (ratio tracking), where any light gets through.
+        if let (Some(md), true) = (&self.medium, t.any(|x| x > 0.0)) {
+            t *= md.transmittance(&start, distance, rng);
         }
-    }
-
-    fn solid_angle(&self) -> f64 {
-        std::f64::consts::TAU * (1.0 - self.cos_max)
-    }
-
-    /// Density (per steradian) of [`sample`](Self::sample).
-    fn pdf(&self) -> f64 {
-        1.0 / self.solid_angle()
-    }
-
-    /// A direction uniform in the cone.
-    fn sample(&self, u1: f64, u2: f64) -> Vec3 {
-        let cos = 1.0 - u1 * (1.0 - self.cos_max);
-        around(&self.axis, cos, u2 * std::f64::consts::TAU)
-    }
-
-    fn contains(&self, dir: &Vec3) -> bool {
-        dir.dot(&self.axis) >= self.cos_max
-    }
-}
-
-/// The balance heuristic: the weight of a strategy with density `a` beside one with `b`.
-fn mis(a: f64, b: f64) -> f64 {
-    if a + b > 0.0 {
-        a / (a + b)
-    } else {
-        0.0
+        t
     }
 }

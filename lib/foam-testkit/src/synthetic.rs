@@ -1,5 +1,5 @@
-//! Synthetic test scenes for benchmarks and tests: a jammed foam on a floor, and a view of
-//! it. Not a simulation: bubbles sit on a jittered lattice with radii large enough that
+//! Synthetic render scenes for the renderer's tests, examples and benchmarks: a jammed foam
+//! on a floor, and a view of it. Not a simulation: bubbles sit on a jittered lattice with radii large enough that
 //! neighbours overlap, as in a foam pressed together, which gives rays the same mix of
 //! films, separating films and borders at a known cost.
 

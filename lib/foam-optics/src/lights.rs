@@ -1,0 +1,256 @@
+//! The lights, as both shading models see them (docs/model.md §9, §10): what a light gives
+//! a point ([`LightAt`]), the size every light has (the paper's film highlight lobe and
+//! the physical model's cone of the same width, [`ConeLight`]), how the physical model
+//! picks one for next-event estimation ([`Lights::pick_at`]), and the balance heuristic
+//! ([`mis`]) by which next-event estimation and the path's own sampling share a light.
+
+use crate::color::Rgb;
+use crate::prism::around;
+use foam_core::Vec3;
+use foam_scene::Light;
+
+/// Exponent of the film highlight lobe `max(0, r·ω)^HIGHLIGHT_EXPONENT`, with `r` the mirror
+/// direction and `ω` the direction to the light. A film is a perfect mirror, so a point or
+/// directional light would be a single point in it; the lobe gives that point a small
+/// size (half the peak at about 3°) and a peak of `R_film * I`, like a light source of
+/// small angular size. A power of two, so that [`highlight_lobe`] computes it by squaring.
+pub const HIGHLIGHT_EXPONENT: u32 = 512;
+
+const _: () = assert!(
+    HIGHLIGHT_EXPONENT.is_power_of_two(),
+    "highlight_lobe squares: the exponent must be a power of two"
+);
+
+/// The lobe `max(0, x)^HIGHLIGHT_EXPONENT`, by squaring `log2(HIGHLIGHT_EXPONENT)` times.
+#[inline]
+pub fn highlight_lobe(x: f64) -> f64 {
+    if x <= 0.0 {
+        return 0.0;
+    }
+    let mut y = x.min(1.0);
+    for _ in 0..HIGHLIGHT_EXPONENT.trailing_zeros() {
+        y *= y;
+    }
+    y
+}
+
+/// The angular radius of every light in the physical model, radians: the half width at
+/// half maximum of the paper's film highlight lobe ([`HIGHLIGHT_EXPONENT`]), so a lamp has
+/// the same size in both models. A light of no size could not be seen in a film: light
+/// that reaches a border or a surface after a film's mirror reflection would be lost (no
+/// shadow ray can follow a mirror), and a deep foam would be darker than it is.
+pub fn light_angular_radius() -> f64 {
+    (0.5f64.ln() / HIGHLIGHT_EXPONENT as f64).exp().acos()
+}
+
+/// A light as the shader sees it at a point.
+#[derive(Clone, Copy, Debug)]
+pub struct LightAt {
+    /// Unit direction from the point towards the light.
+    pub to_light: Vec3,
+    /// Distance to the light (infinite for a directional light).
+    pub distance: f64,
+    pub intensity: Rgb,
+}
+
+pub fn light_at(light: &Light, p: &Vec3) -> LightAt {
+    match light {
+        // Point lights do not fall off with distance (choice): `intensity` is what arrives
+        // at the scene, which is small next to its distance from the lights, as for the
+        // directional lights. Shading then does not depend on the scene's unit.
+        Light::Point {
+            position,
+            intensity,
+        } => {
+            let v = position - p;
+            let distance = v.norm();
+            let to_light = if distance > 0.0 {
+                v / distance
+            } else {
+                Vec3::y()
+            };
+            LightAt {
+                to_light,
+                distance,
+                intensity: Rgb(*intensity),
+            }
+        }
+        Light::Directional {
+            direction,
+            intensity,
+        } => LightAt {
+            to_light: -direction.normalize(),
+            distance: f64::INFINITY,
+            intensity: Rgb(*intensity),
+        },
+    }
+}
+
+/// A light as a point of the scene sees it in the physical model: a disc of uniform
+/// radiance filling the cone of half angle [`light_angular_radius`] around the direction
+/// to it. Its radiance is set so that the irradiance it gives a surface facing it is
+/// `pi * intensity` (the convention under which a white diffuse plane facing a light of
+/// intensity `I` shows `I`, as in the paper's model).
+#[derive(Clone, Copy, Debug)]
+pub struct ConeLight {
+    axis: Vec3,
+    cos_max: f64,
+    pub radiance: Rgb,
+    /// Distance to the light (infinite for a directional one).
+    pub distance: f64,
+}
+
+impl ConeLight {
+    /// `cos_max`: the cosine of [`light_angular_radius`].
+    fn at(light: &Light, p: &Vec3, cos_max: f64) -> Self {
+        let la = light_at(light, p);
+        // Irradiance at normal incidence of a uniform cone: pi L sin²(alpha).
+        let sin2 = 1.0 - cos_max * cos_max;
+        ConeLight {
+            axis: la.to_light,
+            cos_max,
+            radiance: la.intensity / sin2,
+            distance: la.distance,
+        }
+    }
+
+    fn solid_angle(&self) -> f64 {
+        std::f64::consts::TAU * (1.0 - self.cos_max)
+    }
+
+    /// Density (per steradian) of [`sample`](Self::sample).
+    pub fn pdf(&self) -> f64 {
+        1.0 / self.solid_angle()
+    }
+
+    /// A direction uniform in the cone.
+    pub fn sample(&self, u1: f64, u2: f64) -> Vec3 {
+        let cos = 1.0 - u1 * (1.0 - self.cos_max);
+        around(&self.axis, cos, u2 * std::f64::consts::TAU)
+    }
+
+    pub fn contains(&self, dir: &Vec3) -> bool {
+        dir.dot(&self.axis) >= self.cos_max
+    }
+}
+
+/// The view's lights, built once per frame.
+#[derive(Clone, Debug)]
+pub struct Lights {
+    /// Directional ones with unit directions.
+    lights: Vec<Light>,
+    /// The probability with which next-event estimation picks each light: in proportion to
+    /// its intensity's channel sum (all alike when every light is black).
+    choice: Vec<f64>,
+    /// Cosine of [`light_angular_radius`].
+    cos_max: f64,
+}
+
+impl Lights {
+    pub fn new(lights: &[Light]) -> Self {
+        let power: Vec<f64> = lights.iter().map(|l| l.intensity().iter().sum()).collect();
+        let total: f64 = power.iter().sum();
+        let choice = if total > 0.0 {
+            power.iter().map(|p| p / total).collect()
+        } else {
+            vec![1.0 / lights.len().max(1) as f64; lights.len()]
+        };
+        Lights {
+            lights: lights
+                .iter()
+                .map(|l| match *l {
+                    Light::Directional {
+                        direction,
+                        intensity,
+                    } => Light::Directional {
+                        direction: direction.normalize(),
+                        intensity,
+                    },
+                    other => other,
+                })
+                .collect(),
+            choice,
+            cos_max: light_angular_radius().cos(),
+        }
+    }
+
+    /// What each light gives the point `p`, in the view's order.
+    pub fn at<'a>(&'a self, p: &'a Vec3) -> impl Iterator<Item = LightAt> + 'a {
+        self.lights.iter().map(move |l| light_at(l, p))
+    }
+
+    /// Each light's cone as `p` sees it, with the probability [`pick_at`](Self::pick_at)
+    /// gives it.
+    pub fn cones_at<'a>(&'a self, p: &'a Vec3) -> impl Iterator<Item = (ConeLight, f64)> + 'a {
+        self.lights
+            .iter()
+            .zip(&self.choice)
+            .map(move |(l, &chosen)| (ConeLight::at(l, p, self.cos_max), chosen))
+    }
+
+    /// One light for next-event estimation at `p`, drawn with `u` uniform in `[0, 1)` in
+    /// proportion to its intensity, and the probability it had. `None` without lights.
+    pub fn pick_at(&self, u: f64, p: &Vec3) -> Option<(ConeLight, f64)> {
+        let mut acc = 0.0;
+        let mut picked = None;
+        for (l, &chosen) in self.lights.iter().zip(&self.choice) {
+            acc += chosen;
+            if u < acc {
+                picked = Some((l, chosen));
+                break;
+            }
+        }
+        // u just below 1 with rounding in the sum: the last light.
+        let (l, chosen) = picked.or(self.lights.last().zip(self.choice.last().copied()))?;
+        Some((ConeLight::at(l, p, self.cos_max), chosen))
+    }
+}
+
+/// The balance heuristic (Veach 1997): the weight of a strategy with density `a` beside
+/// one with `b`.
+pub fn mis(a: f64, b: f64) -> f64 {
+    if a + b > 0.0 {
+        a / (a + b)
+    } else {
+        0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn highlight_lobe_is_x_to_the_highlight_exponent() {
+        for x in [0.0, 0.5, 0.99, 0.999, 1.0] {
+            let want = f64::powi(x, HIGHLIGHT_EXPONENT as i32);
+            assert!((highlight_lobe(x) - want).abs() < 1e-12);
+        }
+        assert_eq!(highlight_lobe(-0.3), 0.0);
+        // Half the peak near 3 degrees, as the constant's doc says.
+        let half = light_angular_radius().to_degrees();
+        assert!((2.5..4.0).contains(&half), "{half}");
+        assert!((highlight_lobe(light_angular_radius().cos()) - 0.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn lights_are_picked_in_proportion_to_their_intensity() {
+        let point = |i: f64| Light::Point {
+            position: Vec3::new(0.0, 10.0, 0.0),
+            intensity: [i; 3],
+        };
+        let lights = Lights::new(&[point(1.0), point(3.0)]);
+        let p = Vec3::zeros();
+        let chosen = |u: f64| lights.pick_at(u, &p).unwrap().1;
+        assert_eq!(chosen(0.2), 0.25);
+        assert_eq!(chosen(0.3), 0.75);
+        assert_eq!(chosen(1.0 - 1e-17), 0.75);
+        assert!(Lights::new(&[]).pick_at(0.5, &p).is_none());
+        let black = Lights::new(&[point(0.0), point(0.0)]);
+        assert_eq!(black.pick_at(0.7, &p).unwrap().1, 0.5);
+        // A cone's samples lie in it.
+        let (cone, _) = lights.pick_at(0.5, &p).unwrap();
+        assert!(cone.contains(&cone.sample(0.999, 0.3)));
+        assert!(!cone.contains(&Vec3::x()));
+    }
+}
