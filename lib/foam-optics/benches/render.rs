@@ -1,15 +1,16 @@
 //! Rendering a synthetic jammed foam (700 and 3000 bubbles) fully shaded (`kueck2002`,
 //! two lights, 1 sample per pixel). Throughput is in camera rays, so criterion reports
 //! rays/s. The first two sizes are at a quarter of the 800×630 resolution of the target
-//! (3000 bubbles, 800×630, 1 sample in < 0.5 s on 2 cores); the last is the target itself.
+//! (3000 bubbles, 800×630, 1 sample: BENCHMARKS.md, Rendering); the last is the target
+//! itself.
 //!
 //! Run: `cargo bench -p foam-optics --bench render` (set `RAYON_NUM_THREADS` to pin the
 //! thread count).
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use foam_testkit::synthetic::{foam_view, jammed_foam};
 use foam_optics::{render, RenderStats};
 use foam_scene::Shader;
+use foam_testkit::synthetic::{foam_view, jammed_foam};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {

@@ -9,17 +9,16 @@
 //! 2. The physical model (`model = "physical"`, its defaults) on the same frames at 1 and
 //!    16 samples per pixel: camera samples per second, scatterings per path and rays
 //!    walked per second. 1 sample: best of two after a warm-up; 16 samples: one run (the
-//!    1-sample runs warmed up the same frame), since a run takes tens of seconds. The
-//!    30 000-bubble frame at 16 samples takes four to ten minutes on the benchmark
-//!    machine: it runs only with `--full`.
+//!    1-sample runs warmed up the same frame), since a run is long. The 30 000-bubble
+//!    frame at 16 samples, the longest (BENCHMARKS.md), runs only with `--full`.
 //!
 //! Options: `--full` adds that row; `--quick` runs the physical model at 1 sample only;
 //! `--physical-only` prints only the second table; `--bubbles N` (700, 3000 or 30000)
 //! runs only that frame, as when timing it beside another renderer.
 
-use foam_testkit::synthetic::{foam_view, jammed_foam};
 use foam_optics::{render, RenderStats};
 use foam_scene::Shader;
+use foam_testkit::synthetic::{foam_view, jammed_foam};
 use std::time::Instant;
 
 const BUBBLES: [usize; 3] = [700, 3_000, 30_000];

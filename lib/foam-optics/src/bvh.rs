@@ -17,7 +17,7 @@ const BINS: usize = 12;
 /// that misses is about as cheap as a slab test and rays here visit every node along
 /// them (all events are wanted), so shallow trees with fat leaves win: leaves of 8 and
 /// cost 2 gave 45 node visits per ray instead of 77 (leaves of 4, cost 0.5) on the
-/// 3000-bubble benchmark, and about 1.5× the speed.
+/// 3000-bubble benchmark, and a faster render (BENCHMARKS.md, Rendering).
 const TRAVERSAL_COST: f64 = 2.0;
 /// Below this depth the SAH chooses freely; deeper, splits are at the object median, which
 /// bounds the depth by `MEDIAN_DEPTH + log2(n)` and so the traversal stack.

@@ -72,10 +72,9 @@
 //! is at most 1.4·10⁻⁵ over the tests' films (0–12 µm, cos θ from 0.03 to 1, indices 1.33
 //! and 1.5): the table's quadrature, its interpolation and its truncation together.
 //!
-//! **Cost (measured).** 70–100 ns a call near normal incidence (four or five orders),
-//! about 150 ns averaged over all angles (more orders toward grazing), on a shared
-//! 2-core development machine; building the table on the first call takes about 0.25 s
-//! (40 001 nodes × 1 881 wavelengths).
+//! **Cost.** Four or five orders of the sum a call near normal incidence, more toward
+//! grazing; the table (40 001 nodes × 1 881 wavelengths) is built on the first call.
+//! Timings: BENCHMARKS.md, Rendering.
 //!
 //! **Clamping.** The sRGB sensitivities have negative lobes (most, red's between about
 //! 440 and 540 nm): the saturated spectra of interference lie partly outside the sRGB
