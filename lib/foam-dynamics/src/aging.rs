@@ -134,15 +134,19 @@ pub fn open_fraction(
     open as f64 / dirs.len() as f64
 }
 
-/// [`open_fraction`] of bubble `i` of `foam`, its candidates as neighbours.
-fn open_fraction_of(foam: &Foam<'_>, i: usize) -> f64 {
-    let near = foam
-        .pairs
+/// The rows of bubble `i`'s living candidates, itself left out.
+fn living_neighbours<'a>(foam: &'a Foam<'_>, i: usize) -> impl Iterator<Item = usize> + 'a {
+    let alive: &'a [bool] = foam.alive;
+    foam.pairs
         .row(i)
         .iter()
         .map(|&j| j as usize)
-        .filter(|&j| j != i && foam.alive[j])
-        .map(|j| (foam.pos[j], foam.radius[j]));
+        .filter(move |&j| j != i && alive[j])
+}
+
+/// [`open_fraction`] of bubble `i` of `foam`, its candidates as neighbours.
+fn open_fraction_of(foam: &Foam<'_>, i: usize) -> f64 {
+    let near = living_neighbours(foam, i).map(|j| (foam.pos[j], foam.radius[j]));
     open_fraction(foam.pos[i], foam.radius[i], near, foam.objects)
 }
 
@@ -164,82 +168,155 @@ fn directions() -> &'static [Vec3] {
     })
 }
 
-/// The gas flowing from bubble `i` to bubble `j` per unit time through their film
-/// (diffusion): exactly the negative of the flow from `j` to `i`, so each pair's exchange
-/// conserves gas in floating point too.
-fn flux(aging: &Aging, foam: &Foam<'_>, p: &[f64], i: usize, j: usize) -> f64 {
-    let (ri, rj) = (foam.radius[i], foam.radius[j]);
-    let d2 = (foam.pos[j] - foam.pos[i]).norm_squared();
-    if d2 >= (ri + rj) * (ri + rj) {
-        return 0.0; // no film
-    }
-    // The film's area from the pair in one order, whichever bubble asks.
-    let (a, b) = if (ri, i) < (rj, j) {
-        (ri, rj)
-    } else {
-        (rj, ri)
-    };
-    aging.permeability * film_area(a, b, d2.sqrt()) * (p[i] - p[j])
+/// What one gas-exchange step reads: the law's constants, the foam, each bubble's
+/// pressure, and the fraction of each bubble's surface that faces the air (empty unless
+/// `aging.exposed`).
+struct Exchange<'a, 'f> {
+    aging: &'a Aging,
+    foam: &'a Foam<'f>,
+    p: &'a [f64],
+    exposure: &'a [f64],
 }
 
-/// Gas bubble `i` loses to the air per unit time through its films that face it.
-fn vent(aging: &Aging, foam: &Foam<'_>, exposure: &[f64], i: usize) -> f64 {
-    let r = foam.radius[i];
-    match exposure.get(i) {
-        Some(&f) if f > 0.0 => {
-            aging.permeability
-                * f
-                * 4.0
-                * PI
-                * r
-                * r
-                * (pressure(aging, r) - aging.ambient_pressure)
+impl<'a, 'f> Exchange<'a, 'f> {
+    /// The gas flowing from bubble `i` to bubble `j` per unit time through their film
+    /// (diffusion): exactly the negative of the flow from `j` to `i`, so each pair's
+    /// exchange conserves gas in floating point too.
+    fn flux(&self, i: usize, j: usize) -> f64 {
+        let foam = self.foam;
+        let (ri, rj) = (foam.radius[i], foam.radius[j]);
+        let d2 = (foam.pos[j] - foam.pos[i]).norm_squared();
+        if d2 >= (ri + rj) * (ri + rj) {
+            return 0.0; // no film
         }
-        _ => 0.0,
+        // The film's area from the pair in one order, whichever bubble asks.
+        let (a, b) = if (ri, i) < (rj, j) {
+            (ri, rj)
+        } else {
+            (rj, ri)
+        };
+        self.aging.permeability * film_area(a, b, d2.sqrt()) * (self.p[i] - self.p[j])
+    }
+
+    /// Each living neighbour `j` of bubble `i` with the [`flux`](Self::flux) from `i` to
+    /// it, in the candidate list's order.
+    fn flows(&self, i: usize) -> impl Iterator<Item = (usize, f64)> + use<'_, 'a, 'f> {
+        living_neighbours(self.foam, i).map(move |j| (j, self.flux(i, j)))
+    }
+
+    /// Gas bubble `i` loses to the air per unit time through its films that face it.
+    fn vent(&self, i: usize) -> f64 {
+        let (aging, r) = (self.aging, self.foam.radius[i]);
+        match self.exposure.get(i) {
+            Some(&f) if f > 0.0 => {
+                aging.permeability
+                    * f
+                    * 4.0
+                    * PI
+                    * r
+                    * r
+                    * (pressure(aging, r) - aging.ambient_pressure)
+            }
+            _ => 0.0,
+        }
     }
 }
 
-/// Per bubble, its net gain of gas per unit time and what it gives away (to other
-/// bubbles and the air), each computed from the bubble's own row: in parallel, and the
-/// same for any thread count.
-fn rates(aging: &Aging, foam: &Foam<'_>, p: &[f64], exposure: &[f64]) -> Vec<(f64, f64)> {
-    let n = foam.radius.len();
-    match aging.model {
-        AgingModel::None => vec![(0.0, 0.0); n],
-        AgingModel::Lemlich => {
-            // dV/dt = 4πR² K (1/R21 − 1/R): gains and losses cancel exactly in Σ.
-            let r21 = r21(foam.radius, foam.alive);
-            (0..n)
-                .map(|i| {
-                    if !foam.alive[i] {
-                        return (0.0, 0.0);
-                    }
-                    let r = foam.radius[i];
-                    let rate = 4.0 * PI * r * r * aging.rate * (1.0 / r21 - 1.0 / r);
-                    (rate, (-rate).max(0.0))
-                })
-                .collect()
-        }
-        AgingModel::Diffusion => (0..n)
-            .into_par_iter()
-            .with_min_len(BLOCK)
+/// A law of gas exchange (docs/model.md §11), all of it in one `impl`.
+trait Law {
+    /// Per bubble, its net gain of gas per unit time and what it gives away (to other
+    /// bubbles and the air).
+    fn rates(ex: &Exchange<'_, '_>) -> Vec<(f64, f64)>;
+    /// The volume changes of a step of `h` in which bubble `i` gives only `share[i]` of
+    /// its outflow (some bubble would give more gas than it has), each of its flows
+    /// scaled alike, so that what one bubble loses another gains.
+    fn shared_changes(
+        ex: &Exchange<'_, '_>,
+        rate: &[(f64, f64)],
+        share: &[f64],
+        h: f64,
+    ) -> Vec<f64>;
+}
+
+/// Lemlich's mean field: every bubble exchanges gas with the foam as a whole,
+/// `dV/dt = 4πR² K (1/R21 − 1/R)`, whose gains and losses cancel exactly in Σ.
+struct Lemlich;
+
+impl Law for Lemlich {
+    fn rates(ex: &Exchange<'_, '_>) -> Vec<(f64, f64)> {
+        let (aging, foam) = (ex.aging, ex.foam);
+        let r21 = r21(foam.radius, foam.alive);
+        (0..foam.radius.len())
             .map(|i| {
                 if !foam.alive[i] {
                     return (0.0, 0.0);
                 }
-                let vented = vent(aging, foam, exposure, i);
+                let r = foam.radius[i];
+                let rate = 4.0 * PI * r * r * aging.rate * (1.0 / r21 - 1.0 / r);
+                (rate, (-rate).max(0.0))
+            })
+            .collect()
+    }
+
+    /// Losers give their share into one pool, which gainers split in proportion to their
+    /// gain.
+    fn shared_changes(
+        _: &Exchange<'_, '_>,
+        rate: &[(f64, f64)],
+        share: &[f64],
+        h: f64,
+    ) -> Vec<f64> {
+        let n = rate.len();
+        let given: f64 = (0..n).map(|i| share[i] * rate[i].1).sum();
+        let wanted: f64 = rate.iter().map(|&(net, _)| net.max(0.0)).sum();
+        let scale = if wanted > 0.0 { given / wanted } else { 0.0 };
+        (0..n)
+            .map(|i| h * (rate[i].0.max(0.0) * scale - share[i] * rate[i].1))
+            .collect()
+    }
+}
+
+/// Diffusion through the films between touching bubbles, driven by their difference of
+/// pressure, and through the films that face the air. Each bubble's rates come from its
+/// own row: in parallel, and the same for any thread count.
+struct Diffusion;
+
+impl Law for Diffusion {
+    fn rates(ex: &Exchange<'_, '_>) -> Vec<(f64, f64)> {
+        (0..ex.foam.radius.len())
+            .into_par_iter()
+            .with_min_len(BLOCK)
+            .map(|i| {
+                if !ex.foam.alive[i] {
+                    return (0.0, 0.0);
+                }
+                let vented = ex.vent(i);
                 let (mut net, mut out) = (-vented, vented);
-                for &j in foam.pairs.row(i) {
-                    let j = j as usize;
-                    if j != i && foam.alive[j] {
-                        let f = flux(aging, foam, p, i, j);
-                        net -= f;
-                        out += f.max(0.0);
-                    }
+                for (_, f) in ex.flows(i) {
+                    net -= f;
+                    out += f.max(0.0);
                 }
                 (net, out)
             })
-            .collect(),
+            .collect()
+    }
+
+    /// Each flow scaled by the share of the bubble it leaves.
+    fn shared_changes(ex: &Exchange<'_, '_>, _: &[(f64, f64)], share: &[f64], h: f64) -> Vec<f64> {
+        (0..share.len())
+            .into_par_iter()
+            .with_min_len(BLOCK)
+            .map(|i| {
+                if !ex.foam.alive[i] {
+                    return 0.0;
+                }
+                let mut dv = -h * share[i] * ex.vent(i);
+                for (j, f) in ex.flows(i) {
+                    dv -= h * f * if f > 0.0 { share[i] } else { share[j] };
+                }
+                dv
+            })
+            .collect()
     }
 }
 
@@ -247,9 +324,15 @@ fn rates(aging: &Aging, foam: &Foam<'_>, p: &[f64], exposure: &[f64]) -> Vec<(f6
 /// quarter of the mean radius by more than [`MAX_VOLUME_CHANGE`]. Bubbles that shrink
 /// below `min_radius` are marked dead (their remaining gas is lost, counted in `report`).
 pub fn exchange_gas(aging: &Aging, foam: &mut Foam<'_>, dt: f64, report: &mut Report) {
-    if aging.model == AgingModel::None {
-        return;
+    match aging.model {
+        AgingModel::None => {}
+        AgingModel::Lemlich => exchange::<Lemlich>(aging, foam, dt, report),
+        AgingModel::Diffusion => exchange::<Diffusion>(aging, foam, dt, report),
     }
+}
+
+/// [`exchange_gas`] by the law `L`.
+fn exchange<L: Law>(aging: &Aging, foam: &mut Foam<'_>, dt: f64, report: &mut Report) {
     let n = foam.radius.len();
     let mut vol: Vec<f64> = foam.radius.iter().map(|&r| volume(r)).collect();
     let v_min = volume(aging.min_radius);
@@ -277,7 +360,13 @@ pub fn exchange_gas(aging: &Aging, foam: &mut Foam<'_>, dt: f64, report: &mut Re
             .with_min_len(BLOCK)
             .map(|&r| pressure(aging, r))
             .collect();
-        let rate = rates(aging, foam, &p, &exposure);
+        let ex = Exchange {
+            aging,
+            foam: &*foam,
+            p: &p,
+            exposure: &exposure,
+        };
+        let rate = L::rates(&ex);
         // Smaller bubbles shrink ever faster as they vanish: they would set steps without
         // end, and their gas is a small part of the foam's.
         let (count, sum) = (0..n)
@@ -291,7 +380,7 @@ pub fn exchange_gas(aging: &Aging, foam: &mut Foam<'_>, dt: f64, report: &mut Re
             }
         }
         h = h.max(dt / MAX_STEPS_PER_FRAME as f64).min(dt - t);
-        let dv = changes(aging, foam, &p, &vol, &rate, &exposure, h, report);
+        let dv = changes::<L>(&ex, &vol, &rate, h, report);
         let alive = &*foam.alive;
         vol.par_iter_mut()
             .zip(foam.radius.par_iter_mut())
@@ -321,17 +410,12 @@ pub fn exchange_gas(aging: &Aging, foam: &mut Foam<'_>, dt: f64, report: &mut Re
     }
 }
 
-/// The volume changes of one explicit step of `h`. A bubble whose outflow would take more
-/// gas than it has gives what it has, each of its flows scaled alike, so that what one
-/// bubble loses another gains.
-#[allow(clippy::too_many_arguments)]
-fn changes(
-    aging: &Aging,
-    foam: &Foam<'_>,
-    p: &[f64],
+/// The volume changes of one explicit step of `h` by the law `L`. A bubble whose outflow
+/// would take more gas than it has gives what it has ([`Law::shared_changes`]).
+fn changes<L: Law>(
+    ex: &Exchange<'_, '_>,
     vol: &[f64],
     rate: &[(f64, f64)],
-    exposure: &[f64],
     h: f64,
     report: &mut Report,
 ) -> Vec<f64> {
@@ -341,7 +425,7 @@ fn changes(
         .map(|i| {
             let (net, out) = rate[i];
             let available = vol[i] + h * (net + out); // net + out: what flows in
-            if foam.alive[i] && out > 0.0 && h * out > available {
+            if ex.foam.alive[i] && out > 0.0 && h * out > available {
                 (available / (h * out)).max(0.0)
             } else {
                 1.0
@@ -349,43 +433,11 @@ fn changes(
         })
         .collect();
     let overdrawn = share.iter().any(|&s| s < 1.0);
-    report.gas_vented += (0..n)
-        .map(|i| h * share[i] * vent(aging, foam, exposure, i))
-        .sum::<f64>();
+    report.gas_vented += (0..n).map(|i| h * share[i] * ex.vent(i)).sum::<f64>();
     if !overdrawn {
         return rate.iter().map(|&(net, _)| h * net).collect();
     }
-    match aging.model {
-        AgingModel::None => vec![0.0; n],
-        AgingModel::Lemlich => {
-            // The mean field: losers give their share into one pool, which gainers split
-            // in proportion to their gain.
-            let given: f64 = (0..n).map(|i| share[i] * rate[i].1).sum();
-            let wanted: f64 = rate.iter().map(|&(net, _)| net.max(0.0)).sum();
-            let scale = if wanted > 0.0 { given / wanted } else { 0.0 };
-            (0..n)
-                .map(|i| h * (rate[i].0.max(0.0) * scale - share[i] * rate[i].1))
-                .collect()
-        }
-        AgingModel::Diffusion => (0..n)
-            .into_par_iter()
-            .with_min_len(BLOCK)
-            .map(|i| {
-                if !foam.alive[i] {
-                    return 0.0;
-                }
-                let mut dv = -h * share[i] * vent(aging, foam, exposure, i);
-                for &j in foam.pairs.row(i) {
-                    let j = j as usize;
-                    if j != i && foam.alive[j] {
-                        let f = flux(aging, foam, p, i, j);
-                        dv -= h * f * if f > 0.0 { share[i] } else { share[j] };
-                    }
-                }
-                dv
-            })
-            .collect(),
-    }
+    L::shared_changes(ex, rate, &share, h)
 }
 
 /// The direction films drain against: opposite to the scene's gravity (+y without one).
