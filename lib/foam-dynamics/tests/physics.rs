@@ -293,45 +293,59 @@ fn no_bubble_leaves_a_closed_container() {
     }
 }
 
-#[test]
-/// Also with the inner loops' AVX2 versions turned off (`foam_dynamics::isa`): where the
-/// CPU has AVX2, both versions must give the same bits.
-fn the_same_scene_gives_the_same_bits_on_1_and_2_threads_and_either_instruction_set() {
-    let scene = "seed = 21\n[time]\nframes = 12\nintegrator = \"midpoint\"\n[rupture]\nrate = 5\n[foam]\ngravity = [0, -0.3, 0]\n\
+/// 1500 bubbles on a floor with a tap and rupture, midpoint steps: every parallel pass.
+const PARALLEL_SCENE: &str = "seed = 21\n[time]\nframes = 12\nintegrator = \"midpoint\"\n[rupture]\nrate = 5\n[foam]\ngravity = [0, -0.3, 0]\n\
          [[source]]\ncount = 1500\nregion = { kind = \"box\", min = [0, 0, 0], max = [1, 1, 1] }\nradius = { kind = \"lognormal\", mean = 0.04, sigma = 0.3 }\n\
          [[source]]\nrate = 50\nregion = { kind = \"sphere\", center = [0.5, 0.2, 0.5], radius = 0.2 }\nradius = { kind = \"uniform\", min = 0.02, max = 0.05 }\n\
          [[object]]\nname = \"floor\"\nkind = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 1, 0]";
-    let run = |threads: usize, baseline: bool| {
-        foam_dynamics::isa::force_baseline(baseline);
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
-            let mut s = sim(scene, &[]);
-            let mut bits = vec![];
-            while !s.is_done() {
-                let f = s.next_frame().unwrap();
-                bits.extend(f.id.iter().copied());
-                bits.extend(
-                    f.pos
-                        .iter()
-                        .flat_map(|p| p.iter().map(|x| x.to_bits()).collect::<Vec<_>>()),
-                );
-                bits.extend(
-                    f.vel
-                        .iter()
-                        .flat_map(|p| p.iter().map(|x| x.to_bits()).collect::<Vec<_>>()),
-                );
+
+/// The ids, positions and velocities of every frame of [`PARALLEL_SCENE`] on `threads`
+/// threads, as bits.
+fn parallel_scene_bits(threads: usize) -> Vec<u64> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let mut s = sim(PARALLEL_SCENE, &[]);
+        let mut bits = vec![];
+        while !s.is_done() {
+            let f = s.next_frame().unwrap();
+            bits.extend(f.id.iter().copied());
+            for v in f.pos.iter().chain(&f.vel) {
+                bits.extend(v.iter().map(|x| x.to_bits()));
             }
-            bits
-        })
-    };
-    let (a, b, c) = (run(1, false), run(2, false), run(2, true));
-    foam_dynamics::isa::force_baseline(false);
-    assert!(a.len() > 1000);
-    assert!(a == b, "thread count changed the result");
-    assert!(b == c, "the instruction set changed the result");
+        }
+        assert!(bits.len() > 1000);
+        bits
+    })
+}
+
+#[test]
+fn the_same_scene_gives_the_same_bits_on_1_and_2_threads() {
+    assert!(
+        parallel_scene_bits(1) == parallel_scene_bits(2),
+        "thread count changed the result"
+    );
+}
+
+/// The inner loops' AVX2 versions (`foam_dynamics::isa`) against the baseline x86-64 ones:
+/// the same bits. On an x86-64 CPU without AVX2 both runs would take the baseline code, so
+/// the test fails there rather than pass without comparing anything.
+#[test]
+#[cfg(target_arch = "x86_64")]
+fn the_avx2_inner_loops_give_the_baseline_bits() {
+    use foam_dynamics::isa::{force_baseline, uses_avx2};
+    assert!(
+        uses_avx2(),
+        "this CPU lacks AVX2 (or one of the features that go with it): the test cannot \
+         compare the AVX2 inner loops with the baseline ones"
+    );
+    let avx2 = parallel_scene_bits(2);
+    force_baseline(true);
+    let baseline = parallel_scene_bits(2);
+    force_baseline(false);
+    assert!(avx2 == baseline, "the instruction set changed the result");
 }
 
 /// 800 bubbles on a floor, with rupture and a tap that starts late: rebuilds, reordering,
