@@ -2,7 +2,7 @@
 //! renamed. Dropped without [`AtomicFile::commit`], the temporary file is removed, so a
 //! failed stage leaves no final-named file and no litter (docs/robustness.md, "Outputs").
 
-use crate::FormatError;
+use crate::error::FormatError;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};

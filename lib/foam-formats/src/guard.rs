@@ -9,7 +9,7 @@
 //! a file was read replaces this filter; caught panics are then printed by that hook, and
 //! still caught.
 
-use crate::FormatError;
+use crate::error::FormatError;
 use std::cell::Cell;
 use std::path::Path;
 use std::sync::Once;

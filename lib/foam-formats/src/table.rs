@@ -6,6 +6,10 @@
 //! the readers all work from that list. Adding an optional column is one line there; its
 //! values travel in [`OptionalColumns`], and a reader returns `None` for a file without it.
 //!
+//! A format may pair each declaration with more of its own (where its frame type keeps
+//! the column: `bubbles::BubbleColumn`); the helpers here take any list whose items
+//! borrow as a [`Column`].
+//!
 //! Reading follows the versioning policy (`schemas/README.md`): a file's columns are
 //! matched by name, each required column must be there with its type, an optional column
 //! may be absent, and columns this build does not know are neither checked nor decoded.
@@ -18,6 +22,7 @@ use parquet::arrow::ProjectionMask;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::ParquetMetaData;
 use parquet::file::properties::WriterProperties;
+use std::borrow::Borrow;
 use std::collections::BTreeMap;
 use std::sync::Arc;
 
@@ -263,15 +268,16 @@ impl OptionalColumns {
     }
     /// Checks what a writer is given: every column is a declared optional one of its
     /// type, with one value per row. Returns the declared columns present, in order.
-    pub(crate) fn check(
+    pub(crate) fn check<C: Borrow<Column>>(
         &self,
-        declared: &'static [Column],
+        declared: &'static [C],
         rows: usize,
-    ) -> Result<Vec<&'static Column>, String> {
+    ) -> Result<Vec<&'static C>, String> {
         for (name, v) in &self.columns {
             let c = declared
                 .iter()
-                .find(|c| c.name == name && c.is_optional())
+                .map(Borrow::borrow)
+                .find(|c: &&Column| c.name == name && c.is_optional())
                 .ok_or_else(|| format!("`{name}` is not an optional column of this schema"))?;
             if c.ty != v.column_type() {
                 return Err(format!(
@@ -289,18 +295,21 @@ impl OptionalColumns {
         }
         Ok(declared
             .iter()
-            .filter(|c| self.columns.contains_key(c.name))
+            .filter(|c| self.columns.contains_key((*c).borrow().name))
             .collect())
     }
 }
 
 /// The Arrow schema of a file with the required columns of `declared` and the optional
 /// ones in `optional`, in declaration order.
-pub(crate) fn arrow_schema(declared: &[Column], optional: &[&Column]) -> SchemaRef {
+pub(crate) fn arrow_schema<C: Borrow<Column>>(declared: &[C], optional: &[&C]) -> SchemaRef {
+    let has =
+        |c: &Column| !c.is_optional() || optional.iter().any(|o| (*o).borrow().name == c.name);
     Arc::new(Schema::new(
         declared
             .iter()
-            .filter(|c| !c.is_optional() || optional.iter().any(|o| o.name == c.name))
+            .map(Borrow::borrow)
+            .filter(|c| has(c))
             .map(Column::field)
             .collect::<Vec<_>>(),
     ))
@@ -330,25 +339,26 @@ pub(crate) fn key_value<'a>(md: &'a ParquetMetaData, key: &str) -> Option<&'a st
 
 /// The declared columns a file has, matched by name.
 #[derive(Debug)]
-pub(crate) struct FileColumns {
+pub(crate) struct FileColumns<C: 'static = Column> {
     /// Their top-level positions in the file, ascending: what to decode.
     pub roots: Vec<usize>,
     /// The optional columns the file has, in declaration order.
-    pub optional: Vec<&'static Column>,
+    pub optional: Vec<&'static C>,
 }
 
 /// Matches a file's columns against `declared` for a file of minor version `minor`: every
 /// required column must be there with its type, an optional one may be absent; columns
 /// this build does not know (other names, or optional columns newer than the file) are
 /// ignored.
-pub(crate) fn match_columns(
+pub(crate) fn match_columns<C: Borrow<Column>>(
     file: &Schema,
-    declared: &'static [Column],
+    declared: &'static [C],
     minor: u32,
-) -> Result<FileColumns, String> {
+) -> Result<FileColumns<C>, String> {
     let mut roots = vec![];
     let mut optional = vec![];
-    for c in declared.iter().filter(|c| c.known_in(minor)) {
+    for d in declared.iter().filter(|c| (*c).borrow().known_in(minor)) {
+        let c: &Column = d.borrow();
         match file.index_of(c.name) {
             Ok(i) => {
                 let t = file.field(i).data_type();
@@ -361,7 +371,7 @@ pub(crate) fn match_columns(
                 }
                 roots.push(i);
                 if c.is_optional() {
-                    optional.push(c);
+                    optional.push(d);
                 }
             }
             Err(_) if c.is_optional() => {}
@@ -369,7 +379,8 @@ pub(crate) fn match_columns(
                 let names: Vec<&str> = file.fields().iter().map(|f| f.name().as_str()).collect();
                 let want: Vec<&str> = declared
                     .iter()
-                    .filter(|c| !c.is_optional())
+                    .map(Borrow::borrow)
+                    .filter(|c: &&Column| !c.is_optional())
                     .map(|c| c.name)
                     .collect();
                 return Err(format!(
@@ -383,7 +394,7 @@ pub(crate) fn match_columns(
     Ok(FileColumns { roots, optional })
 }
 
-impl FileColumns {
+impl<C: Borrow<Column>> FileColumns<C> {
     /// The projection that decodes only these columns.
     pub fn mask(&self, md: &ParquetMetaData) -> ProjectionMask {
         ProjectionMask::roots(
@@ -401,7 +412,7 @@ impl FileColumns {
     /// Empty values for each optional column present.
     pub fn empty_optional(&self) -> OptionalColumns {
         let mut o = OptionalColumns::new();
-        for c in &self.optional {
+        for c in self.optional.iter().map(|c| (*c).borrow()) {
             if let Some(v) = Values::empty(c.ty) {
                 o.insert_values(c.name, v);
             }

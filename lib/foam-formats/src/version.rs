@@ -11,7 +11,7 @@
 //! - another major version: [`FormatError::UnsupportedVersion`] (exit code 3);
 //! - another family or no version at all: not a file of this kind (exit code 1).
 
-use crate::FormatError;
+use crate::error::FormatError;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;

@@ -15,6 +15,7 @@ use crate::table::{Column, ColumnType, Values};
 use prost::Message;
 use prost_types::field_descriptor_proto::{Label, Type};
 use prost_types::FileDescriptorSet;
+use std::borrow::Borrow;
 
 pub const MESSAGE: &str = "foam.BubbleFrame";
 
@@ -35,11 +36,14 @@ fn proto_type(ty: ColumnType) -> Type {
 
 /// The schema of `/bubbles`: a `FileDescriptorSet` with `foam.BubbleFrame`, declaring the
 /// required columns and the optional ones in `optional`.
-pub fn descriptor(declared: &[Column], optional: &[&Column]) -> Vec<u8> {
+pub fn descriptor<C: Borrow<Column>>(declared: &[C], optional: &[&C]) -> Vec<u8> {
     let fields = declared
         .iter()
+        .map(Borrow::borrow)
         .enumerate()
-        .filter(|(_, c)| !c.is_optional() || optional.iter().any(|o| o.name == c.name))
+        .filter(|(_, c): &(usize, &Column)| {
+            !c.is_optional() || optional.iter().any(|o| (*o).borrow().name == c.name)
+        })
         .map(|(k, c)| field(c.name, number(k) as i32, proto_type(c.ty), k >= 2, None))
         .collect();
     FileDescriptorSet {
@@ -57,8 +61,8 @@ pub fn descriptor(declared: &[Column], optional: &[&Column]) -> Vec<u8> {
 /// `declared`). Each required column must be there with its number and type; an optional
 /// one may be missing (the file has no values for it); fields this build does not know are
 /// ignored.
-pub fn declared_in(
-    declared: &[Column],
+pub fn declared_in<C: Borrow<Column>>(
+    declared: &[C],
     minor: u32,
     descriptor: &[u8],
 ) -> Result<Vec<bool>, String> {
@@ -73,8 +77,9 @@ pub fn declared_in(
         .ok_or_else(|| format!("the /bubbles schema does not describe {MESSAGE}"))?;
     declared
         .iter()
+        .map(Borrow::borrow)
         .enumerate()
-        .map(|(k, c)| {
+        .map(|(k, c): (usize, &Column)| {
             let Some(f) = msg.field.iter().find(|f| f.name() == c.name) else {
                 return if c.is_optional() {
                     Ok(false)
@@ -229,7 +234,12 @@ fn wire_of(v: &Values) -> u64 {
 }
 
 /// Decodes a message; `present[k]`: whether the file declares the column at position `k`.
-pub fn decode(declared: &[Column], present: &[bool], data: &[u8]) -> Result<Decoded, String> {
+pub fn decode<C: Borrow<Column>>(
+    declared: &[C],
+    present: &[bool],
+    data: &[u8],
+) -> Result<Decoded, String> {
+    let declared: Vec<&Column> = declared.iter().map(Borrow::borrow).collect();
     let mut d = Decoded {
         frame: 0,
         time_s: 0.0,
@@ -384,7 +394,7 @@ mod tests {
         let d = descriptor(COLUMNS, &[]);
         let required: Vec<bool> = COLUMNS.iter().map(|c| !c.is_optional()).collect();
         assert_eq!(declared_in(COLUMNS, 1, &d).unwrap(), required);
-        let all: Vec<&Column> = COLUMNS.iter().collect();
+        let all: Vec<_> = COLUMNS.iter().collect();
         let d = descriptor(COLUMNS, &all);
         assert_eq!(
             declared_in(COLUMNS, 1, &d).unwrap(),

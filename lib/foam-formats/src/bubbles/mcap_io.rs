@@ -1,14 +1,15 @@
 //! The MCAP encoding of `foam.bubbles/1`, for Foxglove and other robotics tools.
 
+use super::columns::{check_together, BubbleColumn, COLUMNS};
+use super::entry::{check_entry_schema, BubblesMeta, FrameInfo};
+use super::frame::{assemble, frame_values, optional_columns};
+use super::frame_msg;
 use super::proto::{
     self, Color, Pose, Primitive, Quaternion, SceneEntity, SceneUpdate, Timestamp, Vector3,
 };
-use super::{
-    assemble, check_entry_schema, check_films_together, check_optional, frame_columns, frame_msg,
-    BubblesMeta, FrameInfo,
-};
-use crate::table::{Column, OptionalColumns};
-use crate::{AtomicFile, FormatError};
+use crate::atomic::AtomicFile;
+use crate::error::{chain, FormatError};
+use crate::table::OptionalColumns;
 use foam_core::{BubbleFrame, GeomObject, Shape, Vec3};
 use prost::Message;
 use std::collections::BTreeMap;
@@ -18,7 +19,7 @@ pub const BUBBLES_TOPIC: &str = "/bubbles";
 pub const SCENE_TOPIC: &str = "/foam/scene";
 
 fn mcap_err(path: &Path, e: mcap::McapError) -> FormatError {
-    FormatError::invalid(path, format!("MCAP write failed ({})", crate::chain(&e)))
+    FormatError::invalid(path, format!("MCAP write failed ({})", chain(&e)))
 }
 
 /// Simulation time to MCAP nanoseconds.
@@ -32,8 +33,8 @@ pub struct McapFrameWriter {
     writer: mcap::Writer<AtomicFile>,
     bubbles: u16,
     scene: u16,
-    declared: &'static [Column],
-    optional: Vec<&'static Column>,
+    declared: &'static [BubbleColumn],
+    optional: Vec<&'static BubbleColumn>,
     /// Whether frames' film thicknesses are checked before they are written (see
     /// [`super::ParquetFrameWriter`]).
     pub(super) check_values: bool,
@@ -46,21 +47,21 @@ impl McapFrameWriter {
     }
 
     /// A file with the required columns and the optional columns named in `optional`
-    /// (declared in [`super::COLUMNS`], and in the file's `foam.BubbleFrame` schema); every
+    /// (declared in [`COLUMNS`], and in the file's `foam.BubbleFrame` schema); every
     /// frame must then give their values
     /// ([`write_frame_with_optional`](Self::write_frame_with_optional)). The film columns
     /// come from each frame's [`BubbleFrame::films`], as for
     /// [`ParquetFrameWriter::create_with_optional`](super::ParquetFrameWriter::create_with_optional).
     pub fn create_with_optional(path: &Path, optional: &[&str]) -> Result<Self, FormatError> {
-        Self::create_as(path, super::COLUMNS, optional)
+        Self::create_as(path, COLUMNS, optional)
     }
 
     pub(crate) fn create_as(
         path: &Path,
-        declared: &'static [Column],
+        declared: &'static [BubbleColumn],
         optional: &[&str],
     ) -> Result<Self, FormatError> {
-        let optional = super::optional_columns(path, declared, optional)?;
+        let optional = optional_columns(path, declared, optional)?;
         let file = AtomicFile::create(path)?;
         let mut writer = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
@@ -116,14 +117,15 @@ impl McapFrameWriter {
         objects: &[GeomObject],
         extra: &OptionalColumns,
     ) -> Result<(), FormatError> {
-        check_optional(self.declared, &self.optional, f, extra, self.check_values)
+        let columns = frame_values(self.declared, &self.optional, f, extra, self.check_values)
             .map_err(|e| FormatError::invalid(&self.path, e))?;
         let t = log_time_ns(f.time_s);
-        let mut columns = frame_columns(self.declared, f, &self.optional, extra);
         // `frame` and `time_s` are the message's scalar fields 1 and 2.
-        columns[0] = None;
-        columns[1] = None;
-        let refs: Vec<_> = columns.iter().map(Option::as_ref).collect();
+        let refs: Vec<_> = columns
+            .iter()
+            .zip(self.declared)
+            .map(|(v, c)| v.as_ref().filter(|_| c.per_row()))
+            .collect();
         let table = frame_msg::encode(f.frame, f.time_s, &refs);
         let header = |channel_id| mcap::records::MessageHeader {
             channel_id,
@@ -142,7 +144,7 @@ impl McapFrameWriter {
 
     /// Writes the metadata records and the summary, then renames into place at `dest`.
     /// `meta.schema` may not be older than the file's columns need
-    /// ([`super::written_schema`]).
+    /// ([`written_schema`](super::written_schema)).
     pub fn finish(mut self, meta: &BubblesMeta, dest: &Path) -> Result<(), FormatError> {
         check_entry_schema(&self.path, meta, &self.optional)?;
         let json = serde_json::to_string(meta).expect("metadata serialises");
@@ -317,7 +319,7 @@ fn scene_update(f: &BubbleFrame, objects: &[GeomObject]) -> SceneUpdate {
 /// limit ([`Reader::chunk_limit`]), so no chunk or record size can ask for more memory than
 /// that.
 pub struct Reader {
-    declared: &'static [Column],
+    declared: &'static [BubbleColumn],
     /// Which declared columns the file's `foam.BubbleFrame` schema has.
     present: Vec<bool>,
     map: memmap2::Mmap,
@@ -425,7 +427,7 @@ fn metadata_record(
 impl Reader {
     pub fn open(
         path: &Path,
-        declared: &'static [Column],
+        declared: &'static [BubbleColumn],
     ) -> Result<(BubblesMeta, Reader), FormatError> {
         let file =
             std::fs::File::open(path).map_err(|e| FormatError::io("cannot open", path, e))?;
@@ -471,13 +473,13 @@ impl Reader {
                 ))
             })?;
         let present = frame_msg::declared_in(declared, version.minor, &schema.data).map_err(bad)?;
-        let optional: Vec<&Column> = declared
+        let optional: Vec<&BubbleColumn> = declared
             .iter()
             .zip(&present)
             .filter(|(c, &p)| p && c.is_optional())
             .map(|(c, _)| c)
             .collect();
-        check_films_together(declared, &optional).map_err(bad)?;
+        check_together(declared, &optional).map_err(bad)?;
         let chunk_limit = Reader::chunk_limit(map.len());
         for c in &summary.chunk_indexes {
             let fits = c

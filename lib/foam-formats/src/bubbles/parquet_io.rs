@@ -1,11 +1,11 @@
 //! The Parquet encoding of `foam.bubbles/1`.
 
-use super::{
-    assemble, check_entry_schema, check_films_together, check_optional, frame_columns, BubblesMeta,
-    FrameInfo, COLUMNS, MAX_ROWS_PER_FRAME,
-};
-use crate::table::{self, Column, FileColumns, OptionalColumns, Values};
-use crate::{AtomicFile, FormatError};
+use super::columns::{check_together, BubbleColumn, COLUMNS};
+use super::entry::{check_entry_schema, BubblesMeta, FrameInfo, MAX_ROWS_PER_FRAME};
+use super::frame::{assemble, frame_values, optional_columns};
+use crate::atomic::AtomicFile;
+use crate::error::{chain, FormatError};
+use crate::table::{self, FileColumns, OptionalColumns, Values};
 use arrow_array::{ArrayRef, RecordBatch};
 use arrow_schema::SchemaRef;
 use foam_core::BubbleFrame;
@@ -34,8 +34,8 @@ fn batch(schema: &SchemaRef, columns: Vec<Option<Values>>) -> RecordBatch {
 pub struct ParquetFrameWriter {
     path: PathBuf,
     writer: ArrowWriter<AtomicFile>,
-    declared: &'static [Column],
-    optional: Vec<&'static Column>,
+    declared: &'static [BubbleColumn],
+    optional: Vec<&'static BubbleColumn>,
     schema: SchemaRef,
     /// Whether frames' film thicknesses are checked (finite, >= 0) before they are written;
     /// off only in tests that need a file the reader must refuse.
@@ -43,7 +43,7 @@ pub struct ParquetFrameWriter {
 }
 
 fn pq_err(path: &Path, e: parquet::errors::ParquetError) -> FormatError {
-    FormatError::invalid(path, format!("Parquet write failed ({})", crate::chain(&e)))
+    FormatError::invalid(path, format!("Parquet write failed ({})", chain(&e)))
 }
 
 impl ParquetFrameWriter {
@@ -64,10 +64,10 @@ impl ParquetFrameWriter {
 
     pub(crate) fn create_as(
         path: &Path,
-        declared: &'static [Column],
+        declared: &'static [BubbleColumn],
         optional: &[&str],
     ) -> Result<Self, FormatError> {
-        let optional = super::optional_columns(path, declared, optional)?;
+        let optional = optional_columns(path, declared, optional)?;
         let schema = table::arrow_schema(declared, &optional);
         let file = AtomicFile::create(path)?;
         let props = table::writer_properties(crate::meta::producer("foam-formats"), usize::MAX);
@@ -94,12 +94,11 @@ impl ParquetFrameWriter {
         f: &BubbleFrame,
         extra: &OptionalColumns,
     ) -> Result<(), FormatError> {
-        check_optional(self.declared, &self.optional, f, extra, self.check_values)
+        let columns = frame_values(self.declared, &self.optional, f, extra, self.check_values)
             .map_err(|e| FormatError::invalid(&self.path, e))?;
         if f.is_empty() {
             return Ok(());
         }
-        let columns = frame_columns(self.declared, f, &self.optional, extra);
         self.writer
             .write(&batch(&self.schema, columns))
             .map_err(|e| pq_err(&self.path, e))?;
@@ -109,7 +108,7 @@ impl ParquetFrameWriter {
     /// Writes the metadata and footer and renames the file into place — at `dest`, which
     /// is the final path for a complete run or a `.partial` name for one that stopped.
     /// `meta.schema` may not be older than the file's columns need
-    /// ([`super::written_schema`]).
+    /// ([`written_schema`](super::written_schema)).
     pub fn finish(mut self, meta: &BubblesMeta, dest: &Path) -> Result<(), FormatError> {
         check_entry_schema(&self.path, meta, &self.optional)?;
         let json = serde_json::to_string(meta).expect("metadata serialises");
@@ -124,9 +123,9 @@ impl ParquetFrameWriter {
 }
 
 pub struct Reader {
-    declared: &'static [Column],
+    declared: &'static [BubbleColumn],
     /// The declared columns the file has.
-    columns: FileColumns,
+    columns: FileColumns<BubbleColumn>,
     /// Row group of each frame (`None` for empty frames).
     row_group: Vec<Option<usize>>,
     pub bytes_read: Arc<AtomicU64>,
@@ -202,7 +201,7 @@ fn open_builder(
 impl Reader {
     pub fn open(
         path: &Path,
-        declared: &'static [Column],
+        declared: &'static [BubbleColumn],
     ) -> Result<(BubblesMeta, Reader), FormatError> {
         let bytes_read = Arc::new(AtomicU64::new(0));
         let (b, metadata) = open_builder(path, &bytes_read)?;
@@ -216,8 +215,7 @@ impl Reader {
         let (meta, version) = BubblesMeta::from_json(path, json)?;
         let columns = table::match_columns(b.schema(), declared, version.minor)
             .map_err(|e| FormatError::invalid(path, e))?;
-        check_films_together(declared, &columns.optional)
-            .map_err(|e| FormatError::invalid(path, e))?;
+        check_together(declared, &columns.optional).map_err(|e| FormatError::invalid(path, e))?;
         let mut row_group = Vec::with_capacity(meta.frames.len());
         let mut next = 0usize;
         let first = meta.frames.first().map_or(0, |f| f.frame as usize);
@@ -320,11 +318,10 @@ impl Reader {
     fn empty_columns(&self) -> Vec<Option<Values>> {
         self.declared
             .iter()
-            .enumerate()
-            .map(|(k, c)| {
+            .map(|c| {
                 let has =
                     !c.is_optional() || self.columns.optional.iter().any(|o| o.name == c.name);
-                (k >= 2 && has).then(|| Values::empty(c.ty)).flatten()
+                (c.per_row() && has).then(|| Values::empty(c.ty)).flatten()
             })
             .collect()
     }

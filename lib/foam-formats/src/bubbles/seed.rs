@@ -2,7 +2,7 @@
 //! optionally `frame`, `vx, vy, vz`), such as a frame of an earlier run or a packing made
 //! elsewhere. Numeric columns may be any float or integer type.
 
-use crate::FormatError;
+use crate::error::FormatError;
 use arrow_array::cast::AsArray;
 use arrow_array::types::{Float32Type, Float64Type, Int32Type, Int64Type, UInt32Type, UInt64Type};
 use arrow_array::{Array, RecordBatch};

@@ -10,8 +10,9 @@ use super::{
     Entry, FarFieldEntry, GeometryMeta, CHECKSUM_KEY, FILM_THICKNESS_NM, MAX_CLIPS, MAX_ROWS,
     META_KEY, READ_BATCH_ROWS, SCHEMA,
 };
+use crate::error::FormatError;
 use crate::table::{self, column, Column, OptionalColumns};
-use crate::{check_schema, FormatError, Version};
+use crate::version::{check_schema, Version};
 use arrow_array::{
     Array, Float64Array, ListArray, RecordBatch, StructArray, UInt32Array, UInt64Array,
 };

@@ -7,8 +7,8 @@ use super::{
     written_schema, Entry, FarFieldEntry, GeometryMeta, ObjectEntry, Provenance, CHECKSUM_KEY,
     FILM_THICKNESS_NM, FRAME_COLUMNS, META_KEY, ROW_GROUP_ROWS, SCHEMA,
 };
+use crate::error::FormatError;
 use crate::table::{self, Column, ColumnType, OptionalColumns};
-use crate::FormatError;
 use arrow_array::builder::OffsetBufferBuilder;
 use arrow_array::{
     ArrayRef, Float64Array, ListArray, RecordBatch, StructArray, UInt32Array, UInt64Array,

@@ -22,8 +22,8 @@ mod encode;
 #[cfg(test)]
 mod tests;
 
+use crate::error::FormatError;
 use crate::table::{Column, ColumnType::*, OptionalColumns};
-use crate::FormatError;
 use foam_core::{FarCell, FarField, GeometryFrame, Shape};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
