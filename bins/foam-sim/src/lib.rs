@@ -2,24 +2,37 @@
 
 use anyhow::{Context, Result};
 use clap::{Parser, ValueEnum};
+use foam_cli::Progress;
 use foam_core::{BubbleFrame, GeomObject};
-use foam_dynamics::{Seeded, SimError, Simulation};
+use foam_dynamics::{RunStats, Seeded, SimError, Simulation};
 use foam_formats::bubbles::{
-    film_columns, read_seed_table, written_schema, BubblesMeta, BubblesReader, FrameInfo,
-    McapFrameWriter, ParquetFrameWriter,
+    film_columns, read_seed_table, written_schema, BubblesMeta, BubblesReader, BubblesWriter,
+    Encoding, FrameInfo,
 };
 use foam_formats::meta::{content_hash, producer};
 use foam_scene::{Scene, SourceKind};
 use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 mod checkpoint;
-use std::path::{Path, PathBuf};
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Format {
     Parquet,
     Mcap,
     Both,
+}
+
+impl Format {
+    /// The encodings written, in the order their files are finished and named.
+    fn encodings(self) -> &'static [Encoding] {
+        match self {
+            Format::Parquet => &[Encoding::Parquet],
+            Format::Mcap => &[Encoding::Mcap],
+            Format::Both => &[Encoding::Parquet, Encoding::Mcap],
+        }
+    }
 }
 
 /// Simulate a liquid foam (Kück et al. 2002, §4) and write every frame.
@@ -77,19 +90,44 @@ fn parse_seconds(s: &str) -> Result<f64, String> {
     }
 }
 
-/// The final and partial names of an output.
-fn names(out: &Path, ext: &str) -> (PathBuf, PathBuf) {
-    (
-        out.join(format!("bubbles.{ext}")),
-        out.join(format!("bubbles.partial.{ext}")),
-    )
+/// The bubbles of each file source, by source index.
+type Seeds = BTreeMap<usize, Vec<Seeded>>;
+
+/// What a run reads besides the file sources' bubbles: the scene, its text, and the hash
+/// of both with the sources' contents, which names the run's inputs.
+struct Inputs {
+    scene: Scene,
+    scene_text: String,
+    hash: String,
 }
 
-/// The bubbles of each file source by source index, and the sources' content hashes.
-type Seeds = (BTreeMap<usize, Vec<Seeded>>, Vec<String>);
+impl Inputs {
+    fn read(path: &Path) -> Result<(Inputs, Seeds)> {
+        let scene_text = foam_scene::read_text(path)?;
+        let scene = Scene::from_file(path)?;
+        let (seeds, seed_hashes) = load_seeds(&scene)?;
+        let mut hash_input = scene_text.clone().into_bytes();
+        for h in &seed_hashes {
+            hash_input.extend_from_slice(h.as_bytes());
+        }
+        let hash = content_hash(&hash_input);
+        let inputs = Inputs {
+            scene,
+            scene_text,
+            hash,
+        };
+        Ok((inputs, seeds))
+    }
 
-/// Loads each file source's table.
-fn load_seeds(scene: &Scene) -> Result<Seeds> {
+    /// Whether the scene ages its bubbles (then the files and the summary count what
+    /// aging did).
+    fn ages(&self) -> bool {
+        self.scene.aging.is_on() || self.scene.films.is_on()
+    }
+}
+
+/// Loads each file source's table; returns the bubbles and the sources' content hashes.
+fn load_seeds(scene: &Scene) -> Result<(Seeds, Vec<String>)> {
     let mut seeds = BTreeMap::new();
     let mut hashes = vec![];
     for (k, s) in scene.sources.iter().enumerate() {
@@ -112,43 +150,68 @@ fn load_seeds(scene: &Scene) -> Result<Seeds> {
     Ok((seeds, hashes))
 }
 
-/// Whether DIR holds every output `exts` asks for, complete and made from the inputs
+/// Whether DIR holds every output `encodings` asks for, complete and made from the inputs
 /// hashed `input_hash`: then a resume has nothing to do. An output that cannot be read
 /// is not done.
-fn already_done(out: &Path, exts: &[&str], input_hash: &str, frames: u32) -> bool {
-    exts.iter().all(|ext| {
-        BubblesReader::open(&names(out, ext).0).is_ok_and(|r| {
+fn already_done(out: &Path, encodings: &[Encoding], input_hash: &str, frames: u32) -> bool {
+    encodings.iter().all(|e| {
+        BubblesReader::open(&e.run_file(out)).is_ok_and(|r| {
             let m = r.meta();
             m.complete && m.input_hash == input_hash && m.frames.len() == frames as usize
         })
     })
 }
 
-enum Writer {
-    Parquet(Box<ParquetFrameWriter>),
-    Mcap(Box<McapFrameWriter>),
+/// The run's output as it grows: its files, and the index of the frames written.
+struct Output<'a> {
+    scene: &'a Scene,
+    files: BubblesWriter,
+    frames: Vec<FrameInfo>,
+}
+
+impl Output<'_> {
+    fn write(&mut self, frame: &BubbleFrame) -> Result<()> {
+        let objects: Vec<GeomObject> = self
+            .scene
+            .objects
+            .iter()
+            .map(|o| GeomObject {
+                name: o.name.clone(),
+                shape: o.shape_at(frame.time_s),
+                visible: o.visible,
+            })
+            .collect();
+        self.files.write_frame(frame, &objects)?;
+        self.frames.push(FrameInfo::of(frame));
+        Ok(())
+    }
+}
+
+/// How the frame loop ended.
+struct Ending {
+    /// The simulation failed (numerically): the frames before are kept.
+    failure: Option<SimError>,
+    /// Stopped by a signal, after a checkpoint.
+    interrupted: bool,
+    /// The bubbles of the last frame made.
+    bubbles_last: usize,
+}
+
+impl Ending {
+    fn stopped(&self) -> bool {
+        self.failure.is_some() || self.interrupted
+    }
 }
 
 pub fn run(args: &Args) -> Result<()> {
     foam_cli::init_threads(args.threads)?;
-    let scene_text = foam_scene::read_text(&args.scene)?;
-    let scene = Scene::from_file(&args.scene)?;
-    let (seeds, seed_hashes) = load_seeds(&scene)?;
-    let mut hash_input = scene_text.clone().into_bytes();
-    for h in &seed_hashes {
-        hash_input.extend_from_slice(h.as_bytes());
-    }
-    let input_hash = content_hash(&hash_input);
-    let exts: &[&str] = match args.format {
-        Format::Parquet => &["parquet"],
-        Format::Mcap => &["mcap"],
-        Format::Both => &["parquet", "mcap"],
-    };
-    if args.resume && already_done(&args.out, exts, &input_hash, scene.time.frames) {
+    let (inputs, seeds) = Inputs::read(&args.scene)?;
+    let encodings = args.format.encodings();
+    if args.resume && already_done(&args.out, encodings, &inputs.hash, inputs.scene.time.frames) {
         if !args.quiet {
-            let done: Vec<String> = exts
+            let done: Vec<String> = encodings
                 .iter()
-                .map(|ext| names(&args.out, ext).0.display().to_string())
+                .map(|e| e.run_file(&args.out).display().to_string())
                 .collect();
             eprintln!(
                 "foam-sim: nothing to do: {} already complete for these inputs",
@@ -161,41 +224,90 @@ pub fn run(args: &Args) -> Result<()> {
         .with_context(|| format!("cannot create the output folder {}", args.out.display()))?;
     foam_formats::atomic::remove_stale_temps(&args.out);
     // With a film model every frame carries the film columns; without, none does.
-    let optional = film_columns(scene.films.is_on());
-    let mut writers = vec![];
-    for ext in exts {
-        let (final_path, _) = names(&args.out, ext);
-        writers.push(match *ext {
-            "parquet" => Writer::Parquet(Box::new(ParquetFrameWriter::create_with_optional(
-                &final_path,
-                optional,
-            )?)),
-            _ => Writer::Mcap(Box::new(McapFrameWriter::create_with_optional(
-                &final_path,
-                optional,
-            )?)),
-        });
+    let optional = film_columns(inputs.scene.films.is_on());
+    let total = inputs.scene.time.frames;
+    let mut out = Output {
+        scene: &inputs.scene,
+        files: BubblesWriter::create(&args.out, encodings, optional)?,
+        // Grown as frames are made: `time.frames` may be up to 2^32 - 1, and reserving for
+        // all of them up front aborted the process (96 GB for 4e9 frames).
+        frames: Vec::with_capacity((total as usize).min(1 << 12)),
+    };
+    let mut progress = Progress::new("foam-sim", total as u64, "frames", args.quiet);
+    let (mut sim, segments) = start(args, &inputs, seeds, &mut out)?;
+    let steps_before = sim.stats().bubble_steps;
+    let ending = simulate(
+        args,
+        &inputs.hash,
+        &mut sim,
+        segments,
+        &mut out,
+        &mut progress,
+    )?;
+    let st = sim.stats();
+    let meta = bubbles_meta(args, &inputs, optional, &st, &ending, out.frames);
+    let written: Vec<String> = out
+        .files
+        .finish(&meta)?
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect();
+    let written = written.join(", ");
+    if ending.interrupted {
+        return Err(anyhow::Error::new(foam_cli::Interrupted(format!(
+            "stopped after frame {}: {} frames kept in {written}; continue with --resume",
+            meta.frames.len().saturating_sub(1),
+            meta.frames.len(),
+        ))));
     }
+    // A complete run, or one that failed numerically: its checkpoint would only lead back
+    // to the same place.
+    checkpoint::clear(&args.out)?;
+    if let Some(e) = ending.failure {
+        return Err(anyhow::Error::new(e)
+            .context(format!("{} frames kept in {written}", meta.frames.len())));
+    }
+    let secs = progress.started.elapsed().as_secs_f64();
+    let aged = if inputs.ages() {
+        format!(
+            " ({} dissolved, {} merged, {} burst)",
+            st.dissolved, st.merged, st.burst
+        )
+    } else {
+        String::new()
+    };
+    progress.finish(&format!(
+        "{} frames, {} bubbles at the end{aged}, {} substeps, {:.0} bubble-steps/s, {:.2} s -> {written}",
+        meta.frames.len(),
+        ending.bubbles_last,
+        st.substeps,
+        (st.bubble_steps - steps_before) as f64 / secs.max(1e-9),
+        secs,
+    ));
+    Ok(())
+}
 
-    let total = scene.time.frames;
-    let mut progress = foam_cli::Progress::new("foam-sim", total as u64, "frames", args.quiet);
-    // Grown as frames are made: `time.frames` may be up to 2^32 - 1, and reserving for all
-    // of them up front aborted the process (96 GB for 4e9 frames).
-    let mut frames: Vec<FrameInfo> = Vec::with_capacity((total as usize).min(1 << 12));
+/// The simulation from where this run starts, with the checkpoint's segments (to which
+/// each new checkpoint adds one): with `--resume`, a checkpoint's, whose frames are
+/// written again first; else, or with no checkpoint of these inputs (said so), frame 0.
+fn start(
+    args: &Args,
+    inputs: &Inputs,
+    seeds: Seeds,
+    out: &mut Output,
+) -> Result<(Simulation, Vec<String>)> {
     let found = if args.resume {
-        checkpoint::load(&args.out, &input_hash)?
+        checkpoint::load(&args.out, &inputs.hash)?
     } else {
         checkpoint::Found::Nothing
     };
-    // The checkpoint's segments, to which each new checkpoint adds one.
-    let (mut sim, mut segments) = match found {
+    match found {
         checkpoint::Found::Resumable(saved, done) => {
             let saved = *saved;
             for f in &done {
-                write_frame(&mut writers, f, &scene)?;
-                frames.push(FrameInfo::of(f));
+                out.write(f)?;
             }
-            let sim = Simulation::restore(&scene, seeds, saved.state)
+            let sim = Simulation::restore(&inputs.scene, seeds, saved.state)
                 .map_err(anyhow::Error::new)
                 .with_context(|| {
                     format!(
@@ -203,7 +315,7 @@ pub fn run(args: &Args) -> Result<()> {
                         checkpoint::state_path(&args.out).display()
                     )
                 })?;
-            (sim, saved.segments)
+            Ok((sim, saved.segments))
         }
         start_over @ (checkpoint::Found::Nothing | checkpoint::Found::OtherInputs) => {
             if args.resume {
@@ -216,53 +328,76 @@ pub fn run(args: &Args) -> Result<()> {
                 eprintln!("foam-sim: --resume: {why}; starting from frame 0");
             }
             checkpoint::clear(&args.out)?;
-            let sim = Simulation::new(&scene, seeds).map_err(anyhow::Error::new)?;
-            (sim, vec![])
+            let sim = Simulation::new(&inputs.scene, seeds).map_err(anyhow::Error::new)?;
+            Ok((sim, vec![]))
         }
+    }
+}
+
+/// Makes the frames left, writing each, with a checkpoint every `--checkpoint-s` of wall
+/// time and when interrupted (then the loop stops); a failed frame ends the loop too.
+fn simulate(
+    args: &Args,
+    input_hash: &str,
+    sim: &mut Simulation,
+    mut segments: Vec<String>,
+    out: &mut Output,
+    progress: &mut Progress,
+) -> Result<Ending> {
+    let mut pending: Vec<BubbleFrame> = vec![];
+    let mut last_checkpoint = Instant::now();
+    let mut ending = Ending {
+        failure: None,
+        interrupted: false,
+        bubbles_last: 0,
     };
-    let steps_before = sim.stats().bubble_steps;
-    let mut pending: Vec<foam_core::BubbleFrame> = vec![];
-    let mut last_checkpoint = std::time::Instant::now();
-    let mut failure: Option<SimError> = None;
-    let mut interrupted = false;
-    let mut bubbles_last = 0;
     while !sim.is_done() {
         let frame = match sim.next_frame() {
             Ok(f) => f,
             Err(e) => {
-                failure = Some(e);
+                ending.failure = Some(e);
                 break;
             }
         };
-        write_frame(&mut writers, &frame, &scene)?;
-        frames.push(FrameInfo::of(&frame));
-        bubbles_last = frame.len();
+        out.write(&frame)?;
+        ending.bubbles_last = frame.len();
         progress.set(
-            frames.len() as u64,
+            out.frames.len() as u64,
             &format!("t = {:.3} s, {} bubbles", frame.time_s, frame.len()),
         );
         pending.push(frame);
-        interrupted = foam_cli::interrupted();
+        ending.interrupted = foam_cli::interrupted();
         let due = last_checkpoint.elapsed().as_secs_f64() >= args.checkpoint_s;
-        if (due || interrupted) && !sim.is_done() {
-            checkpoint::save(&args.out, &input_hash, &mut segments, sim.state(), &pending)?;
+        if (due || ending.interrupted) && !sim.is_done() {
+            checkpoint::save(&args.out, input_hash, &mut segments, sim.state(), &pending)?;
             pending.clear();
-            last_checkpoint = std::time::Instant::now();
+            last_checkpoint = Instant::now();
         }
-        if interrupted {
+        if ending.interrupted {
             break;
         }
     }
-    let st = sim.stats();
+    Ok(ending)
+}
+
+/// The `foam` entry of the run's files.
+fn bubbles_meta(
+    args: &Args,
+    inputs: &Inputs,
+    optional: &[&str],
+    st: &RunStats,
+    ending: &Ending,
+    frames: Vec<FrameInfo>,
+) -> BubblesMeta {
     let mut meta = BubblesMeta {
         schema: written_schema(optional),
         producer: producer("foam-sim"),
-        input_hash,
+        input_hash: inputs.hash.clone(),
         substeps: st.substeps,
-        complete: failure.is_none() && !interrupted,
-        error: failure.as_ref().map(|e| e.to_string()),
+        complete: !ending.stopped(),
+        error: ending.failure.as_ref().map(|e| e.to_string()),
         scene_file: args.scene.display().to_string(),
-        scene: scene_text,
+        scene: inputs.scene_text.clone(),
         frames,
         stats: serde_json::json!({
             "solves": st.solves,
@@ -276,7 +411,7 @@ pub fn run(args: &Args) -> Result<()> {
         }),
     };
     // Aging's counters, only where the scene ages (files of other scenes keep their bytes).
-    if scene.aging.is_on() || scene.films.is_on() {
+    if inputs.ages() {
         meta.stats["dissolved"] = st.dissolved.into();
         meta.stats["merged"] = st.merged.into();
         meta.stats["burst"] = st.burst.into();
@@ -284,80 +419,5 @@ pub fn run(args: &Args) -> Result<()> {
         meta.stats["gas_burst"] = st.gas_burst.into();
         meta.stats["gas_vented"] = st.gas_vented.into();
     }
-    let mut written = vec![];
-    for (w, ext) in writers.into_iter().zip(exts) {
-        let (final_path, partial_path) = names(&args.out, ext);
-        let stopped = failure.is_some() || interrupted;
-        let dest = if stopped { &partial_path } else { &final_path };
-        match w {
-            Writer::Parquet(w) => w.finish(&meta, dest)?,
-            Writer::Mcap(w) => w.finish(&meta, dest)?,
-        }
-        // The other name's file is of an earlier run: a final-named one would now describe
-        // another scene, a partial one is superseded by the complete file.
-        let stale = if stopped { &final_path } else { &partial_path };
-        if stale.exists() {
-            std::fs::remove_file(stale)
-                .with_context(|| format!("cannot remove the stale {}", stale.display()))?;
-        }
-        written.push(dest.display().to_string());
-    }
-    if interrupted {
-        return Err(anyhow::Error::new(foam_cli::Interrupted(format!(
-            "stopped after frame {}: {} frames kept in {}; continue with --resume",
-            meta.frames.len().saturating_sub(1),
-            meta.frames.len(),
-            written.join(", ")
-        ))));
-    }
-    // A complete run, or one that failed numerically: its checkpoint would only lead back
-    // to the same place.
-    checkpoint::clear(&args.out)?;
-    if let Some(e) = failure {
-        return Err(anyhow::Error::new(e).context(format!(
-            "{} frames kept in {}",
-            meta.frames.len(),
-            written.join(", ")
-        )));
-    }
-    let secs = progress.started.elapsed().as_secs_f64();
-    let aged = if scene.aging.is_on() || scene.films.is_on() {
-        format!(
-            " ({} dissolved, {} merged, {} burst)",
-            st.dissolved, st.merged, st.burst
-        )
-    } else {
-        String::new()
-    };
-    progress.finish(&format!(
-        "{} frames, {} bubbles at the end{aged}, {} substeps, {:.0} bubble-steps/s, {:.2} s -> {}",
-        meta.frames.len(),
-        bubbles_last,
-        st.substeps,
-        (st.bubble_steps - steps_before) as f64 / secs.max(1e-9),
-        secs,
-        written.join(", ")
-    ));
-    Ok(())
-}
-
-fn write_frame(writers: &mut [Writer], frame: &BubbleFrame, scene: &Scene) -> Result<()> {
-    for w in writers {
-        match w {
-            Writer::Parquet(w) => w.write_frame(frame)?,
-            Writer::Mcap(w) => {
-                let objects: Vec<GeomObject> = scene
-                    .objects
-                    .iter()
-                    .map(|o| GeomObject {
-                        name: o.name.clone(),
-                        shape: o.shape_at(frame.time_s),
-                        visible: o.visible,
-                    })
-                    .collect();
-                w.write_frame(frame, &objects)?
-            }
-        }
-    }
-    Ok(())
+    meta
 }
