@@ -32,12 +32,17 @@ test-pipeline: build
 	tests/pipeline/test_make.sh $(BIN)
 
 ## foam-farm on a one-node Slurm cluster started for the test (needs root and the Debian
-## packages slurm-wlm and munge, which .ci/run installs), and its OpenJD template under
-## openjd-cli (from the venv).
-.PHONY: test-farm
-test-farm: build $(VENV)/ok
+## packages slurm-wlm and munge, which test-farm-setup installs when missing), and its
+## OpenJD template under openjd-cli (from the venv).
+.PHONY: test-farm test-farm-setup
+test-farm: build $(VENV)/ok test-farm-setup
 	tests/farm/test_farm.sh $(BIN)
 	tests/farm/test_openjd.sh $(BIN) $(VENV)/bin/openjd
+
+## Slurm and munge for the farm tests: installed with apt-get when missing (as root), else
+## an error that says what is missing.
+test-farm-setup:
+	tests/farm/setup.sh
 
 ## What CI runs: formatting, lints and API docs with warnings denied, all tests.
 check: fmt clippy doc test

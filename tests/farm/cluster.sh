@@ -22,7 +22,7 @@ cluster_tools() {
         command -v "$t" >/dev/null 2>&1 || missing="$missing $t"
     done
     if [ -n "$missing" ]; then
-        echo "missing:$missing (Debian packages slurm-wlm and munge: .ci/run installs them)"
+        echo "missing:$missing"
         return 1
     fi
 }

@@ -13,8 +13,9 @@
 #      task's log, the contact sheet that depends on it is cancelled;
 #   5. make with LAUNCH="srun ..." on the cluster gives the same frames.
 # Each run on the cluster is given 300 s (a hung cluster fails the test, it does not hang).
-# Needs root and the Debian packages slurm-wlm and munge (.ci/run installs them): without
-# them the test fails, saying what is missing.
+# Needs root and the Debian packages slurm-wlm and munge (tests/farm/setup.sh, which
+# `make test-farm` runs first, installs them): without them the test fails, saying what
+# is missing.
 # Usage: tests/farm/test_farm.sh [BIN]   (BIN defaults to target/release; build first)
 # Exits non-zero if any check fails; the last line is "N passed, N failed".
 set -u
@@ -34,7 +35,7 @@ if [ "$(id -u)" -ne 0 ]; then
     finish
 fi
 if ! msg=$(cluster_tools); then
-    bad "Slurm and munge are installed: $msg"
+    bad "Slurm and munge are installed: $msg (Debian packages slurm-wlm and munge: tests/farm/setup.sh, run by make test-farm, installs them)"
     finish
 fi
 for b in foam-sim foam-geom foam-render foam-sheet foam-farm; do
