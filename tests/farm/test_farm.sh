@@ -11,7 +11,11 @@
 #      (attempt 2, skipping the frame it had made) and the shot completes, same bytes;
 #   4. a render task that fails twice is not requeued again: --wait exits 1 naming the
 #      task's log, the contact sheet that depends on it is cancelled;
-#   5. make with LAUNCH="srun ..." on the cluster gives the same frames.
+#   5. make with LAUNCH="srun ..." on the cluster gives the same frames;
+#   6. jobs that could never run: --sim-cpus beyond the node's CPUs is refused at submit,
+#      naming the partition and what it has (the default fits the node); a job pending
+#      for a reason that cannot clear (PartitionTimeLimit) makes --wait fail at once,
+#      naming the job and the reason.
 # Each run on the cluster is given 300 s (a hung cluster fails the test, it does not hang).
 # Needs root and the Debian packages slurm-wlm and munge (tests/farm/setup.sh, which
 # `make test-farm` runs first, installs them): without them the test fails, saying what
@@ -104,7 +108,8 @@ check "dry run: geometry after the sim (afterok), renders after their geometry t
 check "dry run: nothing written" test ! -e "$TMP/farm"
 
 # 1. Two variants on the cluster, byte for byte against make.
-if out=$($LIMIT "$FARM" submit --shot "$SHOT" --out "$TMP/farm" --chunk 2 --sim-cpus 2 "${TWO[@]}" --wait --poll-s 0.5 2>&1); then
+# No --sim-cpus: its default fits the node (min(4, its CPUs); checked in 6).
+if out=$($LIMIT "$FARM" submit --shot "$SHOT" --out "$TMP/farm" --chunk 2 "${TWO[@]}" --wait --poll-s 0.5 2>&1); then
     ok "submit --wait with two variants exits 0"
 else
     bad "submit --wait with two variants exits 0" "$out"
@@ -214,5 +219,35 @@ if msg=$(same_as_make "$TMP/srun" ./sim ./geom ./frames/0000.png ./frames/0001.p
 else
     bad "make through srun: the same bytes as make here" "$msg"
 fi
+
+# 6. Jobs that could never run.
+cpus=$(nproc)
+want=$((cpus < 4 ? cpus : 4))
+out=$($LIMIT "$FARM" submit --shot "$SHOT" --out "$TMP/never" --dry-run 2>&1)
+check "the default --sim-cpus fits the node's $cpus CPUs ($want)" \
+    grep -q -- "--job-name=foam-shot-sim .*--cpus-per-task=$want " <<<"$out"
+if out=$($LIMIT "$FARM" submit --shot "$SHOT" --out "$TMP/never" --sim-cpus $((cpus + 1)) --wait 2>&1); then
+    bad "--sim-cpus $((cpus + 1)) on a node of $cpus CPUs: refused" "$out"
+else
+    ok "--sim-cpus $((cpus + 1)) on a node of $cpus CPUs: refused (exit $?)"
+fi
+check "the refusal names the partition and its node's CPUs" \
+    grep -q -- "--sim-cpus $((cpus + 1)): the sim job could never run.*(debug: its largest node has $cpus CPUs); ask for $cpus or fewer" <<<"$out"
+check "the refusal submitted and wrote nothing" test -z "$(squeue -h)" -a ! -e "$TMP/never/farm"
+scontrol update PartitionName=debug MaxTime=1
+start=$SECONDS
+if out=$(timeout 60 "$FARM" submit --shot "$SHOT" --out "$TMP/never" --sbatch-arg=--time=10 --wait --poll-s 0.5 2>&1); then
+    bad "a job over the partition's time limit: --wait fails" "$out"
+else
+    ok "a job over the partition's time limit: --wait fails (exit $?, after $((SECONDS - start)) s)"
+fi
+check "--wait names the job and its reason" \
+    grep -q "job [0-9]* (sim) can never start: Slurm holds it pending with reason PartitionTimeLimit" <<<"$out"
+check "--wait did not wait for the timeout" test "$((SECONDS - start))" -lt 50
+jobs=$(squeue -h -o %F | sort -u | tr '\n' ' ')
+check "the jobs are left in the queue, and the error says how to remove them ($jobs)" \
+    grep -q "scancel $(sed 's/ $//' <<<"$jobs")" <<<"$out"
+[ -n "$jobs" ] && scancel $jobs
+scontrol update PartitionName=debug MaxTime=INFINITE
 
 finish

@@ -1,18 +1,24 @@
 //! `foam-farm`: a shot (a `pipelines/SHOT` folder) on the engines farms already have.
 //!
+//! - [`stages`]: the stage table, `pipelines/common.mk`'s rules once: each stage's
+//!   output, per-frame inputs and command line (held equal to common.mk by a test).
 //! - [`shot`]: the shot, its frames, its render variants and the stage binaries, checked
 //!   before anything is submitted; whether a stage's outputs are up to date.
-//! - [`script`]: the bash of each stage's task (the same command lines as
-//!   `pipelines/common.mk`), with the Slurm task wrapper (frames of an array task, status
-//!   file, one requeue) or the OpenJD one.
+//! - [`script`]: the bash of each stage's task (the table's up-to-date checks and command
+//!   lines), with the Slurm task wrapper (frames of an array task, status file, one
+//!   requeue) or the OpenJD one.
+//! - [`cluster`]: what the Slurm cluster's partitions offer a job (asked of scontrol), so
+//!   a job that could never run is refused at submit.
 //! - [`slurm`]: the `sbatch` commands (a job for the simulation, job arrays for geometry
 //!   and rendering, `aftercorr` between them), submission and `--wait`.
 //! - [`openjd`]: the Open Job Description template (steps Sim, Geometry, Render, Sheet).
 
+pub mod cluster;
 pub mod openjd;
 pub mod script;
 pub mod shot;
 pub mod slurm;
+pub mod stages;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -36,8 +42,9 @@ use std::path::PathBuf;
 /// before it is made, so a later submit with one more --shader renders only that variant.
 ///
 /// Exit codes: 0 ok (with --wait: every task done); 1 failure (a shot file missing or
-/// invalid, named; sbatch refused a job; with --wait, a task that failed after its one
-/// requeue, or never ran); 2 usage (--chunk 0, --frames 5..2); 3 an input's `format` of
+/// invalid, named; a job no node of the partition can run; sbatch refused a job; with
+/// --wait, a task that failed after its one requeue, never ran, or waits for what cannot
+/// come); 2 usage (--chunk 0, --frames 5..2); 3 an input's `format` of
 /// another major version; 130 interrupted (submitted jobs keep running).
 #[derive(Debug, Parser)]
 #[command(name = "foam-farm", version)]
@@ -96,11 +103,13 @@ pub struct ShotArgs {
     /// make's SAMPLES; 1 to 4096).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=4096))]
     pub samples: Option<u32>,
-    /// Cores of the simulation's job (its --threads).
-    #[arg(long, value_name = "N", default_value_t = 4,
-          value_parser = clap::value_parser!(u32).range(1..))]
-    pub sim_cpus: u32,
-    /// Cores of each geometry and render task (their --threads).
+    /// Cores of the simulation's job (its --threads). Default: 4, or for submit the most
+    /// CPUs a node of the job's partition offers when that is fewer (asked of the cluster
+    /// with scontrol). submit refuses a count no node of the partition has.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    pub sim_cpus: Option<u32>,
+    /// Cores of each geometry and render task (their --threads; submit refuses a count
+    /// no node of the partition has).
     #[arg(long, value_name = "N", default_value_t = 1,
           value_parser = clap::value_parser!(u32).range(1..))]
     pub task_cpus: u32,
@@ -119,7 +128,10 @@ pub struct SubmitArgs {
     /// for more.
     #[arg(long = "sbatch-arg", value_name = "ARG", allow_hyphen_values = true)]
     pub sbatch_args: Vec<String>,
-    /// Wait until every task has finished, print a summary, and exit 1 if any failed.
+    /// Wait until every task has finished, print a summary, and exit 1 if any failed; or
+    /// exit 1 as soon as a job waits for something that cannot come (Slurm's pending
+    /// reasons PartitionConfig, PartitionTimeLimit, BadConstraints,
+    /// DependencyNeverSatisfied, ...), naming the job and the reason.
     #[arg(long)]
     pub wait: bool,
     /// Print the job scripts and sbatch commands (as a bash script that would submit

@@ -1,6 +1,7 @@
 //! The bash of the farm's tasks. Each script is a prelude (the shot's absolute paths,
 //! make's up-to-date rule as `stale`, `run` that prints a command and runs it), one
-//! stage's `work FIRST LAST` with the command lines of `pipelines/common.mk`'s recipes,
+//! stage's `work FIRST LAST`, whose up-to-date checks and command line are the stage
+//! table's ([`crate::stages`], the rules of `pipelines/common.mk`),
 //! and a wrapper: [`slurm`] (the array task's frames, its status file, one requeue) or
 //! [`openjd`] (the frames from the task's parameters).
 //!
@@ -8,6 +9,7 @@
 //! binary, as make does), so a task whose frames are all up to date does nothing.
 
 use crate::shot::{utf8, Shot, Variant};
+use crate::stages::{self, Rule, Word};
 use std::fmt::Write as _;
 
 /// What a script makes.
@@ -24,19 +26,28 @@ pub enum Stage<'a> {
 }
 
 impl Stage<'_> {
+    /// Its row of the stage table.
+    pub fn rule(&self) -> Rule {
+        match self {
+            Stage::Sim => stages::SIM,
+            Stage::Geom => stages::GEOM,
+            Stage::Render(_) => stages::RENDER,
+            Stage::Sheet(_) => stages::SHEET,
+        }
+    }
+
     /// `sim`, `geom`, `render[-<stem>]`, `sheet[-<stem>]`: job names, logs, status files.
     pub fn step(&self) -> String {
         match self {
-            Stage::Sim => "sim".into(),
-            Stage::Geom => "geom".into(),
-            Stage::Render(v) => v.render_step(),
-            Stage::Sheet(v) => v.sheet_step(),
+            Stage::Render(Variant { name: Some(n), .. })
+            | Stage::Sheet(Variant { name: Some(n), .. }) => format!("{}-{n}", self.rule().step),
+            _ => self.rule().step.to_string(),
         }
     }
 
     /// True for the stages run as job arrays, a chunk of frames per task.
     pub fn chunked(&self) -> bool {
-        matches!(self, Stage::Geom | Stage::Render(_))
+        self.rule().per_frame()
     }
 }
 
@@ -60,7 +71,7 @@ fn q(p: &std::path::Path) -> String {
     quote(utf8(p).unwrap_or_default())
 }
 
-fn prelude(shot: &Shot, what: &str) -> String {
+fn prelude(shot: &Shot, stage: &Stage, what: &str) -> String {
     let mut s = String::new();
     let samples = match shot.samples {
         Some(n) => format!("(--samples {n})"),
@@ -77,7 +88,6 @@ BIN={bin}
 OUT={out}
 SIM="$OUT/sim/bubbles.parquet"
 THREADS={threads}
-SIM_THREADS={sim_threads}
 SAMPLES_ARGS={samples}
 FIRST={first}
 LAST={last}
@@ -107,8 +117,7 @@ run() {{
         dir_q = q(&shot.dir),
         bin = q(&shot.bin),
         out = q(&shot.out),
-        threads = shot.task_cpus,
-        sim_threads = shot.sim_cpus,
+        threads = stage.rule().threads(shot),
         first = shot.first,
         last = shot.last,
         chunk = shot.chunk,
@@ -118,40 +127,80 @@ run() {{
 
 /// `SHADER`, `FRAMES` and `SHEET` of a variant, as shell assignments.
 fn variant_vars(shot: &Shot, v: &Variant) -> String {
-    let frames = match &v.name {
-        None => "\"$OUT/frames\"".to_string(),
-        Some(n) => format!("\"$OUT/frames/\"{}", quote(n)),
-    };
-    let sheet = match &v.name {
-        None => "\"$OUT/contact-sheet.png\"".to_string(),
-        Some(n) => format!("\"$OUT/contact-sheet-\"{}.png", quote(n)),
-    };
-    let _ = shot;
     format!(
-        "SHADER={} FRAMES={frames} SHEET={sheet}",
-        quote(&v.shader_arg)
+        "SHADER={} FRAMES={} SHEET={}",
+        quote(&v.shader_arg),
+        q(&v.frames_dir(&shot.out)),
+        q(&v.sheet(&shot.out))
     )
 }
 
-const SIM_WORK: &str = r#"
+/// A word of the stage table in the task's shell variables (the frame's four digits in
+/// `n`, a chunk's stale frames in `lo` and `hi`).
+fn bash(w: Word) -> Vec<String> {
+    let v = |s: &str| vec![s.to_string()];
+    match w {
+        Word::Lit(s) | Word::ShotFile(s) => vec![quote(s)],
+        Word::Shader => v("\"$SHADER\""),
+        Word::Sim => v("\"$SIM\""),
+        Word::SimDir => v("\"$OUT/sim\""),
+        Word::Geom => v("\"$OUT/geom/$n.parquet\""),
+        Word::GeomFrames => ["--frames", "\"$lo..$hi\"", "--out", "\"$OUT/geom\""]
+            .map(String::from)
+            .to_vec(),
+        Word::Png => v("\"$FRAMES/$n.png\""),
+        Word::Exr => v("\"$FRAMES/$n.exr\""),
+        Word::Pngs => v("\"${pngs[@]}\""),
+        Word::Sheet => v("\"$SHEET\""),
+        Word::Threads => v("\"$THREADS\""),
+        Word::Samples => v("\"${SAMPLES_ARGS[@]}\""),
+    }
+}
+
+/// `stale OUTPUT INPUT...` of a stage's output (see the prelude).
+fn stale_check(rule: &Rule) -> String {
+    let mut w = vec!["stale".to_string()];
+    w.extend(bash(rule.output));
+    w.extend(rule.inputs.iter().flat_map(|&i| bash(i)));
+    w.push(format!("\"$BIN/{}\"", rule.bin));
+    w.join(" ")
+}
+
+/// `run COMMAND...`: the stage's command line.
+fn run_command(rule: &Rule) -> String {
+    format!(
+        "run {}",
+        rule.command(format!("\"$BIN/{}\"", rule.bin), bash)
+            .join(" ")
+    )
+}
+
+/// The stage's `work FIRST LAST`: makes what is not up to date of those frames.
+fn work(stage: &Stage) -> String {
+    let rule = stage.rule();
+    let (stale, run) = (stale_check(&rule), run_command(&rule));
+    match stage {
+        Stage::Sim => format!(
+            r#"
 # work: the simulation, unless bubbles.parquet is newer than scene.toml and foam-sim.
-work() {
-    if stale "$SIM" scene.toml "$BIN/foam-sim"; then
-        run "$BIN/foam-sim" --scene scene.toml --out "$OUT/sim" --threads "$SIM_THREADS"
+work() {{
+    if {stale}; then
+        {run}
     else
         echo "foam-farm: $SIM is up to date"
     fi
-}
-"#;
-
-const GEOM_WORK: &str = r#"
+}}
+"#
+        ),
+        Stage::Geom => format!(
+            r#"
 # work FIRST LAST: geometry of the frames that are not up to date (one foam-geom over
 # the first to the last of them, so start-up is shared).
-work() {
+work() {{
     local f n lo= hi=
     for ((f = $1; f <= $2; f++)); do
         n=$(printf %04d "$f")
-        if stale "$OUT/geom/$n.parquet" "$SIM" view.toml "$BIN/foam-geom"; then
+        if {stale}; then
             [ -n "$lo" ] || lo=$f
             hi=$f
         fi
@@ -160,47 +209,45 @@ work() {
         echo "foam-farm: geometry of frames $1..$2 is up to date"
         return 0
     fi
-    run "$BIN/foam-geom" --sim "$SIM" --view view.toml --frames "$lo..$hi" --out "$OUT/geom" --threads "$THREADS" --quiet
-}
-"#;
-
-const RENDER_WORK: &str = r#"
+    {run}
+}}
+"#
+        ),
+        Stage::Render(_) => format!(
+            r#"
 # work FIRST LAST: the frames of the variant (SHADER, FRAMES) that are not up to date.
-work() {
+work() {{
     local f n
     mkdir -p "$FRAMES" || return 1
     for ((f = $1; f <= $2; f++)); do
         n=$(printf %04d "$f")
-        if stale "$FRAMES/$n.png" "$OUT/geom/$n.parquet" view.toml "$SHADER" "$BIN/foam-render"; then
-            run "$BIN/foam-render" --geom "$OUT/geom/$n.parquet" --view view.toml --shader "$SHADER" "${SAMPLES_ARGS[@]}" --out "$FRAMES/$n.png" --exr "$FRAMES/$n.exr" --threads "$THREADS" --quiet || return
+        if {stale}; then
+            {run} || return
         else
             echo "foam-farm: $FRAMES/$n.png is up to date"
         fi
     done
-}
-"#;
-
-const SHEET_WORK: &str = r#"
+}}
+"#
+        ),
+        Stage::Sheet(_) => format!(
+            r#"
 # work FIRST LAST: the contact sheet (SHEET) of the variant's frames, unless up to date.
-work() {
-    local f pngs=()
+work() {{
+    local f n pngs=()
     for ((f = $1; f <= $2; f++)); do
-        pngs+=("$FRAMES/$(printf %04d "$f").png")
+        n=$(printf %04d "$f")
+        pngs+=({png})
     done
-    if stale "$SHEET" "${pngs[@]}" "$BIN/foam-sheet"; then
-        run "$BIN/foam-sheet" --out "$SHEET" "${pngs[@]}"
+    if {stale}; then
+        {run}
     else
         echo "foam-farm: $SHEET is up to date"
     fi
-}
-"#;
-
-fn work(stage: &Stage) -> &'static str {
-    match stage {
-        Stage::Sim => SIM_WORK,
-        Stage::Geom => GEOM_WORK,
-        Stage::Render(_) => RENDER_WORK,
-        Stage::Sheet(_) => SHEET_WORK,
+}}
+"#,
+            png = bash(Word::Png).join(" ")
+        ),
     }
 }
 
@@ -256,12 +303,12 @@ pub fn slurm(shot: &Shot, stage: &Stage) -> String {
         ),
         Stage::Sheet(v) => format!("The contact sheet of the variant {}", v.label()),
     };
-    let mut s = prelude(shot, &what);
+    let mut s = prelude(shot, stage, &what);
     let _ = writeln!(s, "STEP={}", quote(&stage.step()));
     if let Stage::Render(v) | Stage::Sheet(v) = stage {
         let _ = writeln!(s, "{}", variant_vars(shot, v));
     }
-    s.push_str(work(stage));
+    s.push_str(&work(stage));
     s.push_str(SLURM_TASK);
     s
 }
@@ -276,7 +323,7 @@ pub fn openjd(shot: &Shot, stage: &Stage) -> String {
         Stage::Render(_) => "OpenJD step Render: a variant's chunk of frames per task",
         Stage::Sheet(_) => "OpenJD step Sheet: a variant's contact sheet per task",
     };
-    let mut s = prelude(shot, what);
+    let mut s = prelude(shot, stage, what);
     if matches!(stage, Stage::Render(_) | Stage::Sheet(_)) {
         s.push_str("\n# pick_variant VARIANT: SHADER, FRAMES and SHEET of the variant.\npick_variant() {\n    case $1 in\n");
         for v in &shot.variants {
@@ -284,7 +331,7 @@ pub fn openjd(shot: &Shot, stage: &Stage) -> String {
         }
         s.push_str("    *)\n        echo \"foam-farm: no variant $1 in this job\" >&2\n        exit 1\n        ;;\n    esac\n}\n");
     }
-    s.push_str(work(stage));
+    s.push_str(&work(stage));
     s.push_str("\n# The OpenJD task.\n");
     s.push_str(match stage {
         Stage::Sim => "work\n",

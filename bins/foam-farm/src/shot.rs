@@ -2,6 +2,7 @@
 //! binaries, all checked (and made absolute) before anything is written or submitted;
 //! and which stages' outputs are up to date.
 
+use crate::stages::{self, Rule};
 use crate::ShotArgs;
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
@@ -9,6 +10,9 @@ use std::time::SystemTime;
 
 /// The stage binaries a shot needs, in the folder given by `--bin`.
 pub const STAGES: [&str; 4] = ["foam-sim", "foam-geom", "foam-render", "foam-sheet"];
+
+/// `--sim-cpus` when not given (submit lowers it to what the cluster's nodes have).
+pub const DEFAULT_SIM_CPUS: u32 = 4;
 
 /// One render variant: a shader file and where its frames go.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -27,22 +31,6 @@ impl Variant {
     /// `default` for the shot's shader.toml, else the stem.
     pub fn label(&self) -> &str {
         self.name.as_deref().unwrap_or("default")
-    }
-
-    /// The step name of its renders: `render` or `render-<stem>`.
-    pub fn render_step(&self) -> String {
-        match &self.name {
-            None => "render".into(),
-            Some(n) => format!("render-{n}"),
-        }
-    }
-
-    /// The step name of its contact sheet: `sheet` or `sheet-<stem>`.
-    pub fn sheet_step(&self) -> String {
-        match &self.name {
-            None => "sheet".into(),
-            Some(n) => format!("sheet-{n}"),
-        }
     }
 
     /// `OUT/frames` or `OUT/frames/<stem>`.
@@ -256,7 +244,7 @@ impl Shot {
             bin,
             variants,
             samples: args.samples,
-            sim_cpus: args.sim_cpus,
+            sim_cpus: args.sim_cpus.unwrap_or(DEFAULT_SIM_CPUS),
             task_cpus: args.task_cpus,
         })
     }
@@ -287,45 +275,29 @@ impl Shot {
     }
 
     /// What is not up to date, by make's rule (a target older than any of its inputs, or
-    /// missing, is made again, and so is everything made from it).
+    /// missing, is made again, and so is everything made from it), by the stage table.
     pub fn plan(&self) -> Plan {
-        let d = &self.dir;
-        let sim = stale(
-            &self.sim_file(),
-            &[d.join("scene.toml"), self.bin.join("foam-sim")],
-        );
-        let frames = self.first..=self.last;
-        let geom = sim
-            || frames.clone().any(|f| {
-                stale(
-                    &self.geom_file(f),
-                    &[
-                        self.sim_file(),
-                        d.join("view.toml"),
-                        self.bin.join("foam-geom"),
-                    ],
-                )
-            });
+        // Whether any output of `rule` for variant `v` is stale (before rendering, the
+        // stages make the same files for every variant).
+        let stale_for = |rule: &Rule, v: &Variant| {
+            let frames = if rule.per_frame() {
+                self.first..=self.last
+            } else {
+                self.first..=self.first
+            };
+            frames
+                .into_iter()
+                .any(|f| stale(&rule.output(self, v, f), &rule.inputs(self, v, f)))
+        };
+        let v0 = &self.variants[0];
+        let sim = stale_for(&stages::SIM, v0);
+        let geom = sim || stale_for(&stages::GEOM, v0);
         let mut render = vec![];
         let mut sheet = vec![];
         for v in &self.variants {
-            let r = geom
-                || frames.clone().any(|f| {
-                    stale(
-                        &self.png(v, f),
-                        &[
-                            self.geom_file(f),
-                            d.join("view.toml"),
-                            v.shader_path.clone(),
-                            self.bin.join("foam-render"),
-                        ],
-                    )
-                });
-            let mut deps: Vec<PathBuf> = frames.clone().map(|f| self.png(v, f)).collect();
-            deps.push(self.bin.join("foam-sheet"));
-            let s = self.whole() && (r || stale(&v.sheet(&self.out), &deps));
+            let r = geom || stale_for(&stages::RENDER, v);
             render.push(r);
-            sheet.push(s);
+            sheet.push(self.whole() && (r || stale_for(&stages::SHEET, v)));
         }
         Plan {
             sim,
@@ -433,8 +405,11 @@ mod tests {
             Path::new("/o/contact-sheet-shader-physical.png")
         );
         assert_eq!(
-            (d.render_step(), p.render_step()),
-            ("render".into(), "render-shader-physical".into())
+            (
+                crate::script::Stage::Render(&d).step(),
+                crate::script::Stage::Sheet(&p).step()
+            ),
+            ("render".into(), "sheet-shader-physical".into())
         );
         assert!(check_stem("a b", Path::new("a b.toml")).is_err());
         assert!(check_stem("default", Path::new("default.toml")).is_err());

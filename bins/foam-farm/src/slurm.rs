@@ -5,17 +5,23 @@
 //! variant `render[-<stem>]` (an array of the same chunks, `aftercorr` on `geom`: task i
 //! waits for geometry task i only) and `sheet[-<stem>]` (`afterok` on its renders).
 //!
-//! `--wait` watches the queue (`squeue --me`) until none of the shot's jobs is left,
-//! then reads the status file each task wrote (`OUT/logs/status/<step>-<job>_<task>`,
-//! see [`crate::script`]); a task that wrote none was cancelled or lost, and Slurm's
+//! Before submitting, the cluster is asked what its partitions have ([`crate::cluster`]):
+//! a job that no node of its partition can run is refused, and `--sim-cpus`'s default is
+//! fitted to the partition.
+//!
+//! `--wait` watches the queue (`squeue --me`) until none of the shot's jobs is left (or
+//! one is pending for a reason that cannot clear: it fails then, naming it), then reads
+//! the status file each task wrote (`OUT/logs/status/<step>-<job>_<task>`, see
+//! [`crate::script`]); a task that wrote none was cancelled or lost, and Slurm's
 //! own record (`scontrol show job`) says which when it still has it. This needs no
 //! accounting database.
 
+use crate::cluster;
 use crate::script::{self, quote, Stage};
-use crate::shot::{utf8, Shot};
+use crate::shot::{utf8, Shot, DEFAULT_SIM_CPUS};
 use crate::SubmitArgs;
 use anyhow::{bail, Context, Result};
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
@@ -44,6 +50,9 @@ pub struct Job {
     pub after: Option<(After, usize)>,
     /// sbatch's options, before the dependency (which needs the earlier job's id).
     pub options: Vec<String>,
+    /// The CPUs of each task, and the option that asked for them.
+    pub cpus: u32,
+    pub cpus_option: &'static str,
 }
 
 impl Job {
@@ -90,7 +99,12 @@ pub fn jobs(shot: &Shot, extra: &[String]) -> Vec<Job> {
     let logs = shot.out.join("logs");
     let chunks = shot.chunks();
     let mut jobs: Vec<Job> = vec![];
-    let mut add = |stage: Stage, cpus: u32, after: Option<(After, usize)>| -> usize {
+    let mut add = |stage: Stage, after: Option<(After, usize)>| -> usize {
+        let (cpus, cpus_option) = match stage {
+            Stage::Sim => (shot.sim_cpus, "--sim-cpus"),
+            Stage::Geom | Stage::Render(_) => (shot.task_cpus, "--task-cpus"),
+            Stage::Sheet(_) => (1, "--cpus-per-task"),
+        };
         let step = stage.step();
         let array = stage.chunked();
         let tasks = if array {
@@ -125,23 +139,19 @@ pub fn jobs(shot: &Shot, extra: &[String]) -> Vec<Job> {
             array,
             after,
             options,
+            cpus,
+            cpus_option,
         });
         jobs.len() - 1
     };
-    let sim = plan.sim.then(|| add(Stage::Sim, shot.sim_cpus, None));
+    let sim = plan.sim.then(|| add(Stage::Sim, None));
     let geom = plan
         .geom
-        .then(|| add(Stage::Geom, shot.task_cpus, sim.map(|k| (After::Ok, k))));
+        .then(|| add(Stage::Geom, sim.map(|k| (After::Ok, k))));
     for (i, v) in shot.variants.iter().enumerate() {
-        let render = plan.render[i].then(|| {
-            add(
-                Stage::Render(v),
-                shot.task_cpus,
-                geom.map(|k| (After::Corr, k)),
-            )
-        });
+        let render = plan.render[i].then(|| add(Stage::Render(v), geom.map(|k| (After::Corr, k))));
         if plan.sheet[i] {
-            add(Stage::Sheet(v), 1, render.map(|k| (After::Ok, k)));
+            add(Stage::Sheet(v), render.map(|k| (After::Ok, k)));
         }
     }
     jobs
@@ -149,7 +159,32 @@ pub fn jobs(shot: &Shot, extra: &[String]) -> Vec<Job> {
 
 /// `foam-farm submit`.
 pub fn submit(shot: &Shot, args: &SubmitArgs) -> Result<()> {
+    let mut shot = shot.clone();
+    // The partitions the jobs go to; a dry run goes on without them.
+    let parts = match cluster::query() {
+        Ok(all) => Some(all),
+        Err(e) if args.dry_run => {
+            eprintln!("foam-farm: {e:#}: the jobs are not checked against the cluster's nodes");
+            None
+        }
+        Err(e) => return Err(e.context("cannot ask the cluster what its partitions have")),
+    };
+    let env = std::env::var("SBATCH_PARTITION").ok();
+    let named = cluster::named(&args.sbatch_args, env.as_deref());
+    let chosen = match &parts {
+        Some(all) => cluster::chosen(all, named.as_deref())?,
+        None => vec![],
+    };
+    if args.shot.sim_cpus.is_none() && !chosen.is_empty() {
+        shot.sim_cpus = DEFAULT_SIM_CPUS.min(cluster::most_cpus(&chosen)).max(1);
+    }
+    let shot = &shot;
     let jobs = jobs(shot, &args.sbatch_args);
+    if !chosen.is_empty() {
+        for j in &jobs {
+            cluster::check(&chosen, j.cpus, j.cpus_option, &j.step)?;
+        }
+    }
     if args.dry_run {
         print!("{}", dry_run(shot, &jobs));
         return Ok(());
@@ -225,9 +260,9 @@ fn report_skipped(shot: &Shot, jobs: &[Job]) {
     let has = |s: &str| jobs.iter().any(|j| j.step == s);
     let mut steps = vec!["sim".to_string(), "geom".to_string()];
     for v in &shot.variants {
-        steps.push(v.render_step());
+        steps.push(Stage::Render(v).step());
         if shot.whole() {
-            steps.push(v.sheet_step());
+            steps.push(Stage::Sheet(v).step());
         }
     }
     for s in steps {
@@ -343,10 +378,36 @@ fn read_status(p: &Path) -> Option<Status> {
     parse_status(&std::fs::read_to_string(p).ok()?)
 }
 
-/// The array job ids (or job ids) of this user's jobs still queued or running.
-fn queued() -> Result<BTreeSet<String>> {
+/// A line of `squeue`: one job, an array's task, or an array's pending tasks.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Queued {
+    /// The array's job id (the job id for a job that is not an array): what sbatch printed.
+    pub array: String,
+    /// `123`, `123_4` or `123_[5-9]`.
+    pub id: String,
+    pub state: String,
+    pub reason: String,
+}
+
+/// `squeue --format=%F|%i|%T|%r` lines.
+pub fn parse_queue(text: &str) -> Vec<Queued> {
+    text.lines()
+        .filter_map(|l| {
+            let mut w = l.trim().splitn(4, '|');
+            Some(Queued {
+                array: w.next().filter(|a| !a.is_empty())?.to_string(),
+                id: w.next()?.to_string(),
+                state: w.next()?.to_string(),
+                reason: w.next().unwrap_or("").to_string(),
+            })
+        })
+        .collect()
+}
+
+/// This user's jobs still queued or running.
+fn queued() -> Result<Vec<Queued>> {
     let out = Command::new("squeue")
-        .args(["--me", "--noheader", "--format=%F"])
+        .args(["--me", "--noheader", "--format=%F|%i|%T|%r"])
         .output()
         .context("cannot run squeue")?;
     if !out.status.success() {
@@ -356,11 +417,33 @@ fn queued() -> Result<BTreeSet<String>> {
             String::from_utf8_lossy(&out.stderr).trim()
         );
     }
-    Ok(String::from_utf8_lossy(&out.stdout)
-        .lines()
-        .map(|l| l.trim().to_string())
-        .filter(|l| !l.is_empty())
-        .collect())
+    Ok(parse_queue(&String::from_utf8_lossy(&out.stdout)))
+}
+
+/// What a pending job's `reason` means when it cannot clear by itself (a request beyond
+/// what the partition or its nodes allow, a dependency that can no longer be met): the
+/// job would wait forever. `None` for the reasons that clear (Resources, Priority,
+/// Dependency, BeginTime, a node down for a while, ...).
+pub fn never_clears(reason: &str) -> Option<&'static str> {
+    let r = reason.trim();
+    Some(match r {
+        "PartitionConfig" => "it asks for more than the partition's configuration allows",
+        "PartitionNodeLimit" => "it asks for more nodes than the partition allows",
+        "PartitionTimeLimit" => "its time limit is longer than the partition allows",
+        "BadConstraints" => "no node of the partition has the features it asks for",
+        "DependencyNeverSatisfied" => {
+            "a job it depends on ended in a way that fails the dependency"
+        }
+        "InvalidAccount" => "its account is not valid",
+        "InvalidQOS" => "its QOS is not valid",
+        _ if r.starts_with("ReqNodeNotAvail")
+            && r.split_once("UnavailableNodes:")
+                .is_some_and(|(_, n)| n.trim().is_empty()) =>
+        {
+            "no node it may run on can run it"
+        }
+        _ => return None,
+    })
 }
 
 /// Slurm's state and reason of each task of job `id`, while it still has the job
@@ -374,16 +457,12 @@ fn slurm_states(id: &str) -> BTreeMap<usize, String> {
         return m;
     };
     for line in String::from_utf8_lossy(&out.stdout).lines() {
-        let field = |k: &str| {
-            line.split(' ')
-                .find_map(|w| w.strip_prefix(k))
-                .map(str::to_string)
-        };
-        let task = field("ArrayTaskId=")
+        let field = |k: &str| cluster::field(line, k);
+        let task = field("ArrayTaskId")
             .and_then(|t| t.parse().ok())
             .unwrap_or(0);
-        if let Some(state) = field("JobState=") {
-            let reason = field("Reason=").unwrap_or_default();
+        if let Some(state) = field("JobState") {
+            let reason = field("Reason").unwrap_or_default();
             m.insert(task, format!("{state}, {reason}"));
         }
     }
@@ -391,14 +470,37 @@ fn slurm_states(id: &str) -> BTreeMap<usize, String> {
 }
 
 /// Waits for the submitted jobs, then prints the summary; an error if a task did not
-/// end well or a frame is missing.
+/// end well or a frame is missing, or as soon as a job is pending for a reason that
+/// cannot clear.
 fn wait(shot: &Shot, jobs: &[Job], ids: &[String], poll: Duration) -> Result<()> {
     let total: usize = jobs.iter().map(|j| j.tasks.len()).sum();
     let mut failures = 0;
     let mut last_done = usize::MAX;
     loop {
         let left = match queued() {
-            Ok(q) => ids.iter().filter(|id| q.contains(*id)).count(),
+            Ok(q) => {
+                let ours: Vec<&Queued> = q.iter().filter(|j| ids.contains(&j.array)).collect();
+                if let Some((j, why)) = ours
+                    .iter()
+                    .filter(|j| j.state == "PENDING")
+                    .find_map(|j| Some((j, never_clears(&j.reason)?)))
+                {
+                    let step = ids
+                        .iter()
+                        .position(|id| *id == j.array)
+                        .map_or("?", |k| jobs[k].step.as_str());
+                    bail!(
+                        "job {} ({step}) can never start: Slurm holds it pending with reason {}: \
+                         {why}. The shot's jobs are left in the queue (scancel {} removes them)",
+                        j.id,
+                        j.reason.trim(),
+                        ids.join(" ")
+                    );
+                }
+                ids.iter()
+                    .filter(|id| ours.iter().any(|j| j.array == **id))
+                    .count()
+            }
             Err(e) => {
                 failures += 1;
                 if failures >= 30 {
@@ -555,5 +657,46 @@ mod tests {
         );
         assert!(parse_status("ok attempt=1").is_none());
         assert!(parse_status("").is_none());
+    }
+
+    #[test]
+    fn pending_reasons_that_never_clear_are_told_apart() {
+        let q = parse_queue(
+            "41|41|PENDING|PartitionConfig\n42|42_[0-2]|PENDING|Dependency\n\
+             43|43_1|RUNNING|None\n44|44|PENDING|ReqNodeNotAvail, UnavailableNodes:\n\n",
+        );
+        assert_eq!(q.len(), 4);
+        assert_eq!(
+            q[1],
+            Queued {
+                array: "42".into(),
+                id: "42_[0-2]".into(),
+                state: "PENDING".into(),
+                reason: "Dependency".into()
+            }
+        );
+        let never: Vec<bool> = q
+            .iter()
+            .map(|j| never_clears(&j.reason).is_some())
+            .collect();
+        assert_eq!(never, [true, false, false, true]);
+        for r in [
+            "PartitionNodeLimit",
+            "PartitionTimeLimit",
+            "BadConstraints",
+            "DependencyNeverSatisfied",
+        ] {
+            assert!(never_clears(r).is_some(), "{r}");
+        }
+        for r in [
+            "Resources",
+            "Priority",
+            "BeginTime",
+            "ReqNodeNotAvail, UnavailableNodes:node[1-2]",
+            "ReqNodeNotAvail, Reserved for maintenance",
+            "",
+        ] {
+            assert!(never_clears(r).is_none(), "{r}");
+        }
     }
 }

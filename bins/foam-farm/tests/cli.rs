@@ -1,18 +1,22 @@
 //! foam-farm as a user runs it, without a cluster: what `submit --dry-run` would submit
 //! (jobs, arrays, dependencies, the stage command lines against pipelines/common.mk's
-//! recipes, what is up to date), the OpenJD template read back as JSON, and refusals.
-//! A real cluster and `openjd run`: tests/farm/.
+//! recipes, what is up to date, CPUs fitted to the partition that a stand-in `scontrol`
+//! describes), the OpenJD template read back as JSON, and refusals. A real cluster and
+//! `openjd run`: tests/farm/.
 
 use foam_testkit::{arg, root, Bin, Run, Workdir};
 use std::path::{Path, PathBuf};
+use std::process::Command;
 use std::time::{Duration, SystemTime};
 
 fn foam_farm() -> Bin {
     Bin::new(env!("CARGO_BIN_EXE_foam-farm"))
 }
 
-/// A copy of the slant shot (125 frames) and a folder of stand-in stage binaries (only
-/// their presence and times matter without a cluster).
+/// A copy of the slant shot (125 frames), a folder of stand-in stage binaries (only
+/// their presence and times matter without a cluster), and a stand-in `scontrol` on PATH
+/// that describes a cluster from the files `cluster/partition` and `cluster/node` (by
+/// default one partition, `debug`, of 8-CPU nodes).
 struct Fixture {
     dir: Workdir,
 }
@@ -32,7 +36,46 @@ impl Fixture {
         for b in ["foam-sim", "foam-geom", "foam-render", "foam-sheet"] {
             dir.write(&format!("bin/{b}"), "");
         }
-        Fixture { dir }
+        dir.write(
+            "path/scontrol",
+            format!(
+                "#!/bin/sh\ncase \"$1 $2\" in\n\
+                 'show partition') cat '{c}/partition' ;;\n\
+                 'show node') cat '{c}/node' ;;\n\
+                 *) echo \"scontrol: unexpected $*\" >&2; exit 1 ;;\nesac\n",
+                c = dir.arg("cluster")
+            ),
+        );
+        Command::new("chmod")
+            .args(["+x", &dir.arg("path/scontrol")])
+            .status()
+            .unwrap();
+        let fx = Fixture { dir };
+        fx.cluster(&[("debug", true, None)], &[("n1", 8, "debug")]);
+        fx
+    }
+
+    /// The stand-in cluster: partitions (name, default, MaxCPUsPerNode) and nodes (name,
+    /// CPUs, partitions).
+    fn cluster(&self, parts: &[(&str, bool, Option<u32>)], nodes: &[(&str, u32, &str)]) {
+        let p: String = parts
+            .iter()
+            .map(|(n, d, m)| {
+                format!(
+                    "PartitionName={n} AllowGroups=ALL Default={} MaxCPUsPerNode={} State=UP\n",
+                    if *d { "YES" } else { "NO" },
+                    m.map_or("UNLIMITED".to_string(), |m| m.to_string())
+                )
+            })
+            .collect();
+        let n: String = nodes
+            .iter()
+            .map(|(n, c, p)| {
+                format!("NodeName={n} Arch=x86_64 CPUTot={c} Partitions={p} State=IDLE\n")
+            })
+            .collect();
+        self.dir.write("cluster/partition", p);
+        self.dir.write("cluster/node", n);
     }
 
     fn shot(&self) -> PathBuf {
@@ -54,7 +97,20 @@ impl Fixture {
             self.dir.arg("bin"),
         ];
         a.extend(extra.iter().map(|s| s.to_string()));
-        foam_farm().run(a)
+        self.run_with(a, &self.dir.arg("path"))
+    }
+
+    /// foam-farm with `args`, `path` before PATH.
+    fn run_with(&self, args: Vec<String>, path: &str) -> Run {
+        let path = format!("{path}:{}", std::env::var("PATH").unwrap_or_default());
+        let out = foam_farm()
+            .command()
+            .args(args)
+            .env("PATH", path)
+            .env_remove("SBATCH_PARTITION")
+            .output()
+            .unwrap();
+        Run::from(out)
     }
 }
 
@@ -92,6 +148,10 @@ fn set_time(p: &Path, t: SystemTime) {
 #[test]
 fn dry_run_submits_the_sim_then_arrays_with_per_task_dependencies() {
     let fx = Fixture::new();
+    fx.cluster(
+        &[("debug", true, None), ("render", false, None)],
+        &[("n1", 8, "debug,render")],
+    );
     let physical = fx.shot().join("shader-physical.toml");
     let r = fx.run(
         "submit",
@@ -150,7 +210,7 @@ fn dry_run_submits_the_sim_then_arrays_with_per_task_dependencies() {
     assert!(!fx.out().exists(), "a dry run writes nothing");
     bash_n(out, "the dry run");
     // A variant's frames go beside the default ones, by the shader file's stem.
-    assert!(out.contains("FRAMES=\"$OUT/frames/\"shader-physical"));
+    assert!(out.contains(&format!("FRAMES={}/frames/shader-physical", arg(&fx.out()))));
     assert!(out.contains(&format!("SHADER={}", arg(&physical))));
 }
 
@@ -180,9 +240,10 @@ fn the_stage_command_lines_are_common_mk_recipes() {
     assert!(r.stdout.contains("SAMPLES_ARGS=(--samples 16)"));
     assert!(line_of(&r.stdout, "foam-render").contains("\"${SAMPLES_ARGS[@]}\""));
     // The default variant runs in the shot folder with shader.toml, as make does.
-    assert!(r
-        .stdout
-        .contains("SHADER=shader.toml FRAMES=\"$OUT/frames\""));
+    assert!(r.stdout.contains(&format!(
+        "SHADER=shader.toml FRAMES={}/frames ",
+        arg(&fx.out())
+    )));
 }
 
 #[test]
@@ -322,7 +383,10 @@ fn the_openjd_template_reads_back() {
     let render = steps[2]["script"]["embeddedFiles"][0]["data"]
         .as_str()
         .unwrap();
-    assert!(render.contains("    default) SHADER=shader.toml FRAMES=\"$OUT/frames\""));
+    assert!(render.contains(&format!(
+        "    default) SHADER=shader.toml FRAMES={}/frames ",
+        arg(&fx.out())
+    )));
     assert!(render.contains("    shader-physical) SHADER="));
 
     // One chunk: the range is a list of one frame.
@@ -427,4 +491,145 @@ fn bad_shots_are_refused_naming_the_path() {
     fx.run("submit", &["--dry-run"])
         .assert_refused(1, &["scene.toml", "frames"]);
     assert!(!fx.out().exists(), "nothing written by a refused run");
+}
+
+/// The `--cpus-per-task` of each sbatch line of a dry run.
+fn cpus(stdout: &str) -> Vec<String> {
+    stdout
+        .lines()
+        .filter(|l| l.contains("=$(sbatch "))
+        .map(|l| {
+            l.split("--cpus-per-task=")
+                .nth(1)
+                .unwrap()
+                .split(' ')
+                .next()
+                .unwrap()
+                .to_string()
+        })
+        .collect()
+}
+
+#[test]
+fn the_sim_cpus_default_fits_the_partition() {
+    let fx = Fixture::new();
+    // 8-CPU nodes: 4 for the simulation, 1 for the others.
+    let r = fx.run("submit", &["--dry-run"]);
+    r.assert_ok();
+    assert_eq!(cpus(&r.stdout), ["4", "1", "1", "1"]);
+    assert!(r.stdout.contains("\nTHREADS=4\n"), "the sim's --threads");
+    // 2-CPU nodes: 2; a partition capped at 3 CPUs a node, named by --sbatch-arg: 3.
+    fx.cluster(
+        &[("debug", true, None), ("capped", false, Some(3))],
+        &[("n1", 2, "debug"), ("fat", 64, "capped")],
+    );
+    let r = fx.run("submit", &["--dry-run"]);
+    assert_eq!(cpus(&r.stdout), ["2", "1", "1", "1"]);
+    let r = fx.run(
+        "submit",
+        &["--dry-run", "--sbatch-arg=-p", "--sbatch-arg=capped"],
+    );
+    assert_eq!(cpus(&r.stdout), ["3", "1", "1", "1"]);
+    // Given, it is kept.
+    let r = fx.run("submit", &["--dry-run", "--sim-cpus", "1"]);
+    assert_eq!(cpus(&r.stdout), ["1", "1", "1", "1"]);
+    // The help says so.
+    let r = fx.run("submit", &["--help"]);
+    assert!(
+        r.stdout
+            .contains("the most CPUs a node of the job's partition"),
+        "{}",
+        r.stdout
+    );
+    // No cluster to ask: a dry run says so and keeps 4; OpenJD never asks.
+    std::fs::remove_file(fx.dir.join("cluster/node")).unwrap();
+    let r = fx.run("submit", &["--dry-run"]);
+    r.assert_ok();
+    assert_eq!(cpus(&r.stdout), ["4", "1", "1", "1"]);
+    assert!(
+        r.stderr.contains("scontrol show node failed"),
+        "{}",
+        r.stderr
+    );
+    assert!(
+        r.stderr.contains("not checked against the cluster"),
+        "{}",
+        r.stderr
+    );
+}
+
+#[test]
+fn a_job_no_node_can_run_is_refused() {
+    let fx = Fixture::new();
+    fx.cluster(
+        &[
+            ("debug", true, None),
+            ("capped", false, Some(3)),
+            ("empty", false, None),
+        ],
+        &[
+            ("n1", 2, "debug"),
+            ("n2", 2, "debug"),
+            ("fat", 64, "capped"),
+        ],
+    );
+    fx.run("submit", &["--dry-run", "--sim-cpus", "4"])
+        .assert_refused(
+            1,
+            &[
+                "--sim-cpus 4",
+                "sim job could never run",
+                "debug: its largest node has 2 CPUs",
+                "ask for 2 or fewer",
+            ],
+        );
+    fx.run(
+        "submit",
+        &[
+            "--dry-run",
+            "--task-cpus",
+            "4",
+            "--sbatch-arg=--partition=capped",
+        ],
+    )
+    .assert_refused(
+        1,
+        &[
+            "--task-cpus 4",
+            "geom job",
+            "capped: its largest node has 64 CPUs, MaxCPUsPerNode=3",
+        ],
+    );
+    // A list of partitions: the job fits if one of them fits.
+    fx.run(
+        "submit",
+        &[
+            "--dry-run",
+            "--task-cpus",
+            "3",
+            "--sbatch-arg=--partition=debug,capped",
+        ],
+    )
+    .assert_ok();
+    fx.run("submit", &["--dry-run", "--sbatch-arg=--partition=empty"])
+        .assert_refused(1, &["empty has no nodes"]);
+    fx.run("submit", &["--dry-run", "--sbatch-arg=--partition=gpu"])
+        .assert_refused(1, &["no partition \"gpu\"", "debug, capped, empty"]);
+    // A stage that is up to date is not submitted, so its CPUs do not matter.
+    let later = SystemTime::now() + Duration::from_secs(100);
+    let sim = fx.out().join("sim/bubbles.parquet");
+    std::fs::create_dir_all(sim.parent().unwrap()).unwrap();
+    std::fs::write(&sim, "").unwrap();
+    set_time(&sim, later);
+    let r = fx.run("submit", &["--dry-run", "--sim-cpus", "4"]);
+    r.assert_ok();
+    assert_eq!(cpus(&r.stdout), ["1", "1", "1"]);
+    // A real submit asks the cluster first: without an answer, it fails saying so (before
+    // writing or submitting anything).
+    std::fs::remove_file(fx.dir.join("cluster/partition")).unwrap();
+    fx.run("submit", &[]).assert_refused(
+        1,
+        &["cannot ask the cluster", "scontrol show partition failed"],
+    );
+    assert!(!fx.out().join("farm").exists());
 }
