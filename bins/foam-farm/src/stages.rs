@@ -5,7 +5,8 @@
 //! equal to common.mk's recipes and prerequisites (by `make -n`).
 
 use crate::shot::{Shot, Variant};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::time::SystemTime;
 
 /// A word of a stage's command line, or one of its files.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -203,5 +204,99 @@ fn files(shot: &Shot, v: &Variant, frame: u32, w: Word) -> Vec<PathBuf> {
         Pngs => (shot.first..=shot.last).map(|f| shot.png(v, f)).collect(),
         Sheet => vec![v.sheet(&shot.out)],
         Lit(_) | SimDir | GeomFrames | Threads | Samples => vec![],
+    }
+}
+
+impl Shot {
+    /// What is not up to date, by make's rule (a target older than any of its inputs, or
+    /// missing, is made again, and so is everything made from it), by the stage table.
+    pub fn plan(&self) -> Plan {
+        // Whether any output of `rule` for variant `v` is stale (before rendering, the
+        // stages make the same files for every variant).
+        let stale_for = |rule: &Rule, v: &Variant| {
+            let frames = if rule.per_frame() {
+                self.first..=self.last
+            } else {
+                self.first..=self.first
+            };
+            frames
+                .into_iter()
+                .any(|f| stale(&rule.output(self, v, f), &rule.inputs(self, v, f)))
+        };
+        let v0 = &self.variants[0];
+        let sim = stale_for(&stages::SIM, v0);
+        let geom = sim || stale_for(&stages::GEOM, v0);
+        let mut render = vec![];
+        let mut sheet = vec![];
+        for v in &self.variants {
+            let r = geom || stale_for(&stages::RENDER, v);
+            render.push(r);
+            sheet.push(self.whole() && (r || stale_for(&stages::SHEET, v)));
+        }
+        Plan {
+            sim,
+            geom,
+            render,
+            sheet,
+        }
+    }
+}
+
+/// Which stages have work to do (per variant for render and sheet, in `Shot::variants`
+/// order).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Plan {
+    pub sim: bool,
+    pub geom: bool,
+    pub render: Vec<bool>,
+    pub sheet: Vec<bool>,
+}
+
+impl Plan {
+    pub fn nothing(&self) -> bool {
+        !self.sim && !self.geom && !self.render.iter().any(|&r| r) && !self.sheet.iter().any(|&s| s)
+    }
+}
+
+fn mtime(p: &Path) -> Option<SystemTime> {
+    std::fs::metadata(p).and_then(|m| m.modified()).ok()
+}
+
+/// Make's rule: `target` is stale when it is missing or any existing input is newer.
+pub fn stale(target: &Path, inputs: &[PathBuf]) -> bool {
+    let Some(t) = mtime(target) else {
+        return true;
+    };
+    inputs.iter().any(|i| mtime(i).is_some_and(|m| m > t))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stale_follows_make() {
+        let dir = std::env::temp_dir().join(format!("foam-farm-stale-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (t, i) = (dir.join("t"), dir.join("i"));
+        std::fs::write(&i, "in").unwrap();
+        assert!(
+            stale(&t, std::slice::from_ref(&i)),
+            "a missing target is stale"
+        );
+        std::fs::write(&t, "out").unwrap();
+        let f = std::fs::File::options().write(true).open(&t).unwrap();
+        f.set_modified(SystemTime::now() + std::time::Duration::from_secs(5))
+            .unwrap();
+        assert!(!stale(&t, std::slice::from_ref(&i)), "newer than its input");
+        assert!(
+            !stale(&t, &[dir.join("missing")]),
+            "a missing input is not newer"
+        );
+        let g = std::fs::File::options().write(true).open(&i).unwrap();
+        g.set_modified(SystemTime::now() + std::time::Duration::from_secs(10))
+            .unwrap();
+        assert!(stale(&t, &[i]), "an input newer than the target");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
