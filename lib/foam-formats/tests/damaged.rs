@@ -1,9 +1,12 @@
 //! Damaged, empty, foreign, future and lying stage files, through every reader:
-//! `BubblesReader` (Parquet and MCAP), `read_geometry` and `read_seed_table`. Each is
+//! `BubblesReader` (Parquet and MCAP), `read_geometry` and `read_seed_table`, each sample
+//! file in every version foam-testkit writes (so with every column: the films and lineage
+//! of bubbles 1.1, the film thicknesses of geometry 1.2, the far field of 1.3). Each is
 //! refused with an error that names the file and carries the pipeline's exit code (1, or 3
 //! for another version), or (for damage in bytes a reader does not use) reads; never a
 //! panic, and never an allocation of what a damaged header claims: the test binary's
-//! allocator refuses any request over `common::ALLOC_LIMIT`, which aborts the test.
+//! allocator refuses any request over `common::ALLOC_LIMIT`, which aborts the test, and a
+//! lying or foreign file is refused holding little heap (`common::heap_peak`).
 //!
 //! `FOAM_DAMAGE_ALL=1` flips every bit of every byte instead of one bit of every third.
 
@@ -14,12 +17,15 @@ use arrow_schema::{DataType, Field, Schema};
 use common::*;
 use foam_formats::bubbles::{read_seed_table, BubblesReader};
 use foam_formats::geometry::read_geometry;
+use foam_testkit::fixture::{
+    bubbles_meta, sample_run, write_sample_geometry, write_sample_run, BUBBLES_MINORS,
+    GEOMETRY_MINORS,
+};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::arrow::ArrowWriter;
 use parquet::file::metadata::{FileMetaData, KeyValue, ParquetMetaData, ParquetMetaDataWriter};
 use std::path::Path;
 use std::sync::Arc;
-use std::time::{Duration, Instant};
 
 #[global_allocator]
 static ALLOC: Bounded = Bounded;
@@ -64,22 +70,28 @@ fn damage(bytes: &[u8], p: &Path, seed: u64, check: Check) -> usize {
     read
 }
 
+/// [`damage`] of the sample run of each bubbles version, in the encoding `ext`, read as
+/// `check` reads it; the flips drawn from `seed` and the version.
+fn damage_bubbles(ext: &str, seed: u64, check: Check) {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join(format!("damaged.{ext}"));
+    for minor in BUBBLES_MINORS {
+        let (pq, mc) = write_sample_run(dir.path(), minor);
+        let bytes = std::fs::read(if ext == "mcap" { mc } else { pq }).unwrap();
+        damage(&bytes, &p, seed + 10 * minor as u64, &|p, w| {
+            check(p, &format!("foam.bubbles/1.{minor}, {w}"))
+        });
+    }
+}
+
 #[test]
 fn truncated_and_bit_flipped_bubbles_parquet() {
-    let dir = tempfile::tempdir().unwrap();
-    let (pq, _) = write_bubbles(dir.path());
-    let bytes = std::fs::read(&pq).unwrap();
-    let p = dir.path().join("damaged.parquet");
-    damage(&bytes, &p, 1, &|p, w| read_bubbles_fully(p, w));
+    damage_bubbles("parquet", 1, &|p, w| read_bubbles_fully(p, w));
 }
 
 #[test]
 fn truncated_and_bit_flipped_bubbles_mcap() {
-    let dir = tempfile::tempdir().unwrap();
-    let (_, mc) = write_bubbles(dir.path());
-    let bytes = std::fs::read(&mc).unwrap();
-    let p = dir.path().join("damaged.mcap");
-    damage(&bytes, &p, 2, &|p, w| read_bubbles_fully(p, w));
+    damage_bubbles("mcap", 2, &|p, w| read_bubbles_fully(p, w));
 }
 
 #[test]
@@ -90,19 +102,22 @@ fn truncated_and_bit_flipped_seed_tables() {
     let bytes = std::fs::read(&s).unwrap();
     let p = dir.path().join("damaged.parquet");
     damage(&bytes, &p, 3, &|p, w| read_seed_checked(p, None, w));
-    let (pq, _) = write_bubbles(dir.path());
-    let bytes = std::fs::read(&pq).unwrap();
-    damage(&bytes, &p, 4, &|p, w| read_seed_checked(p, Some(2), w));
+    // A simulation's frame as a seed table.
+    damage_bubbles("parquet", 4, &|p, w| read_seed_checked(p, Some(2), w));
 }
 
 #[test]
 fn truncated_and_bit_flipped_geometry() {
     let dir = tempfile::tempdir().unwrap();
     let s = dir.path().join("g.parquet");
-    write_geometry_sample(&s);
-    let bytes = std::fs::read(&s).unwrap();
     let p = dir.path().join("damaged.parquet");
-    damage(&bytes, &p, 5, &|p, w| read_geometry_checked(p, w));
+    for minor in GEOMETRY_MINORS {
+        write_sample_geometry(&s, minor);
+        let bytes = std::fs::read(&s).unwrap();
+        damage(&bytes, &p, 5 + 10 * minor as u64, &|p, w| {
+            read_geometry_checked(p, &format!("foam.geometry/1.{minor}, {w}"))
+        });
+    }
 }
 
 /// Rewrites the Parquet footer of `bytes` with `edit` applied to its metadata (the data
@@ -161,18 +176,23 @@ fn keep(p: &Path, target: &str) {
     }
 }
 
-/// A refusal, quickly, naming the file with exit code 1.
-fn refused_quickly(
+/// The most heap a reader may hold at once to refuse one of these few-kilobyte files:
+/// reading a valid sample takes a few hundred KiB (parquet-rs's buffers), a reservation of
+/// what a lying header claims takes megabytes to terabytes.
+const REFUSAL_HEAP: usize = 4 << 20;
+
+/// A refusal naming the file with exit code 1, holding at most [`REFUSAL_HEAP`] bytes of
+/// heap at once.
+fn refused(
     p: &Path,
     what: &str,
     read: impl FnOnce(&Path) -> Result<(), foam_formats::FormatError>,
 ) {
-    let t = Instant::now();
-    let e = read(p).expect_err(what);
+    let (r, heap) = heap_peak(|| read(p));
+    let e = r.expect_err(what);
     assert!(
-        t.elapsed() < Duration::from_secs(2),
-        "{what}: {:?}",
-        t.elapsed()
+        heap <= REFUSAL_HEAP,
+        "{what}: the reader held {heap} bytes of heap to refuse it: {e}"
     );
     assert_eq!(e.exit_code(), 1, "{what}: {e}");
     assert!(
@@ -189,23 +209,88 @@ fn open_and_read_all(p: &Path) -> Result<(), foam_formats::FormatError> {
     Ok(())
 }
 
+/// The MCAP file `bytes` with its chunk index claiming 10^12 bytes uncompressed, and the
+/// summary CRC made to match (a crafted file, not a damaged one).
+fn claim_huge_chunk(bytes: &[u8]) -> Vec<u8> {
+    let mut b = bytes.to_vec();
+    let n = b.len();
+    let footer = n - 8 - 29;
+    let summary_start = u64::from_le_bytes(b[footer + 9..footer + 17].try_into().unwrap()) as usize;
+    let mut at = summary_start;
+    let mut patched = false;
+    while at < footer {
+        let op = b[at];
+        let len = u64::from_le_bytes(b[at + 1..at + 9].try_into().unwrap()) as usize;
+        if op == 0x08 {
+            let end = at + 9 + len;
+            b[end - 8..end].copy_from_slice(&(TERA as u64).to_le_bytes());
+            patched = true;
+        }
+        at += 9 + len;
+    }
+    assert!(patched, "the sample has a chunk index");
+    let crc = crc32fast::hash(&b[summary_start..n - 8 - 4]);
+    b[n - 12..n - 8].copy_from_slice(&crc.to_le_bytes());
+    b
+}
+
 #[test]
 fn headers_claiming_a_trillion_rows_are_refused_not_allocated() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let (pq, mc) = write_bubbles(d);
-    // A Parquet footer claiming 10^12 rows (file and row groups), each reader.
     let lie = d.join("lie.parquet");
-    std::fs::write(
-        &lie,
-        refooter(&std::fs::read(&pq).unwrap(), |m| claim_rows(m, TERA)),
-    )
-    .unwrap();
-    keep(&lie, "bubbles-parquet");
-    refused_quickly(&lie, "bubbles, footer num_rows 10^12", open_and_read_all);
-    refused_quickly(&lie, "seed, footer num_rows 10^12", |p| {
-        read_seed_table(p, None).map(|_| ())
-    });
+    let seed_read = |p: &Path| read_seed_table(p, None).map(|_| ());
+    // The files kept for the fuzzer and the binaries are the newest version's.
+    let newest = |minor, versions: &[u32]| versions.last() == Some(&minor);
+    for minor in BUBBLES_MINORS {
+        let v = format!("foam.bubbles/1.{minor}");
+        let (pq, mc) = write_sample_run(d, minor);
+        // A Parquet footer claiming 10^12 rows (file and row groups), each reader.
+        std::fs::write(
+            &lie,
+            refooter(&std::fs::read(&pq).unwrap(), |m| claim_rows(m, TERA)),
+        )
+        .unwrap();
+        if newest(minor, &BUBBLES_MINORS) {
+            keep(&lie, "bubbles-parquet");
+        }
+        refused(
+            &lie,
+            &format!("{v}, footer num_rows 10^12"),
+            open_and_read_all,
+        );
+        refused(
+            &lie,
+            &format!("{v} as a seed, footer num_rows 10^12"),
+            seed_read,
+        );
+        // A `foam` entry whose frame index claims 10^12 rows, both encodings: the writer
+        // writes what it is given.
+        let frames = sample_run(minor);
+        let mut m = bubbles_meta(&frames, "", "");
+        m.frames[2].rows = TERA as u64;
+        let (hpq, hmc) = (d.join("huge.parquet"), d.join("huge.mcap"));
+        foam_testkit::fixture::write_bubbles_parquet(&hpq, &frames, &m);
+        foam_testkit::fixture::write_bubbles_mcap(&hmc, &frames, &m);
+        for p in [hpq, hmc] {
+            refused(
+                &p,
+                &format!("{v}, a foam entry claiming 10^12 rows"),
+                open_and_read_all,
+            );
+        }
+        // An MCAP chunk index claiming 10^12 bytes uncompressed.
+        let p = d.join("chunk.mcap");
+        std::fs::write(&p, claim_huge_chunk(&std::fs::read(&mc).unwrap())).unwrap();
+        if newest(minor, &BUBBLES_MINORS) {
+            keep(&p, "bubbles-mcap");
+        }
+        refused(
+            &p,
+            &format!("{v}, an MCAP chunk of 10^12 bytes"),
+            open_and_read_all,
+        );
+    }
     let seed = d.join("seed.parquet");
     write_seed_sample(&seed);
     std::fs::write(
@@ -214,9 +299,7 @@ fn headers_claiming_a_trillion_rows_are_refused_not_allocated() {
     )
     .unwrap();
     keep(&lie, "seed-table");
-    refused_quickly(&lie, "seed table, footer num_rows 10^12", |p| {
-        read_seed_table(p, None).map(|_| ())
-    });
+    refused(&lie, "seed table, footer num_rows 10^12", seed_read);
     // Within the seed limit in the file total, but a row group claiming 10^12.
     std::fs::write(
         &lie,
@@ -236,67 +319,24 @@ fn headers_claiming_a_trillion_rows_are_refused_not_allocated() {
         }),
     )
     .unwrap();
-    refused_quickly(&lie, "seed table, row group of 10^12", |p| {
-        read_seed_table(p, None).map(|_| ())
-    });
+    refused(&lie, "seed table, row group of 10^12", seed_read);
     let g = d.join("g.parquet");
-    write_geometry_sample(&g);
-    std::fs::write(
-        &lie,
-        refooter(&std::fs::read(&g).unwrap(), |m| claim_rows(m, TERA)),
-    )
-    .unwrap();
-    keep(&lie, "geometry");
-    refused_quickly(&lie, "geometry, footer num_rows 10^12", |p| {
-        read_geometry(p).map(|_| ())
-    });
-    // A `foam` entry whose frame index claims 10^12 rows, both encodings: the writer
-    // writes what it is given.
-    let frames = bubble_frames();
-    let mut m = bubbles_meta(&frames);
-    m.frames[2].rows = TERA as u64;
-    for ext in ["parquet", "mcap"] {
-        let p = d.join(format!("huge.{ext}"));
-        if ext == "parquet" {
-            let mut w = foam_formats::bubbles::ParquetFrameWriter::create(&p).unwrap();
-            for f in &frames {
-                w.write_frame(f).unwrap();
-            }
-            w.finish(&m, &p).unwrap();
-        } else {
-            let mut w = foam_formats::bubbles::McapFrameWriter::create(&p).unwrap();
-            for f in &frames {
-                w.write_frame(f, &[]).unwrap();
-            }
-            w.finish(&m, &p).unwrap();
+    for minor in GEOMETRY_MINORS {
+        write_sample_geometry(&g, minor);
+        std::fs::write(
+            &lie,
+            refooter(&std::fs::read(&g).unwrap(), |m| claim_rows(m, TERA)),
+        )
+        .unwrap();
+        if newest(minor, &GEOMETRY_MINORS) {
+            keep(&lie, "geometry");
         }
-        refused_quickly(&p, "a foam entry claiming 10^12 rows", open_and_read_all);
+        refused(
+            &lie,
+            &format!("foam.geometry/1.{minor}, footer num_rows 10^12"),
+            |p| read_geometry(p).map(|_| ()),
+        );
     }
-    // An MCAP chunk index claiming 10^12 bytes uncompressed, with the summary CRC made
-    // to match (a crafted file, not a damaged one).
-    let mut b = std::fs::read(&mc).unwrap();
-    let n = b.len();
-    let footer = n - 8 - 29;
-    let summary_start = u64::from_le_bytes(b[footer + 9..footer + 17].try_into().unwrap()) as usize;
-    let mut at = summary_start;
-    let mut patched = false;
-    while at < footer {
-        let op = b[at];
-        let len = u64::from_le_bytes(b[at + 1..at + 9].try_into().unwrap()) as usize;
-        if op == 0x08 {
-            let end = at + 9 + len;
-            b[end - 8..end].copy_from_slice(&(TERA as u64).to_le_bytes());
-            patched = true;
-        }
-        at += 9 + len;
-    }
-    assert!(patched, "the sample has a chunk index");
-    let crc = crc32fast::hash(&b[summary_start..n - 8 - 4]);
-    b[n - 12..n - 8].copy_from_slice(&crc.to_le_bytes());
-    let p = d.join("chunk.mcap");
-    std::fs::write(&p, &b).unwrap();
-    keep(&p, "bubbles-mcap");
-    refused_quickly(&p, "an MCAP chunk of 10^12 bytes", open_and_read_all);
 }
 
 fn plain_table(p: &Path, fields: Vec<Field>, columns: Vec<ArrayRef>, foam: Option<String>) {
@@ -344,29 +384,29 @@ fn foreign_wrong_schema_future_and_non_files_are_refused_naming_the_file() {
             (&d.to_path_buf(), "a directory"),
             (&d.join("missing.parquet"), "a missing file"),
         ] {
-            refused_quickly(p, &format!("{name}: {what}"), read);
+            refused(p, &format!("{name}: {what}"), read);
         }
     }
     // Parquet that is not ours: no `foam` entry; the entry with other columns; with our
     // columns of other types.
     let p = d.join("other.parquet");
-    let entry = serde_json::to_string(&bubbles_meta(&bubble_frames())).unwrap();
+    let entry = serde_json::to_string(&bubbles_meta(&sample_run(0), "", "")).unwrap();
     plain_table(
         &p,
         vec![Field::new("x", DataType::Float64, false)],
         vec![f64s(&[1.0])],
         None,
     );
-    refused_quickly(&p, "bubbles: no foam entry", bubbles);
-    refused_quickly(&p, "geometry: no foam entry", geometry);
-    refused_quickly(&p, "seed: no y, z, radius", seed);
+    refused(&p, "bubbles: no foam entry", bubbles);
+    refused(&p, "geometry: no foam entry", geometry);
+    refused(&p, "seed: no y, z, radius", seed);
     plain_table(
         &p,
         vec![Field::new("x", DataType::Float64, false)],
         vec![f64s(&[1.0])],
         Some(entry.clone()),
     );
-    refused_quickly(&p, "bubbles: other columns", bubbles);
+    refused(&p, "bubbles: other columns", bubbles);
     let names: Vec<&str> = foam_formats::bubbles::COLUMNS
         .iter()
         .map(|c| c.name)
@@ -445,8 +485,8 @@ fn foreign_wrong_schema_future_and_non_files_are_refused_naming_the_file() {
     let e = read_seed_table(&p, None).unwrap_err();
     assert!(e.to_string().contains("null values"), "{e}");
     // Another major version: exit 3, naming both versions, either encoding.
-    let frames = bubble_frames();
-    let mut m = bubbles_meta(&frames);
+    let frames = sample_run(0);
+    let mut m = bubbles_meta(&frames, "", "");
     m.schema = "foam.bubbles/2".into();
     let p = d.join("future.parquet");
     let mut w = foam_formats::bubbles::ParquetFrameWriter::create(&p).unwrap();
@@ -476,10 +516,10 @@ fn regression_a_flipped_bit_in_the_data_is_refused_by_the_reader_not_by_the_next
     // output ("cannot write an inconsistent geometry frame: ids not strictly increasing"),
     // naming the wrong file. The reader now checks every frame it returns.
     let dir = tempfile::tempdir().unwrap();
-    let frames = bubble_frames();
+    let frames = sample_run(0);
     let mut bad = frames.clone();
     bad[0].id.swap(1, 2);
-    let m = bubbles_meta(&bad);
+    let m = bubbles_meta(&bad, "", "");
     let p = dir.path().join("unsorted.parquet");
     let mut w = foam_formats::bubbles::ParquetFrameWriter::create(&p).unwrap();
     for f in &bad {
@@ -495,7 +535,7 @@ fn regression_a_flipped_bit_in_the_data_is_refused_by_the_reader_not_by_the_next
     for f in &bad {
         w.write_frame(f).unwrap();
     }
-    w.finish(&bubbles_meta(&bad), &p).unwrap();
+    w.finish(&bubbles_meta(&bad, "", ""), &p).unwrap();
     let e = BubblesReader::open(&p).unwrap().read_frame(2).unwrap_err();
     assert!(e.to_string().contains("radius -0.5"), "{e}");
 }
@@ -510,7 +550,7 @@ fn regression_mcap_chunk_headers_in_the_data_section_are_not_trusted() {
     // limit. Here: the first chunk's compression-name length and uncompressed size set to
     // absurd values, and a record length inside its data overwritten.
     let dir = tempfile::tempdir().unwrap();
-    let (_, mc) = write_bubbles(dir.path());
+    let (_, mc) = write_sample_run(dir.path(), 0);
     let good = std::fs::read(&mc).unwrap();
     let mut at = 8;
     let chunk = loop {
@@ -622,7 +662,7 @@ fn regression_a_page_header_claiming_2_gib_is_refused_before_the_decoder_reserve
             .contains("a page header claims 2147483647 bytes"),
         "{e}"
     );
-    let (pq, _) = write_bubbles(dir.path());
+    let (pq, _) = write_sample_run(dir.path(), 0);
     std::fs::write(&p, claim_huge_page(&std::fs::read(&pq).unwrap())).unwrap();
     let e = match BubblesReader::open(&p) {
         Ok(r) => r.read_frame(0).unwrap_err(),

@@ -3,14 +3,25 @@
 //! reader must return `Ok` or an error that names the file with exit code 1 or 3 (never a
 //! panic, never an allocation over `common::ALLOC_LIMIT`).
 //!
-//! CI runs 512 cases per target (well under a second); `FOAM_FUZZ_CASES=200000` runs a long campaign.
+//! The valid files are the seeds `tests/corpus/fuzz/<target>/seed-valid*`: foam-testkit's
+//! sample files of every version (`seed-valid-1.<minor>`, with all that version's columns;
+//! rewrite them with `FOAM_FUZZ_WRITE_SEEDS=1`) and older files kept as they were. Each
+//! must read before it is mutated. Every other file of the corpus is replayed first.
+//!
+//! CI runs 512 cases per seed; `FOAM_FUZZ_CASES=200000` runs a long campaign.
 //! `FOAM_FUZZ_SAVE=DIR` keeps inputs that made a decoder panic (caught by the reader) in
-//! DIR, to add to `tests/corpus/fuzz/` by hand. Every file in `tests/corpus/fuzz/<target>/`
-//! is replayed first.
+//! DIR, to add to `tests/corpus/fuzz/` by hand.
 
 mod common;
 
 use common::*;
+use foam_formats::bubbles::{read_seed_table, BubblesReader};
+use foam_formats::geometry::read_geometry;
+use foam_testkit::files::entry_schema;
+use foam_testkit::fixture::{
+    sample_geometry, sample_run, schema_id, write_sample_geometry, write_sample_run,
+    BUBBLES_MINORS, GEOMETRY_MINORS,
+};
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed, TestRunner};
 use std::path::{Path, PathBuf};
@@ -142,25 +153,41 @@ fn maybe_save(target: &str, bytes: &[u8], error: &str) {
     }
 }
 
-/// Replays the corpus of `target`, then fuzzes `seed` with `cases()` cases; `read`
-/// returns the error text of a refusal (after checking it), or `None` for a file that
-/// read.
-fn fuzz(target: &str, seed: &[u8], ext: &str, read: &dyn Fn(&Path) -> Option<String>) {
+/// The seeds of `target`'s corpus, the valid files the fuzzer mutates: its `seed-valid*`
+/// files, by name.
+fn seeds(target: &str) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(corpus_dir(target))
+        .unwrap_or_else(|e| panic!("tests/corpus/fuzz/{target}: {e}"))
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            p.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with("seed-valid")
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+/// Replays the corpus of `target` (no panic), checks that each of its seeds reads, then
+/// fuzzes each seed with `cases()` cases; `read` returns the error text of a refusal
+/// (after checking it), or `None` for a file that read.
+fn fuzz(target: &str, ext: &str, read: &dyn Fn(&Path) -> Option<String>) {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join(format!("fuzzed.{ext}"));
     let mut replayed = 0;
-    if let Ok(entries) = std::fs::read_dir(corpus_dir(target)) {
-        for e in entries.flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            if name.ends_with(".why") || name.ends_with(".md") {
-                continue;
-            }
-            std::fs::copy(e.path(), &p).unwrap();
-            no_panic(&format!("corpus file {name}"), || read(&p));
-            replayed += 1;
+    for e in std::fs::read_dir(corpus_dir(target)).unwrap().flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.ends_with(".why") || name.ends_with(".md") {
+            continue;
         }
+        std::fs::copy(e.path(), &p).unwrap();
+        no_panic(&format!("corpus file {name}"), || read(&p));
+        replayed += 1;
     }
-    assert!(replayed > 0, "tests/corpus/fuzz/{target}/ is empty");
+    let seeds = seeds(target);
+    assert!(!seeds.is_empty(), "tests/corpus/fuzz/{target}/ has no seed");
     let mut runner = TestRunner::new(Config {
         cases: cases(),
         failure_persistence: None,
@@ -168,19 +195,26 @@ fn fuzz(target: &str, seed: &[u8], ext: &str, read: &dyn Fn(&Path) -> Option<Str
         ..Config::default()
     });
     let started = std::time::Instant::now();
-    runner
-        .run(&prop::collection::vec(mutation(), 1..6), |ms| {
-            let b = apply(seed, &ms);
-            std::fs::write(&p, &b).unwrap();
-            if let Some(e) = read(&p) {
-                maybe_save(target, &b, &e);
-            }
-            Ok(())
-        })
-        .unwrap();
+    for seed in &seeds {
+        let base = std::fs::read(seed).unwrap();
+        std::fs::write(&p, &base).unwrap();
+        if let Some(e) = read(&p) {
+            panic!("the seed {} does not read: {e}", seed.display());
+        }
+        runner
+            .run(&prop::collection::vec(mutation(), 1..6), |ms| {
+                let b = apply(&base, &ms);
+                std::fs::write(&p, &b).unwrap();
+                if let Some(e) = read(&p) {
+                    maybe_save(target, &b, &e);
+                }
+                Ok(())
+            })
+            .unwrap();
+    }
     eprintln!(
-        "fuzz {target}: {} corpus files, {} cases in {:.1} s",
-        replayed,
+        "fuzz {target}: {replayed} corpus files, {} seeds of {} cases in {:.1} s",
+        seeds.len(),
         cases(),
         started.elapsed().as_secs_f64()
     );
@@ -207,79 +241,90 @@ fn read_bubbles(p: &Path) -> Option<String> {
 
 #[test]
 fn fuzz_bubbles_parquet() {
-    let dir = tempfile::tempdir().unwrap();
-    let (pq, _) = write_bubbles(dir.path());
-    fuzz(
-        "bubbles-parquet",
-        &std::fs::read(pq).unwrap(),
-        "parquet",
-        &read_bubbles,
-    );
+    fuzz("bubbles-parquet", "parquet", &read_bubbles);
 }
 
 #[test]
 fn fuzz_bubbles_mcap() {
-    let dir = tempfile::tempdir().unwrap();
-    let (_, mc) = write_bubbles(dir.path());
-    fuzz(
-        "bubbles-mcap",
-        &std::fs::read(mc).unwrap(),
-        "mcap",
-        &read_bubbles,
-    );
+    fuzz("bubbles-mcap", "mcap", &read_bubbles);
 }
 
 #[test]
 fn fuzz_geometry() {
-    let dir = tempfile::tempdir().unwrap();
-    let g = dir.path().join("g.parquet");
-    write_geometry_sample(&g);
-    fuzz("geometry", &std::fs::read(g).unwrap(), "parquet", &|p| {
-        foam_formats::geometry::read_geometry(p)
-            .err()
-            .and_then(|e| refusal(p, e))
+    fuzz("geometry", "parquet", &|p| {
+        read_geometry(p).err().and_then(|e| refusal(p, e))
     });
 }
 
 #[test]
 fn fuzz_seed_table() {
-    let dir = tempfile::tempdir().unwrap();
-    let s = dir.path().join("seed.parquet");
-    write_seed_sample(&s);
-    fuzz("seed-table", &std::fs::read(s).unwrap(), "parquet", &|p| {
-        foam_formats::bubbles::read_seed_table(p, None)
-            .err()
-            .and_then(|e| refusal(p, e))
+    fuzz("seed-table", "parquet", &|p| {
+        read_seed_table(p, None).err().and_then(|e| refusal(p, e))
     });
 }
 
-/// Writes the valid sample files the fuzzer starts from into `tests/corpus/fuzz/`
-/// (`FOAM_FUZZ_WRITE_SEEDS=1`; they are committed, so the replay covers them).
+/// The seed `tests/corpus/fuzz/<target>/<name>`, with `FOAM_FUZZ_WRITE_SEEDS=1` first
+/// copied from `fresh`.
+fn seed_file(target: &str, name: &str, fresh: &Path) -> PathBuf {
+    let seed = corpus_dir(target).join(name);
+    if std::env::var_os("FOAM_FUZZ_WRITE_SEEDS").is_some() {
+        std::fs::create_dir_all(corpus_dir(target)).unwrap();
+        std::fs::copy(fresh, &seed).unwrap();
+    }
+    assert!(seed.is_file(), "{} is missing", seed.display());
+    seed
+}
+
+/// The seeds are foam-testkit's sample files of every version, with their values
+/// (`seed-valid-1.<minor>`; written from the samples with `FOAM_FUZZ_WRITE_SEEDS=1`), and
+/// every seed, those and older ones, is of the version its name says.
 #[test]
 fn seeds_of_the_fuzz_corpus() {
     let dir = tempfile::tempdir().unwrap();
-    let (pq, mc) = write_bubbles(dir.path());
+    for minor in BUBBLES_MINORS {
+        let (pq, mc) = write_sample_run(dir.path(), minor);
+        for (target, fresh) in [("bubbles-parquet", pq), ("bubbles-mcap", mc)] {
+            let seed = seed_file(target, &format!("seed-valid-1.{minor}"), &fresh);
+            let r = BubblesReader::open(&seed).unwrap();
+            for f in sample_run(minor) {
+                let read = r.read_frame(f.frame).unwrap();
+                assert_eq!(read, f, "{}, frame {}", seed.display(), f.frame);
+            }
+        }
+    }
     let g = dir.path().join("g.parquet");
-    write_geometry_sample(&g);
+    for minor in GEOMETRY_MINORS {
+        write_sample_geometry(&g, minor);
+        let seed = seed_file("geometry", &format!("seed-valid-1.{minor}"), &g);
+        let (read, _) = read_geometry(&seed).unwrap();
+        assert_eq!(read, sample_geometry(minor), "{}", seed.display());
+    }
+    // The seed table was uncompressed before snappy and lz4 were read; both are kept.
     let s = dir.path().join("seed.parquet");
     write_seed_sample(&s);
-    for (target, file) in [
-        ("bubbles-parquet", &pq),
-        ("bubbles-mcap", &mc),
-        ("geometry", &g),
-        ("seed-table", &s),
+    let seed = seed_file("seed-table", "seed-valid-snappy", &s);
+    assert_eq!(
+        read_seed_table(&seed, None).unwrap(),
+        read_seed_table(&s, None).unwrap()
+    );
+    for (target, family) in [
+        ("bubbles-parquet", "foam.bubbles"),
+        ("bubbles-mcap", "foam.bubbles"),
+        ("geometry", "foam.geometry"),
     ] {
-        // The seed table was uncompressed before snappy and lz4 were read; both are kept.
-        let name = if target == "seed-table" {
-            "seed-valid-snappy"
-        } else {
-            "seed-valid"
-        };
-        let want = corpus_dir(target).join(name);
-        if std::env::var_os("FOAM_FUZZ_WRITE_SEEDS").is_some() {
-            std::fs::create_dir_all(corpus_dir(target)).unwrap();
-            std::fs::copy(file, &want).unwrap();
+        for seed in seeds(target) {
+            let name = seed.file_name().unwrap().to_string_lossy().into_owned();
+            let minor = name
+                .strip_prefix("seed-valid-1.")
+                .and_then(|m| m.parse().ok())
+                .unwrap_or_else(|| panic!("{}: expected seed-valid-1.<minor>", seed.display()));
+            let bytes = std::fs::read(&seed).unwrap();
+            assert_eq!(
+                entry_schema(&bytes),
+                Some(schema_id(family, minor).as_str()),
+                "{}",
+                seed.display()
+            );
         }
-        assert!(want.is_file(), "{} is missing", want.display());
     }
 }

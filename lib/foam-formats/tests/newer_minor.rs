@@ -2,10 +2,8 @@
 //! both versions, however often the process opens it. The test runs itself as a child
 //! process (`FOAM_NEWER_MINOR_CHILD=FILE`) to see that process's stderr.
 
-mod common;
-
-use common::*;
 use foam_formats::bubbles::{BubblesReader, ParquetFrameWriter, SCHEMA};
+use foam_testkit::fixture::{bubbles_meta, sample_run};
 use std::process::Command;
 
 #[test]
@@ -14,14 +12,14 @@ fn a_newer_minor_version_reads_with_one_warning_on_stderr() {
         let p = std::path::PathBuf::from(p);
         for _ in 0..3 {
             let r = BubblesReader::open(&p).unwrap();
-            assert_eq!(r.read_frame(0).unwrap(), bubble_frames()[0]);
+            assert_eq!(r.read_frame(0).unwrap(), sample_run(0)[0]);
         }
         return;
     }
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("newer.parquet");
-    let frames = bubble_frames();
-    let mut m = bubbles_meta(&frames);
+    let frames = sample_run(0);
+    let mut m = bubbles_meta(&frames, "", "");
     m.schema = "foam.bubbles/1.4".into();
     let mut w = ParquetFrameWriter::create(&p).unwrap();
     for f in &frames {

@@ -65,6 +65,16 @@ pub fn without_foam_entry(parquet: &[u8]) -> Vec<u8> {
     b
 }
 
+/// The schema id that a stage file's `foam` entry names, found in its bytes (the entry is
+/// JSON text, uncompressed in a Parquet footer), e.g. `foam.geometry/1.3`; `None` if there
+/// is none. Whether a file is of the version it should be, whatever a reader makes of it.
+pub fn entry_schema(bytes: &[u8]) -> Option<&str> {
+    let key = b"\"schema\":\"";
+    let start = bytes.windows(key.len()).position(|w| w == key)? + key.len();
+    let len = bytes[start..].iter().position(|&b| b == b'"')?;
+    std::str::from_utf8(&bytes[start..start + len]).ok()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -95,5 +105,13 @@ mod tests {
         assert_eq!(b[2].count_ones(), 1);
         assert_eq!(b.iter().map(|x| x.count_ones()).sum::<u32>(), 1);
         assert_eq!(without_foam_entry(b"..\x04foam.."), b"..\x04fxam..");
+    }
+
+    #[test]
+    fn the_entry_schema_is_the_schema_key_not_the_simulation_s() {
+        let entry = br#"{"sim_schema":"foam.bubbles/1","schema":"foam.geometry/1.3","x":1}"#;
+        assert_eq!(entry_schema(entry), Some("foam.geometry/1.3"));
+        assert_eq!(entry_schema(br#"{"sim_schema":"foam.bubbles/1"}"#), None);
+        assert_eq!(entry_schema(br#""schema":"unterminated"#), None);
     }
 }

@@ -1,7 +1,10 @@
 //! Inputs for the stage programs: the repository's test scenes, a small simulation, bubble
 //! and geometry frames made by hand and written as stage files, scratch folders.
 
-use foam_core::{BubbleFrame, Clip, GeomObject, GeometryFrame, Plane, Shape, Vec3};
+use foam_core::{
+    BubbleFrame, Clip, FarCell, FarField, FilmColumns, GeomObject, GeometryFrame, Plane, Shape,
+    Vec3,
+};
 use foam_formats::bubbles::{
     film_columns, written_schema, BubblesMeta, FrameInfo, McapFrameWriter, ParquetFrameWriter,
 };
@@ -166,12 +169,157 @@ pub fn write_bubbles_parquet(path: &Path, frames: &[BubbleFrame], meta: &Bubbles
 /// `meta` (with the film columns when the frames carry films).
 #[track_caller]
 pub fn write_bubbles_mcap(path: &Path, frames: &[BubbleFrame], meta: &BubblesMeta) {
+    write_mcap(path, frames, &[], meta)
+}
+
+/// [`write_bubbles_mcap`] with `objects` on the scene topic of every frame.
+#[track_caller]
+fn write_mcap(path: &Path, frames: &[BubbleFrame], objects: &[GeomObject], meta: &BubblesMeta) {
     let mut w =
         McapFrameWriter::create_with_optional(path, film_columns(has_films(frames))).unwrap();
     for f in frames {
-        w.write_frame(f, &[]).unwrap();
+        w.write_frame(f, objects).unwrap();
     }
     w.finish(meta, path).unwrap();
+}
+
+/// The minor versions of `foam.bubbles/1` that [`sample_run`] comes in: 1.0 (the required
+/// columns) and 1.1 (with the film columns). The last is the newest this build writes
+/// (`foam_formats::bubbles::SCHEMA`; a test below checks, so a new version is added here).
+pub const BUBBLES_MINORS: [u32; 2] = [0, 1];
+
+/// The minor versions of `foam.geometry/1` that [`sample_geometry`] comes in: 1.1 (the
+/// oldest this build writes), 1.2 (with film thicknesses), 1.3 (with those and a far
+/// field). The last is the newest this build writes (a test below checks).
+pub const GEOMETRY_MINORS: [u32; 3] = [1, 2, 3];
+
+/// A schema id as a file names it: `FAMILY/1` for minor version 0, else `FAMILY/1.MINOR`.
+pub fn schema_id(family: &str, minor: u32) -> String {
+    match minor {
+        0 => format!("{family}/1"),
+        m => format!("{family}/1.{m}"),
+    }
+}
+
+/// A visible floor through the origin: object 0 of the samples.
+fn floor() -> GeomObject {
+    GeomObject {
+        name: "floor".into(),
+        shape: Shape::Plane(Plane {
+            point: Vec3::zeros(),
+            normal: Vec3::y(),
+        }),
+        visible: true,
+    }
+}
+
+/// Three frames of a small run (6, 0 and 4 bubbles: an empty frame between two), with every
+/// column of `foam.bubbles/1.<minor>` ([`BUBBLES_MINORS`]): from 1.1 film thicknesses and
+/// lineage, every third bubble the merger of two that are gone. Fixed values, not a
+/// simulation: the valid files the readers' damage and fuzz tests start from.
+#[track_caller]
+pub fn sample_run(minor: u32) -> Vec<BubbleFrame> {
+    assert!(
+        BUBBLES_MINORS.contains(&minor),
+        "no sample of foam.bubbles/1.{minor}"
+    );
+    let frame = |n: usize, k: u32| {
+        let id: Vec<u64> = (0..n as u64).map(|i| 3 * i + k as u64).collect();
+        let parent = |salt: u64| -> Vec<u64> {
+            let merged = |i: usize| i % 3 == 1;
+            (0..n)
+                .map(|i| id[i] + if merged(i) { salt } else { 0 })
+                .collect()
+        };
+        let films = (minor >= 1).then(|| FilmColumns {
+            thickness_nm: (0..n).map(|i| 900.0 - 75.0 * i as f32).collect(),
+            parent_a: parent(1000),
+            parent_b: parent(2000),
+        });
+        BubbleFrame {
+            frame: k,
+            time_s: k as f64 / 25.0,
+            pos: (0..n)
+                .map(|i| Vec3::new(i as f64 * 0.1, 0.5 * k as f64, -1.0 + 1e-3 * i as f64))
+                .collect(),
+            radius: (0..n).map(|i| 0.03 + 1e-4 * i as f64).collect(),
+            vel: vec![Vec3::new(0.0, -1.0, 0.25); n],
+            neighbours: (0..n as u32).map(|i| i % 5).collect(),
+            contacts: vec![1; n],
+            films,
+            id,
+        }
+    };
+    vec![frame(6, 0), frame(0, 1), frame(4, 2)]
+}
+
+/// Writes [`sample_run`]`(minor)` as `dir/bubbles.parquet` and `dir/bubbles.mcap` (with
+/// the floor on the scene topic of every frame), both `foam.bubbles/1.<minor>`, and
+/// returns their paths.
+#[track_caller]
+pub fn write_sample_run(dir: &Path, minor: u32) -> (PathBuf, PathBuf) {
+    let frames = sample_run(minor);
+    let meta = bubbles_meta(&frames, "scene.toml", "format = \"foam.scene/1\"\n");
+    let (pq, mc) = (dir.join("bubbles.parquet"), dir.join("bubbles.mcap"));
+    write_bubbles_parquet(&pq, &frames, &meta);
+    write_mcap(&mc, &frames, &[floor()], &meta);
+    (pq, mc)
+}
+
+/// Three bubbles, two of them flattened on the floor (object 0), with every column and
+/// entry of `foam.geometry/1.<minor>` ([`GEOMETRY_MINORS`]): from 1.2 film thicknesses,
+/// from 1.3 a far field of three cells. Frame 2 at 0.08 s.
+#[track_caller]
+pub fn sample_geometry(minor: u32) -> GeometryFrame {
+    assert!(
+        GEOMETRY_MINORS.contains(&minor),
+        "no sample of foam.geometry/1.{minor}"
+    );
+    let up = Plane {
+        point: Vec3::zeros(),
+        normal: Vec3::y(),
+    };
+    let far_cell = |index, bubbles, volume_fraction, sauter_diameter| FarCell {
+        index,
+        bubbles,
+        volume_fraction,
+        sauter_diameter,
+    };
+    GeometryFrame {
+        frame: 2,
+        time_s: 0.08,
+        id: vec![1, 4, 9],
+        center: vec![
+            Vec3::new(0.0, 0.01, 0.0),
+            Vec3::new(0.1, 0.2, 0.3),
+            Vec3::new(-0.2, 0.02, 0.1),
+        ],
+        radius: vec![0.03, 0.04, 0.05],
+        clip_offsets: vec![0, 1, 1, 2],
+        clip: vec![
+            Clip {
+                plane: up,
+                object: 0
+            };
+            2
+        ],
+        objects: vec![floor()],
+        film_thickness_nm: (minor >= 2).then(|| vec![850.0, 420.5, 1200.0]),
+        far_field: (minor >= 3).then(|| FarField {
+            cell_size: 0.25,
+            cells: vec![
+                far_cell([-2, 0, 1], 3, 0.02, 0.01),
+                far_cell([0, 0, 0], 1, 0.004, 0.008),
+                far_cell([0, 1, -3], 12, 0.11, 0.015),
+            ],
+        }),
+    }
+}
+
+/// Writes [`sample_geometry`]`(minor)` to `path` as a `foam.geometry/1.<minor>` file.
+#[track_caller]
+pub fn write_sample_geometry(path: &Path, minor: u32) {
+    write_geometry_file(path, &sample_geometry(minor));
 }
 
 /// A fixed small foam: `count` bubbles in a loose heap on a visible floor (object 0,
@@ -292,6 +440,46 @@ mod tests {
         let d = Workdir::new();
         let text = std::fs::read_to_string(small_scene(d.path(), 7)).unwrap();
         assert!(text.contains("\nframes = 7\n") && !text.contains("frames = 12"));
+    }
+
+    #[test]
+    fn the_samples_are_files_of_each_version_with_all_its_columns() {
+        use foam_formats::{bubbles::BubblesReader, geometry::read_geometry, version::parse};
+        let newest = |id: &str| parse(id).expect("a schema id").1.minor;
+        assert_eq!(
+            BUBBLES_MINORS.last(),
+            Some(&newest(foam_formats::bubbles::SCHEMA)),
+            "sample_run lacks the newest foam.bubbles/1 version"
+        );
+        assert_eq!(
+            GEOMETRY_MINORS.last(),
+            Some(&newest(foam_formats::geometry::SCHEMA)),
+            "sample_geometry lacks the newest foam.geometry/1 version"
+        );
+        let d = Workdir::new();
+        for minor in BUBBLES_MINORS {
+            let frames = sample_run(minor);
+            assert_eq!(
+                frames.iter().map(BubbleFrame::len).collect::<Vec<_>>(),
+                [6, 0, 4]
+            );
+            let (pq, mc) = write_sample_run(d.path(), minor);
+            for p in [pq, mc] {
+                let r = BubblesReader::open(&p).unwrap();
+                assert_eq!(r.meta().schema, schema_id("foam.bubbles", minor));
+                for f in &frames {
+                    assert_eq!(&r.read_frame(f.frame).unwrap(), f, "{}", p.display());
+                }
+            }
+        }
+        for minor in GEOMETRY_MINORS {
+            let p = d.join(&format!("geometry-{minor}.parquet"));
+            write_sample_geometry(&p, minor);
+            assert_eq!(read_geometry(&p).unwrap().0, sample_geometry(minor));
+            let bytes = std::fs::read(&p).unwrap();
+            let id = schema_id("foam.geometry", minor);
+            assert_eq!(crate::files::entry_schema(&bytes), Some(id.as_str()));
+        }
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! Running a stage binary and looking at what it did.
 
 use std::ffi::OsStr;
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitStatus, Output};
 
@@ -8,11 +9,36 @@ use std::process::{Command, ExitStatus, Output};
 #[derive(Clone, Debug)]
 pub struct Bin {
     path: PathBuf,
+    /// The child's address-space limit (`RLIMIT_AS`), bytes.
+    address_space: Option<u64>,
 }
+
+/// An address-space limit for a stage binary run with `--threads 2` or fewer on a test's
+/// small inputs, for [`Bin::address_space`]. The smallest limit such runs pass under,
+/// found by bisection with `ulimit -v`, is about 290 MiB for foam-sim on two threads (the
+/// program and its libraries, a stack per thread, and glibc's malloc reserving 64 MiB of
+/// address space for each thread's arena) and far less for foam-geom; 1 GiB leaves room for
+/// more arenas and a larger stack limit, while a reservation of what an untrusted count
+/// claims (gigabytes to terabytes) fails.
+pub const SMALL_RUN_ADDRESS_SPACE: u64 = 1 << 30;
 
 impl Bin {
     pub fn new(path: impl Into<PathBuf>) -> Bin {
-        Bin { path: path.into() }
+        Bin {
+            path: path.into(),
+            address_space: None,
+        }
+    }
+
+    /// The binary run with its address space limited to `bytes` (`RLIMIT_AS`, set in the
+    /// child before it starts): an allocation beyond it fails, and the program aborts
+    /// ("memory allocation of N bytes failed"), however much memory the machine has. A
+    /// reservation that is never touched costs no memory, so only this limit makes a
+    /// reservation of what an input claims fail everywhere. Mapped files, thread stacks
+    /// and allocator arenas count too: see [`SMALL_RUN_ADDRESS_SPACE`].
+    pub fn address_space(mut self, bytes: u64) -> Bin {
+        self.address_space = Some(bytes);
+        self
     }
 
     pub fn path(&self) -> &Path {
@@ -22,7 +48,15 @@ impl Bin {
     /// A command for the binary, for what [`Bin::run`] does not cover (a child to signal,
     /// piped stderr).
     pub fn command(&self) -> Command {
-        Command::new(&self.path)
+        let mut c = Command::new(&self.path);
+        if let Some(bytes) = self.address_space {
+            // SAFETY: the closure runs in the forked child before exec and makes only the
+            // async-signal-safe calls getrlimit and setrlimit.
+            unsafe {
+                c.pre_exec(move || limit_address_space(bytes));
+            }
+        }
+        c
     }
 
     /// Runs the binary with `args` to its end and captures its exit code and output.
@@ -39,6 +73,26 @@ impl Bin {
             .unwrap_or_else(|e| panic!("cannot run {}: {e}", self.path.display()));
         Run::from(output)
     }
+}
+
+/// Lowers this process's soft `RLIMIT_AS` to `bytes` (or to the hard limit, if that is
+/// lower).
+fn limit_address_space(bytes: u64) -> std::io::Result<()> {
+    let mut r = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: `r` is a valid rlimit for both calls.
+    unsafe {
+        if libc::getrlimit(libc::RLIMIT_AS, &mut r) != 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+        r.rlim_cur = (bytes as libc::rlim_t).min(r.rlim_max);
+        if libc::setrlimit(libc::RLIMIT_AS, &r) != 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+    }
+    Ok(())
 }
 
 /// A path as a command-line argument (the tests' temporary paths are UTF-8).
@@ -164,6 +218,14 @@ mod tests {
         assert_eq!(f.len(), 3, "{f:?}");
         assert!(f[0].contains("exit Some(1), expected [2]"));
         assert!(f[1].contains("scene.toml") && f[2].contains("panicked"));
+    }
+
+    #[test]
+    fn an_address_space_limit_holds_in_the_child() {
+        // `ulimit -v` prints RLIMIT_AS in KiB.
+        let limited = Bin::new("sh").address_space(SMALL_RUN_ADDRESS_SPACE);
+        let r = limited.run(["-c", "ulimit -v"]);
+        assert_eq!(r.stdout.trim(), (SMALL_RUN_ADDRESS_SPACE >> 10).to_string());
     }
 
     #[test]

@@ -1,20 +1,19 @@
-//! Small valid stage files for the damaged-file and fuzz tests, and the checks every
-//! reader must pass on a damaged copy: `Ok`, or an error that names the file; never a
-//! panic, never an allocation beyond [`ALLOC_LIMIT`].
+//! What the readers' damaged-file and fuzz tests share besides the sample files (those
+//! are foam-testkit's, `fixture::write_sample_run` and `write_sample_geometry`, of every
+//! version): a seed table as another tool writes it, and the checks every reader must pass
+//! on a damaged copy: `Ok`, or an error that names the file; never a panic, never an
+//! allocation beyond [`ALLOC_LIMIT`].
 
 #![allow(dead_code)]
 
 use arrow_array::{ArrayRef, Float32Array, Float64Array, Int64Array, RecordBatch, UInt32Array};
 use arrow_schema::{DataType, Field, Schema};
-use foam_core::{BubbleFrame, Clip, GeomObject, GeometryFrame, Plane, Shape, Vec3};
-use foam_formats::bubbles::{
-    read_seed_table, written_schema, BubblesMeta, BubblesReader, FrameInfo, McapFrameWriter,
-    ParquetFrameWriter,
-};
-use foam_formats::geometry::{read_geometry, write_geometry, GeometryMeta};
+use foam_formats::bubbles::{read_seed_table, BubblesReader};
+use foam_formats::geometry::read_geometry;
 use foam_formats::FormatError;
 use parquet::arrow::ArrowWriter;
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
@@ -25,9 +24,38 @@ use std::sync::Arc;
 pub const ALLOC_LIMIT: usize = 256 << 20;
 
 /// The test binary's allocator: the system one, refusing (which aborts the test binary
-/// with "memory allocation of N bytes failed") any request over [`ALLOC_LIMIT`], and
-/// remembering the largest request seen.
+/// with "memory allocation of N bytes failed") any request over [`ALLOC_LIMIT`],
+/// remembering the largest request seen, and counting each thread's heap for
+/// [`heap_peak`].
 pub struct Bounded;
+
+thread_local! {
+    /// Bytes this thread allocated and has not freed (frees of another thread's blocks
+    /// count against it: it can go below zero).
+    static LIVE: Cell<isize> = const { Cell::new(0) };
+    /// The most [`LIVE`] was since [`heap_peak`] last reset it.
+    static PEAK: Cell<isize> = const { Cell::new(0) };
+}
+
+/// Counts `delta` bytes allocated (freed, if negative) by this thread. Const-initialised
+/// thread locals without a destructor never allocate, so the allocator may use them.
+fn count(delta: isize) {
+    let _ = LIVE.try_with(|live| {
+        let now = live.get() + delta;
+        live.set(now);
+        let _ = PEAK.try_with(|peak| peak.set(peak.get().max(now)));
+    });
+}
+
+/// Runs `f` and returns its result and the most heap this thread held at once while it
+/// ran, beyond what it held before: how much memory a reader (which runs on the caller's
+/// thread) took for a file, whatever other tests do meanwhile.
+pub fn heap_peak<T>(f: impl FnOnce() -> T) -> (T, usize) {
+    let before = LIVE.with(Cell::get);
+    PEAK.with(|p| p.set(before));
+    let t = f();
+    (t, (PEAK.with(Cell::get) - before).max(0) as usize)
+}
 
 pub static LARGEST: AtomicUsize = AtomicUsize::new(0);
 
@@ -39,22 +67,31 @@ fn refuse(size: usize) -> bool {
     size > ALLOC_LIMIT && !(PASS_THROUGH.load(Ordering::Relaxed) && size < 16 << 30)
 }
 
+/// `p`, counting `size` bytes when the allocation succeeded.
+fn counted(p: *mut u8, size: usize) -> *mut u8 {
+    if !p.is_null() {
+        count(size as isize);
+    }
+    p
+}
+
 unsafe impl GlobalAlloc for Bounded {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         LARGEST.fetch_max(layout.size(), Ordering::Relaxed);
         if refuse(layout.size()) {
             return std::ptr::null_mut();
         }
-        unsafe { System.alloc(layout) }
+        counted(unsafe { System.alloc(layout) }, layout.size())
     }
     unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
         LARGEST.fetch_max(layout.size(), Ordering::Relaxed);
         if refuse(layout.size()) {
             return std::ptr::null_mut();
         }
-        unsafe { System.alloc_zeroed(layout) }
+        counted(unsafe { System.alloc_zeroed(layout) }, layout.size())
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        count(-(layout.size() as isize));
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
@@ -62,118 +99,12 @@ unsafe impl GlobalAlloc for Bounded {
         if refuse(new_size) {
             return std::ptr::null_mut();
         }
-        unsafe { System.realloc(ptr, layout, new_size) }
+        let p = unsafe { System.realloc(ptr, layout, new_size) };
+        if !p.is_null() {
+            count(new_size as isize - layout.size() as isize);
+        }
+        p
     }
-}
-
-pub fn bubble_frame(n: usize, k: u32) -> BubbleFrame {
-    BubbleFrame {
-        films: None,
-        frame: k,
-        time_s: k as f64 / 25.0,
-        id: (0..n as u64).map(|i| 3 * i + k as u64).collect(),
-        pos: (0..n)
-            .map(|i| Vec3::new(i as f64 * 0.1, 0.5 * k as f64, -1.0 + 1e-3 * i as f64))
-            .collect(),
-        radius: (0..n).map(|i| 0.03 + 1e-4 * i as f64).collect(),
-        vel: vec![Vec3::new(0.0, -1.0, 0.25); n],
-        neighbours: (0..n as u32).map(|i| i % 5).collect(),
-        contacts: vec![1; n],
-    }
-}
-
-/// Three frames, the middle one empty.
-pub fn bubble_frames() -> Vec<BubbleFrame> {
-    vec![bubble_frame(6, 0), bubble_frame(0, 1), bubble_frame(4, 2)]
-}
-
-pub fn bubbles_meta(frames: &[BubbleFrame]) -> BubblesMeta {
-    BubblesMeta {
-        schema: written_schema(&[]),
-        producer: "robustness test".into(),
-        input_hash: "sha256:00".into(),
-        substeps: 7,
-        complete: true,
-        error: None,
-        scene_file: "scene.toml".into(),
-        scene: "format = \"foam.scene/1\"\n".into(),
-        frames: frames.iter().map(FrameInfo::of).collect(),
-        stats: serde_json::Value::Null,
-    }
-}
-
-/// Writes `bubbles.parquet` and `bubbles.mcap` of [`bubble_frames`] into `dir`.
-pub fn write_bubbles(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
-    let frames = bubble_frames();
-    let m = bubbles_meta(&frames);
-    let (pq, mc) = (dir.join("bubbles.parquet"), dir.join("bubbles.mcap"));
-    let mut w = ParquetFrameWriter::create(&pq).unwrap();
-    let mut w2 = McapFrameWriter::create(&mc).unwrap();
-    let floor = GeomObject {
-        name: "floor".into(),
-        shape: Shape::Plane(Plane {
-            point: Vec3::zeros(),
-            normal: Vec3::y(),
-        }),
-        visible: true,
-    };
-    for f in &frames {
-        w.write_frame(f).unwrap();
-        w2.write_frame(f, std::slice::from_ref(&floor)).unwrap();
-    }
-    w.finish(&m, &pq).unwrap();
-    w2.finish(&m, &mc).unwrap();
-    (pq, mc)
-}
-
-pub fn geometry_frame() -> GeometryFrame {
-    let up = Plane {
-        point: Vec3::new(0.0, 0.0, 0.0),
-        normal: Vec3::y(),
-    };
-    GeometryFrame {
-        frame: 2,
-        time_s: 0.08,
-        id: vec![1, 4, 9],
-        center: vec![
-            Vec3::new(0.0, 0.01, 0.0),
-            Vec3::new(0.1, 0.2, 0.3),
-            Vec3::new(-0.2, 0.02, 0.1),
-        ],
-        radius: vec![0.03, 0.04, 0.05],
-        clip_offsets: vec![0, 1, 1, 2],
-        clip: vec![
-            Clip {
-                plane: up,
-                object: 0,
-            },
-            Clip {
-                plane: up,
-                object: 0,
-            },
-        ],
-        objects: vec![GeomObject {
-            name: "floor".into(),
-            shape: Shape::Plane(up),
-            visible: true,
-        }],
-        film_thickness_nm: None,
-        far_field: None,
-    }
-}
-
-pub fn geometry_meta() -> GeometryMeta {
-    GeometryMeta {
-        producer: "robustness test".into(),
-        input_hash: "sha256:00".into(),
-        sim_schema: "foam.bubbles/1".into(),
-        view_hash: "sha256:01".into(),
-        stats: Default::default(),
-    }
-}
-
-pub fn write_geometry_sample(path: &Path) {
-    write_geometry(path, &geometry_frame(), &geometry_meta()).unwrap();
 }
 
 /// A seed table as another tool might write it: snappy (pyarrow's default), f32
