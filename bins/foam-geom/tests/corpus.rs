@@ -1,14 +1,16 @@
 //! foam-geom on what a person or a damaged disk may hand it: every broken `view.toml` of
 //! `tests/corpus/inputs/view/`, and damaged, foreign, future and lying simulation files
 //! (Parquet and MCAP). Each is refused with the documented exit code and a message naming
-//! the file; nothing panics and no output file appears.
+//! the file; nothing panics and no output file appears. foam-geom runs on two threads with
+//! an address-space limit ([`SMALL_RUN_ADDRESS_SPACE`]): a file is refused without
+//! reserving what it claims, on any machine.
 
 use foam_core::{BubbleFrame, Vec3};
 use foam_formats::bubbles::BubblesMeta;
 use foam_testkit::corpus as expect;
+use foam_testkit::run::SMALL_RUN_ADDRESS_SPACE;
 use foam_testkit::{arg, files, fixture, root, Bin, Run};
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
 
 /// Five bubbles in a row on the floor, each touching it.
 fn frame(k: u32) -> BubbleFrame {
@@ -45,11 +47,13 @@ fn write_sim(dir: &Path, name: &str, edit: impl Fn(&mut BubblesMeta)) -> (PathBu
 }
 
 fn foam_geom() -> Bin {
-    Bin::new(env!("CARGO_BIN_EXE_foam-geom"))
+    Bin::new(env!("CARGO_BIN_EXE_foam-geom")).address_space(SMALL_RUN_ADDRESS_SPACE)
 }
 
 fn geom(sim: &Path, view: &Path, out: &Path) -> Run {
     foam_geom().run([
+        "--threads",
+        "2",
         "--sim",
         arg(sim),
         "--view",
@@ -194,12 +198,10 @@ fn damaged_foreign_future_and_lying_simulation_files_are_refused() {
             "{err}"
         );
     }
-    // A header claiming 10^12 rows in a frame: refused at once, nothing allocated.
+    // A header claiming 10^12 rows in a frame: refused, nothing reserved.
     let (hpq, hmc) = write_sim(d, "huge", |m| m.frames[1].rows = 1_000_000_000_000);
     for f in [&hpq, &hmc] {
-        let t = Instant::now();
         check!(f, &[1], "a frame index claiming 10^12 rows");
-        assert!(t.elapsed() < Duration::from_secs(5), "{:?}", t.elapsed());
     }
     // Inputs that make the Parquet decoder panic (kept by the fuzzer): the panic is caught
     // and not printed; the error names the file.
@@ -216,6 +218,8 @@ fn damaged_foreign_future_and_lying_simulation_files_are_refused() {
             // Every frame of it (frames before the damaged one are written, and correct).
             let frames = d.join("caught-frames");
             let o = foam_geom().run([
+                "--threads",
+                "2",
                 "--sim",
                 arg(&p),
                 "--view",

@@ -2,12 +2,12 @@
 //! the exit code, `file:line: `key`: message` as its header says, no panic, and nothing
 //! written.
 
-use foam_testkit::corpus as expect;
-use foam_testkit::{arg, files, fixture, Bin};
+mod common;
 
-fn foam_sim() -> Bin {
-    Bin::new(env!("CARGO_BIN_EXE_foam-sim"))
-}
+use common::foam_sim;
+use foam_testkit::corpus as expect;
+use foam_testkit::run::SMALL_RUN_ADDRESS_SPACE;
+use foam_testkit::{arg, files, fixture};
 
 #[test]
 fn every_broken_scene_is_refused_naming_file_line_key_and_expectation() {
@@ -52,7 +52,8 @@ fn seed_table(path: &std::path::Path) {
 
 /// foam-sim's `file` source on damaged, foreign and absurd tables: exit 1, the message
 /// names the table (and the source), no panic, no output folder. A flip the reader cannot
-/// notice (Parquet pages carry no checksum) may simulate; nothing else may.
+/// notice (Parquet pages carry no checksum) may simulate; nothing else may. Each run has
+/// [`SMALL_RUN_ADDRESS_SPACE`]: a table is refused without reserving what it claims.
 #[test]
 fn a_file_source_that_is_damaged_or_foreign_is_refused_naming_the_table() {
     let dir = foam_testkit::Workdir::new();
@@ -64,7 +65,7 @@ fn a_file_source_that_is_damaged_or_foreign_is_refused_naming_the_table() {
     let good = std::fs::read(&seed).unwrap();
     let out = d.join("out");
     let run = || {
-        foam_sim().run([
+        foam_sim().address_space(SMALL_RUN_ADDRESS_SPACE).run([
             "--scene",
             arg(&scene),
             "--out",
@@ -112,9 +113,7 @@ fn a_file_source_that_is_damaged_or_foreign_is_refused_naming_the_table() {
     // A footer claiming 10^12 rows (crafted by foam-formats' damaged-file test).
     let crafted = foam_testkit::root().join("tests/corpus/fuzz/seed-table/crafted-trillion-rows");
     std::fs::copy(&crafted, &seed).unwrap();
-    let t = std::time::Instant::now();
     refused("a footer claiming 10^12 rows", false);
-    assert!(t.elapsed() < std::time::Duration::from_secs(5));
     // Tables that make the Parquet decoder panic (kept by the fuzzer): the panic is caught
     // and not printed; the error names the table.
     let fuzz = crafted.parent().unwrap().to_path_buf();
@@ -145,8 +144,10 @@ fn a_file_source_that_is_damaged_or_foreign_is_refused_naming_the_table() {
 fn regression_a_scene_of_four_billion_frames_does_not_abort_foam_sim() {
     // Found while writing the corpus: `time.frames = 4000000000` is a valid scene, and
     // foam-sim reserved its frame index for all frames up front ("memory allocation of
-    // 96000000000 bytes failed", SIGABRT, temp files left behind). It now simulates (this
-    // test kills it after 1.5 s).
+    // 96000000000 bytes failed", SIGABRT, temp files left behind). A machine that grants
+    // the reservation (untouched, it costs nothing) would not see it, so foam-sim runs
+    // under an address-space limit that refuses it anywhere, and must get through two
+    // frames (a checkpoint after each) before the test stops it.
     let dir = foam_testkit::Workdir::new();
     let scene = dir.path().join("scene.toml");
     std::fs::write(
@@ -154,16 +155,15 @@ fn regression_a_scene_of_four_billion_frames_does_not_abort_foam_sim() {
         "format = \"foam.scene/1\"\n[time]\nframes = 4000000000\n[[source]]\ncount = 2\nregion = { kind = \"sphere\", center = [0, 0, 0], radius = 0.2 }\nradius = { kind = \"fixed\", value = 0.03 }\n",
     )
     .unwrap();
+    let out = dir.path().join("out");
     let mut child = foam_sim()
+        .address_space(SMALL_RUN_ADDRESS_SPACE)
         .command()
-        .args(["--scene", scene.to_str().unwrap()])
-        .args(["--out", dir.path().join("out").to_str().unwrap(), "--quiet"])
-        .stderr(std::process::Stdio::piped())
+        .args(["--scene", arg(&scene), "--out", arg(&out), "--quiet"])
+        .args(["--threads", "2", "--checkpoint-s", "0"])
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
-    let early = child.try_wait().unwrap();
+    common::wait_for_checkpoint(&out, 2, &mut child);
     let _ = child.kill();
     let _ = child.wait();
-    assert!(early.is_none(), "foam-sim ended at once: {early:?}");
 }
