@@ -177,8 +177,8 @@ fn keep(p: &Path, target: &str) {
 }
 
 /// The most heap a reader may hold at once to refuse one of these few-kilobyte files:
-/// reading a valid sample takes a few hundred KiB (parquet-rs's buffers), a reservation of
-/// what a lying header claims takes megabytes to terabytes.
+/// the refusals here take tens of KiB, a reservation of what a lying header claims
+/// megabytes to terabytes.
 const REFUSAL_HEAP: usize = 4 << 20;
 
 /// A refusal naming the file with exit code 1, holding at most [`REFUSAL_HEAP`] bytes of
