@@ -2,7 +2,7 @@
 //! furnace), absorption, determinism, and the diffusion laws of light in foam slabs.
 
 use foam_core::{GeometryFrame, Vec3};
-use foam_optics::integrator::light_angular_radius;
+use foam_optics::lights::light_angular_radius;
 use foam_optics::slab::{fit_transport, measure, SlabFoam};
 use foam_optics::{render, RenderOutput};
 use foam_scene::{Light, Shader, View};
