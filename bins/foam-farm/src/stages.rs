@@ -224,14 +224,14 @@ impl Shot {
                 .any(|f| stale(&rule.output(self, v, f), &rule.inputs(self, v, f)))
         };
         let v0 = &self.variants[0];
-        let sim = stale_for(&stages::SIM, v0);
-        let geom = sim || stale_for(&stages::GEOM, v0);
+        let sim = stale_for(&SIM, v0);
+        let geom = sim || stale_for(&GEOM, v0);
         let mut render = vec![];
         let mut sheet = vec![];
         for v in &self.variants {
-            let r = geom || stale_for(&stages::RENDER, v);
+            let r = geom || stale_for(&RENDER, v);
             render.push(r);
-            sheet.push(self.whole() && (r || stale_for(&stages::SHEET, v)));
+            sheet.push(self.whole() && (r || stale_for(&SHEET, v)));
         }
         Plan {
             sim,
