@@ -369,12 +369,12 @@ fn films_below_the_critical_thickness_rupture_merging_inner_bubbles() {
     );
 }
 
-#[test]
-fn a_sphere_resolved_foam_coarsens_towards_r_proportional_to_root_t() {
-    // 10 648 bubbles (lognormal, σ = 0.25) in a closed box; the number falls some 20-fold.
-    let side = 22;
+/// A closed box of `side³` bubbles (lognormal radii, σ = 0.25, jittered cubic lattice)
+/// aging by diffusion for `frames` frames at 10 fps: `(frame, time, count, R32)` a frame,
+/// `R32 = ΣR³/ΣR²` the Sauter radius.
+fn diffusion_box(side: usize, seed: u64, frames: usize) -> Vec<(u32, f64, usize, f64)> {
     let a = 0.85;
-    let mut rng = Rng::seed_from_u64(5);
+    let mut rng = Rng::seed_from_u64(seed);
     let mut bubbles = vec![];
     for k in 0..side * side * side {
         let (i, j, l) = (k % side, (k / side) % side, k / (side * side));
@@ -389,30 +389,81 @@ fn a_sphere_resolved_foam_coarsens_towards_r_proportional_to_root_t() {
     }
     let (lo, hi) = (-0.5 * a, (side as f64 - 0.5) * a);
     let mut s = sim(
-        &format!("[time]\nfps = 10\nframes = 150\ncfl = 0.2\n{MECHANICS}\n[aging]\nmodel = \"diffusion\"\npermeability = 0.2\nsurface_tension = 0.5\nmin_radius = 0.05\n[[object]]\nname = \"box\"\nkind = \"box\"\nmin = [{lo}, {lo}, {lo}]\nmax = [{hi}, {hi}, {hi}]\nk_r = 2.0\n"),
+        &format!("[time]\nfps = 10\nframes = {frames}\ncfl = 0.2\n{MECHANICS}\n[aging]\nmodel = \"diffusion\"\npermeability = 0.2\nsurface_tension = 0.5\nmin_radius = 0.05\n[[object]]\nname = \"box\"\nkind = \"box\"\nmin = [{lo}, {lo}, {lo}]\nmax = [{hi}, {hi}, {hi}]\nk_r = 2.0\n"),
         &bubbles,
     );
     let mut series = vec![];
-    let mut last = None;
     while !s.is_done() {
         let f = s.next_frame().unwrap();
-        if f.frame > 0 {
-            let mean = f.radius.iter().sum::<f64>() / f.len() as f64;
-            series.push((f.time_s.ln(), mean.ln()));
-        }
-        last = Some(f);
+        let r2: f64 = f.radius.iter().map(|r| r * r).sum();
+        let r3: f64 = f.radius.iter().map(|r| r * r * r).sum();
+        series.push((f.frame, f.time_s, f.len(), r3 / r2));
     }
-    let beta = slope(&series[series.len() / 2..]);
-    let n_end = last.unwrap().len();
+    series
+}
+
+/// Coarsening of a sphere-resolved foam by diffusion through its films (docs/model.md §11,
+/// "What the laws give"): the exponent β of `R32 ∝ t^β` in a closed box of 10 648 bubbles.
+///
+/// - Statistic: the Sauter radius `R32 = ΣR³/ΣR²`. In a scaling state every ratio of
+///   moments grows as `t^β`, so any of them measures the law; `R32` weights a bubble by its
+///   volume over the foam's area, so the stragglers (bubbles squeezed into a gap, with no
+///   film to lose gas through, that stop shrinking; about a tenth of the late count) barely
+///   move it, while they pull `⟨R⟩` down by an amount that differs from seed to seed (β of
+///   `⟨R⟩` over the same window: 0.36–0.48 by seed).
+/// - Window: `ln R32` fitted on `ln t` over t = 10–20 s (frames 100–200), after a 10 s
+///   transient in which the lognormal start loses nine tenths of its bubbles.
+/// - Error: three independent foams (seeds 5, 6, 7: positions and radii) run here; `σ` is
+///   the standard error of their mean β (sample deviation / √3). Runs are independent, so
+///   the autocorrelation of one run's frames does not enter. `k = 3`.
+/// - Measured: β = 0.428 ± 0.019 (seeds 8–10 give 0.429 ± 0.008). That excludes Ostwald
+///   ripening's ⅓ (by 5σ), but also ½, the exponent Lambert et al. (2010) measured in a
+///   real foam's scaling state (3.9σ above). This box holds no scaling state: some 360
+///   bubbles, seven across, are left at 20 s, and in a box of twice the volume (seed 5)
+///   the same fit gives 0.435 over 10–20 s and 0.465 over 15–25 s, still rising. So the
+///   test asserts what the model gives at this size: ⅓ excluded, and β within `kσ` of the
+///   measured 0.43 (a regression guard, not agreement with ½).
+#[test]
+fn a_sphere_resolved_foam_coarsens_faster_than_ostwald_ripening() {
+    const SIDE: usize = 22;
+    const K: f64 = 3.0;
+    const MEASURED: f64 = 0.43;
+    let betas: Vec<f64> = [5, 6, 7]
+        .iter()
+        .map(|&seed| {
+            let series = diffusion_box(SIDE, seed, 201);
+            let (n0, n_end) = (series[0].2, series.last().unwrap().2);
+            assert!(
+                n_end * 20 < n0,
+                "seed {seed}: {n_end} of {n0} bubbles left: too little coarsening to fit"
+            );
+            let fit: Vec<(f64, f64)> = series
+                .iter()
+                .filter(|s| (100..=200).contains(&s.0))
+                .map(|&(_, t, _, r32)| (t.ln(), r32.ln()))
+                .collect();
+            assert_eq!(fit.len(), 101);
+            let beta = slope(&fit);
+            eprintln!("diffusion seed {seed}: {n_end} of {n0} bubbles left, beta of R32 over 10-20 s {beta:.4}");
+            beta
+        })
+        .collect();
+    let n = betas.len() as f64;
+    let beta = betas.iter().sum::<f64>() / n;
+    let sigma = (betas.iter().map(|b| (b - beta).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
     eprintln!(
-        "diffusion: {n_end} of {} bubbles left, beta over the late half {beta:.3}",
-        bubbles.len()
+        "diffusion: beta = {beta:.4} ± {sigma:.4}; (beta - 1/3) / sigma = {:.2}, (1/2 - beta) / sigma = {:.2}",
+        (beta - 1.0 / 3.0) / sigma,
+        (0.5 - beta) / sigma
     );
     assert!(
-        n_end * 10 < bubbles.len(),
-        "{n_end} bubbles left: too little coarsening to fit"
+        beta - 1.0 / 3.0 > K * sigma,
+        "beta = {beta} ± {sigma} does not exclude Ostwald ripening's 1/3"
     );
-    assert!((0.3..0.7).contains(&beta), "beta = {beta}");
+    assert!(
+        (beta - MEASURED).abs() < K * sigma,
+        "beta = {beta} ± {sigma} left the measured {MEASURED}"
+    );
 }
 
 #[test]
