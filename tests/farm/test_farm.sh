@@ -241,8 +241,13 @@ if out=$(timeout 60 "$FARM" submit --shot "$SHOT" --out "$TMP/never" --sbatch-ar
 else
     ok "a job over the partition's time limit: --wait fails (exit $?, after $((SECONDS - start)) s)"
 fi
-check "--wait names the job and its reason" \
-    grep -q "job [0-9]* (sim) can never start: Slurm holds it pending with reason PartitionTimeLimit" <<<"$out"
+# Slurm gives such a job PartitionTimeLimit at submit, and its scheduler may later call it
+# PartitionConfig (seen here on Debian's slurm-wlm): both can never clear.
+if grep -Eq "job [0-9]+ \(sim\) can never start: Slurm holds it pending with reason Partition(TimeLimit|Config)" <<<"$out"; then
+    ok "--wait names the job and its reason"
+else
+    bad "--wait names the job and its reason" "$out"
+fi
 check "--wait did not wait for the timeout" test "$((SECONDS - start))" -lt 50
 jobs=$(squeue -h -o %F | sort -u | tr '\n' ' ')
 check "the jobs are left in the queue, and the error says how to remove them ($jobs)" \

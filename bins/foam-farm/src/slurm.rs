@@ -480,8 +480,11 @@ fn wait(shot: &Shot, jobs: &[Job], ids: &[String], poll: Duration) -> Result<()>
         let left = match queued() {
             Ok(q) => {
                 let ours: Vec<&Queued> = q.iter().filter(|j| ids.contains(&j.array)).collect();
-                if let Some((j, why)) = ours
+                // The first such job in submission order (squeue's own order follows
+                // priority), so the report names the stage that holds the rest up.
+                if let Some((j, why)) = ids
                     .iter()
+                    .flat_map(|id| ours.iter().filter(move |j| j.array == *id))
                     .filter(|j| j.state == "PENDING")
                     .find_map(|j| Some((j, never_clears(&j.reason)?)))
                 {
