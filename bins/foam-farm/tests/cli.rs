@@ -4,8 +4,8 @@
 //! describes), the OpenJD template read back as JSON, and refusals. A real cluster and
 //! `openjd run`: tests/farm/.
 
-use foam_testkit::{arg, root, Bin, Run, Workdir};
-use std::path::{Path, PathBuf};
+use foam_testkit::{arg, files::set_modified, root, Bin, Run, Workdir};
+use std::path::PathBuf;
 use std::process::Command;
 use std::time::{Duration, SystemTime};
 
@@ -136,15 +136,6 @@ fn bash_n(script: &str, what: &str) {
     assert!(r.success(), "{what} is not valid bash: {}", r.stderr);
 }
 
-fn set_time(p: &Path, t: SystemTime) {
-    std::fs::File::options()
-        .write(true)
-        .open(p)
-        .unwrap()
-        .set_modified(t)
-        .unwrap();
-}
-
 #[test]
 fn dry_run_submits_the_sim_then_arrays_with_per_task_dependencies() {
     let fx = Fixture::new();
@@ -262,7 +253,7 @@ fn up_to_date_stages_are_not_submitted() {
     for p in &made {
         std::fs::create_dir_all(p.parent().unwrap()).unwrap();
         std::fs::write(p, "").unwrap();
-        set_time(p, later);
+        set_modified(p, later);
     }
     let r = fx.run("submit", &["--dry-run"]);
     r.assert_ok();
@@ -274,7 +265,7 @@ fn up_to_date_stages_are_not_submitted() {
     assert!(!r.stdout.contains("=$(sbatch "));
 
     // A newer shader: its frames and sheet only.
-    set_time(
+    set_modified(
         &fx.shot().join("shader.toml"),
         later + Duration::from_secs(1),
     );
@@ -300,7 +291,7 @@ fn up_to_date_stages_are_not_submitted() {
     assert!(jobs[0].contains("foam-shot-geom ") && !jobs[0].contains("--dependency"));
 
     // A newer scene: everything.
-    set_time(
+    set_modified(
         &fx.shot().join("scene.toml"),
         later + Duration::from_secs(2),
     );
@@ -620,7 +611,7 @@ fn a_job_no_node_can_run_is_refused() {
     let sim = fx.out().join("sim/bubbles.parquet");
     std::fs::create_dir_all(sim.parent().unwrap()).unwrap();
     std::fs::write(&sim, "").unwrap();
-    set_time(&sim, later);
+    set_modified(&sim, later);
     let r = fx.run("submit", &["--dry-run", "--sim-cpus", "4"]);
     r.assert_ok();
     assert_eq!(cpus(&r.stdout), ["1", "1", "1"]);

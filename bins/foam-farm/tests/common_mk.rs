@@ -9,7 +9,7 @@
 
 use foam_farm::shot::{Shot, Variant};
 use foam_farm::stages::RULES;
-use foam_testkit::{arg, root, Workdir};
+use foam_testkit::{arg, files::set_modified, root, Workdir};
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -155,15 +155,6 @@ impl Fixture {
     }
 }
 
-fn set_time(p: &Path, t: SystemTime) {
-    std::fs::File::options()
-        .write(true)
-        .open(p)
-        .unwrap()
-        .set_modified(t)
-        .unwrap();
-}
-
 #[test]
 fn the_tables_command_lines_are_common_mks_recipes() {
     let fx = Fixture::new();
@@ -193,10 +184,10 @@ fn the_tables_inputs_are_common_mks_prerequisites() {
         "shader.toml",
         "shader-physical.toml",
     ] {
-        set_time(&shot.dir.join(p), t0);
+        set_modified(&shot.dir.join(p), t0);
     }
     for b in ["foam-sim", "foam-geom", "foam-render", "foam-sheet"] {
-        set_time(&shot.bin.join(b), t0);
+        set_modified(&shot.bin.join(b), t0);
     }
     for v in &shot.variants {
         for (k, rule) in RULES.iter().enumerate() {
@@ -204,7 +195,7 @@ fn the_tables_inputs_are_common_mks_prerequisites() {
                 let p = rule.output(shot, v, f);
                 std::fs::create_dir_all(p.parent().unwrap()).unwrap();
                 std::fs::write(&p, "").unwrap();
-                set_time(&p, t0 + Duration::from_secs(100 * (k as u64 + 1)));
+                set_modified(&p, t0 + Duration::from_secs(100 * (k as u64 + 1)));
             }
         }
     }

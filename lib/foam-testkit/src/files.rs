@@ -75,6 +75,16 @@ pub fn entry_schema(bytes: &[u8]) -> Option<&str> {
     std::str::from_utf8(&bytes[start..start + len]).ok()
 }
 
+/// Sets `path`'s modification time to `t` (make's and the farm's up-to-date rule read it).
+pub fn set_modified(path: &Path, t: std::time::SystemTime) {
+    std::fs::File::options()
+        .write(true)
+        .open(path)
+        .unwrap()
+        .set_modified(t)
+        .unwrap();
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
