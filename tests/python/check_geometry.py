@@ -9,6 +9,11 @@ then checks (with a scene that has a film model, each kept bubble's `film_thickn
 its bubble's own, from foam.bubbles/1.1; without, the column must be absent); COMPAT_DIR holds
 the frozen files: 1.0 (its checksum checked the 1.0 way), 1.1,
 and 1.2 with the optional `film_thickness_nm` column (checked wherever a file has it).
+Every file foam-geom writes carries the cell network (foam.geometry/1.4, `neighbours`): the
+lists are checked for codes, order and symmetry, the `stats` counters of faces per bubble (sum and
+distribution), films and empty cells recomputed from them, and, for the last frame, borders and
+nodes recomputed from the cells rebuilt as the schema page says (each cell the intersection of
+its listed half-spaces, by plain vertex enumeration).
 Then makes geometry again with VIEW's camera moved far away and [lod] min_pixels = 1, so that
 bubbles are a pixel or two across, and checks the far field (foam.geometry/1.3) against the
 simulation frame: the bubbles foam-geom neither kept nor culled are the ones counted in the
@@ -17,6 +22,7 @@ Prints 'N passed, N failed'.
 """
 import hashlib
 import json
+import itertools
 import math
 import subprocess
 import sys
@@ -40,7 +46,10 @@ SCHEMA = {
 }
 
 # Optional columns, after `clip`: name -> (type, the minor version that added it).
-OPTIONAL = {"film_thickness_nm": (pa.float32(), 2)}
+OPTIONAL = {"film_thickness_nm": (pa.float32(), 2), "neighbours": (pa.list_(pa.int64()), 4)}
+
+# The code of the open-surface bound in `neighbours`.
+OPEN = -(2**63)
 
 
 def sha256(data):
@@ -63,8 +72,80 @@ def check_columns(p):
     assert not clip.value_field.nullable and not any(f.nullable for f in item), (p, clip)
     optional = [n for n in schema.names[6:] if n in OPTIONAL]
     for name in optional:
-        assert schema.field(name).type == OPTIONAL[name][0], (p, name, schema.field(name).type)
+        ty, want = schema.field(name).type, OPTIONAL[name][0]
+        if pa.types.is_list(want):
+            # A list: its items' type, not nullable (the item's name does not matter).
+            assert pa.types.is_list(ty) and ty.value_type == want.value_type, (p, name, ty)
+            assert not ty.value_field.nullable, (p, name, ty)
+        else:
+            assert ty == want, (p, name, ty)
     return optional
+
+
+def power_plane(ci, ri, cj, rj):
+    """The half-space a . x <= b of bubble i's side of its power plane with j (a unit)."""
+    a = [2.0 * (y - x) for x, y in zip(ci, cj)]
+    b = sum(y * y for y in cj) - sum(x * x for x in ci) - rj * rj + ri * ri
+    n = math.sqrt(sum(x * x for x in a))
+    return [x / n for x in a], b / n
+
+
+def solve3(rows, rhs):
+    """The solution of a 3x3 system (Cramer), None when it is (nearly) singular."""
+    def det(m):
+        return (m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+                - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+                + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]))
+    d = det(rows)
+    if abs(d) < 1e-9:
+        return None
+    out = []
+    for k in range(3):
+        m = [list(r) for r in rows]
+        for i in range(3):
+            m[i][k] = rhs[i]
+        out.append(det(m) / d)
+    return out
+
+
+def borders_and_nodes(cell_id, c, r, planes):
+    """The borders and nodes bubble `cell_id` is the smallest id of, from its cell rebuilt as
+    schemas/foam.geometry.md says: `planes` are its listed half-spaces (unit a, b, code), to which
+    the cube of 1.5 radii around c is added (code None) so that the body is bounded; within the
+    ball it is the gas. Vertices are the feasible intersections of three planes, identified by the
+    planes they lie on; an edge is two planes sharing two vertices or more."""
+    cube = [([(1.0 if k == axis else 0.0) * s for k in range(3)], s * c[axis] + 1.5 * r, None)
+            for axis in range(3) for s in (1.0, -1.0)]
+    planes = planes + cube
+    tol = 1e-9 * r
+    on = {}
+    for t in itertools.combinations(range(len(planes)), 3):
+        x = solve3([planes[k][0] for k in t], [planes[k][1] for k in t])
+        if x is None:
+            continue
+        dist = [sum(a * v for a, v in zip(pa_, x)) - b for pa_, b, _ in planes]
+        if max(dist) > tol:
+            continue
+        key = frozenset(k for k, d in enumerate(dist) if abs(d) <= tol)
+        on.setdefault(key, x)
+    within = lambda x: math.dist(x, c) <= r * (1.0 + 1e-9)
+    film_after = lambda k: planes[k][2] is not None and planes[k][2] > cell_id
+    nodes = sum(1 for key, x in on.items() if all(film_after(k) for k in key) and within(x))
+    borders = 0
+    for a, b in itertools.combinations(range(len(planes)), 2):
+        if not (film_after(a) and film_after(b)):
+            continue
+        pts = [x for key, x in on.items() if a in key and b in key]
+        if len(pts) < 2:
+            continue
+        # The segment between its two farthest vertices, and whether it comes within the ball.
+        p, q = max(itertools.combinations(pts, 2), key=lambda pq: math.dist(*pq))
+        d = [y - x for x, y in zip(p, q)]
+        dd = sum(v * v for v in d)
+        s = 0.0 if dd == 0.0 else min(1.0, max(0.0, sum((ci - pi) * di for ci, pi, di in zip(c, p, d)) / dd))
+        if math.dist([pi + s * di for pi, di in zip(p, d)], c) <= r * (1.0 + 1e-9):
+            borders += 1
+    return borders, nodes
 
 
 def check_checksum(p):
@@ -365,10 +446,65 @@ def main():
             far_total += sum(far["bubbles"])
         assert far_total > 0 and kept_total > 0, (far_total, kept_total, "the far view must keep some bubbles and not others")
 
+    def cell_networks_are_symmetric_lists_and_their_stats_add_up():
+        for p in files:
+            meta = json.loads(pq.ParquetFile(p).metadata.metadata[b"foam"])
+            stats, table = meta["stats"], pq.read_table(p)
+            assert "neighbours" in table.column_names, p
+            ids, lists = table.column("id").to_pylist(), table.column("neighbours").to_pylist()
+            cells, objects = dict(zip(ids, lists)), len(meta["objects"])
+            for i, l in cells.items():
+                assert all(a < b for a, b in zip(l, l[1:])), (p, i, l, "not sorted, each code once")
+                for j in l:
+                    if j >= 0:
+                        assert j != i and j in cells and i in cells[j], (p, i, j, "not symmetric")
+                    else:
+                        assert j == OPEN or -1 - j < objects, (p, i, j)
+            faces = [len(l) for l in lists]
+            assert stats["cell_faces"] == sum(faces), (p, stats)
+            hist = {int(k[len("cell_faces_"):]): v for k, v in stats.items() if k.startswith("cell_faces_")}
+            assert hist == {k: faces.count(k) for k in set(faces)}, (p, hist)
+            assert stats["cell_empty"] == faces.count(0), (p, stats)
+            films = {(i, j) for i, l in cells.items() for j in l if j > i}
+            assert stats["films"] == len(films) > 0, (p, stats, len(films))
+            assert sum(faces) / len(faces) > 3, (p, "a foam's cells have more than three faces")
+
+    def borders_and_nodes_recomputed_from_the_rebuilt_cells():
+        p = files[-1]
+        meta = json.loads(pq.ParquetFile(p).metadata.metadata[b"foam"])
+        t = pq.read_table(p).to_pylist()
+        by_id = {row["id"]: row for row in t}
+        borders = nodes = 0
+        for row in t:
+            c, r = (row["x"], row["y"], row["z"]), row["radius"]
+            planes = []
+            for j in row["neighbours"]:
+                if j >= 0:
+                    o = by_id[j]
+                    a, b = power_plane(c, r, (o["x"], o["y"], o["z"]), o["radius"])
+                    planes.append((a, b, j))
+                elif j != OPEN:
+                    for cl in row["clip"]:
+                        if cl["object"] == -1 - j:
+                            n, q = (cl["nx"], cl["ny"], cl["nz"]), (cl["px"], cl["py"], cl["pz"])
+                            planes.append(([-x for x in n], -sum(x * y for x, y in zip(n, q)), j))
+            if not planes:
+                continue
+            b, n = borders_and_nodes(row["id"], c, r, planes)
+            borders, nodes = borders + b, nodes + n
+        stats = meta["stats"]
+        assert (stats["borders"], stats["nodes"]) == (borders, nodes), (p, stats, borders, nodes)
+        # The test scene's foam is loose: three films meet within the balls, four seldom do.
+        assert borders > 0, (p, borders, nodes)
+
+    check("every file has the cell network: symmetric sorted lists, faces, films and empty cells as "
+          "its stats say", cell_networks_are_symmetric_lists_and_their_stats_add_up)
+    check("the last frame's borders and nodes, recomputed from its cells rebuilt from the lists",
+          borders_and_nodes_recomputed_from_the_rebuilt_cells)
     check("the frozen 1.0 file's checksum checks the 1.0 way", a_version_1_0_file_checks_the_1_0_way)
     check("the frozen 1.1 and 1.2 files: columns, versions, checksums, film thicknesses",
           the_frozen_1_1_and_1_2_files)
-    check("seen from far away: files with a far field are 1.3, cells sorted, stats add up",
+    check("seen from far away: files name the version of what they hold, cells sorted, stats add up",
           far_field_files_are_1_3_with_their_stats)
     check("the far field's cells hold the bubbles neither kept nor culled: counts, volume fractions, "
           "Sauter diameters", far_field_cells_hold_the_bubbles_that_were_neither_kept_nor_culled)

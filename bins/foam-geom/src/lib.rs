@@ -1,11 +1,13 @@
 //! `foam-geom`: one or more frames of a `foam.bubbles/1` file → `foam.geometry/1` files.
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Parser;
 use foam_formats::bubbles::{resolve_sim_path, BubblesReader};
-use foam_formats::geometry::{write_geometry, GeometryMeta};
+use foam_formats::geometry::{write_geometry_with_optional, GeometryMeta, NEIGHBOURS};
 use foam_formats::meta::{content_hash, producer};
-use foam_geometry::{build_geometry, GeomStats};
+use foam_formats::table::Int64Lists;
+use foam_formats::OptionalColumns;
+use foam_geometry::{build_geometry, cell_network, CellStats, GeomStats};
 use foam_scene::{Scene, View};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -16,7 +18,9 @@ use std::path::{Path, PathBuf};
 /// detail (view.toml `[lod] min_pixels`, on by default), bubbles smaller on screen than that
 /// go into the far field, a sparse grid of cells that foam-render's physical model draws as
 /// a scattering medium (§12). A camera with `[[camera.key]]` entries is placed at each
-/// frame's time.
+/// frame's time. Each kept bubble's power cell (the cell network, docs/model.md §13) is
+/// written as its `neighbours`: what the faces of its gas meet (other bubbles' ids, -1 - k
+/// for object k, the minimum int64 for the open surface).
 ///
 /// Reads either encoding of foam.bubbles/1 (Parquet or MCAP), only the frames asked for,
 /// and takes the scene from the simulation file itself. With --frame, OUT is the file to
@@ -69,6 +73,7 @@ pub fn run(args: &Args) -> Result<()> {
     let mut progress =
         foam_cli::Progress::new("foam-geom", (last - first + 1) as u64, "frames", args.quiet);
     let mut total = GeomStats::default();
+    let mut total_cells = CellStats::default();
     for (done, f) in (first..=last).enumerate() {
         let frame = reader.read_frame(f)?;
         let (geom, stats) = build_geometry(&frame, &scene, &view.at_frame(f));
@@ -77,15 +82,28 @@ pub fn run(args: &Args) -> Result<()> {
         } else {
             args.out.clone()
         };
+        let (cells, cell_stats) = cell_network(&geom).with_context(|| {
+            format!(
+                "{}, frame {f}: cannot build the cell network of its {} kept bubbles",
+                sim_path.display(),
+                geom.len()
+            )
+        })?;
+        let mut extra = OptionalColumns::new();
+        extra.insert_lists(
+            NEIGHBOURS,
+            Int64Lists::from_rows(cells.cells.iter().map(|c| &c.neighbours[..])),
+        );
         let gm = GeometryMeta {
             producer: producer("foam-geom"),
             input_hash: meta.input_hash.clone(),
             sim_schema: meta.schema.clone(),
             view_hash: view_hash.clone(),
-            stats: stats_map(&stats),
+            stats: stats_map(&stats, &cell_stats),
         };
-        write_geometry(&out, &geom, &gm)?;
+        write_geometry_with_optional(&out, &geom, &gm, &extra)?;
         total.add(&stats);
+        total_cells.add(&cell_stats);
         progress.set(
             done as u64 + 1,
             &format!(
@@ -97,7 +115,7 @@ pub fn run(args: &Args) -> Result<()> {
     let culled = total.culled();
     let secs = progress.started.elapsed().as_secs_f64();
     progress.finish(&format!(
-        "{} frames: kept {} of {} bubbles, {} in the far field ({} cells), culled {culled} (outside the view {}, swallowed by obstacles {}, outside containers {}, cut away {}), {} clipping planes, {:.2} s -> {}",
+        "{} frames: kept {} of {} bubbles, {} in the far field ({} cells), culled {culled} (outside the view {}, swallowed by obstacles {}, outside containers {}, cut away {}), {} clipping planes; cells: {:.2} faces per bubble, {} films, {} borders, {} nodes, {} empty; {:.2} s -> {}",
         last - first + 1,
         total.kept,
         total.input,
@@ -108,6 +126,11 @@ pub fn run(args: &Args) -> Result<()> {
         total.culled_outside_container,
         total.culled_empty,
         total.clips,
+        total_cells.mean_faces(),
+        total_cells.films,
+        total_cells.borders,
+        total_cells.nodes,
+        total_cells.empty,
         secs,
         display(&args.out)
     ));
@@ -118,9 +141,14 @@ fn display(p: &Path) -> String {
     p.display().to_string()
 }
 
-fn stats_map(s: &GeomStats) -> BTreeMap<String, u64> {
+fn stats_map(s: &GeomStats, c: &CellStats) -> BTreeMap<String, u64> {
     s.named()
         .into_iter()
-        .map(|(k, v)| (k.to_string(), v as u64))
+        .map(|(k, v)| (k.to_string(), v))
+        .chain(c.named())
+        .map(|(k, v)| (k, v as u64))
         .collect()
 }
+
+// The file's code for the open surface is the cells module's.
+const _: () = assert!(foam_geometry::cells::OPEN == foam_formats::geometry::OPEN);

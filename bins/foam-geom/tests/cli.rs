@@ -2,7 +2,7 @@
 
 use clap::Parser;
 use foam_formats::bubbles::{BubblesReader, FrameInfo};
-use foam_formats::geometry::read_geometry;
+use foam_formats::geometry::{read_geometry, read_geometry_with_optional, NEIGHBOURS, OPEN};
 use foam_testkit::{arg, fixture, Bin, Workdir};
 use std::path::{Path, PathBuf};
 
@@ -328,16 +328,119 @@ fn film_thicknesses_travel_from_the_bubbles_to_the_kept_rows_of_the_geometry() {
     );
     let want: Vec<f32> = g.id.iter().map(|&i| 100.0 + 7.0 * i as f32).collect();
     assert_eq!(g.film_thickness_nm.as_deref(), Some(&want[..]));
-    // Without films: no column, and the file a geometry without it gives (1.1).
-    let (plain, pm) = read_geometry(&without).unwrap();
+    // Without films: no column, and the file a geometry without it gives (1.4, for its
+    // cells).
+    let (plain, pm, cells) = read_geometry_with_optional(&without).unwrap();
     assert_eq!(pm.sim_schema, "foam.bubbles/1");
     assert_eq!(plain.film_thickness_nm, None);
     let mut stripped = g.clone();
     stripped.film_thickness_nm = None;
     assert_eq!(plain, stripped, "the same rows, clips and objects");
     let again = dir.join("again.parquet");
-    foam_formats::geometry::write_geometry(&again, &plain, &pm).unwrap();
+    foam_formats::geometry::write_geometry_with_optional(&again, &plain, &pm, &cells).unwrap();
     assert!(std::fs::read(&again).unwrap() == std::fs::read(&without).unwrap());
     let text = String::from_utf8_lossy(&std::fs::read(&without).unwrap()).into_owned();
-    assert!(text.contains("\"schema\":\"foam.geometry/1.1\""));
+    assert!(text.contains("\"schema\":\"foam.geometry/1.4\""));
+    // The bubbles of the row are 10 radii apart: each alone, its gas its own ball.
+    let lists = cells.get_lists(NEIGHBOURS).unwrap();
+    assert!(
+        (0..lists.len()).all(|i| lists.row(i) == [OPEN]),
+        "{lists:?}"
+    );
+}
+
+#[test]
+fn the_cells_give_the_same_bytes_for_any_thread_count_and_are_the_frames_own() {
+    let dir = Workdir::new();
+    let sim = simulate(dir.path(), 4);
+    let geom = |threads: &str| {
+        let out = dir.join(&format!("geom-{threads}"));
+        foam_geom()
+            .run([
+                "--sim",
+                arg(&sim),
+                "--view",
+                &view(),
+                "--frames",
+                "0..3",
+                "--out",
+                arg(&out),
+                "--quiet",
+                "--threads",
+                threads,
+            ])
+            .assert_ok();
+        out
+    };
+    let (one, three) = (geom("1"), geom("3"));
+    for f in 0..4 {
+        let name = foam_cli::frame_file_name(f, "parquet");
+        let (a, b) = (one.join(&name), three.join(&name));
+        assert!(
+            std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(),
+            "frame {f}: 1 and 3 threads, the same bytes"
+        );
+        // The lists are the cells of the file's own rows, and the stats count them.
+        let (g, m, extra) = read_geometry_with_optional(&a).unwrap();
+        let (cells, stats) = foam_geometry::cell_network(&g).unwrap();
+        let lists = extra.get_lists(NEIGHBOURS).unwrap();
+        assert_eq!(lists.len(), g.len());
+        for (i, c) in cells.cells.iter().enumerate() {
+            assert_eq!(
+                lists.row(i),
+                &c.neighbours[..],
+                "frame {f}, bubble {}",
+                g.id[i]
+            );
+        }
+        for (k, v) in stats.named() {
+            assert_eq!(m.stats.get(&k), Some(&(v as u64)), "frame {f}: `{k}`");
+        }
+        assert!(stats.films > g.len() && stats.borders > 0, "{stats:?}");
+    }
+}
+
+#[test]
+fn coincident_centres_are_refused_naming_the_frame_and_the_bubbles() {
+    let dir = Workdir::new();
+    let scene = std::fs::read_to_string(fixture::scene("small.toml")).unwrap();
+    let mut frames = row(false);
+    let sim = dir.join("plain.parquet");
+    let write = |frames: &[foam_core::BubbleFrame]| {
+        let meta = fixture::bubbles_meta(frames, "small.toml", &scene);
+        fixture::write_bubbles_parquet(&sim, frames, &meta);
+    };
+    write(&frames);
+    let out = dir.join("g.parquet");
+    let run = || {
+        foam_geom().run([
+            "--sim",
+            arg(&sim),
+            "--view",
+            &view(),
+            "--frame",
+            "2",
+            "--out",
+            arg(&out),
+            "--quiet",
+        ])
+    };
+    run().assert_ok();
+    // Two kept bubbles moved onto one centre.
+    let kept = read_geometry(&out).unwrap().0.id;
+    std::fs::remove_file(&out).unwrap();
+    let (a, b) = (kept[0], kept[1]);
+    let f = &mut frames[2];
+    let at = |id: u64| f.id.iter().position(|&i| i == id).unwrap();
+    let (ia, ib) = (at(a), at(b));
+    f.pos[ib] = f.pos[ia];
+    write(&frames);
+    run().assert_refused(
+        1,
+        &[
+            &format!("{}, frame 2: cannot build the cell network", sim.display()),
+            &format!("bubbles {a} and {b} have the same centre"),
+        ],
+    );
+    assert!(!out.exists());
 }

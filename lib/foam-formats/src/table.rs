@@ -10,9 +10,12 @@
 //! matched by name, each required column must be there with its type, an optional column
 //! may be absent, and columns this build does not know are neither checked nor decoded.
 
+use arrow_array::builder::OffsetBufferBuilder;
 use arrow_array::cast::AsArray;
-use arrow_array::types::{Float32Type, Float64Type, UInt32Type, UInt64Type};
-use arrow_array::{Array, ArrayRef, Float32Array, Float64Array, UInt32Array, UInt64Array};
+use arrow_array::types::{Float32Type, Float64Type, Int64Type, UInt32Type, UInt64Type};
+use arrow_array::{
+    Array, ArrayRef, Float32Array, Float64Array, Int64Array, ListArray, UInt32Array, UInt64Array,
+};
 use arrow_schema::{DataType, Field, FieldRef, Fields, Schema, SchemaRef};
 use parquet::arrow::ProjectionMask;
 use parquet::basic::{Compression, ZstdLevel};
@@ -30,6 +33,8 @@ pub enum ColumnType {
     Float64,
     /// A list of structs with these fields (each required, none null).
     List(&'static [Column]),
+    /// A list of int64 values (none null), per row.
+    ListInt64,
 }
 
 /// One column of a stage file.
@@ -79,6 +84,7 @@ impl ColumnType {
             ColumnType::Float32 => DataType::Float32,
             ColumnType::Float64 => DataType::Float64,
             ColumnType::List(fields) => DataType::List(list_item(fields)),
+            ColumnType::ListInt64 => DataType::List(int64_item()),
         }
     }
     /// Whether a file's column of type `t` can be read as this type: the same primitive
@@ -95,6 +101,7 @@ impl ColumnType {
                 }),
                 _ => false,
             },
+            (ColumnType::ListInt64, DataType::List(item)) => item.data_type() == &DataType::Int64,
             (ty, t) => ty.data_type() == *t,
         }
     }
@@ -111,6 +118,105 @@ pub fn list_item(columns: &[Column]) -> FieldRef {
         DataType::Struct(struct_fields(columns)),
         false,
     ))
+}
+
+/// The item of a list-of-int64 column.
+fn int64_item() -> FieldRef {
+    Arc::new(Field::new_list_field(DataType::Int64, false))
+}
+
+/// One list of int64 values per row, flat: row `i`'s values are
+/// `values[offsets[i]..offsets[i + 1]]` (`offsets` starts at 0, one more than the rows).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Int64Lists {
+    pub offsets: Vec<u32>,
+    pub values: Vec<i64>,
+}
+
+impl Default for Int64Lists {
+    fn default() -> Self {
+        Int64Lists {
+            offsets: vec![0],
+            values: vec![],
+        }
+    }
+}
+
+impl Int64Lists {
+    /// The lists of rows given one by one.
+    pub fn from_rows<'a>(rows: impl IntoIterator<Item = &'a [i64]>) -> Int64Lists {
+        let mut l = Int64Lists::default();
+        for r in rows {
+            l.push(r);
+        }
+        l
+    }
+    pub fn push(&mut self, row: &[i64]) {
+        self.values.extend_from_slice(row);
+        self.offsets.push(self.values.len() as u32);
+    }
+    /// The number of rows.
+    pub fn len(&self) -> usize {
+        self.offsets.len().saturating_sub(1)
+    }
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Row `i`'s values.
+    pub fn row(&self, i: usize) -> &[i64] {
+        &self.values[self.offsets[i] as usize..self.offsets[i + 1] as usize]
+    }
+    /// Whether the offsets start at 0, do not decrease and end at the values' length.
+    pub fn is_consistent(&self) -> bool {
+        self.offsets.first() == Some(&0)
+            && self.offsets.windows(2).all(|w| w[0] <= w[1])
+            && self.offsets.last().map(|&e| e as usize) == Some(self.values.len())
+    }
+    /// The Arrow column (the writer has checked that the offsets fit 32 bits).
+    pub(crate) fn to_array(&self) -> ArrayRef {
+        let mut offsets = OffsetBufferBuilder::<i32>::new(self.len());
+        for w in self.offsets.windows(2) {
+            offsets.push_length((w[1] - w[0]) as usize);
+        }
+        Arc::new(ListArray::new(
+            int64_item(),
+            offsets.finish(),
+            Arc::new(Int64Array::from(self.values.clone())),
+            None,
+        ))
+    }
+    /// Appends the rows of `a`, a list-of-int64 column (any item name), refusing nulls and
+    /// offsets that do not fit 32 bits.
+    pub(crate) fn extend_from(&mut self, a: &dyn Array, name: &str) -> Result<(), String> {
+        let list = a
+            .as_list_opt::<i32>()
+            .filter(|x| x.value_type() == DataType::Int64)
+            .ok_or_else(|| format!("column `{name}` is {}, expected list<int64>", a.data_type()))?;
+        if list.null_count() > 0 {
+            return Err(format!("column `{name}` has null values"));
+        }
+        let items = list.values().as_primitive::<Int64Type>();
+        if items.null_count() > 0 {
+            return Err(format!("column `{name}` has null list items"));
+        }
+        let offsets = list.value_offsets();
+        let (from, to) = (offsets[0], offsets[offsets.len() - 1]);
+        if from < 0 || offsets.windows(2).any(|w| w[0] > w[1]) || to as usize > items.len() {
+            return Err(format!("column `{name}`: list offsets are malformed"));
+        }
+        let (from, to) = (from as usize, to as usize);
+        let old = self.values.len();
+        if old + (to - from) > i32::MAX as usize {
+            return Err(format!("column `{name}` holds more than 2^31 - 1 values"));
+        }
+        self.values.extend_from_slice(&items.values()[from..to]);
+        self.offsets.extend(
+            offsets[1..]
+                .iter()
+                .map(|&o| (old + o as usize - from) as u32),
+        );
+        Ok(())
+    }
 }
 
 /// The values of one column of primitive type.
@@ -149,7 +255,7 @@ impl Values {
             ColumnType::UInt64 => Values::UInt64(vec![]),
             ColumnType::Float32 => Values::Float32(vec![]),
             ColumnType::Float64 => Values::Float64(vec![]),
-            ColumnType::List(_) => return None,
+            ColumnType::List(_) | ColumnType::ListInt64 => return None,
         })
     }
     pub(crate) fn to_array(&self) -> ArrayRef {
@@ -223,6 +329,8 @@ value!(f64, Float64);
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct OptionalColumns {
     columns: BTreeMap<String, Values>,
+    /// The list columns (each name in one map only).
+    lists: BTreeMap<String, Int64Lists>,
 }
 
 impl OptionalColumns {
@@ -231,9 +339,24 @@ impl OptionalColumns {
     }
     /// Sets a column's values (one per row).
     pub fn insert<T: Value>(&mut self, name: &str, values: Vec<T>) {
+        self.lists.remove(name);
         self.columns.insert(name.to_string(), T::wrap(values));
     }
+    /// Sets a list column's values (one list per row).
+    pub fn insert_lists(&mut self, name: &str, lists: Int64Lists) {
+        self.columns.remove(name);
+        self.lists.insert(name.to_string(), lists);
+    }
+    /// A list column's values, `None` when the file does not have it.
+    pub fn get_lists(&self, name: &str) -> Option<&Int64Lists> {
+        self.lists.get(name)
+    }
+    /// Takes a list column's values out, `None` when the file does not have it.
+    pub fn take_lists(&mut self, name: &str) -> Option<Int64Lists> {
+        self.lists.remove(name)
+    }
     pub(crate) fn insert_values(&mut self, name: &str, values: Values) {
+        self.lists.remove(name);
         self.columns.insert(name.to_string(), values);
     }
     /// The column's values, `None` when the file does not have it (or they are of
@@ -255,11 +378,22 @@ impl OptionalColumns {
     pub fn values(&self, name: &str) -> Option<&Values> {
         self.columns.get(name)
     }
+    /// A column's Arrow array, of either kind.
+    pub(crate) fn array(&self, name: &str) -> Option<ArrayRef> {
+        match self.columns.get(name) {
+            Some(v) => Some(v.to_array()),
+            None => self.lists.get(name).map(Int64Lists::to_array),
+        }
+    }
+    /// The columns' names, primitive ones first.
     pub fn names(&self) -> impl Iterator<Item = &str> {
-        self.columns.keys().map(String::as_str)
+        self.columns
+            .keys()
+            .chain(self.lists.keys())
+            .map(String::as_str)
     }
     pub fn is_empty(&self) -> bool {
-        self.columns.is_empty()
+        self.columns.is_empty() && self.lists.is_empty()
     }
     /// Checks what a writer is given: every column is a declared optional one of its
     /// type, with one value per row. Returns the declared columns present, in order.
@@ -268,28 +402,46 @@ impl OptionalColumns {
         declared: &'static [Column],
         rows: usize,
     ) -> Result<Vec<&'static Column>, String> {
-        for (name, v) in &self.columns {
+        let typed = self
+            .columns
+            .iter()
+            .map(|(n, v)| (n, v.column_type(), v.len()))
+            .chain(
+                self.lists
+                    .iter()
+                    .map(|(n, l)| (n, ColumnType::ListInt64, l.len())),
+            );
+        for (name, ty, len) in typed {
             let c = declared
                 .iter()
                 .find(|c| c.name == name && c.is_optional())
                 .ok_or_else(|| format!("`{name}` is not an optional column of this schema"))?;
-            if c.ty != v.column_type() {
+            if c.ty != ty {
                 return Err(format!(
-                    "optional column `{name}` is {:?}, expected {:?}",
-                    v.column_type(),
+                    "optional column `{name}` is {ty:?}, expected {:?}",
                     c.ty
                 ));
             }
-            if v.len() != rows {
+            if len != rows {
                 return Err(format!(
-                    "optional column `{name}` has {} values for {rows} rows",
-                    v.len()
+                    "optional column `{name}` has {len} values for {rows} rows"
                 ));
             }
         }
+        if let Some((name, l)) = self
+            .lists
+            .iter()
+            .find(|(_, l)| !l.is_consistent() || l.values.len() > i32::MAX as usize)
+        {
+            return Err(format!(
+                "optional column `{name}`: list offsets that do not start at 0, decrease or \
+                 do not end at its {} values (at most 2^31 - 1)",
+                l.values.len()
+            ));
+        }
         Ok(declared
             .iter()
-            .filter(|c| self.columns.contains_key(c.name))
+            .filter(|c| self.columns.contains_key(c.name) || self.lists.contains_key(c.name))
             .collect())
     }
 }
@@ -402,8 +554,12 @@ impl FileColumns {
     pub fn empty_optional(&self) -> OptionalColumns {
         let mut o = OptionalColumns::new();
         for c in &self.optional {
-            if let Some(v) = Values::empty(c.ty) {
-                o.insert_values(c.name, v);
+            match Values::empty(c.ty) {
+                Some(v) => o.insert_values(c.name, v),
+                None if c.ty == ColumnType::ListInt64 => {
+                    o.insert_lists(c.name, Int64Lists::default())
+                }
+                None => {}
             }
         }
         o
@@ -419,6 +575,10 @@ pub(crate) fn append_optional(
     for (name, v) in into.columns.iter_mut() {
         let a = get(name).ok_or_else(|| format!("column `{name}` missing"))?;
         v.extend_from(a.as_ref(), name)?;
+    }
+    for (name, l) in into.lists.iter_mut() {
+        let a = get(name).ok_or_else(|| format!("column `{name}` missing"))?;
+        l.extend_from(a.as_ref(), name)?;
     }
     Ok(())
 }

@@ -275,6 +275,158 @@ fn build(
     (g, stats)
 }
 
+/// What the cell network of a frame's kept bubbles holds (docs/model.md, the cell
+/// network; `schemas/foam.geometry.md`, `stats`). Counted from each cell's neighbour list
+/// ([`cells::Cell::neighbours`], what its gas meets) and from its polytope where it lies
+/// within the bubble's ball (the gas); each film, border and node is counted once, at the
+/// cell of the smallest id among the bubbles it joins. In general position the cells
+/// around a border or node agree on it; at exact ties (a lattice's coincident planes) the
+/// counts follow the faces' tags.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct CellStats {
+    /// Bubbles whose cell is empty ([`cells::Cells::empty`]).
+    pub empty: usize,
+    /// Faces of all cells: the entries of the neighbour lists (films, faces against
+    /// objects, the open-surface bound), each cell's distinct codes.
+    pub faces: usize,
+    /// `faces_per_bubble[k]`: the bubbles whose list has `k` entries.
+    pub faces_per_bubble: Vec<usize>,
+    /// Films: pairs of bubbles that list each other.
+    pub films: usize,
+    /// Borders: polytope edges between two films (so three bubbles meet there) that come
+    /// within the ball.
+    pub borders: usize,
+    /// Nodes: polytope vertices within the ball all of whose faces are films (four
+    /// bubbles, or more at a tie, meet there).
+    pub nodes: usize,
+}
+
+impl CellStats {
+    /// The counters by name, for the file's `stats`: `cell_empty`, `cell_faces` (their
+    /// sum), `cell_faces_K` (the bubbles with K faces, for each K that occurs), `films`,
+    /// `borders`, `nodes`.
+    pub fn named(&self) -> Vec<(String, usize)> {
+        let mut v = vec![
+            ("cell_empty".to_string(), self.empty),
+            ("cell_faces".to_string(), self.faces),
+        ];
+        v.extend(
+            self.faces_per_bubble
+                .iter()
+                .enumerate()
+                .filter(|(_, &b)| b > 0)
+                .map(|(k, &b)| (format!("cell_faces_{k}"), b)),
+        );
+        v.extend([
+            ("films".to_string(), self.films),
+            ("borders".to_string(), self.borders),
+            ("nodes".to_string(), self.nodes),
+        ]);
+        v
+    }
+
+    /// Adds another frame's counters.
+    pub fn add(&mut self, o: &CellStats) {
+        self.empty += o.empty;
+        self.faces += o.faces;
+        self.films += o.films;
+        self.borders += o.borders;
+        self.nodes += o.nodes;
+        if self.faces_per_bubble.len() < o.faces_per_bubble.len() {
+            self.faces_per_bubble.resize(o.faces_per_bubble.len(), 0);
+        }
+        for (a, b) in self.faces_per_bubble.iter_mut().zip(&o.faces_per_bubble) {
+            *a += b;
+        }
+    }
+
+    /// The mean number of faces per bubble (0 without bubbles).
+    pub fn mean_faces(&self) -> f64 {
+        let n: usize = self.faces_per_bubble.iter().sum();
+        self.faces as f64 / n.max(1) as f64
+    }
+}
+
+/// The power cells of the frame's rows ([`cells::power_cells`]) and what they hold.
+pub fn cell_network(g: &GeometryFrame) -> Result<(cells::Cells, CellStats), cells::CellError> {
+    let cells = cells::power_cells(g)?;
+    let per: Vec<[usize; 4]> = cells
+        .cells
+        .par_iter()
+        .enumerate()
+        .map(|(i, c)| count_cell(g.id[i] as i64, &g.center[i], g.radius[i], c))
+        .collect();
+    let mut stats = CellStats {
+        empty: cells.empty,
+        ..Default::default()
+    };
+    for [faces, films, borders, nodes] in per {
+        if stats.faces_per_bubble.len() <= faces {
+            stats.faces_per_bubble.resize(faces + 1, 0);
+        }
+        stats.faces_per_bubble[faces] += 1;
+        stats.faces += faces;
+        stats.films += films;
+        stats.borders += borders;
+        stats.nodes += nodes;
+    }
+    Ok((cells, stats))
+}
+
+/// One cell's faces, and the films, borders and nodes it is the smallest id of (see
+/// [`CellStats`]).
+fn count_cell(id: i64, c: &Vec3, r: f64, cell: &cells::Cell) -> [usize; 4] {
+    let faces = cell.neighbours.len();
+    let films = cell.neighbours.iter().filter(|&&j| j > id).count();
+    // Within the ball as the cells module decides it (its tolerance times the farthest
+    // vertex).
+    let rho = cell
+        .vertices
+        .iter()
+        .fold(0.0f64, |m, v| m.max((v - c).norm()));
+    let within = r + cells::TOLERANCE * rho;
+    // The faces around each vertex, and the face across each directed edge.
+    let mut at_vertex: Vec<Vec<usize>> = vec![vec![]; cell.vertices.len()];
+    let mut edges: Vec<(u32, u32, usize)> = vec![];
+    for f in 0..cell.faces() {
+        let cycle = cell.face(f);
+        for (k, &a) in cycle.iter().enumerate() {
+            at_vertex[a as usize].push(f);
+            edges.push((a, cycle[(k + 1) % cycle.len()], f));
+        }
+    }
+    edges.sort_unstable();
+    let film_after = |f: usize| cell.across[f] > id;
+    let mut borders = 0;
+    for &(a, b, f) in edges.iter().filter(|e| e.0 < e.1) {
+        let Ok(k) = edges.binary_search_by(|e| (e.0, e.1).cmp(&(b, a))) else {
+            continue;
+        };
+        let g = edges[k].2;
+        let (va, vb) = (cell.vertices[a as usize] - c, cell.vertices[b as usize] - c);
+        if film_after(f) && film_after(g) && segment_distance(&va, &vb) <= within {
+            borders += 1;
+        }
+    }
+    let nodes = at_vertex
+        .iter()
+        .enumerate()
+        .filter(|(v, fs)| {
+            !fs.is_empty()
+                && fs.iter().all(|&f| film_after(f))
+                && (cell.vertices[*v] - c).norm() <= within
+        })
+        .count();
+    [faces, films, borders, nodes]
+}
+
+/// The distance from the origin to the segment `[a, b]`.
+fn segment_distance(a: &Vec3, b: &Vec3) -> f64 {
+    let d = b - a;
+    let t = (-a.dot(&d) / d.norm_squared().max(f64::MIN_POSITIVE)).clamp(0.0, 1.0);
+    (a + d * t).norm()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -408,6 +560,62 @@ mod tests {
         behind.pos.iter_mut().for_each(|p| p.z = 20.0);
         let (g, _) = build_geometry(&behind, &sc, &view());
         assert_eq!((g.len(), g.film_thickness_nm), (0, Some(vec![])));
+    }
+
+    /// Four bubbles on a regular tetrahedron of edge 1.2 radii: each pair shares a film, each
+    /// triple a border (from the centre outward), all four a node at the centre (0.73
+    /// radii from each centre, within the balls), and each bubble's gas reaches the open
+    /// surface. Spread apart to edge 1.9 radii, the films' circles no longer meet: films
+    /// only. A lone bubble far away has the open surface alone.
+    #[test]
+    fn the_cell_network_of_a_tetrahedron_of_bubbles() {
+        let frame = |edge: f64| {
+            let s = edge / 8f64.sqrt();
+            GeometryFrame {
+                id: vec![3, 5, 8, 13, 21],
+                center: vec![
+                    Vec3::new(s, s, s),
+                    Vec3::new(s, -s, -s),
+                    Vec3::new(-s, s, -s),
+                    Vec3::new(-s, -s, s),
+                    Vec3::new(50.0, 0.0, 0.0),
+                ],
+                radius: vec![1.0; 5],
+                clip_offsets: vec![0; 6],
+                ..Default::default()
+            }
+        };
+        let open = cells::OPEN;
+        let (cells, stats) = cell_network(&frame(1.2)).unwrap();
+        assert_eq!(cells.cells[0].neighbours, [open, 5, 8, 13]);
+        assert_eq!(cells.cells[4].neighbours, [open]);
+        assert_eq!(
+            stats,
+            CellStats {
+                empty: 0,
+                faces: 4 * 4 + 1,
+                faces_per_bubble: vec![0, 1, 0, 0, 4],
+                films: 6,
+                borders: 4,
+                nodes: 1,
+            }
+        );
+        assert_eq!(stats.mean_faces(), 17.0 / 5.0);
+        let (_, apart) = cell_network(&frame(1.9)).unwrap();
+        assert_eq!(
+            (apart.films, apart.borders, apart.nodes, apart.faces),
+            (6, 0, 0, 17)
+        );
+        let named = stats.named();
+        assert!(named.contains(&("cell_faces_4".to_string(), 4)));
+        assert!(!named.iter().any(|(k, _)| k == "cell_faces_2"));
+        // Two bubbles on one centre: no power plane, an error naming both.
+        let mut g = frame(1.2);
+        g.center[2] = g.center[1];
+        assert_eq!(
+            cell_network(&g).unwrap_err(),
+            cells::CellError::CoincidentCentres { a: 5, b: 8 }
+        );
     }
 
     #[test]

@@ -29,7 +29,9 @@ fn proto_type(ty: ColumnType) -> Type {
         ColumnType::UInt64 => Type::Uint64,
         ColumnType::Float32 => Type::Float,
         ColumnType::Float64 => Type::Double,
-        ColumnType::List(_) => unreachable!("foam.bubbles has no list columns"),
+        ColumnType::List(_) | ColumnType::ListInt64 => {
+            unreachable!("foam.bubbles has no list columns")
+        }
     }
 }
 

@@ -1,6 +1,7 @@
 //! What a well-formed geometry frame is: checked before writing and after reading.
 
-use super::{FILM_THICKNESS_NM, MAX_CLIPS};
+use super::{FILM_THICKNESS_NM, MAX_CLIPS, NEIGHBOURS, OPEN};
+use crate::table::Int64Lists;
 use foam_core::{FarField, GeometryFrame, Vec3};
 
 /// Checks that a frame is internally consistent (what [`GeometryFrame::clips`] relies on)
@@ -137,6 +138,66 @@ fn check_far_field(f: &FarField) -> Result<(), String> {
             cell.sauter_diameter,
             cell.area_density() * f.cell_size
         ));
+    }
+    Ok(())
+}
+
+/// Checks the cell network's lists ([`super::NEIGHBOURS`]) against the frame: one list per
+/// row, each sorted with each code once, every code naming another row's bubble, an object
+/// of the frame or [`OPEN`], and symmetric (a row that lists bubble `j` is listed by `j`).
+/// It does not recompute the cells: whether the lists are the power cells' is the writer's
+/// (and the tests') business.
+pub fn check_neighbours(g: &GeometryFrame, l: &Int64Lists) -> Result<(), String> {
+    let n = g.id.len();
+    if l.len() != n || !l.is_consistent() {
+        return Err(format!(
+            "column `{NEIGHBOURS}` has {} lists for {n} rows, or list offsets that do not \
+             hold together",
+            l.len()
+        ));
+    }
+    let objects = g.objects.len() as u64;
+    let row_of = |code: i64| g.id.binary_search(&(code as u64)).ok();
+    for i in 0..n {
+        let list = l.row(i);
+        let at = |what: String| {
+            format!(
+                "column `{NEIGHBOURS}`, row {i} (bubble {}): {what}",
+                g.id[i]
+            )
+        };
+        if let Some(w) = list.windows(2).find(|w| w[0] >= w[1]) {
+            return Err(at(format!(
+                "{} then {}, expected each code once in increasing order",
+                w[0], w[1]
+            )));
+        }
+        for &code in list {
+            if code == OPEN {
+                continue;
+            }
+            if code < 0 {
+                if (-1 - code) as u64 >= objects {
+                    return Err(at(format!(
+                        "code {code} names object {}, there are {objects}",
+                        -1 - code
+                    )));
+                }
+                continue;
+            }
+            if code as u64 == g.id[i] {
+                return Err(at("lists itself".into()));
+            }
+            let Some(j) = row_of(code) else {
+                return Err(at(format!("lists bubble {code}, which is no row")));
+            };
+            if l.row(j).binary_search(&(g.id[i] as i64)).is_err() {
+                return Err(at(format!(
+                    "lists bubble {code}, whose list does not list it back (the lists are \
+                     symmetric)"
+                )));
+            }
+        }
     }
     Ok(())
 }

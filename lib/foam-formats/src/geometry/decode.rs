@@ -4,11 +4,11 @@
 //! decoding of the columns this build knows (under the guard again), with null checks on
 //! each, and the frame's own check.
 
-use super::check::check_frame;
+use super::check::{check_frame, check_neighbours};
 use super::checksum;
 use super::{
     Entry, FarFieldEntry, GeometryMeta, CHECKSUM_KEY, FILM_THICKNESS_NM, MAX_CLIPS, MAX_ROWS,
-    META_KEY, READ_BATCH_ROWS, SCHEMA,
+    META_KEY, NEIGHBOURS, READ_BATCH_ROWS, SCHEMA,
 };
 use crate::table::{self, column, Column, OptionalColumns};
 use crate::{check_schema, FormatError, Version};
@@ -175,6 +175,9 @@ pub(super) fn read(
     // The columns the frame holds leave the extra ones; check_frame checks their values.
     g.film_thickness_nm = extra.take::<f32>(FILM_THICKNESS_NM);
     check_frame(&g).map_err(|e| bad(format!("malformed geometry: {e}")))?;
+    if let Some(l) = extra.get_lists(NEIGHBOURS) {
+        check_neighbours(&g, l).map_err(|e| bad(format!("malformed cell network: {e}")))?;
+    }
     let meta = GeometryMeta {
         producer: entry.producer,
         input_hash: entry.provenance.input_hash,

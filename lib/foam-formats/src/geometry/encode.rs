@@ -1,11 +1,11 @@
 //! A geometry frame as a Parquet file's bytes: the table, the `foam` entry and the
 //! checksum under its own key.
 
-use super::check::check_frame;
+use super::check::{check_frame, check_neighbours};
 use super::checksum::checksum;
 use super::{
     written_schema, Entry, FarFieldEntry, GeometryMeta, ObjectEntry, Provenance, CHECKSUM_KEY,
-    FILM_THICKNESS_NM, FRAME_COLUMNS, META_KEY, ROW_GROUP_ROWS, SCHEMA,
+    FILM_THICKNESS_NM, FRAME_COLUMNS, META_KEY, NEIGHBOURS, ROW_GROUP_ROWS, SCHEMA,
 };
 use crate::table::{self, Column, ColumnType, OptionalColumns};
 use crate::FormatError;
@@ -99,7 +99,7 @@ fn batch(
         .iter()
         .filter_map(|c| {
             if c.is_optional() {
-                extra.values(c.name).map(|v| v.to_array())
+                extra.array(c.name)
             } else {
                 Some(required(g, c))
             }
@@ -126,6 +126,9 @@ pub(super) fn encode(
     edit: &dyn Fn(&mut serde_json::Value),
 ) -> Result<Vec<u8>, FormatError> {
     check_frame(geom).map_err(|e| inconsistent(path, e))?;
+    if let Some(l) = extra.get_lists(NEIGHBOURS) {
+        check_neighbours(geom, l).map_err(|e| inconsistent(path, e))?;
+    }
     encode_unchecked(path, declared, geom, meta, extra, edit)
 }
 

@@ -3,8 +3,9 @@
 //! One row per bubble: the columns of [`COLUMNS`] (`id`, `x, y, z, radius` and `clip`,
 //! the bubble's clipping planes as a list of structs `{px, py, pz, nx, ny, nz: f64,
 //! object: u32}`: a point on the plane, its unit normal pointing to the kept side, and the
-//! index of the object that made the cut), and from 1.2 the optional `film_thickness_nm`
-//! (f32, nm, per bubble). The frame number and time, the objects as placed
+//! index of the object that made the cut), from 1.2 the optional `film_thickness_nm`
+//! (f32, nm, per bubble), and from 1.4 the optional `neighbours` (list of i64 per bubble:
+//! what its power cell's faces meet, [`NEIGHBOURS`]). The frame number and time, the objects as placed
 //! at that time, provenance and the geometry stage's counters are JSON in the file's
 //! key-value metadata under `foam`; the checksum of data and entry under `foam.checksum`.
 //! zstd; the same frame gives the same bytes. `schemas/foam.geometry.md` is the readable
@@ -33,13 +34,14 @@ use std::path::Path;
 /// warning), and the newest it writes. 1.1: the checksum moved from the end of the `foam`
 /// entry's text to its own key ([`CHECKSUM_KEY`]). 1.2: the optional column
 /// [`FILM_THICKNESS_NM`]. 1.3: the far field of level of detail, a sparse grid of cells in
-/// the `foam` entry (`far_field`).
+/// the `foam` entry (`far_field`). 1.4: the optional column [`NEIGHBOURS`], the cell
+/// network.
 ///
 /// A file is written as the oldest minor version that has everything in it: 1.1 without
 /// optional columns, otherwise the newest `since_minor` of the columns it has. So a frame
 /// without the newer columns gives the very bytes (and checksum) a 1.1 writer gave it, and
 /// readers of 1.1 read it without a warning.
-pub const SCHEMA: &str = "foam.geometry/1.3";
+pub const SCHEMA: &str = "foam.geometry/1.4";
 
 /// The minor version that added the far field.
 const FAR_FIELD_MINOR: u32 = 3;
@@ -51,6 +53,18 @@ const BASE_MINOR: u32 = 1;
 /// The optional per-bubble column of film thicknesses, nm (float32, from 1.2), held by
 /// [`GeometryFrame::film_thickness_nm`].
 pub const FILM_THICKNESS_NM: &str = "film_thickness_nm";
+
+/// The optional per-bubble column of the cell network (list<int64>, from 1.4): bubble
+/// `i`'s power cell's faces that bound its gas (the cell within its ball), each named by
+/// what lies across it: the other bubble's `id` (a film), `-1 - k` for scene object `k`,
+/// [`OPEN`] for the open surface (the bubble's own ball). Sorted, each code once, and
+/// symmetric (`j` lists `i` when `i` lists `j`); empty for a bubble whose cell is empty.
+/// Not held by [`GeometryFrame`]: it travels in [`OptionalColumns`]
+/// ([`OptionalColumns::get_lists`]), and the renderer does not read it.
+pub const NEIGHBOURS: &str = "neighbours";
+
+/// The code of the open-surface bound in [`NEIGHBOURS`].
+pub const OPEN: i64 = i64::MIN;
 
 /// The key of the JSON entry in the Parquet key-value metadata.
 pub const META_KEY: &str = "foam";
@@ -82,6 +96,7 @@ pub const COLUMNS: &[Column] = &[
     Column::required("radius", Float64),
     Column::required("clip", List(CLIP_FIELDS)),
     Column::optional(FILM_THICKNESS_NM, Float32, 2),
+    Column::optional(NEIGHBOURS, ListInt64, 4),
 ];
 
 /// The optional columns that [`GeometryFrame`] holds as fields: written from the frame and
@@ -258,9 +273,11 @@ pub fn write_geometry_with_optional(
 /// entry, missing or mistyped columns, data that does not match its checksum, row or clip
 /// counts that disagree with the entry, nulls, and geometry that is not well-formed
 /// (non-finite or non-positive radii, normals not of unit length, clips naming no object,
-/// ids not increasing, film thicknesses that are negative or not finite). Columns and keys
-/// this build does not know are ignored; a file without `film_thickness_nm` (every file
-/// before 1.2) reads with [`GeometryFrame::film_thickness_nm`] `None`.
+/// ids not increasing, film thicknesses that are negative or not finite, `neighbours` lists
+/// that are not sorted, repeat a code, name no row or object or the bubble itself, or are
+/// not symmetric). Columns and keys this build does not know are ignored; a file without
+/// `film_thickness_nm` (every file before 1.2) reads with
+/// [`GeometryFrame::film_thickness_nm`] `None`.
 pub fn read_geometry(path: &Path) -> Result<(GeometryFrame, GeometryMeta), FormatError> {
     read_geometry_with_optional(path).map(|(g, m, _)| (g, m))
 }

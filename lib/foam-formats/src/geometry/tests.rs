@@ -1,5 +1,5 @@
 use super::*;
-use crate::table::{self, Column, ColumnType::*};
+use crate::table::{self, Column, ColumnType::*, Int64Lists};
 use arrow_array::{RecordBatch, UInt64Array};
 use arrow_schema::{DataType, Field, Schema};
 use foam_core::{Clip, Face, FarCell, FarField, GeomObject, Plane, Vec3};
@@ -144,6 +144,9 @@ fn the_schema_page_matches_the_writer() {
         })
         .collect();
     let ty = |d: &DataType| match d {
+        DataType::List(item) if item.data_type() == &DataType::Int64 => {
+            "list\\<int64\\>".to_string()
+        }
         DataType::List(_) => "list\\<struct\\>".to_string(),
         d => d.to_string().to_lowercase(),
     };
@@ -425,9 +428,9 @@ fn inconsistent_frames_are_not_written() {
 
 #[test]
 fn an_optional_column_reads_as_absent_in_older_files_and_is_ignored_by_older_readers() {
-    // A later build's column, added in 1.4.
+    // A later build's column, added in 1.5.
     let mut v = COLUMNS.to_vec();
-    v.push(Column::optional("drained_s", Float64, 4));
+    v.push(Column::optional("drained_s", Float64, 5));
     let newer: &'static [Column] = Box::leak(v.into_boxed_slice());
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("new.parquet");
@@ -438,7 +441,7 @@ fn an_optional_column_reads_as_absent_in_older_files_and_is_ignored_by_older_rea
     std::fs::write(&p, bytes).unwrap();
     assert_eq!(
         entry(&p)["schema"],
-        "foam.geometry/1.4",
+        "foam.geometry/1.5",
         "the newest column's version"
     );
     assert!(!crate::version::warned(&p));
@@ -448,7 +451,7 @@ fn an_optional_column_reads_as_absent_in_older_files_and_is_ignored_by_older_rea
         "a newer minor version is warned about"
     );
     assert_eq!((back, m, got.clone()), (g.clone(), meta(), extra));
-    // This build (1.3) reads the 1.4 file, ignoring the unknown column.
+    // This build (1.4) reads the 1.5 file, ignoring the unknown column.
     let (back, _, got) = read_geometry_with_optional(&p).unwrap();
     assert_eq!((&back, got.is_empty()), (&g, true));
     // A file without the column reads as absent.
@@ -682,7 +685,6 @@ fn with_far_field(mut g: GeometryFrame) -> GeometryFrame {
 
 #[test]
 fn a_far_field_round_trips_exactly_as_version_1_3() {
-    assert_eq!(SCHEMA, "foam.geometry/1.3");
     let dir = tempfile::tempdir().unwrap();
     let (a, b) = (
         dir.path().join("far.parquet"),
@@ -694,7 +696,10 @@ fn a_far_field_round_trips_exactly_as_version_1_3() {
         assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
         let (back, m, extra) = read_geometry_with_optional(&a).unwrap();
         assert_eq!((&back, &m, extra.is_empty()), (&g, &meta(), true));
-        assert!(!crate::version::warned(&a), "1.3 is this build's version");
+        assert!(
+            !crate::version::warned(&a),
+            "1.3 is older than this build's version"
+        );
         let e = entry(&a);
         assert_eq!(e["schema"], "foam.geometry/1.3", "with or without films");
         // In the entry: the cells as columns of JSON arrays, `cells` long.
@@ -873,4 +878,181 @@ fn far_field_columns_of_another_length_than_cells_or_missing_are_refused() {
         &more,
         "`far_field.i` has 5 values, `far_field.cells` says",
     );
+}
+
+/// A cell network for [`frame`]'s bubbles 2, 3, 10, 11 (4 objects): a film 2–3 and a film
+/// 3–10, bubble 2 against object 0 (code -1) and object 3 (-4), 2 and 10 on the open
+/// surface, 11's cell empty.
+fn network() -> Int64Lists {
+    Int64Lists::from_rows([&[OPEN, -4, -1, 3][..], &[2, 10], &[OPEN, 3], &[]])
+}
+
+fn with_network(l: Int64Lists) -> OptionalColumns {
+    let mut o = OptionalColumns::new();
+    o.insert_lists(NEIGHBOURS, l);
+    o
+}
+
+#[test]
+fn the_cell_network_round_trips_exactly_as_version_1_4() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a.parquet"), dir.path().join("b.parquet"));
+    let (g, extra) = (with_film(frame()), with_network(network()));
+    write_geometry_with_optional(&a, &g, &meta(), &extra).unwrap();
+    write_geometry_with_optional(&b, &g, &meta(), &extra).unwrap();
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+    assert_eq!(entry(&a)["schema"], "foam.geometry/1.4");
+    let (back, m, got) = read_geometry_with_optional(&a).unwrap();
+    assert_eq!((&back, &m, &got), (&g, &meta(), &extra));
+    assert!(!crate::version::warned(&a), "this build's own version");
+    // In the file: the last column, list<int64>, nothing nullable.
+    let r =
+        ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(std::fs::read(&a).unwrap()))
+            .unwrap();
+    let f = r.schema().fields().last().unwrap().clone();
+    let DataType::List(item) = f.data_type() else {
+        panic!("{f:?}")
+    };
+    assert_eq!(
+        (
+            f.name().as_str(),
+            item.data_type(),
+            f.is_nullable(),
+            item.is_nullable()
+        ),
+        (NEIGHBOURS, &DataType::Int64, false, false)
+    );
+    // A reader that knows only the columns up to 1.3 ignores it.
+    let (back, _, got) = super::decode::read(&a, &COLUMNS[..7]).unwrap();
+    assert_eq!((&back, got.is_empty()), (&g, true));
+    // A frame with no rows carries an empty column; a file without it reads as absent.
+    let empty = GeometryFrame {
+        clip_offsets: vec![0],
+        objects: g.objects.clone(),
+        ..Default::default()
+    };
+    let none = with_network(Int64Lists::default());
+    write_geometry_with_optional(&a, &empty, &meta(), &none).unwrap();
+    assert_eq!(read_geometry_with_optional(&a).unwrap().2, none);
+    write_geometry(&a, &g, &meta()).unwrap();
+    assert_eq!(
+        read_geometry_with_optional(&a)
+            .unwrap()
+            .2
+            .get_lists(NEIGHBOURS),
+        None
+    );
+    assert_eq!(entry(&a)["schema"], "foam.geometry/1.2");
+}
+
+/// Lists that are not a cell network: refused by the writer, and by the reader in a file
+/// whose writer let them through, naming the file, the row and the bubble.
+#[test]
+fn malformed_cell_networks_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("bad-cells.parquet");
+    let g = frame();
+    let rows = |r: [&[i64]; 4]| Int64Lists::from_rows(r);
+    for (lists, want) in [
+        (
+            rows([&[3, -1], &[2, 10], &[3], &[]]),
+            "row 0 (bubble 2): 3 then -1, expected each code once in increasing order",
+        ),
+        (
+            rows([&[3, 3], &[2, 10], &[3], &[]]),
+            "row 0 (bubble 2): 3 then 3",
+        ),
+        (
+            rows([&[3], &[2, 3, 10], &[3], &[]]),
+            "row 1 (bubble 3): lists itself",
+        ),
+        (
+            rows([&[3], &[2, 10], &[3, 12], &[]]),
+            "row 2 (bubble 10): lists bubble 12, which is no row",
+        ),
+        (
+            rows([&[-5, 3], &[2, 10], &[3], &[]]),
+            "row 0 (bubble 2): code -5 names object 4, there are 4",
+        ),
+        (
+            rows([&[3], &[2, 10], &[3, 11], &[]]),
+            "row 2 (bubble 10): lists bubble 11, whose list does not list it back",
+        ),
+    ] {
+        let want = format!("column `{NEIGHBOURS}`, {want}");
+        let extra = with_network(lists);
+        let e = write_geometry_with_optional(&p, &g, &meta(), &extra).unwrap_err();
+        assert!(e.to_string().contains(&want), "{e}");
+        assert!(!p.exists());
+        let bytes =
+            super::encode::encode_unchecked(&p, COLUMNS, &g, &meta(), &extra, &|_| {}).unwrap();
+        std::fs::write(&p, bytes).unwrap();
+        let e = read_geometry(&p).unwrap_err();
+        let msg = e.to_string();
+        assert_eq!(e.exit_code(), 1, "{msg}");
+        assert!(
+            msg.contains(&p.display().to_string()) && msg.contains(&want),
+            "{msg}"
+        );
+        std::fs::remove_file(&p).unwrap();
+    }
+    // One list per row, offsets that hold together.
+    let e =
+        write_geometry_with_optional(&p, &g, &meta(), &with_network(rows([&[], &[], &[], &[]])))
+            .map(|_| ());
+    assert!(e.is_ok(), "four empty cells are a network");
+    let short = with_network(Int64Lists::from_rows([&[][..], &[], &[]]));
+    let e = write_geometry_with_optional(&p, &g, &meta(), &short).unwrap_err();
+    assert!(e.to_string().contains("3 lists for 4 rows"), "{e}");
+    let mut broken = network();
+    broken.offsets[2] = 99;
+    let e = write_geometry_with_optional(&p, &g, &meta(), &with_network(broken)).unwrap_err();
+    assert!(e.to_string().contains("list offsets"), "{e}");
+}
+
+/// A `neighbours` column of another type (a writer that declared it otherwise) is refused.
+#[test]
+fn a_neighbours_column_that_is_not_a_list_of_int64_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("typed.parquet");
+    let mut v = COLUMNS[..7].to_vec();
+    v.push(Column::optional(NEIGHBOURS, UInt64, 4));
+    let other: &'static [Column] = Box::leak(v.into_boxed_slice());
+    let mut extra = OptionalColumns::new();
+    extra.insert(NEIGHBOURS, vec![1u64, 2, 3, 4]);
+    let bytes = super::encode::encode(&p, other, &frame(), &meta(), &extra, &|_| {}).unwrap();
+    std::fs::write(&p, bytes).unwrap();
+    let e = read_geometry(&p).unwrap_err();
+    assert_eq!(e.exit_code(), 1);
+    assert!(
+        e.to_string()
+            .contains("column `neighbours` is UInt64, expected List("),
+        "{e}"
+    );
+    // And the lists are not given as another type.
+    let e = write_geometry_with_optional(&p, &frame(), &meta(), &extra).unwrap_err();
+    assert!(e.to_string().contains("expected ListInt64"), "{e}");
+}
+
+#[test]
+fn the_checksum_covers_the_neighbours_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("cells.parquet");
+    write_geometry_with_optional(&p, &frame(), &meta(), &with_network(network())).unwrap();
+    let bytes = std::fs::read(&p).unwrap();
+    let b = ParquetRecordBatchReaderBuilder::try_new(bytes::Bytes::from(bytes.clone())).unwrap();
+    let rg = b.metadata().row_group(0);
+    let chunk = (0..rg.num_columns())
+        .map(|i| rg.column(i))
+        .find(|c| c.column_path().string().starts_with(NEIGHBOURS))
+        .unwrap();
+    let (start, len) = chunk.byte_range();
+    assert!(start + len <= entry(&p)["data_bytes"].as_u64().unwrap());
+    for at in [start, start + len / 2, start + len - 1] {
+        let mut damaged = bytes.clone();
+        damaged[at as usize] ^= 0x04;
+        std::fs::write(&p, &damaged).unwrap();
+        let e = read_geometry(&p).unwrap_err();
+        assert!(e.to_string().contains("checksum"), "flip at {at}: {e}");
+    }
 }
