@@ -16,11 +16,11 @@ mod common;
 
 use common::*;
 use foam_formats::bubbles::{read_seed_table, BubblesReader};
-use foam_formats::geometry::read_geometry;
+use foam_formats::geometry::{read_geometry, read_geometry_with_optional};
 use foam_testkit::files::entry_schema;
 use foam_testkit::fixture::{
-    sample_geometry, sample_run, schema_id, write_sample_geometry, write_sample_run,
-    BUBBLES_MINORS, GEOMETRY_MINORS,
+    sample_geometry, sample_geometry_columns, sample_run, schema_id, write_sample_geometry,
+    write_sample_run, BUBBLES_MINORS, GEOMETRY_MINORS,
 };
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngSeed, TestRunner};
@@ -296,8 +296,9 @@ fn seeds_of_the_fuzz_corpus() {
     for minor in GEOMETRY_MINORS {
         write_sample_geometry(&g, minor);
         let seed = seed_file("geometry", &format!("seed-valid-1.{minor}"), &g);
-        let (read, _) = read_geometry(&seed).unwrap();
+        let (read, _, extra) = read_geometry_with_optional(&seed).unwrap();
         assert_eq!(read, sample_geometry(minor), "{}", seed.display());
+        assert_eq!(extra, sample_geometry_columns(minor), "{}", seed.display());
     }
     // The seed table was uncompressed before snappy and lz4 were read; both are kept.
     let s = dir.path().join("seed.parquet");

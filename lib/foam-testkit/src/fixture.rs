@@ -8,7 +8,9 @@ use foam_core::{
 use foam_formats::bubbles::{
     film_columns, written_schema, BubblesMeta, FrameInfo, McapFrameWriter, ParquetFrameWriter,
 };
-use foam_formats::geometry::{write_geometry, GeometryMeta};
+use foam_formats::geometry::{self, write_geometry_with_optional, GeometryMeta};
+use foam_formats::table::Int64Lists;
+use foam_formats::OptionalColumns;
 use std::path::{Path, PathBuf};
 
 /// The repository's root (the workspace folder).
@@ -190,8 +192,9 @@ pub const BUBBLES_MINORS: [u32; 2] = [0, 1];
 
 /// The minor versions of `foam.geometry/1` that [`sample_geometry`] comes in: 1.1 (the
 /// oldest this build writes), 1.2 (with film thicknesses), 1.3 (with those and a far
-/// field). The last is the newest this build writes (a test below checks).
-pub const GEOMETRY_MINORS: [u32; 3] = [1, 2, 3];
+/// field), 1.4 (with those and the cell network, [`sample_geometry_columns`]). The last is
+/// the newest this build writes (a test below checks).
+pub const GEOMETRY_MINORS: [u32; 4] = [1, 2, 3, 4];
 
 /// A schema id as a file names it: `FAMILY/1` for minor version 0, else `FAMILY/1.MINOR`.
 pub fn schema_id(family: &str, minor: u32) -> String {
@@ -316,10 +319,34 @@ pub fn sample_geometry(minor: u32) -> GeometryFrame {
     }
 }
 
-/// Writes [`sample_geometry`]`(minor)` to `path` as a `foam.geometry/1.<minor>` file.
+/// The optional columns of [`sample_geometry`]`(minor)` that a [`GeometryFrame`] does not
+/// hold: from 1.4 the cell network (`neighbours`). The three bubbles are far apart, so
+/// no two share a film: each cell is bounded by its ball (the open surface), and bubbles 1
+/// and 9 also by the floor (object 0, code -1).
+#[track_caller]
+pub fn sample_geometry_columns(minor: u32) -> OptionalColumns {
+    assert!(
+        GEOMETRY_MINORS.contains(&minor),
+        "no sample of foam.geometry/1.{minor}"
+    );
+    let mut extra = OptionalColumns::new();
+    if minor >= 4 {
+        let (open, floor) = (geometry::OPEN, -1);
+        let rows: [&[i64]; 3] = [&[open, floor], &[open], &[open, floor]];
+        extra.insert_lists(geometry::NEIGHBOURS, Int64Lists::from_rows(rows));
+    }
+    extra
+}
+
+/// Writes [`sample_geometry`]`(minor)` and [`sample_geometry_columns`]`(minor)` to `path`
+/// as a `foam.geometry/1.<minor>` file.
 #[track_caller]
 pub fn write_sample_geometry(path: &Path, minor: u32) {
-    write_geometry_file(path, &sample_geometry(minor));
+    write_geometry_file_with(
+        path,
+        &sample_geometry(minor),
+        &sample_geometry_columns(minor),
+    );
 }
 
 /// A fixed small foam: `count` bubbles in a loose heap on a visible floor (object 0,
@@ -378,6 +405,12 @@ pub fn heap(count: usize) -> GeometryFrame {
 /// simulation whose hash is `sha256:00`.
 #[track_caller]
 pub fn write_geometry_file(path: &Path, frame: &GeometryFrame) {
+    write_geometry_file_with(path, frame, &OptionalColumns::new());
+}
+
+/// [`write_geometry_file`] with optional columns besides those the frame holds.
+#[track_caller]
+pub fn write_geometry_file_with(path: &Path, frame: &GeometryFrame, extra: &OptionalColumns) {
     let meta = GeometryMeta {
         producer: "foam-testkit".into(),
         input_hash: "sha256:00".into(),
@@ -385,7 +418,7 @@ pub fn write_geometry_file(path: &Path, frame: &GeometryFrame) {
         view_hash: String::new(),
         stats: Default::default(),
     };
-    write_geometry(path, frame, &meta).unwrap();
+    write_geometry_with_optional(path, frame, &meta, extra).unwrap();
 }
 
 /// foam-render's inputs in a [`Workdir`]: `geom.parquet`, `view.toml`, `shader.toml`.
@@ -444,7 +477,9 @@ mod tests {
 
     #[test]
     fn the_samples_are_files_of_each_version_with_all_its_columns() {
-        use foam_formats::{bubbles::BubblesReader, geometry::read_geometry, version::parse};
+        use foam_formats::{
+            bubbles::BubblesReader, geometry::read_geometry_with_optional, version::parse,
+        };
         let newest = |id: &str| parse(id).expect("a schema id").1.minor;
         assert_eq!(
             BUBBLES_MINORS.last(),
@@ -475,7 +510,9 @@ mod tests {
         for minor in GEOMETRY_MINORS {
             let p = d.join(&format!("geometry-{minor}.parquet"));
             write_sample_geometry(&p, minor);
-            assert_eq!(read_geometry(&p).unwrap().0, sample_geometry(minor));
+            let (frame, _, extra) = read_geometry_with_optional(&p).unwrap();
+            assert_eq!(frame, sample_geometry(minor));
+            assert_eq!(extra, sample_geometry_columns(minor));
             let bytes = std::fs::read(&p).unwrap();
             let id = schema_id("foam.geometry", minor);
             assert_eq!(crate::files::entry_schema(&bytes), Some(id.as_str()));
