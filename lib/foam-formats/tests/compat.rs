@@ -5,7 +5,11 @@
 
 use foam_core::{BubbleFrame, FarField, FilmColumns, GeometryFrame};
 use foam_formats::bubbles::{film_columns, BubblesReader, ParquetFrameWriter};
-use foam_formats::geometry::{read_geometry, read_geometry_with_optional, write_geometry};
+use foam_formats::geometry::{
+    read_geometry, read_geometry_with_optional, write_geometry, write_geometry_with_optional,
+    NEIGHBOURS,
+};
+use foam_formats::table::Int64Lists;
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 
@@ -115,6 +119,27 @@ fn film_digest(g: &GeometryFrame) -> String {
     }
 }
 
+/// What a cells line records of the `neighbours` column: the faces (entries of all
+/// lists), the films (entries naming a bubble of a larger id), and the sha256 of the lists
+/// (per row: its length u32, then its codes i64; little-endian).
+fn cells_fields(g: &GeometryFrame, lists: &Int64Lists) -> [String; 3] {
+    let mut h = Sha256::new();
+    let mut films = 0;
+    for i in 0..lists.len() {
+        let row = lists.row(i);
+        h.update((row.len() as u32).to_le_bytes());
+        for &c in row {
+            h.update(c.to_le_bytes());
+        }
+        films += row.iter().filter(|&&c| c > g.id[i] as i64).count();
+    }
+    [
+        lists.values.len().to_string(),
+        films.to_string(),
+        hex(h.finalize()),
+    ]
+}
+
 /// What a far line records: the cell size (as Rust's `{}` writes an f64), the cells, the
 /// bubbles counted into them, and the sha256 of the cells (per cell, in file order: i j k
 /// i32, bubbles u32, volume_fraction sauter_diameter f64; little-endian).
@@ -162,11 +187,14 @@ fn every_frozen_file_reads_and_gives_its_recorded_results() {
         .map(|l| l.split_whitespace().collect())
         .collect();
     // The geometry files with a far field: those with a far line.
-    let with_far: Vec<&str> = lines
-        .iter()
-        .filter(|w| w[0] == "far")
-        .map(|w| w[1])
-        .collect();
+    let with = |kind: &str| -> Vec<&str> {
+        lines
+            .iter()
+            .filter(|w| w[0] == kind)
+            .map(|w| w[1])
+            .collect()
+    };
+    let (with_far, with_cells) = (with("far"), with("cells"));
     for w in &lines {
         let path = dir().join(w[1]);
         match w[0] {
@@ -216,7 +244,16 @@ fn every_frozen_file_reads_and_gives_its_recorded_results() {
             "geometry" => {
                 let (g, m, extra) = read_geometry_with_optional(&path)
                     .unwrap_or_else(|e| panic!("{} no longer reads: {e}", w[1]));
-                assert!(extra.is_empty(), "{}: {extra:?}", w[1]);
+                // A file with the cell network is one with a cells line.
+                match (extra.get_lists(NEIGHBOURS), with_cells.contains(&w[1])) {
+                    (None, false) | (Some(_), true) => {}
+                    (n, _) => wrong.push(format!(
+                        "{}: neighbours {}, expected {}",
+                        w[1],
+                        if n.is_some() { "read" } else { "absent" },
+                        if n.is_some() { "none" } else { "them" }
+                    )),
+                }
                 let got = [
                     g.frame.to_string(),
                     g.time_s.to_string(),
@@ -236,13 +273,18 @@ fn every_frozen_file_reads_and_gives_its_recorded_results() {
                         ));
                     }
                 }
-                assert_eq!(m.sim_schema, "foam.bubbles/1");
-                // Made from frame 5 of the 1.0 bubbles file, nothing culled: the same bubbles,
-                // or, in a file with a far field, some of them as rows (in id order) and the
-                // others counted into the far field's cells.
+                // Made from a frame of the 1.0 bubbles file (frame 5) or of the 1.1 file
+                // (frame 0, the 1.4 file), nothing culled: the same bubbles, or, in a file
+                // with a far field, some of them as rows (in id order) and the others
+                // counted into the far field's cells.
+                let source = match m.sim_schema.as_str() {
+                    "foam.bubbles/1" => "foam.bubbles-1.parquet",
+                    "foam.bubbles/1.1" => "foam.bubbles-1.1.parquet",
+                    other => panic!("{}: made from {other}", w[1]),
+                };
                 let (_, f) = frames_read
                     .iter()
-                    .find(|(n, f)| n == "foam.bubbles-1.parquet" && f.frame == g.frame)
+                    .find(|(n, f)| n == source && f.frame == g.frame)
                     .expect("the bubbles lines come first");
                 match (&g.far_field, with_far.contains(&w[1])) {
                     (None, false) => {
@@ -287,14 +329,33 @@ fn every_frozen_file_reads_and_gives_its_recorded_results() {
                     }
                 }
             }
+            "cells" => {
+                let (g, _, extra) = read_geometry_with_optional(&path)
+                    .unwrap_or_else(|e| panic!("{} no longer reads: {e}", w[1]));
+                let Some(lists) = extra.get_lists(NEIGHBOURS) else {
+                    wrong.push(format!("{}: no neighbours read", w[1]));
+                    continue;
+                };
+                for (k, v) in cells_fields(&g, lists).iter().enumerate() {
+                    if *v != w[2 + k] {
+                        wrong.push(format!(
+                            "{} cells: field {} is {v}, expected {}",
+                            w[1],
+                            2 + k,
+                            w[2 + k]
+                        ));
+                    }
+                }
+            }
             other => panic!("expected.txt: unknown kind {other}"),
         }
         checked += 1;
     }
     assert!(wrong.is_empty(), "{}", wrong.join("\n"));
     assert_eq!(
-        checked, 29,
-        "six frames in each bubbles encoding of 1.0 and 1.1, four geometry files and one far field"
+        checked, 31,
+        "six frames in each bubbles encoding of 1.0 and 1.1, five geometry files, one far field \
+         and one cell network"
     );
     // Both encodings of a release hold the same frames.
     for stem in ["foam.bubbles-1", "foam.bubbles-1.1"] {
@@ -352,6 +413,7 @@ fn the_frozen_files_carry_their_versions_and_a_damaged_one_is_still_refused() {
         ("foam.geometry-1.1.parquet", "foam.geometry/1.1"),
         ("foam.geometry-1.2.parquet", "foam.geometry/1.2"),
         ("foam.geometry-1.3.parquet", "foam.geometry/1.3"),
+        ("foam.geometry-1.4.parquet", "foam.geometry/1.4"),
     ] {
         let bytes = std::fs::read(dir().join(name)).unwrap();
         let text = String::from_utf8_lossy(&bytes).into_owned();
@@ -384,28 +446,33 @@ fn the_frozen_files_carry_their_versions_and_a_damaged_one_is_still_refused() {
 }
 
 /// A frame without film thicknesses is written as 1.1 wrote it, one with them but without
-/// a far field as 1.2 wrote it, and one with a far field as 1.3 wrote it: the frozen 1.1,
-/// 1.2 and 1.3 files, read and written again, give their own bytes (and so their
-/// checksums). This holds while this build's parquet-rs encodes as the one that wrote
+/// a far field as 1.2 wrote it, one with a far field as 1.3 wrote it, and one with the
+/// cell network as 1.4 wrote it: the frozen 1.1 to 1.4 files, read and written again, give
+/// their own bytes (and so their checksums). This holds while this build's parquet-rs encodes as the one that wrote
 /// the files, and the crate's version in Parquet's `created_by` is the same; when either
 /// changes, compare the `foam` entries instead.
 #[test]
-fn the_1_1_1_2_and_1_3_files_written_again_give_their_own_bytes() {
+fn the_1_1_to_1_4_files_written_again_give_their_own_bytes() {
     let tmp = tempfile::tempdir().unwrap();
-    for (name, films, far) in [
-        ("foam.geometry-1.1.parquet", false, false),
-        ("foam.geometry-1.2.parquet", true, false),
-        ("foam.geometry-1.3.parquet", false, true),
+    for (name, films, far, cells) in [
+        ("foam.geometry-1.1.parquet", false, false, false),
+        ("foam.geometry-1.2.parquet", true, false, false),
+        ("foam.geometry-1.3.parquet", false, true, false),
+        ("foam.geometry-1.4.parquet", true, false, true),
     ] {
         let frozen = dir().join(name);
-        let (g, m) = read_geometry(&frozen).unwrap();
+        let (g, m, extra) = read_geometry_with_optional(&frozen).unwrap();
         assert_eq!(
-            (g.film_thickness_nm.is_some(), g.far_field.is_some()),
-            (films, far),
+            (
+                g.film_thickness_nm.is_some(),
+                g.far_field.is_some(),
+                extra.get_lists(NEIGHBOURS).is_some()
+            ),
+            (films, far, cells),
             "{name}"
         );
         let p = tmp.path().join(name);
-        write_geometry(&p, &g, &m).unwrap();
+        write_geometry_with_optional(&p, &g, &m, &extra).unwrap();
         assert!(
             std::fs::read(&p).unwrap() == std::fs::read(&frozen).unwrap(),
             "{name} written again differs"
