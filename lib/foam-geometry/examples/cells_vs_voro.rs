@@ -1,7 +1,10 @@
-//! Times the power cells of one dense foam in a box, once, ours (every core) and voro++
-//! alone (one thread): `cargo run --release -p foam-geometry --example cells_vs_voro -- N`
-//! (default 10⁶ bubbles; our cells take about a kilobyte each).
+//! Times the power cells of one dense foam in a box, once: ours (every core), the whole
+//! cell network as foam-geom builds it (the cells and their counts, [`cell_network`]) and
+//! voro++ alone (one thread):
+//! `cargo run --release --example cells_vs_voro -- N` (default 10⁶ bubbles; our cells
+//! take about a kilobyte each).
 
+use foam_geometry::cell_network;
 use foam_geometry::cells::power_cells;
 use std::time::Instant;
 
@@ -21,12 +24,21 @@ fn main() {
     let (kept, empty) = (cells.cells.len() - cells.empty, cells.empty);
     drop(cells);
     let t = Instant::now();
+    let (cells, stats) = cell_network(&g).expect("cells");
+    let network = t.elapsed().as_secs_f64();
+    drop(cells);
+    let t = Instant::now();
     let (vc, vv, vn) = cells_common::voro_cells(&spheres, 1.0);
     let voro = t.elapsed().as_secs_f64();
     println!(
         "n {n}, threads {}: ours {ours:.3} s ({kept} cells, {empty} empty, volume {volume:.12}, {faces} faces); \
-         voro++ {voro:.3} s ({vc} cells, volume {vv:.12}, {vn} faces); ratio {:.2}",
+         the network {network:.3} s ({} films, {} borders, {} nodes); \
+         voro++ {voro:.3} s ({vc} cells, volume {vv:.12}, {vn} faces); ratio {:.2}, the network's {:.2}",
         rayon::current_num_threads(),
-        ours / voro
+        stats.films,
+        stats.borders,
+        stats.nodes,
+        ours / voro,
+        network / voro
     );
 }
