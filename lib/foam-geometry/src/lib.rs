@@ -15,6 +15,7 @@
 pub mod cells;
 pub mod flatten;
 pub mod frustum;
+pub mod liquid;
 pub mod lod;
 
 pub use flatten::{Cutter, Fate};
