@@ -59,6 +59,11 @@ pub const PLATEAU_COLOR: [f64; 3] = [1.0, 1.0, 1.0];
 pub const FILM_TINT: [f64; 3] = [1.0, 1.0, 1.0];
 pub const INTERFERENCE: bool = false;
 pub const FILM_THICKNESS_NM: f64 = 500.0;
+/// A moderately wet foam (the liquid fraction of the cells' rounding, docs/model.md §13).
+pub const LIQUID_FRACTION: f64 = 0.05;
+/// The wet limit: bubbles just spherical, as randomly close-packed spheres leave
+/// 36 % of space between them; wetter is a bubbly liquid, no foam.
+pub const MAX_LIQUID_FRACTION: f64 = 0.36;
 pub const MATERIAL_COLOR: [f64; 3] = [0.7, 0.7, 0.7];
 pub const ABSORPTION: [f64; 3] = [0.0, 0.0, 0.0];
 pub const MAX_DEPTH: u32 = 1000;
@@ -114,6 +119,7 @@ mod tests {
             ("foam.film_tint", fmt3(FILM_TINT)),
             ("foam.interference", INTERFERENCE.to_string()),
             ("foam.film_thickness_nm", FILM_THICKNESS_NM.to_string()),
+            ("foam.liquid_fraction", LIQUID_FRACTION.to_string()),
             ("material.NAME.color", fmt3(MATERIAL_COLOR)),
             ("physical.absorption", fmt3(ABSORPTION)),
             ("physical.max_depth", MAX_DEPTH.to_string()),

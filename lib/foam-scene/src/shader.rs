@@ -46,6 +46,11 @@ pub struct ShadingParams {
     pub interference: bool,
     /// Film thickness for `interference`, nanometres.
     pub film_thickness_nm: f64,
+    /// The foam's liquid fraction, which sets the radius its cells are rounded by
+    /// (docs/model.md §13, "Liquid"); a per-bubble liquid fraction in the geometry, where
+    /// a stage writes one, takes precedence. Not read by the paper's or the physical
+    /// model.
+    pub liquid_fraction: f64,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -99,6 +104,7 @@ impl Shader {
             film_tint: d::FILM_TINT,
             interference: d::INTERFERENCE,
             film_thickness_nm: d::FILM_THICKNESS_NM,
+            liquid_fraction: d::LIQUID_FRACTION,
         };
         if let Some(t) = root.table("foam")? {
             foam.ior = t
@@ -135,6 +141,11 @@ impl Shader {
             foam.film_thickness_nm = t
                 .opt("film_thickness_nm", |v| v.non_negative())?
                 .unwrap_or(foam.film_thickness_nm);
+            foam.liquid_fraction = t
+                .opt("liquid_fraction", |v| {
+                    v.in_range(0.0, d::MAX_LIQUID_FRACTION)
+                })?
+                .unwrap_or(foam.liquid_fraction);
             t.finish()?;
         }
         let mut physical = PhysicalParams {
@@ -249,5 +260,30 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.key.contains("film_thickness_nm"), "{e}");
+    }
+
+    #[test]
+    fn the_liquid_fraction_reads_within_the_wet_limit() {
+        let s = Shader::parse("format = \"foam.shader/1\"\n", "sh.toml").unwrap();
+        assert_eq!(s.foam.liquid_fraction, d::LIQUID_FRACTION);
+        let s = Shader::parse(
+            "format = \"foam.shader/1\"\n[foam]\nliquid_fraction = 0.12\n",
+            "sh.toml",
+        )
+        .unwrap();
+        assert_eq!(s.foam.liquid_fraction, 0.12);
+        for bad in ["0.4", "-0.01", "nan"] {
+            let e = Shader::parse(
+                &format!("format = \"foam.shader/1\"\n[foam]\nliquid_fraction = {bad}\n"),
+                "sh.toml",
+            )
+            .unwrap_err();
+            let text = e.to_string();
+            assert_eq!(e.key, "foam.liquid_fraction", "{text}");
+            assert!(text.contains("sh.toml"), "{text}");
+            if bad != "nan" {
+                assert!(text.contains("from 0 to 0.36"), "{text}");
+            }
+        }
     }
 }

@@ -188,6 +188,7 @@ plateau_color = [1, 1, 1]
 film_tint = [1, 1, 1]
 interference = true
 film_thickness_nm = 400
+liquid_fraction = 0.05
 [material.floor]
 color = [0.5, 0.5, 0.5]
 "#,
