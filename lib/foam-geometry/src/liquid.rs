@@ -217,9 +217,9 @@ impl Liquid {
         self.block_sums(|k, poly| self.cell_liquid(k, r, poly)) / self.volume
     }
 
-    /// The rounding radius that gives liquid fraction `fraction`, by bisection on
+    /// The rounding radius that gives liquid fraction `fraction`: a root bracketed on
     /// [`Liquid::fraction`] (which grows with `r`) to [`RADIUS_TOLERANCE`] times
-    /// [`Liquid::max_radius`]; the upper end of the last bracket, whose fraction is at
+    /// [`Liquid::max_radius`], the upper end of the last bracket, whose fraction is at
     /// least `fraction`.
     pub fn radius(&self, fraction: f64) -> Result<f64, LiquidError> {
         if !(fraction.is_finite() && fraction >= 0.0) {
@@ -237,13 +237,33 @@ impl Liquid {
         if fraction == 0.0 {
             return Ok(0.0);
         }
+        // Regula falsi with the Illinois rule (an end kept twice in a row has its value
+        // halved, so that both ends close in), bisecting where a step would not land
+        // inside the bracket.
         let (mut lo, mut hi) = (0.0, self.max_radius);
+        let (mut f_lo, mut f_hi) = (-fraction, self.max_fraction - fraction);
+        let mut kept_hi = None;
         while hi - lo > RADIUS_TOLERANCE * self.max_radius {
-            let mid = 0.5 * (lo + hi);
-            if self.fraction(mid) < fraction {
-                lo = mid;
+            let mut x = lo + (hi - lo) * (f_lo / (f_lo - f_hi));
+            if !(x > lo && x < hi) {
+                x = 0.5 * (lo + hi);
+            }
+            let f = self.fraction(x) - fraction;
+            if f == 0.0 {
+                return Ok(x);
+            }
+            if f < 0.0 {
+                (lo, f_lo) = (x, f);
+                if kept_hi == Some(true) {
+                    f_hi *= 0.5;
+                }
+                kept_hi = Some(true);
             } else {
-                hi = mid;
+                (hi, f_hi) = (x, f);
+                if kept_hi == Some(false) {
+                    f_lo *= 0.5;
+                }
+                kept_hi = Some(false);
             }
         }
         Ok(hi)
