@@ -25,8 +25,8 @@
 //! erosion is empty, to [`RADIUS_TOLERANCE`] of the cell's size.
 //!
 //! **Interior cells only.** The liquid fraction of a frame is the liquid of the cells
-//! bounded by films alone (no object face, no [`OPEN`](crate::cells::OPEN) face, not [`Cell::open`]) over
-//! their volume. An outer bubble's surface to the air is a film, not liquid, and its gas
+//! bounded by films alone (no object face, no [`OPEN`](crate::cells::OPEN) face, not
+//! [`Cell::open`]) over their volume. An outer bubble's surface to the air is a film, not liquid, and its gas
 //! (cell ∩ ball) is no polytope; a cell against an object would need the object's own
 //! wetting. Each interior face is a power plane, taken exactly: its normal points to the
 //! neighbour's centre, its offset is the mean over its vertices.
@@ -42,8 +42,8 @@ use foam_core::{GeometryFrame, Vec3};
 use rayon::prelude::*;
 use std::f64::consts::PI;
 
-/// The bisections' tolerance: a cell's inradius to this times its size (the half-side of
-/// its bounding cube around its centre), [`Liquid::radius`] to this times the largest
+/// The radii's tolerance: a cell's inradius to this times its size (the half-side of its
+/// bounding cube around its centre), [`Liquid::radius`] to this times the largest
 /// inradius.
 pub const RADIUS_TOLERANCE: f64 = 1e-10;
 
