@@ -4,7 +4,7 @@
 
 use clap::Parser;
 use foam_formats::geometry::{read_geometry_with_optional, NEIGHBOURS};
-use foam_geometry::cells::{power_cells, Cell};
+use foam_geometry::cells::power_cells;
 use foam_testkit::{arg, fixture, Bin, Workdir};
 use std::collections::BTreeMap;
 use std::f64::consts::PI;

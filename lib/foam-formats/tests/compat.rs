@@ -6,8 +6,7 @@
 use foam_core::{BubbleFrame, FarField, FilmColumns, GeometryFrame};
 use foam_formats::bubbles::{film_columns, BubblesReader, ParquetFrameWriter};
 use foam_formats::geometry::{
-    read_geometry, read_geometry_with_optional, write_geometry, write_geometry_with_optional,
-    NEIGHBOURS,
+    read_geometry, read_geometry_with_optional, write_geometry_with_optional, NEIGHBOURS,
 };
 use foam_formats::table::Int64Lists;
 use sha2::{Digest, Sha256};
