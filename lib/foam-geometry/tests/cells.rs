@@ -4,7 +4,8 @@
 use foam_core::{Clip, GeomObject, GeometryFrame, Plane, Rng, Shape, Vec3};
 use foam_geometry::cells::polytope::Polytope;
 use foam_geometry::cells::{
-    object_code, power_cells, power_cells_with, Cell, CellError, Cells, OPEN, REACH,
+    films, object_code, power_cells, power_cells_with, rebuild_cells, Cell, CellError, Cells,
+    ARC_SEGMENTS, OPEN, REACH,
 };
 use voro_rs::prelude::*;
 
@@ -568,6 +569,287 @@ fn the_cells_do_not_depend_on_the_thread_count() {
                     .chain([c.volume])
                     .map(f64::to_bits)
             })
+            .collect()
+    };
+    assert_eq!(bits(&a), bits(&b));
+    assert_eq!(a, b);
+}
+
+/// The cells' neighbour lists, as a geometry file holds them.
+fn lists(cells: &Cells) -> Vec<&[i64]> {
+    cells.cells.iter().map(|c| &c.neighbours[..]).collect()
+}
+
+/// Foams with and without walls, dense (every cell within its ball but at the walls) and
+/// open (most cells reach past their balls), over the generators above.
+fn rebuild_foams() -> Vec<(String, GeometryFrame)> {
+    let mut foams = vec![];
+    for (seed, n, dense) in [(21, 300, true), (22, 300, false), (23, 1500, true)] {
+        let spacing = 1.0 / (n as f64).cbrt();
+        let r0 = if dense { 1.3 * spacing } else { 0.55 * spacing };
+        let spheres = random(seed, n, 1.0, r0);
+        foams.push((format!("seed {seed}, in a box"), in_box(&spheres, 1.0)));
+        foams.push((format!("seed {seed}, open"), frame(&spheres)));
+    }
+    foams
+}
+
+#[test]
+fn cells_rebuilt_from_their_lists_are_the_power_cells_where_the_gas_is() {
+    let (mut closed, mut open) = (0, 0);
+    for (name, g) in rebuild_foams() {
+        let cells = power_cells(&g).unwrap();
+        let rebuilt = rebuild_cells(&g, &lists(&cells)).unwrap();
+        assert_eq!(rebuilt.empty, cells.empty, "{name}");
+        for (i, (want, got)) in cells.cells.iter().zip(&rebuilt.cells).enumerate() {
+            let ctx = format!("{name}, bubble {i}");
+            // What the rebuilt gas meets is what was listed.
+            assert_eq!(got.neighbours, want.neighbours, "{ctx}");
+            assert_eq!(got.open, want.open, "{ctx}");
+            if want.neighbours.is_empty() {
+                assert!(got.is_empty(), "{ctx}");
+                continue;
+            }
+            let (c, r) = (g.center[i], g.radius[i]);
+            let scale = r.max(c.norm());
+            // Each vertex of `a` (within the ball, for an open cell) is one of `b`'s.
+            let matched = |a: &Cell, b: &Cell| -> Vec<Option<usize>> {
+                a.vertices
+                    .iter()
+                    .map(|v| {
+                        if a.open && (v - c).norm() > r * (1.0 - 1e-9) {
+                            return None;
+                        }
+                        let k = (0..b.vertices.len())
+                            .min_by(|&x, &y| {
+                                (b.vertices[x] - v)
+                                    .norm()
+                                    .total_cmp(&(b.vertices[y] - v).norm())
+                            })
+                            .unwrap();
+                        let d = (b.vertices[k] - v).norm();
+                        assert!(d <= 1e-12 * scale, "{ctx}: vertex {v:?} off by {d:e}");
+                        Some(k)
+                    })
+                    .collect()
+            };
+            let to_want = matched(got, want);
+            matched(want, got);
+            if want.open {
+                open += 1;
+                continue;
+            }
+            closed += 1;
+            let rel = (got.volume - want.volume).abs() / want.volume;
+            assert!(rel <= 1e-12, "{ctx}: volume off by {rel:e}");
+            assert_eq!(got.vertices.len(), want.vertices.len(), "{ctx}");
+            // The same faces: code and vertex cycle, up to where the cycle starts.
+            let canonical = |cycle: Vec<usize>| {
+                let k = (0..cycle.len()).min_by_key(|&k| cycle[k]).unwrap();
+                [&cycle[k..], &cycle[..k]].concat()
+            };
+            let mut got_faces: Vec<(i64, Vec<usize>)> = (0..got.faces())
+                .map(|f| {
+                    let cycle = got.face(f).iter().map(|&v| to_want[v as usize].unwrap());
+                    (got.across[f], canonical(cycle.collect()))
+                })
+                .collect();
+            let mut want_faces: Vec<(i64, Vec<usize>)> = (0..want.faces())
+                .map(|f| {
+                    let cycle = want.face(f).iter().map(|&v| v as usize);
+                    (want.across[f], canonical(cycle.collect()))
+                })
+                .collect();
+            got_faces.sort();
+            want_faces.sort();
+            assert_eq!(got_faces, want_faces, "{ctx}");
+        }
+    }
+    eprintln!("{closed} closed cells equal, {open} open cells equal within their balls");
+    assert!(closed > 1000 && open > 500, "{closed} closed, {open} open");
+}
+
+#[test]
+fn lists_that_name_nothing_are_errors_not_panics() {
+    let spheres = random(24, 40, 1.0, 0.2);
+    let g = in_box(&spheres, 1.0);
+    let cells = power_cells(&g).unwrap();
+    let good = lists(&cells);
+    let with = |row: usize, list: &[i64]| {
+        let mut l = good.clone();
+        l[row] = list;
+        rebuild_cells(&g, &l)
+    };
+    for code in [11, 10 + 3 * 40, 10, -7] {
+        assert_eq!(
+            with(0, &[code]),
+            Err(CellError::BadNeighbour { id: 10, code }),
+            "{code}"
+        );
+    }
+    // Object 0 by a bubble without that clip.
+    let mut g2 = frame(&spheres);
+    g2.objects = g.objects.clone();
+    let floor = [object_code(0)];
+    let l2 = vec![&floor[..]; 40];
+    assert_eq!(
+        rebuild_cells(&g2, &l2),
+        Err(CellError::BadNeighbour {
+            id: 10,
+            code: object_code(0)
+        })
+    );
+    assert_eq!(
+        rebuild_cells(&g, &good[1..]),
+        Err(CellError::ListCount {
+            lists: 39,
+            rows: 40
+        })
+    );
+    let two = frame(&[(Vec3::zeros(), 1.0), (Vec3::zeros(), 0.5)]);
+    assert_eq!(
+        rebuild_cells(&two, &[&[13], &[10]]),
+        Err(CellError::CoincidentCentres { a: 10, b: 13 })
+    );
+}
+
+/// The power of `x` with respect to sphere `i`, over its radius squared.
+fn power(g: &GeometryFrame, i: usize, x: &Vec3) -> f64 {
+    ((x - g.center[i]).norm_squared() - g.radius[i] * g.radius[i]) / (g.radius[i] * g.radius[i])
+}
+
+#[test]
+fn two_bubbles_share_one_film_the_disc_of_their_circle() {
+    let g = frame(&[(Vec3::zeros(), 1.0), (Vec3::new(1.2, 0.3, -0.1), 0.8)]);
+    let f = films(&g, &power_cells(&g).unwrap());
+    assert_eq!(
+        (f.bubble_a.clone(), f.bubble_b.clone()),
+        (vec![10], vec![13])
+    );
+    assert_eq!(f.degenerate, 0);
+    let p = f.polygon(0);
+    // The whole circle lies within both open cells: a regular polygon on it.
+    assert_eq!(p.len(), ARC_SEGMENTS);
+    let n = (g.center[1] - g.center[0]).normalize();
+    let mut area = Vec3::zeros();
+    for k in 0..p.len() {
+        assert!(power(&g, 0, &p[k]).abs() < 1e-14, "{k}");
+        assert!(power(&g, 1, &p[k]).abs() < 1e-14, "{k}");
+        area += p[k].cross(&p[(k + 1) % p.len()]) * 0.5;
+    }
+    // Wound about the normal from bubble_a to bubble_b, with the area of the inscribed
+    // polygon.
+    let d = 1.2f64.hypot(0.3).hypot(0.1);
+    let a_off = (d * d + 1.0 - 0.64) / (2.0 * d);
+    let rho2 = 1.0 - a_off * a_off;
+    let want =
+        0.5 * ARC_SEGMENTS as f64 * rho2 * (std::f64::consts::TAU / ARC_SEGMENTS as f64).sin();
+    assert!((area.dot(&n) - want).abs() < 1e-12, "{area:?} {want}");
+    assert!(area.normalize().dot(&n) > 1.0 - 1e-12);
+}
+
+#[test]
+fn films_lie_on_their_power_planes_within_both_balls_each_once() {
+    let mut clipped = 0;
+    for (name, g) in rebuild_foams() {
+        let cells = power_cells(&g).unwrap();
+        let rebuilt = rebuild_cells(&g, &lists(&cells)).unwrap();
+        let f = films(&g, &rebuilt);
+        // From the power cells themselves: the same films.
+        assert_eq!(films(&g, &cells).bubble_b, f.bubble_b, "{name}");
+        let pairs: usize = cells
+            .cells
+            .iter()
+            .zip(&g.id)
+            .map(|(c, &id)| c.neighbours.iter().filter(|&&j| j > id as i64).count())
+            .sum();
+        assert_eq!(f.len() + f.degenerate, pairs, "{name}");
+        assert!(f.degenerate <= pairs / 1000, "{name}: {}", f.degenerate);
+        let mut seen: Vec<(u64, u64)> = f
+            .bubble_a
+            .iter()
+            .copied()
+            .zip(f.bubble_b.iter().copied())
+            .collect();
+        assert!(
+            seen.windows(2).all(|w| w[0] < w[1]),
+            "{name}: in order, once"
+        );
+        seen.dedup();
+        for k in 0..f.len() {
+            let row = |id: u64| g.id.binary_search(&id).unwrap();
+            let (a, b) = (row(f.bubble_a[k]), row(f.bubble_b[k]));
+            let ctx = format!("{name}, film {k} ({a}, {b})");
+            assert!(
+                rebuilt.cells[a].neighbours.contains(&(g.id[b] as i64)),
+                "{ctx}"
+            );
+            assert!(
+                rebuilt.cells[b].neighbours.contains(&(g.id[a] as i64)),
+                "{ctx}"
+            );
+            let p = f.polygon(k);
+            assert!(p.len() >= 3, "{ctx}");
+            let scale = 1.0 + g.center[a].norm() / g.radius[a];
+            for x in p {
+                let (pa, pb) = (power(&g, a, x), power(&g, b, x));
+                let rb = g.radius[b] / g.radius[a];
+                assert!(
+                    (pa - pb * rb * rb).abs() < 1e-12 * scale * scale,
+                    "{ctx}: {x:?}"
+                );
+                assert!(pa < 1e-9 && pb < 1e-9, "{ctx}: {pa:e} {pb:e}");
+            }
+            // Convex, counter-clockwise about the normal from a to b.
+            let n = g.center[b] - g.center[a];
+            for j in 0..p.len() {
+                let (x, y, z) = (p[j], p[(j + 1) % p.len()], p[(j + 2) % p.len()]);
+                let turn = (y - x).cross(&(z - y)).dot(&n);
+                assert!(
+                    turn > -1e-12 * n.norm() * g.radius[a].powi(2),
+                    "{ctx}: corner {j}"
+                );
+            }
+            if rebuilt.cells[a].open && p.len() != rebuilt.cells[a].face(0).len() {
+                clipped += 1;
+            }
+        }
+        // Where the first bubble's cell is within its ball, the film is its face.
+        for k in 0..f.len() {
+            let a = g.id.binary_search(&f.bubble_a[k]).unwrap();
+            let cell = &rebuilt.cells[a];
+            if !cell.open {
+                let face = (0..cell.faces())
+                    .find(|&j| cell.across[j] == f.bubble_b[k] as i64)
+                    .unwrap();
+                let want: Vec<Vec3> = cell
+                    .face(face)
+                    .iter()
+                    .map(|&v| cell.vertices[v as usize])
+                    .collect();
+                assert_eq!(f.polygon(k), &want[..], "{name}, film {k}");
+            }
+        }
+    }
+    assert!(clipped > 100, "{clipped}");
+}
+
+#[test]
+fn the_films_do_not_depend_on_the_thread_count() {
+    let g = frame(&random(25, 3000, 1.0, 0.04));
+    let cells = power_cells(&g).unwrap();
+    let run = |threads| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| films(&g, &rebuild_cells(&g, &lists(&cells)).unwrap()))
+    };
+    let (a, b) = (run(1), run(3));
+    let bits = |f: &foam_geometry::cells::Films| -> Vec<u64> {
+        f.points
+            .iter()
+            .flat_map(|v| v.iter().map(|x| x.to_bits()))
             .collect()
     };
     assert_eq!(bits(&a), bits(&b));

@@ -31,6 +31,7 @@
 //! half-space is redundant within the ball), so the gas is rebuilt exactly from the list:
 //! the intersection of the listed half-spaces, and of the ball where [`OPEN`] is listed.
 //! Without [`OPEN`] the polytope lies in the ball and every face is listed.
+//! [`rebuild_cells`] does that from a file's lists; [`films`] makes each film a polygon.
 //!
 //! **Method** (as voro++): each cell on its own, from the cube, cut by the bubble's object
 //! clips and then by the power planes of the other bubbles taken from a uniform grid in
@@ -59,11 +60,16 @@
 //! planes keeps the first tag). Centres and radii must be finite, radii positive
 //! ([`CellError::BadSphere`]).
 
+pub mod films;
 mod grid;
 pub mod polytope;
+mod rebuild;
+
+pub use films::{films, Films, ARC_SEGMENTS};
+pub use rebuild::rebuild_cells;
 
 use crate::BLOCK;
-use foam_core::{GeometryFrame, Vec3};
+use foam_core::{Clip, GeometryFrame, Vec3};
 use grid::Grid;
 use polytope::{Cut, Polytope};
 use rayon::prelude::*;
@@ -95,6 +101,13 @@ pub enum CellError {
     IdTooLarge { id: u64 },
     #[error("cell reach {reach}: must be finite and above 1 (the cube must hold the ball)")]
     BadReach { reach: f64 },
+    #[error("{lists} neighbour lists for {rows} bubbles")]
+    ListCount { lists: usize, rows: usize },
+    #[error(
+        "bubble {id}: its neighbour list names {code}, which is neither another bubble of \
+         the frame, an object the bubble is clipped by, nor the open surface"
+    )]
+    BadNeighbour { id: u64, code: i64 },
 }
 
 /// One bubble's power cell (before the ball bound; see the module doc).
@@ -149,16 +162,8 @@ pub fn power_cells_with(g: &GeometryFrame, reach: f64) -> Result<Cells, CellErro
     if !(reach.is_finite() && reach > 1.0) {
         return Err(CellError::BadReach { reach });
     }
+    check_spheres(g)?;
     let n = g.len();
-    for i in 0..n {
-        let (c, r, id) = (g.center[i], g.radius[i], g.id[i]);
-        if !(c.iter().all(|x| x.is_finite()) && r.is_finite() && r > 0.0) {
-            return Err(CellError::BadSphere { id });
-        }
-        if id > i64::MAX as u64 {
-            return Err(CellError::IdTooLarge { id });
-        }
-    }
     let r_max = g.radius.iter().fold(0.0f64, |m, &r| m.max(r));
     let r_mean = g.radius.iter().sum::<f64>() / n.max(1) as f64;
     let grid = Grid::new(&g.center, &g.radius, 2.0 * r_mean);
@@ -177,6 +182,49 @@ pub fn power_cells_with(g: &GeometryFrame, reach: f64) -> Result<Cells, CellErro
     }
     let empty = cells.iter().filter(|c| c.is_empty()).count();
     Ok(Cells { cells, empty })
+}
+
+/// Centres and radii finite, radii positive, ids fit a face's code.
+fn check_spheres(g: &GeometryFrame) -> Result<(), CellError> {
+    for i in 0..g.len() {
+        let (c, r, id) = (g.center[i], g.radius[i], g.id[i]);
+        if !(c.iter().all(|x| x.is_finite()) && r.is_finite() && r > 0.0) {
+            return Err(CellError::BadSphere { id });
+        }
+        if id > i64::MAX as u64 {
+            return Err(CellError::IdTooLarge { id });
+        }
+    }
+    Ok(())
+}
+
+/// A bubble's cut against an object as the half-space `n·x <= off` around its centre `c`
+/// (`n` unit): the cut keeps the side its normal points to.
+fn clip_half_space(clip: &Clip, c: &Vec3) -> (Vec3, f64) {
+    let len = clip.plane.normal.norm();
+    (
+        -clip.plane.normal / len,
+        clip.plane.signed_distance(c) / len,
+    )
+}
+
+/// The distance from bubble `i`'s centre to its power plane with bubble `j`, whose centre
+/// is `len` away: `(D² + R_i² - R_j²) / 2D`, the difference of squares factored.
+fn power_offset(len: f64, r_i: f64, r_j: f64) -> f64 {
+    0.5 * (len + (r_i - r_j) * (r_i + r_j) / len)
+}
+
+/// Cuts `poly` by `n·x <= off` with the tolerance of the cell's size `rho`, which follows
+/// the cell as it shrinks; false when nothing is left.
+fn cut(poly: &mut Polytope, n: &Vec3, off: f64, code: i64, rho: &mut f64) -> bool {
+    match poly.cut(n, off, code, TOLERANCE * *rho) {
+        Cut::Missed => true,
+        Cut::Cut => {
+            *rho = poly.max_norm2().sqrt();
+            true
+        }
+        Cut::Emptied => false,
+    }
 }
 
 /// A power plane waiting its turn: `n·x <= off` in the cell's frame.
@@ -211,13 +259,9 @@ impl Work {
         // The tolerance follows the cell's size as it shrinks.
         let mut rho = poly.max_norm2().sqrt();
         for clip in g.clips(i) {
-            let len = clip.plane.normal.norm();
-            let n = -clip.plane.normal / len;
-            let off = clip.plane.signed_distance(&c) / len;
-            match poly.cut(&n, off, object_code(clip.object), TOLERANCE * rho) {
-                Cut::Missed => {}
-                Cut::Cut => rho = poly.max_norm2().sqrt(),
-                Cut::Emptied => return Ok(Cell::default()),
+            let (n, off) = clip_half_space(clip, &c);
+            if !cut(poly, &n, off, object_code(clip.object), &mut rho) {
+                return Ok(Cell::default());
             }
         }
         let home = grid.cell_of(&c);
@@ -243,10 +287,8 @@ impl Work {
                     return;
                 }
                 let len = d2.sqrt();
-                // (D² + R_i² - R_j²) / 2D, the difference of squares factored.
-                let off = 0.5 * (len + (r - rj) * (r + rj) / len);
                 self.shell.push(Candidate {
-                    off,
+                    off: power_offset(len, r, rj),
                     row: j,
                     normal: d / len,
                 });
@@ -262,10 +304,8 @@ impl Work {
                     continue;
                 }
                 let code = g.id[cand.row as usize] as i64;
-                match poly.cut(&cand.normal, cand.off, code, TOLERANCE * rho) {
-                    Cut::Missed => {}
-                    Cut::Cut => rho = poly.max_norm2().sqrt(),
-                    Cut::Emptied => return Ok(Cell::default()),
+                if !cut(poly, &cand.normal, cand.off, code, &mut rho) {
+                    return Ok(Cell::default());
                 }
             }
         }
