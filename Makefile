@@ -25,6 +25,7 @@ test-python: build $(VENV)/ok
 	$(PYTHON) tests/python/check_geometry.py $(BIN) tests/scenes/small.toml tests/scenes/small-view.toml tests/compat
 	$(PYTHON) tests/python/check_geometry.py $(BIN) tests/scenes/small-films.toml tests/scenes/small-view.toml tests/compat
 	$(PYTHON) tests/python/check_streaming.py $(BIN)/foam-sim tests/scenes/streaming.toml
+	$(PYTHON) tests/python/check_films.py $(BIN) tests/scenes/small.toml tests/scenes/small-view.toml
 
 ## The Make caching promise of pipelines/common.mk, on a tiny copy of a shot.
 .PHONY: test-pipeline
@@ -57,7 +58,7 @@ clippy:
 doc:
 	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --no-deps --workspace
 
-## The Python packages the checks read files with (pyarrow, mcap, duckdb, polars) and openjd-cli, in .venv.
+## The Python packages the checks read files with (pyarrow, mcap, duckdb, polars, usd-core, plyfile) and openjd-cli, in .venv.
 venv: $(VENV)/ok
 
 $(VENV)/ok: tests/python/requirements.txt
