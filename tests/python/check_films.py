@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Reads foam-export's films mesh (`--geom FILE --films OUT`) with Pixar's own USD reader
 (usd-core's pxr) and an independent PLY reader (plyfile), and checks it against the geometry
-file it was made from (read with pyarrow) as schemas/films.md says.
+file it was made from (read with pyarrow) as docs/films.md says.
 
 Usage: check_films.py BIN_DIR SCENE.toml VIEW.toml
 Simulates SCENE with BIN_DIR/foam-sim, makes geometry of every frame with BIN_DIR/foam-geom,

@@ -38,7 +38,7 @@ use std::path::{Path, PathBuf};
 /// float32, as USD's schema has them. A geometry file holds no velocities, so none are
 /// written.
 ///
-/// The layout: schemas/films.md.
+/// The layout: docs/films.md.
 ///
 /// A file appears under its final name only when complete (temporary file, then rename);
 /// OUT's folder is created if missing. The same input gives the same bytes for any

@@ -276,7 +276,7 @@ fn films_flags_fit_with_the_bubbles_ones_and_help_explains() {
         "bubble_a (the smaller id) toward bubble_b",
         "no velocities",
         &format!("{ARC_SEGMENTS} segments a full circle"),
-        "schemas/films.md",
+        "docs/films.md",
     ] {
         assert!(
             o.stdout.contains(needle),
