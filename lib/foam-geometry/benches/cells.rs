@@ -20,7 +20,7 @@ fn bench(c: &mut Criterion) {
             b.iter(|| black_box(power_cells(g).unwrap().cells.len()))
         });
         group.bench_with_input(BenchmarkId::new("voro++", n), &spheres, |b, s| {
-            b.iter(|| black_box(common::voro_cells(s, 1.0)))
+            b.iter(|| black_box(common::voro_cells_in(s, [0.0; 3], [1.0; 3])))
         });
     }
     group.finish();

@@ -53,11 +53,13 @@ pub fn dense_foam(n: usize, seed: u64) -> (Vec<(Vec3, f64)>, GeometryFrame) {
     (spheres, g)
 }
 
-/// voro++'s radical cells in the box `[0, l]³` (about five spheres per block, its
+/// voro++'s radical cells in the box from `lo` to `hi` (blocks of about five spheres, its
 /// advice): the number of cells and the sum of their volumes and neighbour counts.
-pub fn voro_cells(spheres: &[(Vec3, f64)], l: f64) -> (usize, f64, usize) {
-    let blocks = ((spheres.len() as f64 / 5.0).cbrt().ceil() as i32).max(1);
-    let mut con = ContainerRad::new([0.0; 3], [l; 3], [blocks; 3], [false; 3]);
+pub fn voro_cells_in(spheres: &[(Vec3, f64)], lo: [f64; 3], hi: [f64; 3]) -> (usize, f64, usize) {
+    let volume: f64 = (0..3).map(|k| hi[k] - lo[k]).product();
+    let block = (5.0 * volume / spheres.len().max(1) as f64).cbrt();
+    let blocks = [0, 1, 2].map(|k| (((hi[k] - lo[k]) / block).ceil() as i32).max(1));
+    let mut con = ContainerRad::new(lo, hi, blocks, [false; 3]);
     for (k, (c, r)) in spheres.iter().enumerate() {
         con.put(k as i32, [c.x, c.y, c.z], *r);
     }
