@@ -1,7 +1,7 @@
 //! `--geom FILE --films OUT`: the films of one geometry frame as a polygon mesh
 //! (`docs/films.md`): the cells rebuilt from the file's `neighbours`
 //! ([`foam_geometry::cells::rebuild_cells`]), each film once
-//! ([`foam_geometry::cells::films`]), encoded as binary PLY ([`ply`]) or USD text
+//! ([`foam_geometry::cells::films()`]), encoded as binary PLY ([`ply`]) or USD text
 //! ([`usda`]) by OUT's extension.
 
 use anyhow::{bail, Context, Result};

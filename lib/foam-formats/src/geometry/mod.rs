@@ -54,7 +54,7 @@ const BASE_MINOR: u32 = 1;
 /// [`GeometryFrame::film_thickness_nm`].
 pub const FILM_THICKNESS_NM: &str = "film_thickness_nm";
 
-/// The optional per-bubble column of the cell network (list<int64>, from 1.4): bubble
+/// The optional per-bubble column of the cell network (`list<int64>`, from 1.4): bubble
 /// `i`'s power cell's faces that bound its gas (the cell within its ball), each named by
 /// what lies across it: the other bubble's `id` (a film), `-1 - k` for scene object `k`,
 /// [`OPEN`] for the open surface (the bubble's own ball). Sorted, each code once, and

@@ -31,7 +31,7 @@
 //! half-space is redundant within the ball), so the gas is rebuilt exactly from the list:
 //! the intersection of the listed half-spaces, and of the ball where [`OPEN`] is listed.
 //! Without [`OPEN`] the polytope lies in the ball and every face is listed.
-//! [`rebuild_cells`] does that from a file's lists; [`films`] makes each film a polygon.
+//! [`rebuild_cells`] does that from a file's lists; [`films()`] makes each film a polygon.
 //!
 //! **Method** (as voro++): each cell on its own, from the cube, cut by the bubble's object
 //! clips and then by the power planes of the other bubbles taken from a uniform grid in
