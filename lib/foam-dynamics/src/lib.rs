@@ -10,6 +10,7 @@
 //! from the state without changing any result.
 
 pub mod aging;
+pub mod drainage;
 pub mod forces;
 pub mod grid;
 pub mod isa;
