@@ -485,8 +485,8 @@ impl Scales {
     }
 
     /// Node-dominated drainage (mean border velocity `√A L (ρg − ∂p/∂x)/(f_n η)` for edge
-    /// length L): `t0 = f_n η/(ρ g L)`, f_n the node's flow resistance (of order 100,
-    /// uncertain; Koehler, Hilgenfeldt and Stone 2000 fit it to their experiments).
+    /// length L): `t0 = f_n η/(ρ g L)`, f_n the node's dimensionless flow resistance
+    /// (Koehler, Hilgenfeldt and Stone 2000 fit it to experiments; no default here).
     pub fn node(l: &Liquid, resistance: f64, edge_length: f64) -> Scales {
         Scales {
             length: Self::capillary_length(l),
