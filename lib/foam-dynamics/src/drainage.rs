@@ -39,6 +39,8 @@ const NEWTON_TOL: f64 = 1e-12;
 const MAX_NEWTON: u32 = 40;
 /// Halvings of a step before [`Column::advance`] gives up.
 const MAX_HALVINGS: u32 = 30;
+/// Converged steps in a row after which a halved step is doubled again.
+pub const CLEAN_BEFORE_DOUBLING: u32 = 4;
 
 /// Where the dissipation of the flow through the liquid network lies, which sets the
 /// mobility of the borders.
@@ -154,9 +156,9 @@ pub enum DrainageError {
 pub struct AdvanceStats {
     /// Backward Euler steps taken.
     pub steps: u64,
-    /// Newton iterations over all steps.
+    /// Newton iterations over all steps, the tries that did not converge included.
     pub newton: u64,
-    /// Steps retried at half length because Newton did not converge.
+    /// Tries that did not converge, each halving the step.
     pub halvings: u64,
 }
 
@@ -305,38 +307,51 @@ impl Column {
         self.drained
     }
 
-    /// Advances by `duration` in equal backward Euler steps no longer than `step`; a step
-    /// whose Newton iteration does not converge is taken as two of half the length.
+    /// Advances by `duration` in equal backward Euler steps no longer than `step`. When
+    /// Newton's method does not converge the step is halved, and it stays halved: it
+    /// doubles again only after [`CLEAN_BEFORE_DOUBLING`] converged steps in a row and
+    /// where the halves line up with the requested steps (so a run whose steps are too
+    /// long for its fronts does not pay for the failed tries again on every step).
     pub fn advance(&mut self, duration: f64, step: f64) -> Result<AdvanceStats, DrainageError> {
         if !(duration.is_finite() && duration >= 0.0 && step.is_finite() && step > 0.0) {
             return Err(DrainageError::Step { duration, step });
         }
         let mut stats = AdvanceStats::default();
         let count = (duration / step).ceil() as u64;
+        let h = duration / count as f64;
+        // Progress through one requested step in units of its finest part.
+        const WHOLE: u64 = 1 << MAX_HALVINGS;
+        let (mut level, mut clean) = (0u32, 0u32);
         for _ in 0..count {
-            self.step(duration / count as f64, 0, &mut stats)?;
+            let mut done = 0u64;
+            while done < WHOLE {
+                let span = WHOLE >> level;
+                let part = h / (1u64 << level) as f64;
+                let (converged, iterations) = self.solve(part);
+                stats.newton += iterations as u64;
+                if converged {
+                    self.update(part);
+                    stats.steps += 1;
+                    done += span;
+                    clean += 1;
+                    if clean >= CLEAN_BEFORE_DOUBLING && level > 0 && done.is_multiple_of(2 * span)
+                    {
+                        level -= 1;
+                        clean = 0;
+                    }
+                } else if level < MAX_HALVINGS {
+                    stats.halvings += 1;
+                    level += 1;
+                    clean = 0;
+                } else {
+                    return Err(DrainageError::NoConvergence {
+                        time: self.time,
+                        step: part,
+                    });
+                }
+            }
         }
         Ok(stats)
-    }
-
-    fn step(&mut self, h: f64, depth: u32, stats: &mut AdvanceStats) -> Result<(), DrainageError> {
-        match self.solve(h) {
-            Some(iterations) => {
-                stats.steps += 1;
-                stats.newton += iterations as u64;
-                self.update(h);
-                Ok(())
-            }
-            None if depth < MAX_HALVINGS => {
-                stats.halvings += 1;
-                self.step(0.5 * h, depth + 1, stats)?;
-                self.step(0.5 * h, depth + 1, stats)
-            }
-            None => Err(DrainageError::NoConvergence {
-                time: self.time,
-                step: h,
-            }),
-        }
     }
 
     /// The face fluxes of the iterate `work.x`, and with `derivatives` their derivatives
@@ -371,8 +386,9 @@ impl Column {
     }
 
     /// Newton's method for one backward Euler step of length `h`, from the column's α
-    /// into `work.x` (each iterate kept ≥ 0); the iterations it took, or None.
-    fn solve(&mut self, h: f64) -> Option<u32> {
+    /// into `work.x` (each iterate kept ≥ 0): whether it converged, and the iterations it
+    /// took.
+    fn solve(&mut self, h: f64) -> (bool, u32) {
         let n = self.alpha.len();
         let dxi = self.dxi;
         self.work.x.copy_from_slice(&self.alpha);
@@ -395,13 +411,13 @@ impl Column {
                 *x = next;
             }
             if !moved.is_finite() {
-                return None;
+                return (false, iteration);
             }
             if moved <= NEWTON_TOL * scale {
-                return Some(iteration);
+                return (true, iteration);
             }
         }
-        None
+        (false, MAX_NEWTON)
     }
 
     /// Moves the column on by `h` with the face fluxes of the converged iterate: each

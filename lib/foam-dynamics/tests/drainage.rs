@@ -265,6 +265,27 @@ fn the_error_falls_at_first_order_as_the_cells_shrink() {
 }
 
 #[test]
+fn a_step_too_long_for_newton_is_halved_and_keeps_the_liquid() {
+    // One step of 4 over a dry channel front crossing 80 cells: Newton needs shorter steps.
+    let mut c = column(
+        Dissipation::Channel,
+        10.0,
+        200,
+        |_| 0.0,
+        Top::Inflow(1.0),
+        Bottom::Wall,
+    );
+    let stats = c.advance(4.0, 4.0).unwrap();
+    assert!(stats.halvings > 0 && stats.steps > 1, "{stats:?}");
+    assert!((c.time() - 4.0).abs() < 1e-12);
+    assert!((c.entered() - 4.0).abs() < 1e-12 && c.drained() == 0.0);
+    assert!((c.liquid() / c.entered() - 1.0).abs() < 1e-12);
+    // The front reached about vτ = 4 (backward Euler over so long a step lags a little).
+    let front = crossing(&c, 0.5);
+    assert!((front - 4.0).abs() < 0.5, "front at {front}");
+}
+
+#[test]
 fn bad_input_is_refused_with_the_field_named() {
     let m = Dissipation::Channel;
     let err = |r: Result<Column, DrainageError>| r.unwrap_err();
