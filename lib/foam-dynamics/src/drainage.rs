@@ -272,7 +272,7 @@ impl Column {
         Ok(())
     }
 
-    /// The cells' α, top first.
+    /// The cells' α, top first (a dry cell may read a rounding below 0, see `update`).
     pub fn alpha(&self) -> &[f64] {
         &self.alpha
     }
@@ -421,7 +421,8 @@ impl Column {
     }
 
     /// Moves the column on by `h` with the face fluxes of the converged iterate: each
-    /// face's flux leaves one cell and enters the next.
+    /// face's flux leaves one cell and enters the next. A cell the iterate held at 0 may
+    /// end within the Newton tolerance below it; the fluxes read such a cell as dry.
     fn update(&mut self, h: f64) {
         self.fluxes(false);
         let w = &self.work;
