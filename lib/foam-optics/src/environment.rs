@@ -104,21 +104,29 @@ impl LatLongMap {
         Vec3::new(sin_p * sin_t, cos_t, -cos_p * sin_t)
     }
 
-    /// The radiance towards `d` (map frame; any length but zero), interpolated bilinearly.
+    /// The cell of texel centres around `d` (map frame; any length but zero): the column
+    /// `x0` and row `y0` of its top-left centre (the cell reaches to column `x0 + 1`,
+    /// wrapping, and row `y0 + 1`), and where `d` lies in it, `tx` and `ty` in `[0, 1]`.
+    /// A NaN direction gives cell 0 (the casts saturate) and NaN fractions, never an
+    /// out-of-range index.
     #[inline]
-    pub fn lookup(&self, d: &Vec3) -> [f64; 3] {
+    fn cell(&self, d: &Vec3) -> (usize, usize, f64, f64) {
         let phi = d.x.atan2(-d.z);
         let theta = (d.x * d.x + d.z * d.z).sqrt().atan2(d.y);
-        // Texel coordinates: centres at whole numbers. A NaN direction gives index 0 (the
-        // casts saturate) and a NaN result, never an out-of-range index.
+        // Texel coordinates: centres at whole numbers.
         let fx = phi * (self.width as f64 / TAU) - 0.5;
         let fy = theta * ((self.height - 1) as f64 / PI);
         let x_floor = fx.floor();
-        let tx = fx - x_floor;
         let x0 = (x_floor as i64).rem_euclid(self.width as i64) as usize;
-        let x1 = if x0 + 1 == self.width { 0 } else { x0 + 1 };
         let y0 = (fy.floor() as usize).min(self.height - 2);
-        let ty = fy - y0 as f64;
+        (x0, y0, fx - x_floor, fy - y0 as f64)
+    }
+
+    /// The radiance towards `d` (map frame; any length but zero), interpolated bilinearly.
+    #[inline]
+    pub fn lookup(&self, d: &Vec3) -> [f64; 3] {
+        let (x0, y0, tx, ty) = self.cell(d);
+        let x1 = if x0 + 1 == self.width { 0 } else { x0 + 1 };
         let row0 = y0 * self.width;
         let row1 = row0 + self.width;
         let (a, b) = (self.texels[row0 + x0], self.texels[row0 + x1]);
@@ -221,6 +229,16 @@ impl MapEnvironment {
         )
     }
 
+    /// The map-frame direction `d` in the world: `R(rotation) d`.
+    #[inline]
+    fn to_world(&self, d: &Vec3) -> Vec3 {
+        Vec3::new(
+            self.cos * d.x + self.sin * d.z,
+            d.y,
+            -self.sin * d.x + self.cos * d.z,
+        )
+    }
+
     #[inline]
     pub fn radiance(&self, dir: &Vec3) -> [f64; 3] {
         self.map
@@ -277,6 +295,148 @@ fn project_sh(map: &LatLongMap, intensity: f64) -> [[f64; 3]; 9] {
         }
     }
     sh
+}
+
+/// A direction drawn from a [`MapDistribution`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MapSample {
+    /// Unit, in the world (pointing away from the scene).
+    pub dir: Vec3,
+    /// The environment's radiance along `dir`.
+    pub radiance: [f64; 3],
+    /// The density of `dir`, per steradian.
+    pub pdf: f64,
+}
+
+/// Directions drawn where a [`MapEnvironment`] is bright, for next-event estimation (pbrt-v4's
+/// `ImageInfiniteLight`: a piecewise-constant 2-D distribution, rows by their marginal,
+/// then a column by its row's conditional).
+///
+/// The pieces are the cells between four texel centres, over which the map's radiance is
+/// the bilinear blend of those four (so a texel lights the four cells around it, and a
+/// cell whose corners are all black is black throughout and never drawn). A cell's
+/// weight is the mean brightness of its corners (the sum of the channels, the measure by
+/// which lights are picked) times its solid angle, `(cos θ₀ - cos θ₁) 2π / W` between
+/// rows `θ₀` and `θ₁`: the sin θ of the texels' rows, integrated over the cell. Within a
+/// cell, `φ` and `cos θ` are uniform. pbrt-v4 draws `θ` uniformly instead, so its density
+/// `p(u, v) / (2π² sin θ)` carries a `1 / sin θ` that is infinite at the poles; drawn in
+/// `cos θ` the density is constant on each cell, its probability over its solid angle.
+///
+/// Built once per render (an `f64` per texel): only the physical model draws from it.
+#[derive(Clone, Debug)]
+pub struct MapDistribution<'a> {
+    env: &'a MapEnvironment,
+    /// Running sums of the rows' weights, from the top row of cells (`H - 1` rows).
+    rows: Vec<f64>,
+    /// Running sums of each row's cells' weights, row after row (`W` a row).
+    columns: Vec<f64>,
+    /// `cos θ` of each row of texel centres (`H`).
+    cos_rows: Vec<f64>,
+    /// The map's brightness over the sphere: `∫ (L_r + L_g + L_b) dω` by the cells'
+    /// weights, times the intensity.
+    power: f64,
+}
+
+impl<'a> MapDistribution<'a> {
+    /// The distribution of `env`; `None` when it is black everywhere (there is nothing to
+    /// draw).
+    pub fn new(env: &'a MapEnvironment) -> Option<Self> {
+        let map = &env.map;
+        let (w, h) = (map.width, map.height);
+        let cos_rows: Vec<f64> = (0..h)
+            .map(|j| (PI * j as f64 / (h - 1) as f64).cos())
+            .collect();
+        let brightness =
+            |j: usize, i: usize| -> f64 { map.texels[j * w + i].iter().map(|&c| c as f64).sum() };
+        let mut columns = Vec::with_capacity((h - 1) * w);
+        let mut rows = Vec::with_capacity(h - 1);
+        let mut total = 0.0;
+        for j in 0..h - 1 {
+            let solid_angle = (cos_rows[j] - cos_rows[j + 1]) * TAU / w as f64;
+            let mut acc = 0.0;
+            for i in 0..w {
+                let i1 = if i + 1 == w { 0 } else { i + 1 };
+                let corners = brightness(j, i)
+                    + brightness(j, i1)
+                    + brightness(j + 1, i)
+                    + brightness(j + 1, i1);
+                acc += 0.25 * corners * solid_angle;
+                columns.push(acc);
+            }
+            total += acc;
+            rows.push(total);
+        }
+        if !(total > 0.0 && env.intensity > 0.0) {
+            return None;
+        }
+        Some(MapDistribution {
+            env,
+            rows,
+            columns,
+            cos_rows,
+            power: total * env.intensity,
+        })
+    }
+
+    /// `∫ (L_r + L_g + L_b) dω` over the sphere (by the cells' weights).
+    pub fn power(&self) -> f64 {
+        self.power
+    }
+
+    /// A direction drawn with `u1`, `u2` uniform in `[0, 1)`, its radiance and density.
+    pub fn sample(&self, u1: f64, u2: f64) -> MapSample {
+        let w = self.env.map.width;
+        let (j, v) = pick(&self.rows, u1);
+        let (i, u) = pick(&self.columns[j * w..(j + 1) * w], u2);
+        let cos_t = self.cos_rows[j] + v * (self.cos_rows[j + 1] - self.cos_rows[j]);
+        let sin_t = (1.0 - cos_t * cos_t).max(0.0).sqrt();
+        let (sin_p, cos_p) = (TAU * (i as f64 + 0.5 + u) / w as f64).sin_cos();
+        let dir = self
+            .env
+            .to_world(&Vec3::new(sin_p * sin_t, cos_t, -cos_p * sin_t));
+        MapSample {
+            dir,
+            radiance: self.env.radiance(&dir),
+            pdf: self.cell_pdf(i, j),
+        }
+    }
+
+    /// The density of [`sample`](Self::sample) towards `dir` (world; any length but
+    /// zero), per steradian.
+    pub fn pdf(&self, dir: &Vec3) -> f64 {
+        let (i, j, _, _) = self.env.map.cell(&self.env.to_map_frame(dir));
+        self.cell_pdf(i, j)
+    }
+
+    /// The density on cell `i`, `j`: the probability [`pick`] gives its row and then the
+    /// cell, over the cell's solid angle.
+    fn cell_pdf(&self, i: usize, j: usize) -> f64 {
+        let w = self.env.map.width;
+        let step = |cdf: &[f64], k: usize| cdf[k] - if k > 0 { cdf[k - 1] } else { 0.0 };
+        let row = &self.columns[j * w..(j + 1) * w];
+        let p = step(&self.rows, j) / self.rows[self.rows.len() - 1] * step(row, i) / row[w - 1];
+        let solid_angle = (self.cos_rows[j] - self.cos_rows[j + 1]) * TAU / w as f64;
+        // A row of no weight is never drawn (and its 0/0 would be NaN).
+        if p > 0.0 {
+            p / solid_angle
+        } else {
+            0.0
+        }
+    }
+}
+
+/// The entry of the running sums `cdf` (non-decreasing, the last above 0) that `u` in
+/// `[0, 1)` falls in, each in proportion to its own weight, and where in it, in `[0, 1)`.
+fn pick(cdf: &[f64], u: f64) -> (usize, f64) {
+    let total = cdf[cdf.len() - 1];
+    let x = u * total;
+    // With rounding, `x` may reach the total: then the last entry of any weight.
+    let k = cdf
+        .partition_point(|&c| c <= x)
+        .min(cdf.partition_point(|&c| c < total));
+    let lo = if k > 0 { cdf[k - 1] } else { 0.0 };
+    let t = (x - lo) / (cdf[k] - lo);
+    (k, t.clamp(0.0, 1.0 - f64::EPSILON / 2.0))
 }
 
 /// What a ray that leaves the scene sees, as a function of its direction only.
@@ -545,6 +705,23 @@ mod tests {
         assert!(close(e.radiance(&-Vec3::z()), [3.0, 6.0, 0.0], 1e-12));
         let e = Environment::from_view(&plain, Some(index_map()));
         assert!(close(e.radiance(&Vec3::x()), [1.0, 2.0, 0.0], 1e-12));
+    }
+
+    #[test]
+    fn entries_are_picked_by_their_own_weight_and_never_when_it_is_zero() {
+        // Weights 0, 0, 1, 0, 2 (running sums 0, 0, 1, 1, 3).
+        let cdf = [0.0, 0.0, 1.0, 1.0, 3.0];
+        assert_eq!(pick(&cdf, 0.0), (2, 0.0));
+        assert_eq!(pick(&cdf, 1.0 / 6.0), (2, 0.5));
+        // At the running sum's step: the next entry of any weight.
+        assert_eq!(pick(&cdf, 1.0 / 3.0), (4, 0.0));
+        assert_eq!(pick(&cdf, 2.0 / 3.0), (4, 0.5));
+        // u just below 1: the last entry, inside it.
+        let (k, t) = pick(&cdf, 1.0 - f64::EPSILON / 2.0);
+        assert!(k == 4 && t < 1.0, "{k} {t}");
+        // A sum that rounding carries to the total.
+        let (k, t) = pick(&[0.1, 0.3, 0.3], 1.0 - f64::EPSILON / 2.0);
+        assert!(k == 1 && t < 1.0, "{k} {t}");
     }
 
     /// A fine map of `f(direction)` at the texel centres.
