@@ -1,8 +1,9 @@
 //! The lights, as both shading models see them (docs/model.md §9, §10): what a light gives
 //! a point ([`LightAt`]), the size every light has (the paper's film highlight lobe and
 //! the physical model's cone of the same width, [`ConeLight`]), how the physical model
-//! picks one for next-event estimation ([`Lights::pick_at`]), and the balance heuristic
-//! ([`mis`]) by which next-event estimation and the path's own sampling share a light.
+//! picks one for next-event estimation ([`Lights::pick_at`]; an environment map is one
+//! more light there, [`Lights::with_environment`]), and the balance heuristic ([`mis`])
+//! by which next-event estimation and the path's own sampling share a light.
 
 use crate::color::Rgb;
 use crate::prism::around;
@@ -142,20 +143,52 @@ pub struct Lights {
     /// The probability with which next-event estimation picks each light: in proportion to
     /// its intensity's channel sum (all alike when every light is black).
     choice: Vec<f64>,
+    /// The probability with which it picks the environment instead (0 unless
+    /// [`with_environment`](Self::with_environment)).
+    environment: f64,
     /// Cosine of [`light_angular_radius`].
     cos_max: f64,
 }
 
+/// What next-event estimation samples at a vertex.
+#[derive(Clone, Copy, Debug)]
+pub enum Emitter {
+    /// One of the view's lights, as the point sees it.
+    Cone(ConeLight),
+    /// The environment map.
+    Environment,
+}
+
 impl Lights {
     pub fn new(lights: &[Light]) -> Self {
+        Self::picking(lights, 0.0)
+    }
+
+    /// The same lights, with the environment map as one more light for next-event
+    /// estimation, of brightness `power` = `∫ (L_r + L_g + L_b) dω` over the sphere
+    /// ([`crate::environment::MapDistribution::power`]). **Choice**: it is picked in
+    /// proportion to `power / π` beside each light's intensity channel sum, the same
+    /// measure: a light's cone holds `∫ L dω = π I` (its irradiance at normal incidence).
+    pub fn with_environment(&self, power: f64) -> Self {
+        Self::picking(&self.lights, power / std::f64::consts::PI)
+    }
+
+    /// `environment`: the environment's weight beside the lights' intensity channel sums
+    /// (0: it is not sampled).
+    fn picking(lights: &[Light], environment: f64) -> Self {
         let power: Vec<f64> = lights.iter().map(|l| l.intensity().iter().sum()).collect();
-        let total: f64 = power.iter().sum();
+        let total: f64 = power.iter().sum::<f64>() + environment;
         let choice = if total > 0.0 {
             power.iter().map(|p| p / total).collect()
         } else {
             vec![1.0 / lights.len().max(1) as f64; lights.len()]
         };
         Lights {
+            environment: if total > 0.0 {
+                environment / total
+            } else {
+                0.0
+            },
             lights: lights
                 .iter()
                 .map(|l| match *l {
@@ -188,9 +221,15 @@ impl Lights {
             .map(move |(l, &chosen)| (ConeLight::at(l, p, self.cos_max), chosen))
     }
 
+    /// The probability with which [`pick_at`](Self::pick_at) gives the environment.
+    pub fn environment_chosen(&self) -> f64 {
+        self.environment
+    }
+
     /// One light for next-event estimation at `p`, drawn with `u` uniform in `[0, 1)` in
-    /// proportion to its intensity, and the probability it had. `None` without lights.
-    pub fn pick_at(&self, u: f64, p: &Vec3) -> Option<(ConeLight, f64)> {
+    /// proportion to its intensity (the environment last, in proportion to its weight),
+    /// and the probability it had. `None` without lights or environment.
+    pub fn pick_at(&self, u: f64, p: &Vec3) -> Option<(Emitter, f64)> {
         let mut acc = 0.0;
         let mut picked = None;
         for (l, &chosen) in self.lights.iter().zip(&self.choice) {
@@ -200,9 +239,12 @@ impl Lights {
                 break;
             }
         }
+        if picked.is_none() && self.environment > 0.0 {
+            return Some((Emitter::Environment, self.environment));
+        }
         // u just below 1 with rounding in the sum: the last light.
         let (l, chosen) = picked.or(self.lights.last().zip(self.choice.last().copied()))?;
-        Some((ConeLight::at(l, p, self.cos_max), chosen))
+        Some((Emitter::Cone(ConeLight::at(l, p, self.cos_max)), chosen))
     }
 }
 
@@ -241,16 +283,41 @@ mod tests {
         };
         let lights = Lights::new(&[point(1.0), point(3.0)]);
         let p = Vec3::zeros();
-        let chosen = |u: f64| lights.pick_at(u, &p).unwrap().1;
-        assert_eq!(chosen(0.2), 0.25);
-        assert_eq!(chosen(0.3), 0.75);
-        assert_eq!(chosen(1.0 - 1e-17), 0.75);
+        let chosen = |l: &Lights, u: f64| l.pick_at(u, &p).unwrap().1;
+        assert_eq!(chosen(&lights, 0.2), 0.25);
+        assert_eq!(chosen(&lights, 0.3), 0.75);
+        assert_eq!(chosen(&lights, 1.0 - 1e-17), 0.75);
+        assert_eq!(lights.environment_chosen(), 0.0);
         assert!(Lights::new(&[]).pick_at(0.5, &p).is_none());
         let black = Lights::new(&[point(0.0), point(0.0)]);
-        assert_eq!(black.pick_at(0.7, &p).unwrap().1, 0.5);
+        assert_eq!(chosen(&black, 0.7), 0.5);
         // A cone's samples lie in it.
-        let (cone, _) = lights.pick_at(0.5, &p).unwrap();
+        let Some((Emitter::Cone(cone), _)) = lights.pick_at(0.5, &p) else {
+            panic!("a light")
+        };
         assert!(cone.contains(&cone.sample(0.999, 0.3)));
         assert!(!cone.contains(&Vec3::x()));
+        // An environment of power 4π: weight 4 beside the lights' 3 and 9, picked last.
+        let env = lights.with_environment(4.0 * std::f64::consts::PI);
+        assert!((env.environment_chosen() - 0.25).abs() < 1e-15);
+        assert!((chosen(&env, 0.1) - 0.1875).abs() < 1e-15);
+        assert!((chosen(&env, 0.7) - 0.5625).abs() < 1e-15);
+        assert!(matches!(
+            env.pick_at(0.8, &p),
+            Some((Emitter::Environment, _))
+        ));
+        assert!(matches!(
+            env.pick_at(1.0 - 1e-17, &p),
+            Some((Emitter::Environment, _))
+        ));
+        let cones: f64 = env.cones_at(&p).map(|(_, c)| c).sum();
+        assert!((cones + env.environment_chosen() - 1.0).abs() < 1e-15);
+        // The environment alone, and beside black lights.
+        let alone = Lights::new(&[]).with_environment(1.0);
+        assert!(matches!(
+            alone.pick_at(0.0, &p),
+            Some((Emitter::Environment, 1.0))
+        ));
+        assert_eq!(black.with_environment(1.0).environment_chosen(), 1.0);
     }
 }

@@ -246,7 +246,10 @@ pub fn measure_under(
     let view = beam_view(lights, top + 1.0);
     let cell = slab.cell();
     let scene = RenderScene::new(&geom, &view, shader, environment);
-    let tracer = PathTracer::new(&scene, shader).with_periodic_sides(cell);
+    // The environment reads where paths leave: next-event estimation must not sample it.
+    let tracer = PathTracer::new(&scene, shader)
+        .with_periodic_sides(cell)
+        .without_environment_sampling();
     let mut scratch = Scratch::default();
     let mut rng = Rng::seed_from_u64(seed);
     let (mut r, mut t, mut r2, mut t2) = (0.0, 0.0, 0.0, 0.0);

@@ -12,14 +12,18 @@
 //! discs ([`crate::lights::light_angular_radius`]), so a path that reaches one after film
 //! reflections, which no shadow ray can follow, still brings its light; where both
 //! strategies could find the same light they share it by the balance heuristic (Veach
-//! 1997). Russian roulette by the path's weight after [`ROULETTE_DEPTH`] scatterings, and
-//! a hard stop at `[physical] max_depth`.
+//! 1997). An HDR environment map is one more light: next-event estimation draws
+//! directions where it is bright ([`MapDistribution`]), and a path that leaves shares the
+//! map's light with it the same way (a constant environment is not sampled: a path
+//! finds it wherever it leaves). Russian roulette by the path's weight after
+//! [`ROULETTE_DEPTH`] scatterings, and a hard stop at `[physical] max_depth`.
 
 use super::Integrator;
 use crate::color::Rgb;
 use crate::decide::Shade;
+use crate::environment::MapDistribution;
 use crate::event::Event;
-use crate::lights::mis;
+use crate::lights::{mis, Emitter, Lights};
 use crate::materials::{sample_film, sample_lambert, Materials};
 use crate::medium::{Collision, Medium};
 use crate::objects::ObjectHit;
@@ -101,6 +105,11 @@ pub struct PathTracer<'a> {
     piece: f64,
     /// Laterally periodic scenes (the slab measurements of [`crate::slab`]).
     periodic: Option<Periodic>,
+    /// The environment map's distribution, when next-event estimation samples it.
+    environment: Option<MapDistribution<'a>>,
+    /// The scene's lights as next-event estimation picks them: with the environment map
+    /// among them when it is sampled.
+    lights: Lights,
 }
 
 /// The scattering at a vertex of the path: its density (and value: for the phase
@@ -172,6 +181,15 @@ impl<'a> PathTracer<'a> {
             .far_field
             .as_ref()
             .and_then(|far| Medium::new(far, materials.border.albedo));
+        let environment = scene
+            .environment
+            .map
+            .as_ref()
+            .and_then(MapDistribution::new);
+        let lights = match &environment {
+            Some(d) => scene.lights.with_environment(d.power()),
+            None => scene.lights.clone(),
+        };
         PathTracer {
             scene,
             materials,
@@ -184,7 +202,19 @@ impl<'a> PathTracer<'a> {
                 (8.0 * mean_radius).max(4.0 * shader.foam.plateau_width)
             },
             periodic: None,
+            environment,
+            lights,
         }
+    }
+
+    /// Next-event estimation leaves the environment map alone: a path finds its light only
+    /// where it leaves. For measurements that read the environment as where paths leave
+    /// ([`crate::slab`]: red above, green below), and as the baseline that sampling the
+    /// map is measured against.
+    pub fn without_environment_sampling(mut self) -> Self {
+        self.environment = None;
+        self.lights = self.scene.lights.clone();
+        self
     }
 
     /// The same scene repeated along `x` and `z` (see [`Periodic`]).
@@ -293,10 +323,16 @@ impl Integrator for PathTracer<'_> {
                         }
                     }
                     (None, None, None) => {
-                        radiance += beta * Rgb(scene.environment.radiance(&ray.dir));
-                        // The lights this path looks into: all of their light when only
-                        // mirrors led here, shared with next-event estimation otherwise.
-                        for (cone, chosen) in scene.lights.cones_at(&ray.origin) {
+                        // The environment and the lights this path looks into: all of
+                        // their light when only mirrors led here, shared with next-event
+                        // estimation otherwise (the environment where it is sampled).
+                        let mut sky = Rgb(scene.environment.radiance(&ray.dir));
+                        if let (Some(p), Some(env)) = (nee_pdf, &self.environment) {
+                            let chosen = self.lights.environment_chosen();
+                            sky *= mis(p, chosen * env.pdf(&ray.dir));
+                        }
+                        radiance += beta * sky;
+                        for (cone, chosen) in self.lights.cones_at(&ray.origin) {
                             if cone.contains(&ray.dir) {
                                 let w = nee_pdf.map_or(1.0, |p| mis(p, chosen * cone.pdf()));
                                 radiance += beta * w * cone.radiance;
@@ -410,23 +446,38 @@ impl PathTracer<'_> {
         }
     }
 
-    /// Next-event estimation at the vertex `v`: one light drawn, a direction in its cone,
-    /// and the light that arrives along it, shadowed by what lies between (from `v.from`),
-    /// weighted against the path's own sampling by the balance heuristic. Zero without
-    /// lights or when the vertex's density towards the light is zero.
+    /// Next-event estimation at the vertex `v`: one light drawn (or the environment map),
+    /// a direction in its cone (where the map is bright), and the light that arrives along
+    /// it, shadowed by what lies between (from `v.from`), weighted against the path's own
+    /// sampling by the balance heuristic. Zero without lights or when the vertex's density
+    /// towards the light is zero.
     fn direct(&self, v: &Vertex, from_border: bool, rng: &mut Rng, s: &mut Scratch) -> Rgb {
-        let Some((cone, chosen)) = self.scene.lights.pick_at(rng.next_f64(), &v.point) else {
+        let Some((emitter, chosen)) = self.lights.pick_at(rng.next_f64(), &v.point) else {
             return Rgb::BLACK;
         };
-        let w = cone.sample(rng.next_f64(), rng.next_f64());
+        let (u1, u2) = (rng.next_f64(), rng.next_f64());
+        let (w, radiance, pdf, distance) = match (emitter, &self.environment) {
+            (Emitter::Cone(cone), _) => (
+                cone.sample(u1, u2),
+                cone.radiance,
+                cone.pdf(),
+                cone.distance,
+            ),
+            (Emitter::Environment, Some(env)) => {
+                let e = env.sample(u1, u2);
+                (e.dir, Rgb(e.radiance), e.pdf, f64::INFINITY)
+            }
+            // The environment is picked only where it is sampled.
+            (Emitter::Environment, None) => unreachable!("an unsampled environment picked"),
+        };
         let p = v.lobe.density(&w);
-        if p <= 0.0 {
+        if p <= 0.0 || pdf <= 0.0 {
             return Rgb::BLACK;
         }
-        let t = self.transmittance(&v.from, &w, cone.distance, from_border, rng, s);
-        let light_pdf = chosen * cone.pdf();
+        let t = self.transmittance(&v.from, &w, distance, from_border, rng, s);
+        let light_pdf = chosen * pdf;
         let f = mis(light_pdf, p) / light_pdf * p;
-        cone.radiance * f * t
+        radiance * f * t
     }
 
     /// The share of the light arriving at `from` along `-to_light` (unit) from `distance`
