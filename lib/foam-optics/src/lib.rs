@@ -54,6 +54,6 @@ pub mod stats;
 
 pub use integrator::paper::WEIGHT_CUTOFF;
 pub use lights::HIGHLIGHT_EXPONENT;
-pub use render::{render, render_in, RenderOutput, TILE};
+pub use render::{render, render_in, render_with, RenderOutput, TILE};
 pub use scene::RenderScene;
 pub use stats::RenderStats;

@@ -104,9 +104,9 @@ pub fn render_in(
     }
 }
 
-/// [`render_in`] with the chosen model: generic, so each model's loop is compiled on its
-/// own.
-fn render_with<I: Integrator>(
+/// [`render_in`] with the chosen model (or one the caller built, as the benchmarks do):
+/// generic, so each model's loop is compiled on its own. `samples` per pixel, at least 1.
+pub fn render_with<I: Integrator>(
     model: &I,
     view: &View,
     samples: u32,
