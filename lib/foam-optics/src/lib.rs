@@ -25,7 +25,8 @@
 //!   [`event`]: the sphere events along a ray.
 //! - [`bvh`]: the hierarchy that yields every sphere event along a ray; [`objects`]: the
 //!   opaque, Lambertian scene objects; [`environment`]: a constant or a latitude-longitude
-//!   HDR map; [`camera`]: the pinhole camera and the per-pixel sample positions.
+//!   HDR map, and the map's distribution for next-event estimation; [`camera`]: the
+//!   pinhole camera and the per-pixel sample positions.
 //! - [`color`]: linear RGB ([`color::Rgb`]); [`stats`]: what a render counts.
 //! - [`slab`] and [`periodic`]: measurements of light through laterally periodic foam slabs
 //!   with the path tracer (R, T, l*; docs/model.md §10).
