@@ -43,6 +43,7 @@ fn main() -> anyhow::Result<()> {
             Light::Point {
                 position,
                 intensity,
+                ..
             } => write!(
                 view,
                 "\n[[light]]\nkind = \"point\"\nposition = {}\nintensity = {}\n",
@@ -52,6 +53,7 @@ fn main() -> anyhow::Result<()> {
             Light::Directional {
                 direction,
                 intensity,
+                ..
             } => write!(
                 view,
                 "\n[[light]]\nkind = \"directional\"\ndirection = {}\nintensity = {}\n",

@@ -79,6 +79,7 @@ fn main() {
             Light::Point {
                 position,
                 intensity,
+                ..
             } => writeln!(
                 out,
                 "    {{\"type\": \"point\", \"position\": {}, \"intensity\": {}}}{sep}",
@@ -88,6 +89,7 @@ fn main() {
             Light::Directional {
                 direction,
                 intensity,
+                ..
             } => writeln!(
                 out,
                 "    {{\"type\": \"directional\", \"direction\": {}, \"intensity\": {}}}{sep}",

@@ -182,6 +182,7 @@ fn main() {
                 let lamp = vec![Light::Directional {
                     direction: -foam_core::Vec3::y(),
                     intensity: [1.0, 1.0, 1.0],
+                    angle_deg: None,
                 }];
                 let sh = shader_with(f.plateau_width * f.foam.spacing, absorption);
                 let m = measure_under(

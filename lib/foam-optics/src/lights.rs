@@ -62,6 +62,7 @@ pub fn light_at(light: &Light, p: &Vec3) -> LightAt {
         Light::Point {
             position,
             intensity,
+            ..
         } => {
             let v = position - p;
             let distance = v.norm();
@@ -79,6 +80,7 @@ pub fn light_at(light: &Light, p: &Vec3) -> LightAt {
         Light::Directional {
             direction,
             intensity,
+            ..
         } => LightAt {
             to_light: -direction.normalize(),
             distance: f64::INFINITY,
@@ -195,9 +197,11 @@ impl Lights {
                     Light::Directional {
                         direction,
                         intensity,
+                        angle_deg,
                     } => Light::Directional {
                         direction: direction.normalize(),
                         intensity,
+                        angle_deg,
                     },
                     other => other,
                 })
@@ -280,6 +284,7 @@ mod tests {
         let point = |i: f64| Light::Point {
             position: Vec3::new(0.0, 10.0, 0.0),
             intensity: [i; 3],
+            radius: None,
         };
         let lights = Lights::new(&[point(1.0), point(3.0)]);
         let p = Vec3::zeros();

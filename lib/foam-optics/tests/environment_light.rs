@@ -288,6 +288,7 @@ fn a_small_sun_lights_a_diffuse_floor_with_the_maps_irradiance() {
     let lamp = vec![Light::Directional {
         direction: Vec3::new(tilt.sin(), -tilt.cos(), 0.0),
         intensity: [20.0, 10.0, 5.0],
+        angle_deg: None,
     }];
     let view = floor_view(lamp);
     let scene = RenderScene::new(&g, &view, &sh, env);

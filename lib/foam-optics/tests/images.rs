@@ -269,6 +269,7 @@ fn lambertian_floor_with_a_shadow() {
         lights: vec![Light::Directional {
             direction: -Vec3::y(),
             intensity: [1.0, 0.5, 0.25],
+            angle_deg: None,
         }],
         environment: ENV,
         environment_map: None,
@@ -308,6 +309,7 @@ fn a_lit_bubble_shows_a_highlight_and_stays_within_energy() {
         vec![Light::Directional {
             direction: -Vec3::z(),
             intensity: [1.0; 3],
+            angle_deg: None,
         }],
     );
     let out = render(&g, &view, &shader(""), &|_, _| {});

@@ -189,6 +189,7 @@ fn a_lamp_lights_the_foam_through_its_borders() {
         lights: vec![Light::Directional {
             direction: Vec3::new(0.0, -1.0, 0.0),
             intensity: [1.0, 1.0, 1.0],
+            angle_deg: None,
         }],
         environment: [0.0; 3],
         ..foam_view(32, 32, 4)
@@ -305,12 +306,14 @@ fn a_diffuse_floor_shows_its_albedo_times_the_light_by_both_strategies() {
             Light::Directional {
                 direction: Vec3::new(tilt.sin(), -tilt.cos(), 0.0),
                 intensity: [1.0, 0.5, 0.25],
+                angle_deg: None,
             },
             // A second, weaker lamp at 60°: one light is picked per vertex, in
             // proportion to intensity, and the estimate must still be the sum.
             Light::Directional {
                 direction: Vec3::new(0.0, -0.5, -(0.75f64.sqrt())),
                 intensity: [0.2, 0.2, 0.2],
+                angle_deg: None,
             },
         ],
         environment: [0.0; 3],

@@ -126,16 +126,23 @@ impl Camera {
     }
 }
 
+/// A light. Its size (`radius`, `angle_deg`) is seen by the physical model only; `None`
+/// is the default size, a cone of the paper's highlight width (foam-optics'
+/// `light_angular_radius`) from wherever the light is seen.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Light {
     Point {
         position: Vec3,
         intensity: [f64; 3],
+        /// `light.radius`: a sphere of this radius (> 0, scene units) around `position`.
+        radius: Option<f64>,
     },
     /// `direction` is the way the light travels (unit).
     Directional {
         direction: Vec3,
         intensity: [f64; 3],
+        /// `light.angle`: the angular radius of its disc, degrees, in (0, 90].
+        angle_deg: Option<f64>,
     },
 }
 
@@ -242,19 +249,60 @@ impl View {
                 v.choice(&[("point", K::Point), ("directional", K::Directional)])
             })?;
             let intensity = t.req("intensity", "the light's RGB intensity", |v| v.rgb())?;
+            // Both sizes are asked of every light, so the wrong one for the kind is named
+            // as such rather than as an unknown key.
+            let radius = t.opt("radius", |v| {
+                let r = v.f64()?;
+                if r > 0.0 {
+                    Ok(r)
+                } else {
+                    Err(v.error(format!(
+                        "expected a sphere radius > 0 (scene units), found {r}"
+                    )))
+                }
+            })?;
+            let angle_deg = t.opt("angle", |v| {
+                let a = v.f64()?;
+                if a > 0.0 && a <= 90.0 {
+                    Ok(a)
+                } else {
+                    Err(v.error(format!(
+                        "expected the disc's angular radius in (0, 90] degrees, found {a}"
+                    )))
+                }
+            })?;
+            let misplaced = |key: &str, kind: &str, instead: &str| {
+                t.error_at(
+                    key,
+                    format!("`{key}` is for {kind} lights; this light's size is `{instead}`"),
+                )
+            };
             lights.push(match kind {
-                K::Point => Light::Point {
-                    position: t.req("position", "the light's position [x, y, z]", |v| v.vec3())?,
-                    intensity,
-                },
-                K::Directional => Light::Directional {
-                    direction: t.req(
-                        "direction",
-                        "the direction the light travels [x, y, z]",
-                        |v| v.direction(),
-                    )?,
-                    intensity,
-                },
+                K::Point => {
+                    if angle_deg.is_some() {
+                        return Err(misplaced("angle", "directional", "radius"));
+                    }
+                    Light::Point {
+                        position: t
+                            .req("position", "the light's position [x, y, z]", |v| v.vec3())?,
+                        intensity,
+                        radius,
+                    }
+                }
+                K::Directional => {
+                    if radius.is_some() {
+                        return Err(misplaced("radius", "point", "angle"));
+                    }
+                    Light::Directional {
+                        direction: t.req(
+                            "direction",
+                            "the direction the light travels [x, y, z]",
+                            |v| v.direction(),
+                        )?,
+                        intensity,
+                        angle_deg,
+                    }
+                }
             });
             t.finish()?;
         }
@@ -652,6 +700,75 @@ mod tests {
         assert!(e.message.contains("unknown key `max_pixels`"), "{e}");
         let e = with("[lod]\nband = \"wide\"\n").unwrap_err();
         assert!(e.message.contains("expected a number"), "{e}");
+    }
+
+    fn light(keys: &str) -> Result<Light, InputError> {
+        Ok(with(&format!("[[light]]\nintensity = [1, 1, 1]\n{keys}"))?.lights[0])
+    }
+
+    #[test]
+    fn lights_take_their_size_or_the_default() {
+        let point = "kind = \"point\"\nposition = [0, 2, 0]\n";
+        let sun = "kind = \"directional\"\ndirection = [0, -1, 0]\n";
+        assert!(matches!(
+            light(point).unwrap(),
+            Light::Point { radius: None, .. }
+        ));
+        assert!(matches!(
+            light(sun).unwrap(),
+            Light::Directional {
+                angle_deg: None,
+                ..
+            }
+        ));
+        assert!(matches!(
+            light(&format!("{point}radius = 0.25\n")).unwrap(),
+            Light::Point {
+                radius: Some(0.25),
+                ..
+            }
+        ));
+        for a in [0.27, 90.0] {
+            assert!(matches!(
+                light(&format!("{sun}angle = {a}\n")).unwrap(),
+                Light::Directional { angle_deg: Some(x), .. } if x == a
+            ));
+        }
+    }
+
+    #[test]
+    fn bad_light_sizes_are_named() {
+        let point = "kind = \"point\"\nposition = [0, 2, 0]\n";
+        let sun = "kind = \"directional\"\ndirection = [0, -1, 0]\n";
+        for a in ["0", "-1", "90.5", "nan", "inf"] {
+            let e = light(&format!("{sun}angle = {a}\n")).unwrap_err();
+            assert_eq!(
+                (e.file.as_str(), e.key.as_str()),
+                ("v.toml", "light[0].angle"),
+                "{e}"
+            );
+            assert!(e.line.is_some(), "{e}");
+            if !["nan", "inf"].contains(&a) {
+                assert!(e.message.contains("(0, 90] degrees"), "{e}");
+            }
+        }
+        for r in ["0", "-0.5", "inf"] {
+            let e = light(&format!("{point}radius = {r}\n")).unwrap_err();
+            assert_eq!(e.key, "light[0].radius", "{e}");
+            if r != "inf" {
+                assert!(e.message.contains("radius > 0"), "{e}");
+            }
+        }
+        let e = light(&format!("{point}angle = 1\n")).unwrap_err();
+        assert_eq!((e.key.as_str(), e.line), ("light[0].angle", Some(9)), "{e}");
+        assert!(e.message.contains("for directional lights"), "{e}");
+        let e = light(&format!("{sun}radius = 1\n")).unwrap_err();
+        assert_eq!(
+            (e.key.as_str(), e.line),
+            ("light[0].radius", Some(9)),
+            "{e}"
+        );
+        assert!(e.message.contains("for point lights"), "{e}");
     }
 
     /// `[[camera.key]]` tables after [`CAMERA`].

@@ -149,10 +149,12 @@ samples = 2
 kind = "point"
 position = [2, 3, 2]
 intensity = [1, 1, 1]
+radius = 0.1
 [[light]]
 kind = "directional"
 direction = [0, -1, 0]
 intensity = [0.5, 0.5, 0.5]
+angle = 0.27
 [environment]
 color = [0.1, 0.1, 0.1]
 [lod]

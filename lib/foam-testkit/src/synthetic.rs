@@ -73,10 +73,12 @@ pub fn foam_view(width: u32, height: u32, samples: u32) -> View {
             Light::Point {
                 position: Vec3::new(2.0, 3.0, 2.0),
                 intensity: [1.0, 1.0, 1.0],
+                radius: None,
             },
             Light::Directional {
                 direction: Vec3::new(-0.3, -1.0, -0.2).normalize(),
                 intensity: [0.4, 0.4, 0.45],
+                angle_deg: None,
             },
         ],
         environment: [0.05, 0.06, 0.08],

@@ -218,6 +218,7 @@ mod tests {
             lights: vec![Light::Directional {
                 direction: Vec3::new(1.0, 0.0, -1.0),
                 intensity: [1.0, 1.0, 1.0],
+                angle_deg: None,
             }],
             environment: [0.0; 3],
             environment_map: None,
