@@ -1,6 +1,7 @@
 //! The lights, as both shading models see them (docs/model.md §9, §10): what a light gives
-//! a point ([`LightAt`]), the size every light has (the paper's film highlight lobe and
-//! the physical model's cone of the same width, [`ConeLight`]), how the physical model
+//! a point ([`LightAt`]), the size a light has (the paper's film highlight lobe, and the
+//! physical model's cone of the same width or of the light's own `radius` or `angle`,
+//! [`ConeLight`]), how the physical model
 //! picks one for next-event estimation ([`Lights::pick_at`]; an environment map is one
 //! more light there, [`Lights::with_environment`]), and the balance heuristic ([`mis`])
 //! by which next-event estimation and the path's own sampling share a light.
@@ -35,8 +36,8 @@ pub fn highlight_lobe(x: f64) -> f64 {
     y
 }
 
-/// The angular radius of every light in the physical model, radians: the half width at
-/// half maximum of the paper's film highlight lobe ([`HIGHLIGHT_EXPONENT`]), so a lamp has
+/// The angular radius of a light in the physical model, radians, unless it has a
+/// `radius` or `angle` of its own: the half width at half maximum of the paper's film highlight lobe ([`HIGHLIGHT_EXPONENT`]), so a lamp has
 /// the same size in both models. A light of no size could not be seen in a film: light
 /// that reaches a border or a surface after a film's mirror reflection would be lost (no
 /// shadow ray can follow a mirror), and a deep foam would be darker than it is.
@@ -89,36 +90,116 @@ pub fn light_at(light: &Light, p: &Vec3) -> LightAt {
     }
 }
 
+/// A light's size in the physical model.
+#[derive(Clone, Copy, Debug)]
+enum Size {
+    /// The same cone from every point: the default size ([`light_angular_radius`]), or a
+    /// directional light's `angle`. `sin2` = `sin²α`, `flat` = `1 - cos α`, each computed
+    /// without cancellation where the angle is given (a sun's 0.27° keeps its digits).
+    Cone { cos_max: f64, sin2: f64, flat: f64 },
+    /// A point light's sphere of this radius: seen at `asin(radius / distance)`.
+    Sphere(f64),
+}
+
+impl Size {
+    fn of(light: &Light) -> Size {
+        let cone = |a: f64| {
+            let half = (0.5 * a).sin();
+            Size::Cone {
+                cos_max: a.cos(),
+                sin2: a.sin().powi(2),
+                flat: 2.0 * half * half,
+            }
+        };
+        match *light {
+            Light::Point {
+                radius: Some(r), ..
+            } => Size::Sphere(r),
+            Light::Directional {
+                angle_deg: Some(a), ..
+            } => cone(a.to_radians()),
+            // The default keeps its own arithmetic, so its images keep their bytes.
+            _ => {
+                let cos_max = light_angular_radius().cos();
+                Size::Cone {
+                    cos_max,
+                    sin2: 1.0 - cos_max * cos_max,
+                    flat: 1.0 - cos_max,
+                }
+            }
+        }
+    }
+}
+
 /// A light as a point of the scene sees it in the physical model: a disc of uniform
-/// radiance filling the cone of half angle [`light_angular_radius`] around the direction
-/// to it. Its radiance is set so that the irradiance it gives a surface facing it is
-/// `pi * intensity` (the convention under which a white diffuse plane facing a light of
-/// intensity `I` shows `I`, as in the paper's model).
+/// radiance filling the cone of half angle `α` around the direction to it, `α` its size
+/// ([`light_angular_radius`] by default, a directional light's `angle`, or
+/// `asin(radius / distance)` for a point light's sphere). Its radiance is set so that the
+/// irradiance it gives a surface facing it is `pi * intensity` whatever its size (the
+/// convention under which a white diffuse plane facing a light of intensity `I` shows `I`,
+/// as in the paper's model).
+///
+/// **Choice**: a point inside a light's sphere sees it as the hemisphere towards its
+/// centre (`α` = 90°, radiance `I`).
 #[derive(Clone, Copy, Debug)]
 pub struct ConeLight {
     axis: Vec3,
     cos_max: f64,
+    /// `1 - cos_max`, without cancellation.
+    flat: f64,
     pub radiance: Rgb,
-    /// Distance to the light (infinite for a directional one).
-    pub distance: f64,
+    /// Distance to the light's centre (infinite for a directional one).
+    distance: f64,
+    /// The sphere's radius, for a point light that has one.
+    sphere: Option<f64>,
 }
 
 impl ConeLight {
-    /// `cos_max`: the cosine of [`light_angular_radius`].
-    fn at(light: &Light, p: &Vec3, cos_max: f64) -> Self {
+    fn at(light: &Light, p: &Vec3, size: Size) -> Self {
         let la = light_at(light, p);
+        let ((cos_max, sin2, flat), sphere) = match size {
+            Size::Cone {
+                cos_max,
+                sin2,
+                flat,
+            } => ((cos_max, sin2, flat), None),
+            Size::Sphere(r) if r < la.distance => {
+                let sin2 = (r / la.distance).powi(2);
+                let cos_max = (1.0 - sin2).sqrt();
+                ((cos_max, sin2, sin2 / (1.0 + cos_max)), Some(r))
+            }
+            Size::Sphere(r) => ((0.0, 1.0, 1.0), Some(r)),
+        };
         // Irradiance at normal incidence of a uniform cone: pi L sin²(alpha).
-        let sin2 = 1.0 - cos_max * cos_max;
         ConeLight {
             axis: la.to_light,
             cos_max,
+            flat,
             radiance: la.intensity / sin2,
             distance: la.distance,
+            sphere,
+        }
+    }
+
+    /// How far a shadow ray along `dir` (unit, in the cone) goes to reach the light: to
+    /// the centre of a point light without a sphere, to its sphere's surface with one.
+    pub fn distance_along(&self, dir: &Vec3) -> f64 {
+        let Some(r) = self.sphere else {
+            return self.distance;
+        };
+        let (d, c) = (self.distance, dir.dot(&self.axis));
+        // |p + t dir - centre| = r, nearest t >= 0 (the far one from inside).
+        let root = (r * r - d * d * (1.0 - c * c)).max(0.0).sqrt();
+        let near = d * c - root;
+        if near > 0.0 {
+            near
+        } else {
+            (d * c + root).max(0.0)
         }
     }
 
     fn solid_angle(&self) -> f64 {
-        std::f64::consts::TAU * (1.0 - self.cos_max)
+        std::f64::consts::TAU * self.flat
     }
 
     /// Density (per steradian) of [`sample`](Self::sample).
@@ -128,7 +209,7 @@ impl ConeLight {
 
     /// A direction uniform in the cone.
     pub fn sample(&self, u1: f64, u2: f64) -> Vec3 {
-        let cos = 1.0 - u1 * (1.0 - self.cos_max);
+        let cos = 1.0 - u1 * self.flat;
         around(&self.axis, cos, u2 * std::f64::consts::TAU)
     }
 
@@ -148,8 +229,8 @@ pub struct Lights {
     /// The probability with which it picks the environment instead (0 unless
     /// [`with_environment`](Self::with_environment)).
     environment: f64,
-    /// Cosine of [`light_angular_radius`].
-    cos_max: f64,
+    /// Each light's size.
+    sizes: Vec<Size>,
 }
 
 /// What next-event estimation samples at a vertex.
@@ -207,7 +288,7 @@ impl Lights {
                 })
                 .collect(),
             choice,
-            cos_max: light_angular_radius().cos(),
+            sizes: lights.iter().map(Size::of).collect(),
         }
     }
 
@@ -221,8 +302,9 @@ impl Lights {
     pub fn cones_at<'a>(&'a self, p: &'a Vec3) -> impl Iterator<Item = (ConeLight, f64)> + 'a {
         self.lights
             .iter()
+            .zip(&self.sizes)
             .zip(&self.choice)
-            .map(move |(l, &chosen)| (ConeLight::at(l, p, self.cos_max), chosen))
+            .map(move |((l, &size), &chosen)| (ConeLight::at(l, p, size), chosen))
     }
 
     /// The probability with which [`pick_at`](Self::pick_at) gives the environment.
@@ -236,10 +318,10 @@ impl Lights {
     pub fn pick_at(&self, u: f64, p: &Vec3) -> Option<(Emitter, f64)> {
         let mut acc = 0.0;
         let mut picked = None;
-        for (l, &chosen) in self.lights.iter().zip(&self.choice) {
+        for (k, &chosen) in self.choice.iter().enumerate() {
             acc += chosen;
             if u < acc {
-                picked = Some((l, chosen));
+                picked = Some((k, chosen));
                 break;
             }
         }
@@ -247,8 +329,11 @@ impl Lights {
             return Some((Emitter::Environment, self.environment));
         }
         // u just below 1 with rounding in the sum: the last light.
-        let (l, chosen) = picked.or(self.lights.last().zip(self.choice.last().copied()))?;
-        Some((Emitter::Cone(ConeLight::at(l, p, self.cos_max)), chosen))
+        let (k, chosen) = picked.or(self.choice.last().map(|&c| (self.choice.len() - 1, c)))?;
+        Some((
+            Emitter::Cone(ConeLight::at(&self.lights[k], p, self.sizes[k])),
+            chosen,
+        ))
     }
 }
 
@@ -277,6 +362,47 @@ mod tests {
         let half = light_angular_radius().to_degrees();
         assert!((2.5..4.0).contains(&half), "{half}");
         assert!((highlight_lobe(light_angular_radius().cos()) - 0.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_sized_light_is_its_own_cone_and_a_point_inside_its_sphere_sees_a_hemisphere() {
+        let lamp = Light::Point {
+            position: Vec3::y(),
+            intensity: [2.0; 3],
+            radius: Some(0.5),
+        };
+        let at = |p: Vec3| ConeLight::at(&lamp, &p, Size::of(&lamp));
+        // From one unit below: 30°, radiance 2 / sin²30°, shadow rays to the surface.
+        let below = at(Vec3::zeros());
+        let cos30 = 0.75f64.sqrt();
+        assert!((below.cos_max - cos30).abs() < 1e-15);
+        assert!((below.pdf() * std::f64::consts::TAU * (1.0 - cos30) - 1.0).abs() < 1e-12);
+        assert!((below.radiance.0[0] - 8.0).abs() < 1e-12);
+        assert!((below.distance_along(&Vec3::y()) - 0.5).abs() < 1e-15);
+        let rim = below.sample(1.0, 0.0);
+        assert!((below.distance_along(&rim) - cos30).abs() < 1e-9);
+        // Inside: the hemisphere towards the centre, radiance I, rays to the far surface.
+        let inside = at(Vec3::new(0.0, 0.8, 0.0));
+        assert_eq!(
+            (inside.cos_max, inside.pdf()),
+            (0.0, 1.0 / std::f64::consts::TAU)
+        );
+        assert_eq!(inside.radiance.0, [2.0; 3]);
+        assert!((inside.distance_along(&Vec3::y()) - 0.7).abs() < 1e-12);
+        // A sun's 0.27°: 1 - cos α without cancellation.
+        let sun = Light::Directional {
+            direction: -Vec3::y(),
+            intensity: [1.0; 3],
+            angle_deg: Some(0.27),
+        };
+        let Size::Cone { flat, sin2, .. } = Size::of(&sun) else {
+            panic!("a cone")
+        };
+        let a = 0.27f64.to_radians();
+        assert!((flat / (a * a / 2.0) - 1.0).abs() < 1e-5, "{flat}");
+        assert!((sin2 / (a * a) - 1.0).abs() < 1e-5, "{sin2}");
+        let cone = ConeLight::at(&sun, &Vec3::zeros(), Size::of(&sun));
+        assert_eq!(cone.distance_along(&Vec3::y()), f64::INFINITY);
     }
 
     #[test]

@@ -9,7 +9,8 @@
 //! sampled directly (next-event estimation: a shadow ray through the foam's films,
 //! stopped by borders and objects); where the path leaves the scene it takes the
 //! environment's radiance, and the radiance of any light it looks into. Lights are small
-//! discs ([`crate::lights::light_angular_radius`]), so a path that reaches one after film
+//! discs ([`crate::lights::light_angular_radius`], or their own `radius` or `angle`:
+//! [`crate::lights::ConeLight`]), so a path that reaches one after film
 //! reflections, which no shadow ray can follow, still brings its light; where both
 //! strategies could find the same light they share it by the balance heuristic (Veach
 //! 1997). An HDR environment map is one more light: next-event estimation draws
@@ -457,12 +458,10 @@ impl PathTracer<'_> {
         };
         let (u1, u2) = (rng.next_f64(), rng.next_f64());
         let (w, radiance, pdf, distance) = match (emitter, &self.environment) {
-            (Emitter::Cone(cone), _) => (
-                cone.sample(u1, u2),
-                cone.radiance,
-                cone.pdf(),
-                cone.distance,
-            ),
+            (Emitter::Cone(cone), _) => {
+                let w = cone.sample(u1, u2);
+                (w, cone.radiance, cone.pdf(), cone.distance_along(&w))
+            }
             (Emitter::Environment, Some(env)) => {
                 let e = env.sample(u1, u2);
                 (e.dir, Rgb(e.radiance), e.pdf, f64::INFINITY)
