@@ -1,10 +1,10 @@
 //! The lights, as both shading models see them (docs/model.md §9, §10): what a light gives
 //! a point ([`LightAt`]), the size a light has (the paper's film highlight lobe, and the
 //! physical model's cone of the same width or of the light's own `radius` or `angle`,
-//! [`ConeLight`]), how the physical model
-//! picks one for next-event estimation ([`Lights::pick_at`]; an environment map is one
-//! more light there, [`Lights::with_environment`]), and the balance heuristic ([`mis`])
-//! by which next-event estimation and the path's own sampling share a light.
+//! [`ConeLight`]), how the physical model picks one for next-event estimation
+//! ([`Lights::pick_at`]; an environment map is one more light there,
+//! [`Lights::with_environment`]), and the balance heuristic ([`mis`]) by which next-event
+//! estimation and the path's own sampling share a light.
 
 use crate::color::Rgb;
 use crate::prism::around;
@@ -37,8 +37,8 @@ pub fn highlight_lobe(x: f64) -> f64 {
 }
 
 /// The angular radius of a light in the physical model, radians, unless it has a
-/// `radius` or `angle` of its own: the half width at half maximum of the paper's film highlight lobe ([`HIGHLIGHT_EXPONENT`]), so a lamp has
-/// the same size in both models. A light of no size could not be seen in a film: light
+/// `radius` or `angle` of its own: the half width at half maximum of the paper's film
+/// highlight lobe ([`HIGHLIGHT_EXPONENT`]), so a lamp has the same size in both models. A light of no size could not be seen in a film: light
 /// that reaches a border or a surface after a film's mirror reflection would be lost (no
 /// shadow ray can follow a mirror), and a deep foam would be darker than it is.
 pub fn light_angular_radius() -> f64 {

@@ -10,8 +10,8 @@
 //! stopped by borders and objects); where the path leaves the scene it takes the
 //! environment's radiance, and the radiance of any light it looks into. Lights are small
 //! discs ([`crate::lights::light_angular_radius`], or their own `radius` or `angle`:
-//! [`crate::lights::ConeLight`]), so a path that reaches one after film
-//! reflections, which no shadow ray can follow, still brings its light; where both
+//! [`crate::lights::ConeLight`]), so a path that reaches one after film reflections,
+//! which no shadow ray can follow, still brings its light; where both
 //! strategies could find the same light they share it by the balance heuristic (Veach
 //! 1997). An HDR environment map is one more light: next-event estimation draws
 //! directions where it is bright ([`MapDistribution`]), and a path that leaves shares the
