@@ -167,12 +167,22 @@ pub fn power_cells_with(g: &GeometryFrame, reach: f64) -> Result<Cells, CellErro
     let r_max = g.radius.iter().fold(0.0f64, |m, &r| m.max(r));
     let r_mean = g.radius.iter().sum::<f64>() / n.max(1) as f64;
     let grid = Grid::new(&g.center, &g.radius, 2.0 * r_mean);
+    in_blocks(n, |work: &mut Work, i| work.cell(g, &grid, r_max, reach, i))
+}
+
+/// The cells of rows `0..n`, each made by `cell` with a block's scratch space: fixed
+/// blocks of [`BLOCK`] rows in parallel, joined in row order (the first error in row
+/// order wins), so the result does not depend on the thread count.
+fn in_blocks<W: Default>(
+    n: usize,
+    cell: impl Fn(&mut W, usize) -> Result<Cell, CellError> + Sync,
+) -> Result<Cells, CellError> {
     let blocks: Vec<Result<Vec<Cell>, CellError>> = (0..n.div_ceil(BLOCK))
         .into_par_iter()
         .map(|b| {
-            let mut work = Work::default();
+            let mut work = W::default();
             (b * BLOCK..((b + 1) * BLOCK).min(n))
-                .map(|i| work.cell(g, &grid, r_max, reach, i))
+                .map(|i| cell(&mut work, i))
                 .collect()
         })
         .collect();
@@ -210,7 +220,7 @@ fn clip_half_space(clip: &Clip, c: &Vec3) -> (Vec3, f64) {
 
 /// The distance from bubble `i`'s centre to its power plane with bubble `j`, whose centre
 /// is `len` away: `(D² + R_i² - R_j²) / 2D`, the difference of squares factored.
-fn power_offset(len: f64, r_i: f64, r_j: f64) -> f64 {
+pub(crate) fn power_offset(len: f64, r_i: f64, r_j: f64) -> f64 {
     0.5 * (len + (r_i - r_j) * (r_i + r_j) / len)
 }
 

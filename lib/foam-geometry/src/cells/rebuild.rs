@@ -8,12 +8,10 @@
 //! which is where the gas is.
 
 use super::{
-    check_spheres, clip_half_space, cut, finish, object_code, power_offset, Cell, CellError, Cells,
-    OPEN, REACH,
+    check_spheres, clip_half_space, cut, finish, in_blocks, object_code, power_offset, Cell,
+    CellError, Cells, OPEN, REACH,
 };
-use crate::BLOCK;
 use foam_core::{GeometryFrame, Vec3};
-use rayon::prelude::*;
 
 use super::polytope::Polytope;
 
@@ -31,22 +29,7 @@ pub fn rebuild_cells(g: &GeometryFrame, lists: &[&[i64]]) -> Result<Cells, CellE
         });
     }
     check_spheres(g)?;
-    let n = g.len();
-    let blocks: Vec<Result<Vec<Cell>, CellError>> = (0..n.div_ceil(BLOCK))
-        .into_par_iter()
-        .map(|b| {
-            let mut work = Rebuild::default();
-            (b * BLOCK..((b + 1) * BLOCK).min(n))
-                .map(|i| work.cell(g, lists[i], i))
-                .collect()
-        })
-        .collect();
-    let mut cells = Vec::with_capacity(n);
-    for b in blocks {
-        cells.extend(b?);
-    }
-    let empty = cells.iter().filter(|c| c.is_empty()).count();
-    Ok(Cells { cells, empty })
+    in_blocks(g.len(), |work: &mut Rebuild, i| work.cell(g, lists[i], i))
 }
 
 /// One block's scratch space.
