@@ -386,29 +386,21 @@ fn count_cell(id: i64, c: &Vec3, r: f64, cell: &cells::Cell) -> [usize; 4] {
         .iter()
         .fold(0.0f64, |m, v| m.max((v - c).norm()));
     let within = r + cells::TOLERANCE * rho;
-    // The faces around each vertex, and the face across each directed edge.
+    // The faces around each vertex.
     let mut at_vertex: Vec<Vec<usize>> = vec![vec![]; cell.vertices.len()];
-    let mut edges: Vec<(u32, u32, usize)> = vec![];
     for f in 0..cell.faces() {
-        let cycle = cell.face(f);
-        for (k, &a) in cycle.iter().enumerate() {
+        for &a in cell.face(f) {
             at_vertex[a as usize].push(f);
-            edges.push((a, cycle[(k + 1) % cycle.len()], f));
         }
     }
-    edges.sort_unstable();
     let film_after = |f: usize| cell.across[f] > id;
-    let mut borders = 0;
-    for &(a, b, f) in edges.iter().filter(|e| e.0 < e.1) {
-        let Ok(k) = edges.binary_search_by(|e| (e.0, e.1).cmp(&(b, a))) else {
-            continue;
-        };
-        let g = edges[k].2;
-        let (va, vb) = (cell.vertices[a as usize] - c, cell.vertices[b as usize] - c);
-        if film_after(f) && film_after(g) && segment_distance(&va, &vb) <= within {
-            borders += 1;
-        }
-    }
+    let borders = cells::polytope::edges(cell.faces(), |f| cell.face(f))
+        .into_iter()
+        .filter(|&(a, b, f, g)| {
+            let (va, vb) = (cell.vertices[a as usize] - c, cell.vertices[b as usize] - c);
+            film_after(f) && film_after(g) && segment_distance(&va, &vb) <= within
+        })
+        .count();
     let nodes = at_vertex
         .iter()
         .enumerate()

@@ -28,15 +28,15 @@
 //! bounded by films alone (no object face, no [`OPEN`](crate::cells::OPEN) face, not
 //! [`Cell::open`]) over their volume. An outer bubble's surface to the air is a film, not liquid, and its gas
 //! (cell ∩ ball) is no polytope; a cell against an object would need the object's own
-//! wetting. Each interior face is a power plane, taken exactly: its normal points to the
-//! neighbour's centre, its offset is the mean over its vertices.
+//! wetting. Each interior face is a power plane, taken exactly as the cells were cut by
+//! it: its normal points to the neighbour's centre, at the cells module's power offset.
 //!
 //! Deterministic: cells are rounded in fixed blocks of [`BLOCK`] interior cells in
 //! parallel, each block's sum taken in row order and the blocks' sums in block order, so
 //! the fractions do not depend on the thread count.
 
-use crate::cells::polytope::{Cut, Polytope};
-use crate::cells::{Cell, Cells, TOLERANCE};
+use crate::cells::polytope::{edges, Cut, Polytope};
+use crate::cells::{power_offset, Cell, Cells, TOLERANCE};
 use crate::BLOCK;
 use foam_core::{GeometryFrame, Vec3};
 use rayon::prelude::*;
@@ -86,24 +86,13 @@ pub fn opening_volume(
         "the planes do not bound a polytope within the cube of half-side {half}"
     );
     let area: f64 = (0..faces).map(|f| poly.area_vector(f).norm()).sum();
-    // Each edge once, from the directed edge with the lower index first: the angle
-    // between its two faces' outward normals is π − θ.
-    let mut edges: Vec<(u32, u32, usize)> = Vec::with_capacity(poly.face_verts.len());
-    for f in 0..faces {
-        let cycle = poly.face(f);
-        for (k, &a) in cycle.iter().enumerate() {
-            edges.push((a, cycle[(k + 1) % cycle.len()], f));
-        }
-    }
-    edges.sort_unstable();
+    // The angle between an edge's two faces' outward normals is π − θ.
+    let poly = &*poly;
     let mut border = 0.0;
-    for &(a, b, f) in edges.iter().filter(|e| e.0 < e.1) {
-        let Ok(k) = edges.binary_search_by(|e| (e.0, e.1).cmp(&(b, a))) else {
-            continue;
-        };
+    for (a, b, f, g) in edges(faces, |f| poly.face(f)) {
         let (nf, ng) = (
             normals[poly.across[f] as usize],
-            normals[poly.across[edges[k].2] as usize],
+            normals[poly.across[g] as usize],
         );
         let turn = nf.cross(&ng).norm().atan2(nf.dot(&ng));
         let length = (poly.verts[a as usize] - poly.verts[b as usize]).norm();
@@ -157,8 +146,6 @@ impl Liquid {
     /// ([`crate::cells::power_cells`]), with their inradii.
     pub fn new(g: &GeometryFrame, cells: &Cells) -> Result<Liquid, LiquidError> {
         assert_eq!(g.len(), cells.cells.len(), "cells of another frame");
-        let mut by_id: Vec<(u64, usize)> = g.id.iter().copied().zip(0..).collect();
-        by_id.sort_unstable();
         let interior: Vec<usize> = (0..g.len())
             .filter(|&i| is_interior(&cells.cells[i]))
             .collect();
@@ -167,7 +154,7 @@ impl Liquid {
             .map(|rows| {
                 let mut poly = Polytope::default();
                 rows.iter()
-                    .map(|&i| prepare(g, &by_id, i, &cells.cells[i], &mut poly))
+                    .map(|&i| prepare(g, i, &cells.cells[i], &mut poly))
                     .collect()
             })
             .collect();
@@ -291,7 +278,6 @@ type Prepared = (RoundCell, Vec<Vec3>, Vec<f64>);
 /// Interior cell `i`'s planes, and its inradius by bisection on the erosion's emptiness.
 fn prepare(
     g: &GeometryFrame,
-    by_id: &[(u64, usize)],
     i: usize,
     cell: &Cell,
     poly: &mut Polytope,
@@ -299,23 +285,18 @@ fn prepare(
     let c = g.center[i];
     let mut normals = Vec::with_capacity(cell.faces());
     let mut offsets = Vec::with_capacity(cell.faces());
-    for f in 0..cell.faces() {
-        let across = cell.across[f];
-        let Ok(k) = by_id.binary_search_by(|e| e.0.cmp(&(across as u64))) else {
+    for &across in &cell.across {
+        // Rows are sorted by id.
+        let Ok(j) = g.id.binary_search(&(across as u64)) else {
             return Err(LiquidError::UnknownNeighbour {
                 id: g.id[i],
                 across,
             });
         };
-        let n = (g.center[by_id[k].1] - c).normalize();
-        let face = cell.face(f);
-        let off = face
-            .iter()
-            .map(|&v| n.dot(&(cell.vertices[v as usize] - c)))
-            .sum::<f64>()
-            / face.len() as f64;
-        normals.push(n);
-        offsets.push(off);
+        let d = g.center[j] - c;
+        let len = d.norm();
+        normals.push(d / len);
+        offsets.push(power_offset(len, g.radius[i], g.radius[j]));
     }
     let half = cell
         .vertices

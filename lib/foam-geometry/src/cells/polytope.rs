@@ -342,3 +342,28 @@ impl Polytope {
             / 3.0
     }
 }
+
+/// Each edge of a closed polytope once, as `(a, b, f, g)`: its vertices `a < b`, the face
+/// `f` whose cycle runs from `a` to `b` and the face `g` whose cycle runs back. `face(k)`
+/// is face `k`'s vertex cycle, for `k` in `0..faces` (a [`Polytope`]'s or a
+/// [`super::Cell`]'s).
+pub fn edges<'a>(faces: usize, face: impl Fn(usize) -> &'a [u32]) -> Vec<(u32, u32, usize, usize)> {
+    let mut directed: Vec<(u32, u32, usize)> = vec![];
+    for f in 0..faces {
+        let cycle = face(f);
+        for (k, &a) in cycle.iter().enumerate() {
+            directed.push((a, cycle[(k + 1) % cycle.len()], f));
+        }
+    }
+    directed.sort_unstable();
+    directed
+        .iter()
+        .filter(|e| e.0 < e.1)
+        .filter_map(|&(a, b, f)| {
+            let k = directed
+                .binary_search_by(|e| (e.0, e.1).cmp(&(b, a)))
+                .ok()?;
+            Some((a, b, f, directed[k].2))
+        })
+        .collect()
+}
