@@ -8,6 +8,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use foam_geometry::cells::power_cells;
 use std::hint::black_box;
 
+#[allow(dead_code)] // the shared foams this program does not use
 #[path = "../examples/cells_common/mod.rs"]
 mod common;
 

@@ -9,6 +9,7 @@ use foam_geometry::cell_network;
 use foam_geometry::cells::power_cells;
 use std::time::Instant;
 
+#[allow(dead_code)] // the shared foams this program does not use
 mod cells_common;
 
 fn main() {

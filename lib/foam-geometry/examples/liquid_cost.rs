@@ -11,7 +11,7 @@ use foam_geometry::cells::power_cells;
 use foam_geometry::liquid::Liquid;
 use std::time::Instant;
 
-#[allow(dead_code)] // voro_cells_in: for the comparisons only
+#[allow(dead_code)] // the shared foams and voro++'s side this program does not use
 mod cells_common;
 
 fn main() {

@@ -9,57 +9,10 @@ use foam_geometry::cells::{
 };
 use voro_rs::prelude::*;
 
-/// A frame of the given spheres (ids `10 + 3 k`, so that ids and rows differ), with no
-/// objects.
-fn frame(spheres: &[(Vec3, f64)]) -> GeometryFrame {
-    GeometryFrame {
-        frame: 0,
-        time_s: 0.0,
-        id: (0..spheres.len() as u64).map(|k| 10 + 3 * k).collect(),
-        center: spheres.iter().map(|s| s.0).collect(),
-        radius: spheres.iter().map(|s| s.1).collect(),
-        clip_offsets: vec![0; spheres.len() + 1],
-        clip: vec![],
-        objects: vec![],
-        film_thickness_nm: None,
-        far_field: None,
-    }
-}
-
-/// The frame inside the box `[0, l]³` made of six plane objects in voro++'s wall order
-/// (x min, x max, y min, y max, z min, z max: codes -1 to -6, voro++'s wall ids), every
-/// bubble cut by all six.
-fn in_box(spheres: &[(Vec3, f64)], l: f64) -> GeometryFrame {
-    let mut g = frame(spheres);
-    let planes: Vec<Plane> = (0..6)
-        .map(|k| {
-            let mut normal = Vec3::zeros();
-            normal[k / 2] = if k % 2 == 0 { 1.0 } else { -1.0 };
-            let mut point = Vec3::zeros();
-            point[k / 2] = if k % 2 == 0 { 0.0 } else { l };
-            Plane { point, normal }
-        })
-        .collect();
-    g.objects = planes
-        .iter()
-        .enumerate()
-        .map(|(k, p)| GeomObject {
-            name: format!("wall{k}"),
-            shape: Shape::Plane(*p),
-            visible: true,
-        })
-        .collect();
-    for (k, _) in spheres.iter().enumerate() {
-        for (o, p) in planes.iter().enumerate() {
-            g.clip.push(Clip {
-                plane: *p,
-                object: o as u32,
-            });
-        }
-        g.clip_offsets[k + 1] = g.clip.len() as u32;
-    }
-    g
-}
+#[allow(dead_code)] // the shared foams this test does not use
+#[path = "../examples/cells_common/mod.rs"]
+mod common;
+use common::{frame, in_box, lattice};
 
 /// `n` random spheres in `[0, l]³`, radii `r0` times a factor in `[0.6, 1.4]`.
 fn random(seed: u64, n: usize, l: f64, r0: f64) -> Vec<(Vec3, f64)> {
@@ -79,11 +32,7 @@ fn random(seed: u64, n: usize, l: f64, r0: f64) -> Vec<(Vec3, f64)> {
 /// voro++'s radical cells in the box `[0, l]³`: per sphere, `None` for an empty cell, else
 /// the volume and the sorted distinct neighbours (walls -1 to -6).
 fn voro(spheres: &[(Vec3, f64)], l: f64) -> Vec<Option<(f64, Vec<i64>)>> {
-    let blocks = ((spheres.len() as f64 / 5.0).cbrt().ceil() as i32).max(1);
-    let mut con = ContainerRad::new([0.0; 3], [l; 3], [blocks; 3], [false; 3]);
-    for (k, (c, r)) in spheres.iter().enumerate() {
-        con.put(k as i32, [c.x, c.y, c.z], *r);
-    }
+    let mut con = common::voro_container(spheres, [0.0; 3], [l; 3]);
     let mut out = vec![None; spheres.len()];
     let mut lp = LoopAll::of_container_rad(&mut con);
     if lp.start() {
@@ -103,7 +52,7 @@ fn voro(spheres: &[(Vec3, f64)], l: f64) -> Vec<Option<(f64, Vec<i64>)>> {
     out
 }
 
-/// Row of each id in a frame built by [`frame`].
+/// Row of each id in a frame built by [`common::frame`].
 fn row_of(id: i64) -> usize {
     ((id - 10) / 3) as usize
 }
@@ -346,22 +295,6 @@ fn two_spheres_meet_on_the_plane_of_their_circle() {
     assert!((a.volume - (2.0 * h) * (2.0 * h) * (0.87 + h)).abs() < 1e-12);
     let hb = REACH * 0.8;
     assert!((b.volume - (2.0 * hb) * (2.0 * hb) * (1.5 + hb - 0.87)).abs() < 1e-12);
-}
-
-/// Lattice points `(i, j, k) + basis` for `i, j, k` in `0..m`, radius `r`.
-fn lattice(basis: &[[f64; 3]], m: usize, r: f64) -> Vec<(Vec3, f64)> {
-    let mut s = vec![];
-    for i in 0..m {
-        for j in 0..m {
-            for k in 0..m {
-                for b in basis {
-                    let p = Vec3::new(i as f64 + b[0], j as f64 + b[1], k as f64 + b[2]);
-                    s.push((p, r));
-                }
-            }
-        }
-    }
-    s
 }
 
 /// The cells of lattice points at least 1.5 from the lattice's boundary.

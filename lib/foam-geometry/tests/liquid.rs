@@ -5,43 +5,16 @@
 //! `ε = c₂ (r/L)² + c₃ (r/L)³` on foams that derived nothing (printed: `cargo test
 //! --release --workspace --test liquid -- --nocapture`).
 
-use foam_core::{Clip, GeomObject, GeometryFrame, Plane, Rng, Shape, Vec3};
+use foam_core::{Rng, Vec3};
 use foam_geometry::cells::polytope::Polytope;
 use foam_geometry::cells::{power_cells, Cell, Cells};
 use foam_geometry::liquid::{is_interior, opening_volume, Liquid, LiquidError};
 use std::f64::consts::PI;
 
-/// A frame of the given spheres (ids `10 + 3 k`, so that ids and rows differ), no objects.
-fn frame(spheres: &[(Vec3, f64)]) -> GeometryFrame {
-    GeometryFrame {
-        frame: 0,
-        time_s: 0.0,
-        id: (0..spheres.len() as u64).map(|k| 10 + 3 * k).collect(),
-        center: spheres.iter().map(|s| s.0).collect(),
-        radius: spheres.iter().map(|s| s.1).collect(),
-        clip_offsets: vec![0; spheres.len() + 1],
-        clip: vec![],
-        objects: vec![],
-        film_thickness_nm: None,
-        far_field: None,
-    }
-}
-
-/// Lattice points `(i, j, k) + basis` for `i, j, k` in `0..m`, radius `r`.
-fn lattice(basis: &[[f64; 3]], m: usize, r: f64) -> Vec<(Vec3, f64)> {
-    let mut s = vec![];
-    for i in 0..m {
-        for j in 0..m {
-            for k in 0..m {
-                for b in basis {
-                    let p = Vec3::new(i as f64 + b[0], j as f64 + b[1], k as f64 + b[2]);
-                    s.push((p, r));
-                }
-            }
-        }
-    }
-    s
-}
+#[allow(dead_code)] // the shared foams this test does not use
+#[path = "../examples/cells_common/mod.rs"]
+mod common;
+use common::{frame, in_box, lattice};
 
 const BCC: [[f64; 3]; 2] = [[0.0; 3], [0.5; 3]];
 const FCC: [[f64; 3]; 4] = [[0.0; 3], [0.5, 0.5, 0.0], [0.5, 0.0, 0.5], [0.0, 0.5, 0.5]];
@@ -92,32 +65,8 @@ fn relaxed(seed: u64, n: usize, steps: usize) -> Vec<(Vec3, f64)> {
     let mut s: Vec<(Vec3, f64)> = (0..n)
         .map(|_| (Vec3::new(rng.next_f64(), rng.next_f64(), rng.next_f64()), r))
         .collect();
-    let planes: Vec<Plane> = (0..6)
-        .map(|k| {
-            let mut normal = Vec3::zeros();
-            normal[k / 2] = if k % 2 == 0 { 1.0 } else { -1.0 };
-            let mut point = Vec3::zeros();
-            point[k / 2] = (k % 2) as f64;
-            Plane { point, normal }
-        })
-        .collect();
     for _ in 0..steps {
-        let mut g = frame(&s);
-        g.objects = planes
-            .iter()
-            .map(|p| GeomObject {
-                name: "wall".into(),
-                shape: Shape::Plane(*p),
-                visible: true,
-            })
-            .collect();
-        for k in 0..n {
-            g.clip.extend(planes.iter().enumerate().map(|(o, p)| Clip {
-                plane: *p,
-                object: o as u32,
-            }));
-            g.clip_offsets[k + 1] = g.clip.len() as u32;
-        }
+        let g = in_box(&s, 1.0);
         let cells = power_cells(&g).unwrap();
         for (k, c) in cells.cells.iter().enumerate() {
             s[k].0 = centroid(c);
