@@ -181,30 +181,23 @@ fn each_film_once_as_many_as_foam_geom_counts_in_ply_and_usd() {
         assert!(!text.contains("velocities"), "a geometry file has none");
 
         // The same bytes for any thread count.
-        let again = dir.join("again.ply");
-        foam_export()
-            .run([
-                "--geom",
-                arg(&file),
-                "--films",
-                arg(&again),
-                "--threads",
-                "3",
-            ])
-            .assert_ok();
-        assert!(std::fs::read(&again).unwrap() == std::fs::read(&ply).unwrap());
-        let again = dir.join("again.usda");
-        foam_export()
-            .run([
-                "--geom",
-                arg(&file),
-                "--films",
-                arg(&again),
-                "--threads",
-                "3",
-            ])
-            .assert_ok();
-        assert!(std::fs::read(&again).unwrap() == std::fs::read(&usda).unwrap());
+        for out in [&ply, &usda] {
+            let again = dir.join(&format!(
+                "again.{}",
+                out.extension().unwrap().to_str().unwrap()
+            ));
+            foam_export()
+                .run([
+                    "--geom",
+                    arg(&file),
+                    "--films",
+                    arg(&again),
+                    "--threads",
+                    "3",
+                ])
+                .assert_ok();
+            assert!(std::fs::read(&again).unwrap() == std::fs::read(out).unwrap());
+        }
     }
     eprintln!("{total} films in frames 3 and 11");
 }
