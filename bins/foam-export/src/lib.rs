@@ -161,6 +161,7 @@ mod tests {
     #[test]
     fn ply_header_and_records_are_binary_little_endian() {
         let f = foam_core::BubbleFrame {
+            liquid_fraction: None,
             films: None,
             frame: 3,
             time_s: 0.12,

@@ -44,6 +44,7 @@ fn frame() -> GeometryFrame {
             visible: true,
         }],
         film_thickness_nm: None,
+        liquid_fraction: None,
         far_field: None,
     }
 }

@@ -15,7 +15,7 @@ use foam_core::BubbleFrame;
 use foam_dynamics::State;
 use foam_formats::atomic::write_atomic;
 use foam_formats::bubbles::{
-    film_columns, written_schema, BubblesMeta, BubblesReader, FrameInfo, ParquetFrameWriter,
+    frame_columns, written_schema, BubblesMeta, BubblesReader, FrameInfo, ParquetFrameWriter,
 };
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -67,14 +67,14 @@ pub fn save(
     if !pending.is_empty() {
         let name = format!("frames-{:06}.parquet", pending[0].frame);
         let path = d.join(&name);
-        // The frames of one run either all carry films or none does (the writer checks).
-        let optional = film_columns(pending.iter().any(|f| f.films.is_some()));
-        let mut w = ParquetFrameWriter::create_with_optional(&path, optional)?;
+        // The frames of one run all carry the same optional columns (the writer checks).
+        let optional = frame_columns(&pending[0]);
+        let mut w = ParquetFrameWriter::create_with_optional(&path, &optional)?;
         for f in pending {
             w.write_frame(f)?;
         }
         let meta = BubblesMeta {
-            schema: written_schema(optional),
+            schema: written_schema(&optional),
             producer: foam_formats::meta::producer("foam-sim"),
             input_hash: input_hash.into(),
             substeps: 0,

@@ -7,7 +7,7 @@ use foam_core::{BubbleFrame, GeomObject};
 use foam_dynamics::{RunStats, Seeded, SimError, Simulation};
 use foam_formats::bubbles::{
     film_columns, read_seed_table, written_schema, BubblesMeta, BubblesReader, BubblesWriter,
-    Encoding, FrameInfo,
+    Encoding, FrameInfo, LIQUID_FRACTION,
 };
 use foam_formats::meta::{content_hash, producer};
 use foam_scene::{Scene, SourceKind};
@@ -223,12 +223,16 @@ pub fn run(args: &Args) -> Result<()> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create the output folder {}", args.out.display()))?;
     foam_formats::atomic::remove_stale_temps(&args.out);
-    // With a film model every frame carries the film columns; without, none does.
-    let optional = film_columns(inputs.scene.films.is_on());
+    // With a film model every frame carries the film columns, with a drainage model the
+    // liquid fraction; without, none does.
+    let mut optional = film_columns(inputs.scene.films.is_on()).to_vec();
+    if inputs.scene.drainage.is_on() {
+        optional.push(LIQUID_FRACTION);
+    }
     let total = inputs.scene.time.frames;
     let mut out = Output {
         scene: &inputs.scene,
-        files: BubblesWriter::create(&args.out, encodings, optional)?,
+        files: BubblesWriter::create(&args.out, encodings, &optional)?,
         // Grown as frames are made: `time.frames` may be up to 2^32 - 1, and reserving for
         // all of them up front aborted the process (96 GB for 4e9 frames).
         frames: Vec::with_capacity((total as usize).min(1 << 12)),
@@ -245,7 +249,7 @@ pub fn run(args: &Args) -> Result<()> {
         &mut progress,
     )?;
     let st = sim.stats();
-    let meta = bubbles_meta(args, &inputs, optional, &st, &ending, out.frames);
+    let meta = bubbles_meta(args, &inputs, &optional, &st, &ending, out.frames);
     let written: Vec<String> = out
         .files
         .finish(&meta)?

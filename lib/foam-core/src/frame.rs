@@ -19,6 +19,9 @@ pub struct BubbleFrame {
     /// Film thickness and lineage, one value per row, when the scene has a film model
     /// (`[films]`); `None` otherwise.
     pub films: Option<FilmColumns>,
+    /// The liquid fraction at each bubble, when the scene has a drainage model
+    /// (`[drainage]`); `None` otherwise.
+    pub liquid_fraction: Option<Vec<f32>>,
 }
 
 /// What a film model adds to each row of a [`BubbleFrame`] (docs/model.md §11).

@@ -25,6 +25,9 @@ pub struct GeometryFrame {
     /// shader's `[foam] film_thickness_nm`. A film between two bubbles is drawn with the
     /// mean of their two values.
     pub film_thickness_nm: Option<Vec<f32>>,
+    /// The liquid fraction of the foam at each bubble, per row, when the simulation
+    /// drained its liquid; `None` otherwise (the shader's `[foam] liquid_fraction`).
+    pub liquid_fraction: Option<Vec<f32>>,
     /// The bubbles too small on screen to draw one by one (level of detail), as a sparse
     /// grid of cells the renderer turns into a scattering medium; `None` when every bubble
     /// is drawn (level of detail off, or no bubble small enough).

@@ -10,7 +10,7 @@
 
 use crate::par::{Csr, BLOCK};
 use foam_core::{Shape, Vec3};
-use foam_scene::{Aging, AgingModel, Films};
+use foam_scene::{Aging, AgingModel, Films, Liquid};
 use rayon::prelude::*;
 use std::f64::consts::PI;
 
@@ -27,10 +27,6 @@ const NEAR: f64 = 1.1;
 /// direction from its centre holds no neighbour's centre and no object (60°: wider than
 /// any gap between the neighbours of a packed bubble, narrower than a free surface).
 const OPEN_CONE_COS: f64 = 0.5;
-/// Standard gravity, m/s², for the drainage profile (the scene's `foam.gravity` gives only
-/// its direction: it is the paper's force, not an acceleration in SI units).
-const G_M_S2: f64 = 9.81;
-
 /// The volume of a sphere of radius `r`.
 pub fn volume(r: f64) -> f64 {
     4.0 / 3.0 * PI * r * r * r
@@ -440,44 +436,53 @@ fn changes<L: Law>(
     L::shared_changes(ex, rate, &share, h)
 }
 
-/// The direction films drain against: opposite to the scene's gravity (+y without one).
-pub fn up(gravity: Vec3) -> Vec3 {
-    let n = gravity.norm();
-    if n > 0.0 {
-        -gravity / n
-    } else {
-        Vec3::y()
-    }
+/// The suction on each living bubble's films without a drainage model, Pa: the
+/// hydrostatic drainage profile, growing with height above the foam's lowest point,
+/// `ΔP = capillary_pressure + ρ g z` (0 for the others).
+pub fn hydrostatic_suction(
+    films: &Films,
+    liquid: &Liquid,
+    pos: &[Vec3],
+    radius: &[f64],
+    alive: &[bool],
+) -> Vec<f64> {
+    let up = liquid.up();
+    let base = (0..pos.len())
+        .filter(|&i| alive[i])
+        .map(|i| pos[i].dot(&up) - radius[i])
+        .fold(f64::INFINITY, f64::min);
+    let (unit, g) = (liquid.length_unit_m, liquid.gravity());
+    (0..pos.len())
+        .map(|i| {
+            if !alive[i] {
+                return 0.0;
+            }
+            let height_m = (pos[i].dot(&up) - base) * unit;
+            films.capillary_pressure_pa + liquid.density_kg_m3 * g * height_m
+        })
+        .collect()
 }
 
 /// Thins every living bubble's films for `dt` by Reynolds' law for a film between rigid
 /// interfaces, `−dh/dt = 2 h³ ΔP / (3 η R_f²)`, integrated exactly for a constant suction
-/// over the step: `h ← h [1 + 4 ΔP h² dt / (3 η R_f²)]^{-1/2}`. The film radius `R_f` is the
-/// bubble's radius, and the suction grows with height above the foam's lowest point
-/// (hydrostatic drainage profile): `ΔP = capillary_pressure + ρ g z`.
+/// `ΔP = suction[i]` over the step: `h ← h [1 + 4 ΔP h² dt / (3 η R_f²)]^{-1/2}`. The
+/// film radius `R_f` is the bubble's radius.
 pub fn thin_films(
-    films: &Films,
-    up: Vec3,
-    pos: &[Vec3],
+    liquid: &Liquid,
+    suction: &[f64],
     radius: &[f64],
     alive: &[bool],
     thickness_nm: &mut [f64],
     dt: f64,
 ) {
-    let base = (0..pos.len())
-        .filter(|&i| alive[i])
-        .map(|i| pos[i].dot(&up) - radius[i])
-        .fold(f64::INFINITY, f64::min);
-    let unit = films.length_unit_m;
-    for i in 0..pos.len() {
+    let unit = liquid.length_unit_m;
+    for i in 0..radius.len() {
         if !alive[i] {
             continue;
         }
-        let height_m = (pos[i].dot(&up) - base) * unit;
-        let suction = films.capillary_pressure_pa + films.liquid_density_kg_m3 * G_M_S2 * height_m;
         let h_m = thickness_nm[i] * 1e-9;
         let rf = radius[i] * unit;
-        let k = 4.0 * suction * h_m * h_m * dt / (3.0 * films.viscosity_pa_s * rf * rf);
+        let k = 4.0 * suction[i] * h_m * h_m * dt / (3.0 * liquid.viscosity_pa_s * rf * rf);
         thickness_nm[i] /= (1.0 + k).sqrt();
     }
 }

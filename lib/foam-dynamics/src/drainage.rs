@@ -1,7 +1,7 @@
 //! Liquid drainage through a foam's Plateau borders along the vertical (docs/model.md §11,
 //! "Drainage"): the foam drainage equation of Verbist, Weaire and Kraynik (1996), in its
 //! channel-dominated form and in the node-dominated form of Koehler, Hilgenfeldt and Stone
-//! (1999, 2000), on a column of cells. Not yet coupled to the simulation.
+//! (1999, 2000), on a column of cells; [`crate::liquid`] couples it to the simulation.
 //!
 //! In reduced units (ξ pointing down, τ time, α the border cross-section A over `x0²`) the
 //! liquid flux through a horizontal plane is `F = αⁿ − ½ α^(n−3/2) ∂α/∂ξ` and

@@ -14,6 +14,7 @@ pub mod drainage;
 pub mod forces;
 pub mod grid;
 pub mod isa;
+pub mod liquid;
 pub mod par;
 pub mod solver;
 pub mod sources;

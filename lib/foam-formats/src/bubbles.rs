@@ -37,8 +37,8 @@ mod tests;
 mod writer;
 
 pub use columns::{
-    film_columns, written_schema, BubbleColumn, Field, Group, Held, PerFrame, COLUMNS,
-    FILM_COLUMNS, FILM_THICKNESS_NM, PARENT_A, PARENT_B, SCHEMA,
+    film_columns, frame_columns, written_schema, BubbleColumn, Field, Group, Held, PerFrame,
+    COLUMNS, FILM_COLUMNS, FILM_THICKNESS_NM, LIQUID_FRACTION, PARENT_A, PARENT_B, SCHEMA,
 };
 pub use entry::{BubblesMeta, FrameInfo, MAX_FRAMES, MAX_ROWS_PER_FRAME};
 pub use mcap_io::McapFrameWriter;

@@ -20,6 +20,7 @@ fn foam(n: usize) -> (BubbleFrame, Scene, View) {
     let half = side as f64 * s / 2.0;
     let mut rng = Rng::seed_from_u64(5);
     let mut f = BubbleFrame {
+        liquid_fraction: None,
         frame: 0,
         time_s: 0.0,
         ..Default::default()

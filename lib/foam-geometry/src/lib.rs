@@ -130,6 +130,8 @@ struct Part {
     count: Vec<u32>,
     /// Film thickness per kept row, nm (empty when the frame has no films).
     film_nm: Vec<f32>,
+    /// Liquid fraction per kept row (empty when the frame has none).
+    liquid: Vec<f32>,
     clip: Vec<Clip>,
     /// The block's far-field bubbles: centre and radius.
     far: Vec<(Vec3, f64)>,
@@ -151,6 +153,11 @@ fn build(
     assert!(
         film.is_none_or(|t| t.len() == n),
         "BubbleFrame film thicknesses of another length than its rows"
+    );
+    let liquid = frame.liquid_fraction.as_deref();
+    assert!(
+        liquid.is_none_or(|e| e.len() == n),
+        "BubbleFrame liquid fractions of another length than its rows"
     );
     let t = frame.time_s;
     let objects: Vec<GeomObject> = scene
@@ -223,6 +230,9 @@ fn build(
                 if let Some(t) = film {
                     p.film_nm.push(t[i]);
                 }
+                if let Some(e) = liquid {
+                    p.liquid.push(e[i]);
+                }
             }
             p
         })
@@ -246,6 +256,7 @@ fn build(
         // Each kept bubble's own thickness, in the same row order; without films, the
         // renderer's default.
         film_thickness_nm: film.map(|_| Vec::with_capacity(kept)),
+        liquid_fraction: liquid.map(|_| Vec::with_capacity(kept)),
         far_field: None,
     };
     g.clip_offsets.push(0);
@@ -265,6 +276,9 @@ fn build(
         g.radius.extend_from_slice(&p.radius);
         if let Some(t) = &mut g.film_thickness_nm {
             t.extend_from_slice(&p.film_nm);
+        }
+        if let Some(e) = &mut g.liquid_fraction {
+            e.extend_from_slice(&p.liquid);
         }
         let mut off = g.clip.len() as u32;
         for k in &p.count {
@@ -468,6 +482,7 @@ mod tests {
             ),
         ]);
         let frame = BubbleFrame {
+            liquid_fraction: None,
             frame: 2,
             time_s: 1.0,
             id: vec![3, 5, 8, 9, 12],
@@ -519,12 +534,13 @@ mod tests {
     }
 
     #[test]
-    fn each_kept_bubble_keeps_its_own_film_thickness_across_blocks() {
+    fn each_kept_bubble_keeps_its_own_film_thickness_and_liquid_across_blocks() {
         let sc = scene(vec![]);
         // Three blocks of bubbles in a row along z; every third one behind the camera.
         let n = 2 * BLOCK + 7;
         let id: Vec<u64> = (0..n as u64).map(|k| 10 + 3 * k).collect();
         let frame = BubbleFrame {
+            liquid_fraction: Some(id.iter().map(|&i| 1e-3 * i as f32).collect()),
             frame: 1,
             time_s: 0.04,
             pos: (0..n)
@@ -543,6 +559,9 @@ mod tests {
         assert_eq!(st.culled_frustum, n.div_ceil(3));
         let want: Vec<f32> = g.id.iter().map(|&i| 0.5 * i as f32).collect();
         assert_eq!(g.film_thickness_nm.as_deref(), Some(&want[..]));
+        // The liquid fraction travels the same way.
+        let want: Vec<f32> = g.id.iter().map(|&i| 1e-3 * i as f32).collect();
+        assert_eq!(g.liquid_fraction.as_deref(), Some(&want[..]));
         let all = flatten_all(&frame, &sc);
         assert_eq!(
             all.film_thickness_nm,
@@ -634,6 +653,7 @@ mod tests {
         let mut rng = foam_core::Rng::seed_from_u64(11);
         let n = 3 * BLOCK + 17;
         let frame = BubbleFrame {
+            liquid_fraction: None,
             frame: 0,
             time_s: 0.0,
             id: (0..n as u64).collect(),

@@ -195,6 +195,7 @@ fn random_view(rng: &mut Rng) -> View {
 /// camera's side planes (where a wrong frustum would show first).
 fn bubbles(rng: &mut Rng, cam: &Cam, n: usize, near_edges: usize) -> BubbleFrame {
     let mut f = BubbleFrame {
+        liquid_fraction: None,
         frame: 7,
         time_s: 1.3,
         ..Default::default()
@@ -323,6 +324,7 @@ fn a_bubble_around_the_camera_is_kept() {
         lod: foam_scene::Lod::default(),
     };
     let frame = BubbleFrame {
+        liquid_fraction: None,
         frame: 0,
         time_s: 0.0,
         id: vec![1, 2],

@@ -36,6 +36,21 @@ pub const CAPILLARY_PRESSURE_PA: f64 = 100.0;
 pub const LIQUID_DENSITY_KG_M3: f64 = 1000.0;
 /// Scene lengths are metres, as in the shots.
 pub const LENGTH_UNIT_M: f64 = 1.0;
+/// Water with a surfactant that halves its surface tension, N/m.
+pub const SURFACE_TENSION_N_M: f64 = 0.035;
+/// Standard gravity, down the y axis.
+pub const LIQUID_GRAVITY_M_S2: [f64; 3] = [0.0, -9.81, 0.0];
+/// A wet foam, as freshly poured.
+pub const INITIAL_LIQUID_FRACTION: f64 = 0.1;
+/// The flow resistance `f` of a Plateau border with rigid walls (Verbist, Weaire and
+/// Kraynik 1996 give about 50).
+pub const CHANNEL_RESISTANCE: f64 = 50.0;
+/// The node resistance `f_n` of the node-dominated model: the value at which both models
+/// drain a foam of liquid fraction 0.05 at the same speed, `f · L/√A` there (docs/model.md
+/// §11; measured values depend on the surfactant).
+pub const NODE_RESISTANCE: f64 = 230.0;
+pub const DRAINAGE_CELLS: u32 = 200;
+pub const MAX_DRAINAGE_CELLS: u32 = 100_000;
 
 // view.toml
 pub const FOV_Y_DEG: f64 = 35.0;
@@ -94,6 +109,27 @@ mod tests {
             ("solver.tolerance", format!("{SOLVER_TOLERANCE:e}")),
             ("solver.max_iterations", SOLVER_MAX_ITERATIONS.to_string()),
             ("rupture.rate", RUPTURE_RATE.to_string()),
+            ("liquid.viscosity_pa_s", VISCOSITY_PA_S.to_string()),
+            (
+                "liquid.surface_tension_n_m",
+                SURFACE_TENSION_N_M.to_string(),
+            ),
+            ("liquid.density_kg_m3", LIQUID_DENSITY_KG_M3.to_string()),
+            ("liquid.length_unit_m", LENGTH_UNIT_M.to_string()),
+            ("liquid.gravity_m_s2", fmt3(LIQUID_GRAVITY_M_S2)),
+            (
+                "drainage.initial_liquid_fraction",
+                INITIAL_LIQUID_FRACTION.to_string(),
+            ),
+            (
+                "drainage.resistance",
+                format!("{CHANNEL_RESISTANCE} (channel), {NODE_RESISTANCE} (node)"),
+            ),
+            ("drainage.cells", DRAINAGE_CELLS.to_string()),
+            (
+                "films.capillary_pressure_pa",
+                CAPILLARY_PRESSURE_PA.to_string(),
+            ),
             ("object[i].k_r", OBJECT_K_R.to_string()),
             ("object[i].k_a", OBJECT_K_A.to_string()),
             ("object[i].k_of", OBJECT_K_OF.to_string()),

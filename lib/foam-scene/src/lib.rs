@@ -6,11 +6,13 @@
 //! reference page `docs/inputs.md` lists them with units.
 
 pub mod defaults;
+pub mod liquid;
 pub mod reader;
 pub mod scene;
 pub mod shader;
 pub mod view;
 
+pub use liquid::{Drainage, DrainageBottom, DrainageModel, Liquid};
 pub use scene::{
     Aging, AgingModel, FilmModel, Films, FoamParams, Integrator, ObjectCoefficients, RadiusDist,
     Region, Scene, SceneObject, SolverSettings, Source, SourceKind, TimeParams,

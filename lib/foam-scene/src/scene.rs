@@ -1,5 +1,6 @@
 //! `scene.toml` (`foam.scene/1`): the physical world of one shot.
 
+use crate::liquid::{read_drainage, read_liquid, Drainage, Liquid};
 use crate::reader::{check_format, Doc, Table, Value};
 use crate::{defaults as d, InputError};
 use foam_core::{Face, Motion, Plane, Shape, Vec3};
@@ -22,6 +23,10 @@ pub struct Scene {
     pub aging: Aging,
     /// Film thinning and thickness-driven rupture (`[films]`, docs/model.md §11).
     pub films: Films,
+    /// The liquid's properties (`[liquid]`, with the `[films]` keys that say the same).
+    pub liquid: Liquid,
+    /// The liquid flowing through the borders (`[drainage]`, docs/model.md §11).
+    pub drainage: Drainage,
 }
 
 /// How bubbles exchange gas (`[aging] model`).
@@ -71,22 +76,17 @@ pub enum FilmModel {
 }
 
 /// `[films]`: film thickness, drainage and thickness-driven rupture. Thicknesses in nm;
-/// the drainage law's constants in SI units, with `length_unit_m` to convert scene lengths.
+/// the liquid's properties (viscosity, density, the length unit) are the scene's
+/// [`Liquid`], which `[films]` may also give under its own names.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Films {
     pub model: FilmModel,
     pub initial_thickness_nm: f64,
     /// A film thinner than this ruptures.
     pub critical_thickness_nm: f64,
-    /// η of the liquid, Pa·s.
-    pub viscosity_pa_s: f64,
     /// The suction on a film at the bottom of the foam (the Plateau borders' capillary
-    /// pressure), Pa.
+    /// pressure), Pa, when no `[drainage]` model gives the borders' own.
     pub capillary_pressure_pa: f64,
-    /// ρ of the liquid, kg/m³: the suction grows by ρ g per metre of height.
-    pub liquid_density_kg_m3: f64,
-    /// One scene length unit, in metres.
-    pub length_unit_m: f64,
 }
 
 impl Films {
@@ -293,7 +293,24 @@ impl Scene {
             t.finish()?;
         }
         let aging = read_aging(&root)?;
-        let films = read_films(&root)?;
+        let films_table = root.table("films")?;
+        let films = read_films(films_table.as_ref())?;
+        let liquid = read_liquid(&root, films_table.as_ref())?;
+        if let Some(t) = &films_table {
+            t.finish()?;
+        }
+        let drainage = read_drainage(&root, &liquid)?;
+        if drainage.is_on() && films.is_on() {
+            if let Some(t) = films_table
+                .as_ref()
+                .filter(|t| t.has("capillary_pressure_pa"))
+            {
+                return Err(t.error_at(
+                    "capillary_pressure_pa",
+                    "with a [drainage] model the films' suction is the borders' own capillary pressure, from the liquid fraction: leave this key out",
+                ));
+            }
+        }
         root.finish()?;
         Ok(Scene {
             seed,
@@ -305,6 +322,8 @@ impl Scene {
             solver,
             aging,
             films,
+            liquid,
+            drainage,
         })
     }
 
@@ -456,17 +475,14 @@ fn read_aging(root: &Table<'_, '_>) -> Result<Aging, InputError> {
     Ok(a)
 }
 
-fn read_films(root: &Table<'_, '_>) -> Result<Films, InputError> {
+fn read_films(t: Option<&Table<'_, '_>>) -> Result<Films, InputError> {
     let mut f = Films {
         model: FilmModel::None,
         initial_thickness_nm: d::INITIAL_THICKNESS_NM,
         critical_thickness_nm: d::CRITICAL_THICKNESS_NM,
-        viscosity_pa_s: d::VISCOSITY_PA_S,
         capillary_pressure_pa: d::CAPILLARY_PRESSURE_PA,
-        liquid_density_kg_m3: d::LIQUID_DENSITY_KG_M3,
-        length_unit_m: d::LENGTH_UNIT_M,
     };
-    let Some(t) = root.table("films")? else {
+    let Some(t) = t else {
         return Ok(f);
     };
     f.model = t
@@ -489,19 +505,9 @@ fn read_films(root: &Table<'_, '_>) -> Result<Films, InputError> {
             ),
         ));
     }
-    f.viscosity_pa_s = t
-        .opt("viscosity_pa_s", |v| v.positive())?
-        .unwrap_or(f.viscosity_pa_s);
     f.capillary_pressure_pa = t
         .opt("capillary_pressure_pa", |v| v.non_negative())?
         .unwrap_or(f.capillary_pressure_pa);
-    f.liquid_density_kg_m3 = t
-        .opt("liquid_density_kg_m3", |v| v.non_negative())?
-        .unwrap_or(f.liquid_density_kg_m3);
-    f.length_unit_m = t
-        .opt("length_unit_m", |v| v.positive())?
-        .unwrap_or(f.length_unit_m);
-    t.finish()?;
     Ok(f)
 }
 

@@ -62,6 +62,12 @@ viscosity_pa_s = 0.001
 capillary_pressure_pa = 100
 liquid_density_kg_m3 = 1000
 length_unit_m = 1
+[liquid]
+viscosity_pa_s = 0.001
+surface_tension_n_m = 0.035
+density_kg_m3 = 1000
+length_unit_m = 1
+gravity_m_s2 = [0, -9.81, 0]
 [[source]]
 name = "a"
 count = 10
@@ -110,8 +116,8 @@ planes = [{ point = [0, 0, 0], normal = [0, 1, 0] }]
 "#;
 
 /// A view that sets every key and meets every choice.
-/// The other choices of `[aging]` and `[films]`.
-const OTHER_AGING_MODELS: [&str; 2] = [
+/// The other choices of `[aging]` and `[films]`, and `[drainage]`'s.
+const OTHER_AGING_MODELS: [&str; 5] = [
     r#"
 format = "foam.scene/1"
 [aging]
@@ -123,6 +129,29 @@ model = "none"
     r#"
 format = "foam.scene/1"
 [aging]
+model = "none"
+"#,
+    r#"
+format = "foam.scene/1"
+[films]
+model = "drainage"
+[drainage]
+model = "channel"
+initial_liquid_fraction = 0.2
+bottom = "pool"
+inflow_m_s = 0.001
+resistance = 50
+cells = 100
+"#,
+    r#"
+format = "foam.scene/1"
+[drainage]
+model = "node"
+bottom = "wall"
+"#,
+    r#"
+format = "foam.scene/1"
+[drainage]
 model = "none"
 "#,
 ];

@@ -6,7 +6,7 @@ use foam_core::{
     Vec3,
 };
 use foam_formats::bubbles::{
-    film_columns, written_schema, BubblesMeta, FrameInfo, McapFrameWriter, ParquetFrameWriter,
+    frame_columns, written_schema, BubblesMeta, FrameInfo, McapFrameWriter, ParquetFrameWriter,
 };
 use foam_formats::geometry::{self, write_geometry_with_optional, GeometryMeta};
 use foam_formats::table::Int64Lists;
@@ -121,6 +121,7 @@ pub fn simulate<E: std::fmt::Debug>(
 /// neighbours or contacts: frame `k` at `k / 25` s.
 pub fn bubble_row(k: u32, n: usize, start: Vec3, step: Vec3, radius: f64) -> BubbleFrame {
     BubbleFrame {
+        liquid_fraction: None,
         films: None,
         frame: k,
         time_s: k as f64 / 25.0,
@@ -134,15 +135,16 @@ pub fn bubble_row(k: u32, n: usize, start: Vec3, step: Vec3, radius: f64) -> Bub
 }
 
 /// Whether `frames` carry films (then the files written of them have the film columns).
-fn has_films(frames: &[BubbleFrame]) -> bool {
-    frames.iter().any(|f| f.films.is_some())
+/// The optional columns of `frames` (those of the first: a run's frames all hold the same).
+fn optional_columns(frames: &[BubbleFrame]) -> Vec<&'static str> {
+    frames.first().map(frame_columns).unwrap_or_default()
 }
 
 /// A complete run's `foam` entry for `frames`, embedding the scene `scene` read from
 /// `scene_file`; its schema is the version the frames need (1.1 with films, else 1.0).
 pub fn bubbles_meta(frames: &[BubbleFrame], scene_file: &str, scene: &str) -> BubblesMeta {
     BubblesMeta {
-        schema: written_schema(film_columns(has_films(frames))),
+        schema: written_schema(&optional_columns(frames)),
         producer: "foam-testkit".into(),
         input_hash: "sha256:00".into(),
         substeps: 0,
@@ -159,8 +161,7 @@ pub fn bubbles_meta(frames: &[BubbleFrame], scene_file: &str, scene: &str) -> Bu
 /// columns when the frames carry films).
 #[track_caller]
 pub fn write_bubbles_parquet(path: &Path, frames: &[BubbleFrame], meta: &BubblesMeta) {
-    let mut w =
-        ParquetFrameWriter::create_with_optional(path, film_columns(has_films(frames))).unwrap();
+    let mut w = ParquetFrameWriter::create_with_optional(path, &optional_columns(frames)).unwrap();
     for f in frames {
         w.write_frame(f).unwrap();
     }
@@ -177,8 +178,7 @@ pub fn write_bubbles_mcap(path: &Path, frames: &[BubbleFrame], meta: &BubblesMet
 /// [`write_bubbles_mcap`] with `objects` on the scene topic of every frame.
 #[track_caller]
 fn write_mcap(path: &Path, frames: &[BubbleFrame], objects: &[GeomObject], meta: &BubblesMeta) {
-    let mut w =
-        McapFrameWriter::create_with_optional(path, film_columns(has_films(frames))).unwrap();
+    let mut w = McapFrameWriter::create_with_optional(path, &optional_columns(frames)).unwrap();
     for f in frames {
         w.write_frame(f, objects).unwrap();
     }
@@ -186,15 +186,17 @@ fn write_mcap(path: &Path, frames: &[BubbleFrame], objects: &[GeomObject], meta:
 }
 
 /// The minor versions of `foam.bubbles/1` that [`sample_run`] comes in: 1.0 (the required
-/// columns) and 1.1 (with the film columns). The last is the newest this build writes
-/// (`foam_formats::bubbles::SCHEMA`; a test below checks, so a new version is added here).
-pub const BUBBLES_MINORS: [u32; 2] = [0, 1];
+/// columns), 1.1 (with the film columns) and 1.2 (with those and the liquid fraction). The
+/// last is the newest this build writes (`foam_formats::bubbles::SCHEMA`; a test below
+/// checks, so a new version is added here).
+pub const BUBBLES_MINORS: [u32; 3] = [0, 1, 2];
 
 /// The minor versions of `foam.geometry/1` that [`sample_geometry`] comes in: 1.1 (the
 /// oldest this build writes), 1.2 (with film thicknesses), 1.3 (with those and a far
-/// field), 1.4 (with those and the cell network, [`sample_geometry_columns`]). The last is
-/// the newest this build writes (a test below checks).
-pub const GEOMETRY_MINORS: [u32; 4] = [1, 2, 3, 4];
+/// field), 1.4 (with those and the cell network, [`sample_geometry_columns`]), 1.5 (with
+/// those and the liquid fraction). The last is the newest this build writes (a test below
+/// checks).
+pub const GEOMETRY_MINORS: [u32; 5] = [1, 2, 3, 4, 5];
 
 /// A schema id as a file names it: `FAMILY/1` for minor version 0, else `FAMILY/1.MINOR`.
 pub fn schema_id(family: &str, minor: u32) -> String {
@@ -218,7 +220,7 @@ fn floor() -> GeomObject {
 
 /// Three frames of a small run (6, 0 and 4 bubbles: an empty frame between two), with every
 /// column of `foam.bubbles/1.<minor>` ([`BUBBLES_MINORS`]): from 1.1 film thicknesses and
-/// lineage, every third bubble the merger of two that are gone. Fixed values, not a
+/// lineage, every third bubble the merger of two that are gone, from 1.2 liquid fractions. Fixed values, not a
 /// simulation: the valid files the readers' damage and fuzz tests start from.
 #[track_caller]
 pub fn sample_run(minor: u32) -> Vec<BubbleFrame> {
@@ -240,6 +242,7 @@ pub fn sample_run(minor: u32) -> Vec<BubbleFrame> {
             parent_b: parent(2000),
         });
         BubbleFrame {
+            liquid_fraction: (minor >= 2).then(|| (0..n).map(|i| 0.3 - 0.04 * i as f32).collect()),
             frame: k,
             time_s: k as f64 / 25.0,
             pos: (0..n)
@@ -271,7 +274,7 @@ pub fn write_sample_run(dir: &Path, minor: u32) -> (PathBuf, PathBuf) {
 
 /// Three bubbles, two of them flattened on the floor (object 0), with every column and
 /// entry of `foam.geometry/1.<minor>` ([`GEOMETRY_MINORS`]): from 1.2 film thicknesses,
-/// from 1.3 a far field of three cells. Frame 2 at 0.08 s.
+/// from 1.3 a far field of three cells, from 1.5 liquid fractions. Frame 2 at 0.08 s.
 #[track_caller]
 pub fn sample_geometry(minor: u32) -> GeometryFrame {
     assert!(
@@ -308,6 +311,7 @@ pub fn sample_geometry(minor: u32) -> GeometryFrame {
         ],
         objects: vec![floor()],
         film_thickness_nm: (minor >= 2).then(|| vec![850.0, 420.5, 1200.0]),
+        liquid_fraction: (minor >= 5).then(|| vec![0.02, 0.125, 0.3]),
         far_field: (minor >= 3).then(|| FarField {
             cell_size: 0.25,
             cells: vec![

@@ -25,4 +25,11 @@ pub enum SimError {
         "the saved simulation state does not fit this scene: expected {expected}, found {found}"
     )]
     StateMismatch { expected: String, found: String },
+    /// The drainage column could not be advanced.
+    #[error("drainage failed at frame {frame} (t = {time_s:.6} s): {why}; likely cause: a liquid or [drainage] setting far out of scale (lower drainage.cells or time.fps' frame interval)")]
+    Drainage {
+        frame: u32,
+        time_s: f64,
+        why: String,
+    },
 }

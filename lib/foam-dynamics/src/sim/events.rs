@@ -2,9 +2,11 @@
 //! and emissions, random rupture; docs/model.md §7), run after each step, and a frame's
 //! aging (docs/model.md §11), run once the frame's steps are done.
 
+use super::error::SimError;
 use super::simulation::Simulation;
 use super::state::{Change, Evaluation};
 use crate::aging::{self, Foam, Report, Rupturing};
+use crate::liquid::{self, FoamLiquid};
 use crate::sources::{sample_radius, sample_region, EventKind};
 use foam_scene::SourceKind;
 
@@ -85,6 +87,29 @@ impl Simulation {
         st.add_bubble(pos, r, velocity, self.scene.films.initial_thickness_nm);
     }
 
+    /// The frame's drainage over the `dt` since the last frame, with the column moved to
+    /// the foam's height; the column starts, uniformly wet, at the first frame that has
+    /// bubbles.
+    pub(super) fn drain(&mut self, dt: f64) -> Result<(), SimError> {
+        let scene = &self.scene;
+        let b = &self.state.bubbles;
+        let Some(extent) = liquid::extent(scene.liquid.up(), &b.pos, &b.radius) else {
+            return Ok(());
+        };
+        let edge = liquid::edge_length(&b.radius);
+        let Some(column) = &mut self.state.liquid else {
+            self.state.liquid = Some(FoamLiquid::new(&scene.drainage, extent));
+            return Ok(());
+        };
+        column
+            .drain(&scene.drainage, &scene.liquid, extent, edge, dt)
+            .map_err(|e| SimError::Drainage {
+                frame: self.state.next_frame,
+                time_s: self.state.time_s,
+                why: e.to_string(),
+            })
+    }
+
     /// A frame's aging over the `dt` since the last frame, at the positions the mechanics
     /// reached: gas exchange, then film thinning and rupture. Radii that only grew keep
     /// the candidate lists while the growth fits in their skin; bubbles that went or came
@@ -117,11 +142,25 @@ impl Simulation {
         }
         let mut merged = vec![];
         if scene.films.is_on() {
-            let up = aging::up(scene.foam.gravity);
+            let suction = match &st.liquid {
+                Some(liquid) => {
+                    let (up, edge) = (scene.liquid.up(), liquid::edge_length(&b.radius));
+                    b.pos
+                        .iter()
+                        .map(|p| liquid.suction_pa(&scene.liquid, edge, p.dot(&up)))
+                        .collect()
+                }
+                None => aging::hydrostatic_suction(
+                    &scene.films,
+                    &scene.liquid,
+                    &b.pos,
+                    &b.radius,
+                    &alive,
+                ),
+            };
             aging::thin_films(
-                &scene.films,
-                up,
-                &b.pos,
+                &scene.liquid,
+                &suction,
                 &b.radius,
                 &alive,
                 &mut b.film_nm,

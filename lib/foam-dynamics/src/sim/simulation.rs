@@ -119,6 +119,7 @@ impl Simulation {
             lists: None,
             solved_speed: None,
             stats: RunStats::default(),
+            liquid: None,
         };
         let mut sim = Simulation {
             scene: scene.clone(),

@@ -7,6 +7,7 @@ use super::bubbles::{Bubbles, Spare};
 use super::error::SimError;
 use crate::forces::Contacts;
 use crate::grid::{CandidateList, Displacement};
+use crate::liquid::FoamLiquid;
 use crate::solver::{SolveStats, Solver};
 use crate::sources::Schedule;
 use foam_core::{Rng, Vec3};
@@ -112,6 +113,10 @@ pub struct State {
     /// reuses); `None` once anything moved, came or went.
     pub solved_speed: Option<f64>,
     pub stats: RunStats,
+    /// The liquid in the foam's borders, with a `[drainage]` model (from the first frame
+    /// that has bubbles).
+    #[serde(default)]
+    pub liquid: Option<FoamLiquid>,
 }
 
 impl State {
@@ -173,6 +178,14 @@ impl State {
                 format!("bubble ids below the next id {}", self.next_id),
                 format!("id {}", b.id[i]),
             );
+        }
+        if let Some(liquid) = &self.liquid {
+            if liquid.fraction.is_empty() {
+                return mismatch(
+                    "a drainage column of at least one cell".into(),
+                    "none".into(),
+                );
+            }
         }
         let frames = scene.time.frames;
         if self.next_frame > frames {

@@ -248,8 +248,16 @@ impl Simulation {
                 ));
             }
         }
+        let since_last = if index > 0 {
+            target - self.scene.time.frame_time(index - 1)
+        } else {
+            0.0
+        };
+        if self.scene.drainage.is_on() {
+            self.drain(since_last)?;
+        }
         if index > 0 && (self.scene.aging.is_on() || self.scene.films.is_on()) {
-            self.age(target - self.scene.time.frame_time(index - 1));
+            self.age(since_last);
         }
         // The velocities belonging to the frame's positions.
         if self.state.solved_speed.is_none() {
@@ -300,6 +308,18 @@ impl Simulation {
             vel: order.iter().map(|&i| b.vel[i]).collect(),
             neighbours: order.iter().map(|&i| contacts.neighbour_count(i)).collect(),
             contacts: order.iter().map(|&i| contacts.contacts[i]).collect(),
+            liquid_fraction: self.scene.drainage.is_on().then(|| {
+                let (up, liquid) = (self.scene.liquid.up(), &self.state.liquid);
+                order
+                    .iter()
+                    .map(|&i| {
+                        liquid
+                            .as_ref()
+                            .map_or(0.0, |l| l.fraction_at(b.pos[i].dot(&up)))
+                            as f32
+                    })
+                    .collect()
+            }),
             films: self.scene.films.is_on().then(|| FilmColumns {
                 thickness_nm: order.iter().map(|&i| b.film_nm[i] as f32).collect(),
                 parent_a: order.iter().map(|&i| b.parents[i][0]).collect(),

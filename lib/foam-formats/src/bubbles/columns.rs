@@ -9,12 +9,12 @@ use std::ops::Deref;
 
 /// The schema id this build reads (with every older minor version of it, and newer ones
 /// with a warning), and the newest it writes: see `schemas/README.md`. 1.1: the optional
-/// film columns ([`FILM_COLUMNS`]).
+/// film columns ([`FILM_COLUMNS`]); 1.2: the optional [`LIQUID_FRACTION`].
 ///
 /// A file is written as the oldest minor version that has everything in it
 /// ([`written_schema`]): `foam.bubbles/1` without optional columns, so a run without films
 /// gives the very bytes a 1.0 writer gave it, and readers of 1.0 read it without a warning.
-pub const SCHEMA: &str = "foam.bubbles/1.1";
+pub const SCHEMA: &str = "foam.bubbles/1.2";
 
 /// The optional per-bubble film thickness, nm (float32, from 1.1).
 pub const FILM_THICKNESS_NM: &str = "film_thickness_nm";
@@ -22,6 +22,9 @@ pub const FILM_THICKNESS_NM: &str = "film_thickness_nm";
 /// made this one, both the row's own `id` for a bubble a source made.
 pub const PARENT_A: &str = "parent_a";
 pub const PARENT_B: &str = "parent_b";
+/// The optional per-bubble liquid fraction of the foam around the bubble (float32, from
+/// 1.2), held by [`BubbleFrame::liquid_fraction`] ([`Group::Liquid`]).
+pub const LIQUID_FRACTION: &str = "liquid_fraction";
 
 /// The film columns, held by [`BubbleFrame::films`] ([`Group::Films`]): written from the
 /// frame and read into it, never passed in [`OptionalColumns`](crate::OptionalColumns).
@@ -38,6 +41,17 @@ pub fn film_columns(films: bool) -> &'static [&'static str] {
     } else {
         &[]
     }
+}
+
+/// The optional columns a frame holds in its own fields, as a writer of such frames is
+/// created with them: the film columns when the frame has [`BubbleFrame::films`], and
+/// [`LIQUID_FRACTION`] when it has [`BubbleFrame::liquid_fraction`].
+pub fn frame_columns(f: &BubbleFrame) -> Vec<&'static str> {
+    let mut names = film_columns(f.films.is_some()).to_vec();
+    if f.liquid_fraction.is_some() {
+        names.push(LIQUID_FRACTION);
+    }
+    names
 }
 
 /// The columns, in file order: the one place they are declared, each with where a frame
@@ -72,6 +86,12 @@ pub const COLUMNS: &[BubbleColumn] = &[
     ),
     BubbleColumn::optional(PARENT_A, UInt64, 1, Held::PerRow(Field::ParentA)),
     BubbleColumn::optional(PARENT_B, UInt64, 1, Held::PerRow(Field::ParentB)),
+    BubbleColumn::optional(
+        LIQUID_FRACTION,
+        Float32,
+        2,
+        Held::PerRow(Field::LiquidFraction),
+    ),
 ];
 
 /// One column of `foam.bubbles/1`: its declaration (name, type, optional since which
@@ -121,6 +141,7 @@ pub enum Field {
     FilmThickness,
     ParentA,
     ParentB,
+    LiquidFraction,
 }
 
 /// Optional columns a frame holds together in one field that it has or not: a file has
@@ -129,6 +150,8 @@ pub enum Field {
 pub enum Group {
     /// [`FILM_COLUMNS`], in [`BubbleFrame::films`].
     Films,
+    /// [`LIQUID_FRACTION`], in [`BubbleFrame::liquid_fraction`].
+    Liquid,
 }
 
 impl BubbleColumn {
@@ -189,6 +212,7 @@ impl Field {
     fn group(self) -> Option<Group> {
         match self {
             Field::FilmThickness | Field::ParentA | Field::ParentB => Some(Group::Films),
+            Field::LiquidFraction => Some(Group::Liquid),
             _ => None,
         }
     }
@@ -212,6 +236,7 @@ impl Field {
             Field::FilmThickness => Values::Float32(films?.thickness_nm.clone()),
             Field::ParentA => Values::UInt64(films?.parent_a.clone()),
             Field::ParentB => Values::UInt64(films?.parent_b.clone()),
+            Field::LiquidFraction => Values::Float32(f.liquid_fraction.clone()?),
         })
     }
 
@@ -240,6 +265,7 @@ impl Field {
             }
             Field::ParentA => f.films.get_or_insert_default().parent_a = Value::unwrap(v)?,
             Field::ParentB => f.films.get_or_insert_default().parent_b = Value::unwrap(v)?,
+            Field::LiquidFraction => f.liquid_fraction = Some(Value::unwrap(v)?),
         }
         Some(())
     }
@@ -250,18 +276,21 @@ impl Group {
     pub(super) fn noun(self) -> &'static str {
         match self {
             Group::Films => "film",
+            Group::Liquid => "liquid",
         }
     }
     /// The frame's field that holds them.
     pub(super) fn field(self) -> &'static str {
         match self {
             Group::Films => "films",
+            Group::Liquid => "liquid_fraction",
         }
     }
     /// Whether frame `f` has them.
     pub(super) fn in_frame(self, f: &BubbleFrame) -> bool {
         match self {
             Group::Films => f.films.is_some(),
+            Group::Liquid => f.liquid_fraction.is_some(),
         }
     }
     /// The groups of the columns `declared`, each once.

@@ -2,7 +2,9 @@
 //! for both encodings: what a writer takes from a frame (and checks it gives), what a
 //! reader puts into one, and what every frame of `foam.bubbles/1` is.
 
-use super::columns::{check_together, BubbleColumn, Group, Held, FILM_THICKNESS_NM, SCHEMA};
+use super::columns::{
+    check_together, BubbleColumn, Group, Held, FILM_THICKNESS_NM, LIQUID_FRACTION, SCHEMA,
+};
 use crate::error::FormatError;
 use crate::table::{OptionalColumns, Values};
 use foam_core::{BubbleFrame, Vec3};
@@ -166,6 +168,7 @@ pub(super) fn assemble(
     check_together(declared, &optional)?;
     let mut f = BubbleFrame {
         films: None,
+        liquid_fraction: None,
         frame,
         time_s,
         id: vec![],
@@ -214,9 +217,17 @@ pub(super) fn check_frame(f: &BubbleFrame) -> Result<(), String> {
     check_films(f)
 }
 
-/// Checks a frame's film thicknesses: finite and >= 0 (the frame's columns hold one value
-/// per row).
+/// Checks a frame's film thicknesses and liquid fractions: finite and >= 0 (the frame's
+/// columns hold one value per row).
 fn check_films(f: &BubbleFrame) -> Result<(), String> {
+    if let Some(e) = &f.liquid_fraction {
+        if let Some(k) = e.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
+            return Err(format!(
+                "column `{LIQUID_FRACTION}`, row {k} (id {}): {}, expected a finite liquid fraction >= 0",
+                f.id[k], e[k]
+            ));
+        }
+    }
     let Some(c) = &f.films else {
         return Ok(());
     };

@@ -399,7 +399,7 @@ mod tests {
         let all: Vec<_> = COLUMNS.iter().collect();
         let d = descriptor(COLUMNS, &all);
         assert_eq!(
-            declared_in(COLUMNS, 1, &d).unwrap(),
+            declared_in(COLUMNS, 2, &d).unwrap(),
             vec![true; COLUMNS.len()]
         );
         // In a 1.0 file, fields of those names are not these columns.

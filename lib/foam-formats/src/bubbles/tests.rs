@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 
 fn frame(n: usize, k: u32) -> BubbleFrame {
     BubbleFrame {
+        liquid_fraction: None,
         films: None,
         frame: k,
         time_s: k as f64 / 25.0,
@@ -97,10 +98,10 @@ fn other_versions_and_other_files_are_refused() {
     assert!(BubblesReader::open(dir.path()).is_err());
 }
 
-/// [`COLUMNS`] with an optional column added in 1.2, as the next one will be.
+/// [`COLUMNS`] with an optional column added in 1.3, as the next one will be.
 fn with_later_column() -> &'static [BubbleColumn] {
     let mut v = COLUMNS.to_vec();
-    v.push(BubbleColumn::optional("drained_s", Float32, 2, Held::Extra));
+    v.push(BubbleColumn::optional("drained_s", Float32, 3, Held::Extra));
     Box::leak(v.into_boxed_slice())
 }
 
@@ -118,7 +119,7 @@ fn an_optional_column_reads_as_absent_in_older_files_and_is_ignored_by_older_rea
         o
     };
     let mut m = meta(&frames);
-    m.schema = "foam.bubbles/1.2".into();
+    m.schema = "foam.bubbles/1.3".into();
     let (pq, mc) = (dir.path().join("new.parquet"), dir.path().join("new.mcap"));
     let mut w = ParquetFrameWriter::create_as(&pq, newer, &["drained_s"]).unwrap();
     let mut w2 = McapFrameWriter::create_as(&mc, newer, &["drained_s"]).unwrap();
@@ -144,8 +145,8 @@ fn an_optional_column_reads_as_absent_in_older_files_and_is_ignored_by_older_rea
             let want = thickness(f).take::<f32>("drained_s");
             assert_eq!(extra.take::<f32>("drained_s"), want, "{}", p.display());
         }
-        // This build's reader (1.1) reads the newer file (with a warning) and ignores
-        // the unknown trailing column / protobuf field 16.
+        // This build's reader (1.2) reads the newer file (with a warning) and ignores
+        // the unknown trailing column / protobuf field 17.
         let r = BubblesReader::open(p).unwrap();
         assert!(crate::version::warned(p));
         for f in &frames {
@@ -306,7 +307,7 @@ fn films_round_trip_in_both_encodings_as_version_1_1() {
             ("parent_b".into(), DataType::UInt64, false),
         ]
     );
-    // In the MCAP descriptor: fields 13, 14, 15.
+    // In the MCAP descriptor: fields 13, 14, 15 (and 16, the liquid fraction of 1.2).
     let d = frame_msg::descriptor(COLUMNS, &COLUMNS.iter().collect::<Vec<_>>());
     let set = <prost_types::FileDescriptorSet as prost::Message>::decode(&d[..]).unwrap();
     let fields: Vec<(String, i32)> = set.file[0].message_type[0]
@@ -320,7 +321,8 @@ fn films_round_trip_in_both_encodings_as_version_1_1() {
         [
             ("film_thickness_nm".into(), 13),
             ("parent_a".into(), 14),
-            ("parent_b".into(), 15)
+            ("parent_b".into(), 15),
+            ("liquid_fraction".into(), 16)
         ]
     );
 }
@@ -558,6 +560,6 @@ fn the_columns_held_once_per_frame_come_first() {
             .filter(|c| c.group().is_some())
             .map(|c| c.name)
             .collect::<Vec<_>>(),
-        FILM_COLUMNS
+        [&FILM_COLUMNS[..], &[LIQUID_FRACTION]].concat()
     );
 }

@@ -1,6 +1,6 @@
 //! What a well-formed geometry frame is: checked before writing and after reading.
 
-use super::{FILM_THICKNESS_NM, MAX_CLIPS, NEIGHBOURS, OPEN};
+use super::{FILM_THICKNESS_NM, LIQUID_FRACTION, MAX_CLIPS, NEIGHBOURS, OPEN};
 use crate::table::Int64Lists;
 use foam_core::{FarField, GeometryFrame, Vec3};
 
@@ -19,16 +19,21 @@ pub fn check_frame(g: &GeometryFrame) -> Result<(), String> {
             g.radius.len()
         ));
     }
-    if let Some(t) = &g.film_thickness_nm {
+    let per_row = [
+        (FILM_THICKNESS_NM, &g.film_thickness_nm, " nm", "thickness"),
+        (LIQUID_FRACTION, &g.liquid_fraction, "", "liquid fraction"),
+    ];
+    for (name, values, unit, what) in per_row {
+        let Some(t) = values else { continue };
         if t.len() != n {
             return Err(format!(
-                "column `{FILM_THICKNESS_NM}` has {} values for {n} rows",
+                "column `{name}` has {} values for {n} rows",
                 t.len()
             ));
         }
         if let Some(k) = t.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
             return Err(format!(
-                "column `{FILM_THICKNESS_NM}`, row {k} (bubble {}): {} nm, expected a finite thickness >= 0",
+                "column `{name}`, row {k} (bubble {}): {}{unit}, expected a finite {what} >= 0",
                 g.id[k], t[k]
             ));
         }

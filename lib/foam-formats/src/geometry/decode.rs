@@ -7,8 +7,8 @@
 use super::check::{check_frame, check_neighbours};
 use super::checksum;
 use super::{
-    Entry, FarFieldEntry, GeometryMeta, CHECKSUM_KEY, FILM_THICKNESS_NM, MAX_CLIPS, MAX_ROWS,
-    META_KEY, NEIGHBOURS, READ_BATCH_ROWS, SCHEMA,
+    Entry, FarFieldEntry, GeometryMeta, CHECKSUM_KEY, FILM_THICKNESS_NM, LIQUID_FRACTION,
+    MAX_CLIPS, MAX_ROWS, META_KEY, NEIGHBOURS, READ_BATCH_ROWS, SCHEMA,
 };
 use crate::error::FormatError;
 use crate::table::{self, column, Column, OptionalColumns};
@@ -140,6 +140,7 @@ pub(super) fn read(
             })
             .collect(),
         film_thickness_nm: None,
+        liquid_fraction: None,
         far_field: entry
             .far_field
             .map(|f| f.into_far_field())
@@ -175,6 +176,7 @@ pub(super) fn read(
     }
     // The columns the frame holds leave the extra ones; check_frame checks their values.
     g.film_thickness_nm = extra.take::<f32>(FILM_THICKNESS_NM);
+    g.liquid_fraction = extra.take::<f32>(LIQUID_FRACTION);
     check_frame(&g).map_err(|e| bad(format!("malformed geometry: {e}")))?;
     if let Some(l) = extra.get_lists(NEIGHBOURS) {
         check_neighbours(&g, l).map_err(|e| bad(format!("malformed cell network: {e}")))?;

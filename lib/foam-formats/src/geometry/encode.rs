@@ -5,7 +5,8 @@ use super::check::{check_frame, check_neighbours};
 use super::checksum::checksum;
 use super::{
     written_schema, Entry, FarFieldEntry, GeometryMeta, ObjectEntry, Provenance, CHECKSUM_KEY,
-    FILM_THICKNESS_NM, FRAME_COLUMNS, META_KEY, NEIGHBOURS, ROW_GROUP_ROWS, SCHEMA,
+    FILM_THICKNESS_NM, FRAME_COLUMNS, LIQUID_FRACTION, META_KEY, NEIGHBOURS, ROW_GROUP_ROWS,
+    SCHEMA,
 };
 use crate::error::FormatError;
 use crate::table::{self, Column, ColumnType, OptionalColumns};
@@ -85,6 +86,9 @@ fn with_frame_columns(
     let mut all = extra.clone();
     if let Some(t) = &g.film_thickness_nm {
         all.insert(FILM_THICKNESS_NM, t.clone());
+    }
+    if let Some(e) = &g.liquid_fraction {
+        all.insert(LIQUID_FRACTION, e.clone());
     }
     Ok(all)
 }

@@ -35,13 +35,13 @@ use std::path::Path;
 /// entry's text to its own key ([`CHECKSUM_KEY`]). 1.2: the optional column
 /// [`FILM_THICKNESS_NM`]. 1.3: the far field of level of detail, a sparse grid of cells in
 /// the `foam` entry (`far_field`). 1.4: the optional column [`NEIGHBOURS`], the cell
-/// network.
+/// network. 1.5: the optional column [`LIQUID_FRACTION`].
 ///
 /// A file is written as the oldest minor version that has everything in it: 1.1 without
 /// optional columns, otherwise the newest `since_minor` of the columns it has. So a frame
 /// without the newer columns gives the very bytes (and checksum) a 1.1 writer gave it, and
 /// readers of 1.1 read it without a warning.
-pub const SCHEMA: &str = "foam.geometry/1.4";
+pub const SCHEMA: &str = "foam.geometry/1.5";
 
 /// The minor version that added the far field.
 const FAR_FIELD_MINOR: u32 = 3;
@@ -62,6 +62,10 @@ pub const FILM_THICKNESS_NM: &str = "film_thickness_nm";
 /// Not held by [`GeometryFrame`]: it travels in [`OptionalColumns`]
 /// ([`OptionalColumns::get_lists`]), and the renderer does not read it.
 pub const NEIGHBOURS: &str = "neighbours";
+
+/// The optional per-bubble column of the foam's liquid fraction at the bubble (float32,
+/// from 1.5), held by [`GeometryFrame::liquid_fraction`].
+pub const LIQUID_FRACTION: &str = "liquid_fraction";
 
 /// The code of the open-surface bound in [`NEIGHBOURS`].
 pub const OPEN: i64 = i64::MIN;
@@ -97,11 +101,12 @@ pub const COLUMNS: &[Column] = &[
     Column::required("clip", List(CLIP_FIELDS)),
     Column::optional(FILM_THICKNESS_NM, Float32, 2),
     Column::optional(NEIGHBOURS, ListInt64, 4),
+    Column::optional(LIQUID_FRACTION, Float32, 5),
 ];
 
 /// The optional columns that [`GeometryFrame`] holds as fields: written from the frame and
 /// read into it, never passed in [`OptionalColumns`].
-const FRAME_COLUMNS: &[&str] = &[FILM_THICKNESS_NM];
+const FRAME_COLUMNS: &[&str] = &[FILM_THICKNESS_NM, LIQUID_FRACTION];
 
 /// The schema id written for a file with the optional columns `present`, and a far field
 /// or not: see [`SCHEMA`].

@@ -88,6 +88,7 @@ fn frame() -> GeometryFrame {
             },
         ],
         film_thickness_nm: None,
+        liquid_fraction: None,
         far_field: None,
     }
 }
@@ -428,9 +429,9 @@ fn inconsistent_frames_are_not_written() {
 
 #[test]
 fn an_optional_column_reads_as_absent_in_older_files_and_is_ignored_by_older_readers() {
-    // A later build's column, added in 1.5.
+    // A later build's column, added in 1.6.
     let mut v = COLUMNS.to_vec();
-    v.push(Column::optional("drained_s", Float64, 5));
+    v.push(Column::optional("drained_s", Float64, 6));
     let newer: &'static [Column] = Box::leak(v.into_boxed_slice());
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path().join("new.parquet");
@@ -441,7 +442,7 @@ fn an_optional_column_reads_as_absent_in_older_files_and_is_ignored_by_older_rea
     std::fs::write(&p, bytes).unwrap();
     assert_eq!(
         entry(&p)["schema"],
-        "foam.geometry/1.5",
+        "foam.geometry/1.6",
         "the newest column's version"
     );
     assert!(!crate::version::warned(&p));
@@ -451,7 +452,7 @@ fn an_optional_column_reads_as_absent_in_older_files_and_is_ignored_by_older_rea
         "a newer minor version is warned about"
     );
     assert_eq!((back, m, got.clone()), (g.clone(), meta(), extra));
-    // This build (1.4) reads the 1.5 file, ignoring the unknown column.
+    // This build (1.5) reads the 1.6 file, ignoring the unknown column.
     let (back, _, got) = read_geometry_with_optional(&p).unwrap();
     assert_eq!((&back, got.is_empty()), (&g, true));
     // A file without the column reads as absent.
@@ -525,6 +526,7 @@ fn film_thickness_round_trips_as_a_float32_column_of_version_1_2() {
         clip_offsets: vec![0],
         objects: g.objects.clone(),
         film_thickness_nm: Some(vec![]),
+        liquid_fraction: None,
         ..Default::default()
     };
     write_geometry(&a, &empty, &meta()).unwrap();

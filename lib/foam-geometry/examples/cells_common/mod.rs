@@ -17,6 +17,7 @@ pub fn frame(spheres: &[(Vec3, f64)]) -> GeometryFrame {
         clip: vec![],
         objects: vec![],
         film_thickness_nm: None,
+        liquid_fraction: None,
         far_field: None,
     }
 }
