@@ -92,6 +92,7 @@ mod tests {
             width: w,
             height: h,
             samples: 1,
+            adaptive: foam_scene::Adaptive::default(),
             lights: vec![],
             environment: [0.0; 3],
             environment_map: None,

@@ -43,6 +43,10 @@ pub const UP: [f64; 3] = [0.0, 1.0, 0.0];
 pub const WIDTH: u32 = 800;
 pub const HEIGHT: u32 = 630;
 pub const SAMPLES: u32 = 1;
+/// Off: every pixel takes `samples`.
+pub const NOISE_THRESHOLD: f64 = 0.0;
+/// One 4 × 4 grid of strata before a pixel's variance is first trusted.
+pub const MIN_SAMPLES: u32 = 16;
 pub const ENVIRONMENT: [f64; 3] = [0.05, 0.06, 0.08];
 pub const ENVIRONMENT_INTENSITY: f64 = 1.0;
 pub const ENVIRONMENT_ROTATION_DEG: f64 = 0.0;
@@ -102,6 +106,8 @@ mod tests {
             ("image.width", WIDTH.to_string()),
             ("image.height", HEIGHT.to_string()),
             ("image.samples", SAMPLES.to_string()),
+            ("image.noise_threshold", NOISE_THRESHOLD.to_string()),
+            ("image.min_samples", MIN_SAMPLES.to_string()),
             ("environment.color", fmt3(ENVIRONMENT)),
             ("environment.intensity", ENVIRONMENT_INTENSITY.to_string()),
             (

@@ -16,7 +16,7 @@ pub use scene::{
     Region, Scene, SceneObject, SolverSettings, Source, SourceKind, TimeParams,
 };
 pub use shader::{Material, PhysicalParams, Shader, ShaderModel, ShadingParams};
-pub use view::{Camera, CameraFrame, CameraKey, EnvironmentMap, Light, Lod, View};
+pub use view::{Adaptive, Camera, CameraFrame, CameraKey, EnvironmentMap, Light, Lod, View};
 
 use std::fmt;
 use std::path::Path;

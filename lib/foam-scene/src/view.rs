@@ -13,8 +13,10 @@ pub struct View {
     pub camera: Camera,
     pub width: u32,
     pub height: u32,
-    /// Samples per pixel.
+    /// Samples per pixel; with adaptive sampling on, the most a pixel takes.
     pub samples: u32,
+    /// `image.noise_threshold` and `image.min_samples`: adaptive sampling.
+    pub adaptive: Adaptive,
     pub lights: Vec<Light>,
     /// Linear RGB seen where rays leave the scene (`environment.color`); the default,
     /// and unused, when `environment_map` is set.
@@ -64,6 +66,35 @@ impl Lod {
     /// Level of detail is on.
     pub fn is_on(&self) -> bool {
         self.min_pixels > 0.0
+    }
+}
+
+/// Adaptive sampling (`image.noise_threshold`, `image.min_samples`): a pixel takes samples
+/// until the relative error of its mean is below `noise_threshold`, at least `min_samples`
+/// and at most `samples`. The physical model only; the others take `samples` everywhere.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Adaptive {
+    /// The relative standard error a pixel stops at, in [0, 1]; `0` turns adaptive
+    /// sampling off (every pixel takes `samples`).
+    pub noise_threshold: f64,
+    /// The samples every pixel takes before its error is first estimated (2 to 4096, at
+    /// most `samples` when on).
+    pub min_samples: u32,
+}
+
+impl Default for Adaptive {
+    fn default() -> Self {
+        Adaptive {
+            noise_threshold: d::NOISE_THRESHOLD,
+            min_samples: d::MIN_SAMPLES,
+        }
+    }
+}
+
+impl Adaptive {
+    /// Adaptive sampling is on.
+    pub fn is_on(&self) -> bool {
+        self.noise_threshold > 0.0
     }
 }
 
@@ -212,6 +243,7 @@ impl View {
         let camera_keys = read_camera_keys(&cam, &camera)?;
         cam.finish()?;
         let (mut width, mut height, mut samples) = (d::WIDTH, d::HEIGHT, d::SAMPLES);
+        let mut adaptive = Adaptive::default();
         if let Some(img) = root.table("image")? {
             let dim = |key: &str, dflt: u32| {
                 img.opt(key, |v| {
@@ -236,6 +268,7 @@ impl View {
                     }
                 })?
                 .unwrap_or(samples);
+            adaptive = read_adaptive(&img, samples)?;
             img.finish()?;
         }
         let mut lights = vec![];
@@ -346,6 +379,7 @@ impl View {
             width,
             height,
             samples,
+            adaptive,
             lights,
             environment,
             environment_map,
@@ -393,6 +427,46 @@ impl View {
         v.camera.look_at = from.look_at;
         v
     }
+}
+
+/// `image.noise_threshold` and `image.min_samples` of `[image]`, whose `samples` is the most
+/// a pixel takes.
+fn read_adaptive(img: &Table<'_, '_>, samples: u32) -> Result<Adaptive, InputError> {
+    let noise_threshold = img.opt("noise_threshold", |v| {
+        let t = v.f64()?;
+        if (0.0..=1.0).contains(&t) {
+            Ok(t)
+        } else {
+            Err(v.error(format!(
+                "expected a relative error in [0, 1] (0: adaptive sampling off), found {t}"
+            )))
+        }
+    })?;
+    let min_samples = img.opt("min_samples", |v| {
+        let n = v.u32()?;
+        if (2..=4096).contains(&n) {
+            Ok(n)
+        } else {
+            Err(v.error(format!(
+                "expected 2 to 4096 samples per pixel before the first error estimate, found {n}"
+            )))
+        }
+    })?;
+    let a = Adaptive {
+        noise_threshold: noise_threshold.unwrap_or(d::NOISE_THRESHOLD),
+        min_samples: min_samples.unwrap_or(d::MIN_SAMPLES),
+    };
+    if a.is_on() && min_samples.is_some_and(|m| m > samples) {
+        return Err(img.error_at(
+            "min_samples",
+            format!(
+                "min_samples = {} exceeds samples = {samples}, the most a pixel takes with \
+                 noise_threshold set",
+                a.min_samples
+            ),
+        ));
+    }
+    Ok(a)
 }
 
 /// The `[[camera.key]]` tables of `[camera]` (`cam`), checked against `camera` (frame 0):
@@ -954,5 +1028,43 @@ mod tests {
             "v.toml"
         )
         .is_ok());
+    }
+
+    #[test]
+    fn adaptive_sampling_reads_and_is_checked() {
+        let image = |keys: &str| View::parse(&format!("{CAMERA}[image]\n{keys}"), "v.toml");
+        let off = View::parse(CAMERA, "v.toml").unwrap().adaptive;
+        assert!(!off.is_on());
+        assert_eq!(off, Adaptive::default());
+        let v = image("samples = 256\nnoise_threshold = 0.02\nmin_samples = 32\n").unwrap();
+        assert_eq!((v.samples, v.adaptive.noise_threshold), (256, 0.02));
+        assert_eq!(v.adaptive.min_samples, 32);
+        assert!(v.adaptive.is_on());
+        for (keys, key, says) in [
+            (
+                "noise_threshold = -0.1\n",
+                "image.noise_threshold",
+                "in [0, 1]",
+            ),
+            (
+                "noise_threshold = 2\n",
+                "image.noise_threshold",
+                "in [0, 1]",
+            ),
+            ("noise_threshold = nan\n", "image.noise_threshold", "finite"),
+            ("min_samples = 1\n", "image.min_samples", "2 to 4096"),
+            (
+                "samples = 16\nnoise_threshold = 0.01\nmin_samples = 64\n",
+                "image.min_samples",
+                "exceeds samples = 16",
+            ),
+        ] {
+            let e = image(keys).unwrap_err();
+            assert_eq!(e.key, key, "{keys}: {e}");
+            assert!(e.message.contains(says), "{keys}: {e}");
+            assert!(e.to_string().starts_with("v.toml:"), "{e}");
+        }
+        // Off, a minimum above the maximum is never used and not refused.
+        assert!(image("samples = 4\nmin_samples = 64\n").is_ok());
     }
 }

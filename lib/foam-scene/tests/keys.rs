@@ -145,6 +145,8 @@ position = [1, 1, 4]
 width = 32
 height = 24
 samples = 2
+noise_threshold = 0.05
+min_samples = 2
 [[light]]
 kind = "point"
 position = [2, 3, 2]
