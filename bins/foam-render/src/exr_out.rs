@@ -8,16 +8,32 @@
 //! | `Z` | float | distance from the camera to the first surface, scene units; **+inf** where no sample met anything |
 //! | `N.X`, `N.Y`, `N.Z` | half | the world-space normal of the sample that gave `Z`; 0 where nothing was met |
 //! | `events` | half | mean count of shaded events (films, separating films, borders) per sample |
+//! | `samples` | uint | the samples the pixel took (fewer where adaptive sampling stopped it early) |
+//! | `variance.R`, `variance.G`, `variance.B` | float | the estimated variance of the pixel's `R`, `G`, `B` (sample variance over sample count; 0 for one sample) |
 //!
 //! `Z` is 32-bit: half floats step by about 0.002 at a depth of 2.5, the width of a
-//! Plateau border. Provenance is written as `string` header attributes (see
+//! Plateau border; `variance` is 32-bit as it is often below half's normal range. Provenance is written as `string` header attributes (see
 //! [`insert_text_attributes`] for why they are added after encoding).
 
 use exr::prelude::*;
 use foam_optics::RenderOutput;
 
 /// What a channel list of [`encode_exr`] holds, in file order.
-pub const CHANNELS: [&str; 9] = ["A", "B", "G", "N.X", "N.Y", "N.Z", "R", "Z", "events"];
+pub const CHANNELS: [&str; 13] = [
+    "A",
+    "B",
+    "G",
+    "N.X",
+    "N.Y",
+    "N.Z",
+    "R",
+    "Z",
+    "events",
+    "samples",
+    "variance.B",
+    "variance.G",
+    "variance.R",
+];
 
 /// The longest attribute name an EXR file without the long-names flag may hold.
 const MAX_NAME: usize = 31;
@@ -34,6 +50,7 @@ pub fn encode_exr(
         |it: &mut dyn Iterator<Item = f32>| FlatSamples::F16(it.map(f16::from_f32).collect());
     let rgb = |k: usize| half(&mut img.rgb.iter().map(move |p| p[k]));
     let normal = |k: usize| half(&mut img.normal.iter().map(move |n| n[k]));
+    let variance = |k: usize| FlatSamples::F32(img.variance.iter().map(|v| v[k]).collect());
     let channels = AnyChannels::sort(SmallVec::from_vec(vec![
         AnyChannel::new("R", rgb(0)),
         AnyChannel::new("G", rgb(1)),
@@ -44,6 +61,10 @@ pub fn encode_exr(
         AnyChannel::new("N.Y", normal(1)),
         AnyChannel::new("N.Z", normal(2)),
         AnyChannel::new("events", half(&mut img.events.iter().copied())),
+        AnyChannel::new("samples", FlatSamples::U32(img.samples.clone())),
+        AnyChannel::new("variance.R", variance(0)),
+        AnyChannel::new("variance.G", variance(1)),
+        AnyChannel::new("variance.B", variance(2)),
     ]));
     let software =
         Text::new_or_none(software).ok_or_else(|| format!("not Latin-1: {software:?}"))?;
@@ -164,6 +185,8 @@ mod tests {
                 .collect(),
             normal: vec![[0.0, 0.6, 0.8]; n],
             events: vec![3.0; n],
+            samples: (0..n as u32).map(|i| 16 + i).collect(),
+            variance: vec![[1e-6, 0.0, 0.25]; n],
             stats: Default::default(),
         }
     }
@@ -212,6 +235,9 @@ mod tests {
         assert_eq!(ch("A")[3], 1.0);
         assert_eq!(ch("N.Y")[9], f16::from_f32(0.6).to_f32());
         assert_eq!(ch("events")[279], 3.0);
+        assert_eq!(ch("samples")[279], 295.0);
+        assert_eq!(ch("variance.R")[4], 1e-6, "32-bit");
+        assert_eq!(ch("variance.B")[4], 0.25);
         let all = layer
             .attributes
             .other

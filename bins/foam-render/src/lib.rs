@@ -51,8 +51,10 @@ const TOOL: &str = "foam-render";
 ///            foam:sim_hash, foam:frame, foam:time_s, foam:model, foam:samples, ...
 ///   IMG.exr  (--exr) linear half floats R, G, B, A (coverage), N.X, N.Y, N.Z (normal),
 ///            events (shaded events per sample; for "physical", along the whole path), and Z (32-bit float distance from the
-///            camera; +inf where nothing was met); the same provenance as string
-///            attributes.
+///            camera; +inf where nothing was met), samples (uint: the pixel's samples)
+///            and variance.R, .G, .B (32-bit: the estimated variance of R, G, B); the
+///            same provenance as string attributes (with foam:noise_threshold and
+///            foam:min_samples when sampled adaptively).
 /// Files appear under their final names only when complete (temporary file, then
 /// rename). The same inputs give the same bytes for any --threads. No timestamps.
 ///
@@ -77,7 +79,8 @@ pub struct Args {
     /// The PNG to write (its folder is created if missing).
     #[arg(long, value_name = "IMG.png")]
     pub out: PathBuf,
-    /// Also write a linear half-float EXR with the AOVs (alpha, depth, normal, events).
+    /// Also write a linear half-float EXR with the AOVs (alpha, depth, normal, events,
+    /// samples, variance).
     #[arg(long, value_name = "IMG.exr")]
     pub exr: Option<PathBuf>,
     /// Worker threads (default: all cores, or RAYON_NUM_THREADS). Output bytes do not
@@ -88,6 +91,11 @@ pub struct Args {
     /// falls as 1/sqrt(N); a view.toml edit would also redo the geometry under Make).
     #[arg(long, value_name = "N", value_parser = parse_samples)]
     pub samples: Option<u32>,
+    /// Adaptive sampling, in place of the view's image.noise_threshold: each pixel takes
+    /// samples (at least image.min_samples, at most the samples above) until the relative
+    /// error of its mean is below X; 0 turns it off. The physical model only.
+    #[arg(long, value_name = "X", value_parser = parse_noise_threshold)]
+    pub noise_threshold: Option<f64>,
     /// No progress and no summary line (errors are still printed).
     #[arg(long)]
     pub quiet: bool,
@@ -114,6 +122,16 @@ fn parse_samples(s: &str) -> Result<u32, String> {
     }
 }
 
+/// `--noise-threshold`: a relative error in [0, 1], as image.noise_threshold.
+fn parse_noise_threshold(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(t) if (0.0..=1.0).contains(&t) => Ok(t),
+        _ => Err(format!(
+            "expected a relative error in [0, 1] (0: adaptive sampling off), found {s:?}"
+        )),
+    }
+}
+
 /// The model's name as written in shader.toml.
 fn model_name(m: ShaderModel) -> &'static str {
     match m {
@@ -134,6 +152,8 @@ pub struct Provenance<'a> {
     pub time_s: f64,
     pub model: ShaderModel,
     pub samples: u32,
+    /// `(noise_threshold, min_samples)` when the image was sampled adaptively.
+    pub adaptive: Option<(f64, u32)>,
 }
 
 impl Provenance<'_> {
@@ -157,6 +177,12 @@ impl Provenance<'_> {
             ("foam:samples", self.samples.to_string()),
         ]
         .into_iter()
+        .chain(self.adaptive.into_iter().flat_map(|(t, m)| {
+            [
+                ("foam:noise_threshold", t.to_string()),
+                ("foam:min_samples", m.to_string()),
+            ]
+        }))
         .map(|(k, v)| (k.to_string(), v))
         .collect()
     }
@@ -189,6 +215,9 @@ pub fn run(args: &Args) -> Result<()> {
     let (mut view, view_hash) = read_input(&args.view, View::parse)?;
     if let Some(n) = args.samples {
         view.samples = n;
+    }
+    if let Some(t) = args.noise_threshold {
+        view.adaptive.noise_threshold = t;
     }
     let (shader, shader_hash) = read_input(&args.shader, Shader::parse)?;
     let (geom, geom_meta) = read_geometry(&args.geom)?;
@@ -243,6 +272,15 @@ pub fn run(args: &Args) -> Result<()> {
     } else {
         view.samples.max(1)
     };
+    // The other models ignore the threshold (foam_optics::render_in).
+    let adaptive = match foam_optics::Sampling::of(&view) {
+        foam_optics::Sampling::Adaptive { threshold, min, .. }
+            if shader.model == ShaderModel::Physical =>
+        {
+            Some((threshold, min))
+        }
+        _ => None,
+    };
     let prov = Provenance {
         geometry_hash,
         geometry_meta: &geom_meta,
@@ -252,6 +290,7 @@ pub fn run(args: &Args) -> Result<()> {
         time_s: geom.time_s,
         model: shader.model,
         samples,
+        adaptive,
     };
     let entries = prov.entries();
     let png = png_out::encode_png(&img, args.png_depth, &entries)
@@ -295,8 +334,15 @@ pub fn run(args: &Args) -> Result<()> {
     } else {
         String::new()
     };
+    let per_px = match adaptive {
+        Some((t, min)) => format!(
+            "{:.1} samples/px (adaptive to {t}, {min} to {samples})",
+            st.primary_rays as f64 / (w as f64 * h as f64)
+        ),
+        None => format!("{samples} samples/px"),
+    };
     progress.finish(&format!(
-        "{w}x{h}, {samples} samples/px, {} bubbles, {:.2} s render ({:.2} s in all), \
+        "{w}x{h}, {per_px}, {} bubbles, {:.2} s render ({:.2} s in all), \
          {:.2} M camera rays/s, {:.1} M sphere events/s{paths} -> {}",
         geom.len(),
         render_s,

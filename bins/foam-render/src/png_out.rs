@@ -125,6 +125,8 @@ mod tests {
             depth: vec![1.0; n],
             normal: vec![[0.0, 0.0, 1.0]; n],
             events: vec![0.0; n],
+            samples: vec![1; n],
+            variance: vec![[0.0; 3]; n],
             stats: Default::default(),
         }
     }

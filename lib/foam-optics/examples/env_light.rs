@@ -14,7 +14,7 @@
 
 use foam_optics::environment::{Environment, LatLongMap};
 use foam_optics::integrator::physical::PathTracer;
-use foam_optics::{render_with, RenderOutput, RenderScene};
+use foam_optics::{render_with, RenderOutput, RenderScene, Sampling};
 use foam_scene::{Shader, View};
 use foam_testkit::synthetic::{foam_view, jammed_foam};
 use std::time::Instant;
@@ -77,7 +77,7 @@ fn main() {
             } else {
                 tracer.without_environment_sampling()
             };
-            let out = render_with(&tracer, &view, spp, &|_, _| {});
+            let out = render_with(&tracer, &view, Sampling::Uniform(spp), &|_, _| {});
             (t.elapsed().as_secs_f64(), out)
         };
         run(true);

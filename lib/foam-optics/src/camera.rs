@@ -68,9 +68,16 @@ pub fn sample_offset(pixel: u64, k: u32, n: u32) -> (f64, f64) {
     if n <= 1 {
         return (0.5, 0.5);
     }
+    batch_offset(pixel, k, k, n)
+}
+
+/// Offset in the pixel, in `[0, 1)²`, of sample `k` when it is sample `i` of a batch of `n`
+/// stratified on its own (adaptive sampling's batches): cell `i` of [`sample_offset`]'s grid
+/// for `n`, jittered by sample `k`'s hash. A batch of one is anywhere in the pixel.
+pub fn batch_offset(pixel: u64, k: u32, i: u32, n: u32) -> (f64, f64) {
     let nx = (n as f64).sqrt().ceil() as u32;
     let ny = n.div_ceil(nx);
-    let (cx, cy) = (k % nx, k / nx);
+    let (cx, cy) = (i % nx, i / nx);
     let jx = hash_uniform(pixel, k, 0);
     let jy = hash_uniform(pixel, k, 1);
     ((cx as f64 + jx) / nx as f64, (cy as f64 + jy) / ny as f64)

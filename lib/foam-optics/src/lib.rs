@@ -4,7 +4,7 @@
 //! [`render()`] draws one [`foam_core::GeometryFrame`] (bubbles: spheres clipped by
 //! half-spaces; scene objects; optionally a far field) through a [`foam_scene::View`] with a
 //! [`foam_scene::Shader`] into an in-memory [`RenderOutput`]: linear RGB plus the AOVs
-//! alpha, depth, normal and shaded-event count. No file I/O here; the `foam-render` binary
+//! alpha, depth, normal, shaded-event count, sample count and variance. No file I/O here; the `foam-render` binary
 //! encodes images.
 //!
 //! - [`render()`] and [`render_in`]: the scene built once, the model chosen once, pixels in
@@ -55,6 +55,8 @@ pub mod stats;
 
 pub use integrator::paper::WEIGHT_CUTOFF;
 pub use lights::HIGHLIGHT_EXPONENT;
-pub use render::{render, render_in, render_with, RenderOutput, TILE};
+pub use render::{
+    render, render_in, render_with, RenderOutput, Sampling, ADAPTIVE_STEP, DARK_FLOOR, TILE,
+};
 pub use scene::RenderScene;
 pub use stats::RenderStats;

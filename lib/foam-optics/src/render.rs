@@ -3,26 +3,71 @@
 //! Image formation: every pixel is computed on its own from `samples` stratified, hashed
 //! sample positions (one sample: the pixel centre) and reconstructed with a **box filter**
 //! (the plain mean of its samples, all inside the pixel). The `classify` model always uses
-//! one ray through the pixel centre. Pixels are rendered in 16×16 tiles in parallel
-//! (rayon); nothing is accumulated across pixels, so the output is bit-identical for any
-//! thread count.
+//! one ray through the pixel centre. With adaptive sampling ([`Sampling::Adaptive`], the
+//! physical model's `image.noise_threshold`) a pixel takes its samples in batches, each
+//! stratified on its own, and stops once the relative error of its mean is below the
+//! threshold. Pixels are rendered in 16×16 tiles in parallel (rayon); nothing is
+//! accumulated across pixels, and a pixel's stopping decision reads only its own samples,
+//! so the output is bit-identical for any thread count.
 
-use crate::camera::{sample_offset, PinholeCamera};
+use crate::camera::{batch_offset, sample_offset, PinholeCamera};
 use crate::color::Rgb;
 use crate::environment::Environment;
 use crate::integrator::debug::{Classify, Normals};
 use crate::integrator::paper::PaperShader;
 use crate::integrator::physical::PathTracer;
 use crate::integrator::Integrator;
-use crate::scene::{RenderScene, Scratch};
+use crate::scene::{RenderScene, SampleResult, Scratch};
 use crate::stats::RenderStats;
 use foam_core::GeometryFrame;
+use foam_core::Vec3;
 use foam_scene::{Shader, ShaderModel, View};
 use rayon::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// Tile edge in pixels: the unit of parallel work and of progress.
 pub const TILE: u32 = 16;
+
+/// Samples an adaptive pixel takes between two looks at its error after the first
+/// `min_samples`: one 4 × 4 grid of strata.
+pub const ADAPTIVE_STEP: u32 = 16;
+
+/// The brightness (mean of the channels, linear) below which adaptive sampling holds a
+/// pixel's absolute error rather than its relative one: the threshold times this. Below
+/// it an sRGB display steps more per unit of linear value, so a relative error would buy
+/// samples nobody sees; at about 0.03 a dark pixel's displayed error stays at most a bright
+/// pixel's.
+pub const DARK_FLOOR: f64 = 0.03;
+
+/// How many samples each pixel takes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Sampling {
+    /// This many (at least 1) at the stratified positions of [`sample_offset`].
+    Uniform(u32),
+    /// Batches until the pixel's [relative error](PixelSum::relative_error) is below
+    /// `threshold`: first `min` samples, then [`ADAPTIVE_STEP`] at a time, at most `max`
+    /// in all. Each batch is stratified over the pixel on its own ([`batch_offset`]), so a
+    /// pixel stopped after any batch is still evenly covered.
+    Adaptive { threshold: f64, min: u32, max: u32 },
+}
+
+impl Sampling {
+    /// The view's sampling: adaptive when `image.noise_threshold` is set, `min_samples`
+    /// held to at most `samples` (which `foam-render --samples` may have lowered).
+    pub fn of(view: &View) -> Sampling {
+        let max = view.samples.max(1);
+        let a = &view.adaptive;
+        if a.is_on() {
+            Sampling::Adaptive {
+                threshold: a.noise_threshold,
+                min: a.min_samples.clamp(1, max),
+                max,
+            }
+        } else {
+            Sampling::Uniform(max)
+        }
+    }
+}
 
 /// A rendered image and its AOVs, row-major from the top-left pixel
 /// (`index = y * width + x`).
@@ -42,18 +87,59 @@ pub struct RenderOutput {
     pub normal: Vec<[f32; 3]>,
     /// Mean count of shaded events per sample.
     pub events: Vec<f32>,
+    /// The samples the pixel took (all the same without adaptive sampling).
+    pub samples: Vec<u32>,
+    /// The estimated variance of each channel of `rgb` (the sample variance over the
+    /// sample count); 0 for a single sample.
+    pub variance: Vec<[f32; 3]>,
     pub stats: RenderStats,
+}
+
+/// One pixel's values, as [`RenderOutput`] holds them.
+struct Pixel {
+    rgb: [f32; 3],
+    alpha: f32,
+    depth: f32,
+    normal: [f32; 3],
+    events: f32,
+    samples: u32,
+    variance: [f32; 3],
+}
+
+impl RenderOutput {
+    fn new(width: u32, height: u32) -> Self {
+        let n = (width as usize) * (height as usize);
+        RenderOutput {
+            width,
+            height,
+            rgb: vec![[0.0; 3]; n],
+            alpha: vec![0.0; n],
+            depth: vec![f32::INFINITY; n],
+            normal: vec![[0.0; 3]; n],
+            events: vec![0.0; n],
+            samples: vec![0; n],
+            variance: vec![[0.0; 3]; n],
+            stats: RenderStats::default(),
+        }
+    }
+
+    fn set(&mut self, i: usize, p: &Pixel) {
+        self.rgb[i] = p.rgb;
+        self.alpha[i] = p.alpha;
+        self.depth[i] = p.depth;
+        self.normal[i] = p.normal;
+        self.events[i] = p.events;
+        self.samples[i] = p.samples;
+        self.variance[i] = p.variance;
+    }
 }
 
 struct TilePixels {
     x0: u32,
     y0: u32,
     w: u32,
-    rgb: Vec<[f32; 3]>,
-    alpha: Vec<f32>,
-    depth: Vec<f32>,
-    normal: Vec<[f32; 3]>,
-    events: Vec<f32>,
+    /// Row-major within the tile.
+    pixels: Vec<Pixel>,
     stats: RenderStats,
 }
 
@@ -81,6 +167,9 @@ pub fn render(
 }
 
 /// [`render`] under a given environment (an HDR map the caller has loaded, say).
+///
+/// Only the physical model samples adaptively; the others ignore `image.noise_threshold`
+/// and take `image.samples` everywhere (their images keep their bytes).
 pub fn render_in(
     geom: &GeometryFrame,
     view: &View,
@@ -89,27 +178,35 @@ pub fn render_in(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> RenderOutput {
     let scene = RenderScene::new(geom, view, shader, environment);
-    let samples = view.samples.max(1);
+    let uniform = Sampling::Uniform(view.samples.max(1));
     match shader.model {
         ShaderModel::Kueck2002 => {
             let paper = PaperShader::new(&scene, &view.lights);
-            render_with(&paper, view, samples, progress)
+            render_with(&paper, view, uniform, progress)
         }
-        ShaderModel::Physical => {
-            render_with(&PathTracer::new(&scene, shader), view, samples, progress)
-        }
+        ShaderModel::Physical => render_with(
+            &PathTracer::new(&scene, shader),
+            view,
+            Sampling::of(view),
+            progress,
+        ),
         // One ray through the pixel centre.
-        ShaderModel::Classify => render_with(&Classify { scene: &scene }, view, 1, progress),
-        ShaderModel::Normals => render_with(&Normals { scene: &scene }, view, samples, progress),
+        ShaderModel::Classify => render_with(
+            &Classify { scene: &scene },
+            view,
+            Sampling::Uniform(1),
+            progress,
+        ),
+        ShaderModel::Normals => render_with(&Normals { scene: &scene }, view, uniform, progress),
     }
 }
 
 /// [`render_in`] with the chosen model (or one the caller built, as the benchmarks do):
-/// generic, so each model's loop is compiled on its own. `samples` per pixel, at least 1.
+/// generic, so each model's loop is compiled on its own.
 pub fn render_with<I: Integrator>(
     model: &I,
     view: &View,
-    samples: u32,
+    sampling: Sampling,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> RenderOutput {
     let camera = PinholeCamera::new(view);
@@ -125,7 +222,7 @@ pub fn render_with<I: Integrator>(
                 &camera,
                 w,
                 h,
-                samples,
+                sampling,
                 k as u32 % tx,
                 k as u32 / tx,
                 scratch,
@@ -134,28 +231,14 @@ pub fn render_with<I: Integrator>(
             t
         })
         .collect();
-    let n = (w as usize) * (h as usize);
-    let mut out = RenderOutput {
-        width: w,
-        height: h,
-        rgb: vec![[0.0; 3]; n],
-        alpha: vec![0.0; n],
-        depth: vec![f32::INFINITY; n],
-        normal: vec![[0.0; 3]; n],
-        events: vec![0.0; n],
-        stats: RenderStats::default(),
-    };
+    let mut out = RenderOutput::new(w, h);
     for t in &tiles {
         out.stats.add(&t.stats);
-        for (j, row) in t.rgb.chunks(t.w as usize).enumerate() {
-            let dst = (t.y0 as usize + j) * w as usize + t.x0 as usize;
-            let src = j * t.w as usize;
-            let len = row.len();
-            out.rgb[dst..dst + len].copy_from_slice(row);
-            out.alpha[dst..dst + len].copy_from_slice(&t.alpha[src..src + len]);
-            out.depth[dst..dst + len].copy_from_slice(&t.depth[src..src + len]);
-            out.normal[dst..dst + len].copy_from_slice(&t.normal[src..src + len]);
-            out.events[dst..dst + len].copy_from_slice(&t.events[src..src + len]);
+        for (j, row) in t.pixels.chunks(t.w as usize).enumerate() {
+            let start = (t.y0 as usize + j) * w as usize + t.x0 as usize;
+            for (i, p) in row.iter().enumerate() {
+                out.set(start + i, p);
+            }
         }
     }
     out
@@ -167,13 +250,101 @@ fn sample_stream(pixel: u64, k: u32) -> u64 {
     (pixel << 16) | k as u64
 }
 
+/// What a pixel's samples add up to so far.
+struct PixelSum {
+    n: u32,
+    rgb: Rgb,
+    /// For the variance: Σ and Σ² of each channel's difference from the first sample's,
+    /// exact for a pixel of one value and without cancellation for a bright one.
+    first: Rgb,
+    dev: [f64; 3],
+    dev2: [f64; 3],
+    hits: u32,
+    shaded: u64,
+    depth: f64,
+    normal: Vec3,
+}
+
+impl PixelSum {
+    fn new() -> Self {
+        PixelSum {
+            n: 0,
+            rgb: Rgb::BLACK,
+            first: Rgb::BLACK,
+            dev: [0.0; 3],
+            dev2: [0.0; 3],
+            hits: 0,
+            shaded: 0,
+            depth: f64::INFINITY,
+            normal: Vec3::zeros(),
+        }
+    }
+
+    fn add(&mut self, r: &SampleResult) {
+        if self.n == 0 {
+            self.first = r.rgb;
+        }
+        self.n += 1;
+        self.rgb += r.rgb;
+        for c in 0..3 {
+            let d = r.rgb[c] - self.first[c];
+            self.dev[c] += d;
+            self.dev2[c] += d * d;
+        }
+        self.hits += u32::from(r.hit);
+        self.shaded += r.shaded as u64;
+        if r.depth < self.depth {
+            self.depth = r.depth;
+            self.normal = r.normal;
+        }
+    }
+
+    /// Each channel's variance of the mean: the unbiased sample variance over `n`; 0 for
+    /// fewer than two samples.
+    fn variance(&self) -> [f64; 3] {
+        if self.n < 2 {
+            return [0.0; 3];
+        }
+        let n = self.n as f64;
+        std::array::from_fn(|c| {
+            let d = self.dev[c];
+            ((self.dev2[c] - d * d / n) / (n - 1.0)).max(0.0) / n
+        })
+    }
+
+    /// The relative error of the pixel's mean: its channels' mean standard error over its
+    /// brightness (the channels' mean), or over [`DARK_FLOOR`] for a darker pixel. For a
+    /// grey pixel it is the standard error over the value; infinite before two samples.
+    fn relative_error(&self) -> f64 {
+        if self.n < 2 {
+            return f64::INFINITY;
+        }
+        let error = self.variance().iter().map(|v| v.sqrt()).sum::<f64>() / 3.0;
+        error / (self.rgb.mean() / self.n as f64).max(DARK_FLOOR)
+    }
+
+    fn pixel(&self) -> Pixel {
+        let inv = 1.0 / self.n as f64;
+        let n = &self.normal;
+        Pixel {
+            rgb: self.rgb.0.map(|v| (v * inv) as f32),
+            alpha: (self.hits as f64 * inv) as f32,
+            depth: self.depth as f32,
+            normal: [n.x as f32, n.y as f32, n.z as f32],
+            events: (self.shaded as f64 * inv) as f32,
+            samples: self.n,
+            variance: self.variance().map(|v| v as f32),
+        }
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn render_tile<I: Integrator>(
     model: &I,
     camera: &PinholeCamera,
     w: u32,
     h: u32,
-    samples: u32,
+    sampling: Sampling,
     tx: u32,
     ty: u32,
     scratch: &mut Scratch,
@@ -181,46 +352,49 @@ fn render_tile<I: Integrator>(
     scratch.stats = RenderStats::default();
     let (x0, y0) = (tx * TILE, ty * TILE);
     let (tw, th) = (TILE.min(w - x0), TILE.min(h - y0));
-    let n = (tw * th) as usize;
-    let mut t = TilePixels {
-        x0,
-        y0,
-        w: tw,
-        rgb: Vec::with_capacity(n),
-        alpha: Vec::with_capacity(n),
-        depth: Vec::with_capacity(n),
-        normal: Vec::with_capacity(n),
-        events: Vec::with_capacity(n),
-        stats: RenderStats::default(),
-    };
-    let inv = 1.0 / samples as f64;
+    let mut pixels = Vec::with_capacity((tw * th) as usize);
     for y in y0..y0 + th {
         for x in x0..x0 + tw {
             let pixel = y as u64 * w as u64 + x as u64;
-            let mut rgb = Rgb::BLACK;
-            let (mut hits, mut shaded) = (0u32, 0u64);
-            let (mut depth, mut normal) = (f64::INFINITY, foam_core::Vec3::zeros());
-            for k in 0..samples {
-                let (dx, dy) = sample_offset(pixel, k, samples);
+            let mut sum = PixelSum::new();
+            // Sample `k` of the pixel at offset `(dx, dy)` in it.
+            let mut sample = |k: u32, (dx, dy): (f64, f64), sum: &mut PixelSum| {
                 let ray = camera.ray(x as f64 + dx, y as f64 + dy);
                 scratch.stats.primary_rays += 1;
-                let r = model.trace(&ray, sample_stream(pixel, k), scratch);
-                rgb += r.rgb;
-                hits += u32::from(r.hit);
-                shaded += r.shaded as u64;
-                if r.depth < depth {
-                    depth = r.depth;
-                    normal = r.normal;
+                sum.add(&model.trace(&ray, sample_stream(pixel, k), scratch));
+            };
+            match sampling {
+                Sampling::Uniform(n) => {
+                    for k in 0..n {
+                        sample(k, sample_offset(pixel, k, n), &mut sum);
+                    }
+                }
+                Sampling::Adaptive {
+                    threshold,
+                    min,
+                    max,
+                } => {
+                    let mut batch = min;
+                    loop {
+                        let (first, size) = (sum.n, batch.min(max - sum.n));
+                        for i in 0..size {
+                            sample(first + i, batch_offset(pixel, first + i, i, size), &mut sum);
+                        }
+                        if sum.n == max || sum.relative_error() < threshold {
+                            break;
+                        }
+                        batch = ADAPTIVE_STEP;
+                    }
                 }
             }
-            t.rgb.push(rgb.0.map(|v| (v * inv) as f32));
-            t.alpha.push((hits as f64 * inv) as f32);
-            t.depth.push(depth as f32);
-            t.normal
-                .push([normal.x as f32, normal.y as f32, normal.z as f32]);
-            t.events.push((shaded as f64 * inv) as f32);
+            pixels.push(sum.pixel());
         }
     }
-    t.stats = scratch.stats;
-    t
+    TilePixels {
+        x0,
+        y0,
+        w: tw,
+        pixels,
+        stats: scratch.stats,
+    }
 }

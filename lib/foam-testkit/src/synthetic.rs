@@ -89,6 +89,40 @@ pub fn foam_view(width: u32, height: u32, samples: u32) -> View {
     }
 }
 
+/// An image of `2w × 2h` pixels box-filtered to `w × h` (each pixel the mean of the four it
+/// covers): the reference of a `w × h` image that shares none of its random streams (the
+/// renderer seeds a sample's stream by its pixel's index), at four times the samples.
+pub fn halved(rgb: &[[f32; 3]], w: u32, h: u32) -> Vec<[f64; 3]> {
+    let (w, h) = (w as usize, h as usize);
+    assert_eq!(rgb.len(), 4 * w * h, "a 2w × 2h image");
+    let mut out = vec![[0.0; 3]; w * h];
+    for (i, p) in rgb.iter().enumerate() {
+        let (x, y) = (i % (2 * w), i / (2 * w));
+        let o = &mut out[(y / 2) * w + x / 2];
+        for c in 0..3 {
+            o[c] += p[c] as f64 / 4.0;
+        }
+    }
+    out
+}
+
+/// The RMS over pixels of the brightness error (the channels' mean) of `img` against
+/// `reference`, relative to the reference's brightness held at `floor` from below: the
+/// measure adaptive sampling's noise threshold bounds.
+pub fn relative_rmse(img: &[[f32; 3]], reference: &[[f64; 3]], floor: f64) -> f64 {
+    assert_eq!(img.len(), reference.len());
+    let sum: f64 = img
+        .iter()
+        .zip(reference)
+        .map(|(p, r)| {
+            let b = r.iter().sum::<f64>() / 3.0;
+            let e = p.iter().map(|&c| c as f64).sum::<f64>() / 3.0 - b;
+            (e / b.max(floor)).powi(2)
+        })
+        .sum();
+    (sum / img.len() as f64).sqrt()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -103,5 +137,16 @@ mod tests {
         let d = (g.center[0] - g.center[1]).norm();
         assert!(d < g.radius[0] + g.radius[1]);
         assert_eq!(jammed_foam(700, 1), g, "deterministic");
+    }
+
+    #[test]
+    fn halving_averages_each_block_of_four() {
+        let rgb: Vec<[f32; 3]> = (0..8).map(|i| [i as f32, 1.0, 0.0]).collect();
+        // 4 × 2 pixels to 2 × 1: (0 + 1 + 4 + 5) / 4 and (2 + 3 + 6 + 7) / 4.
+        assert_eq!(halved(&rgb, 2, 1), vec![[2.5, 1.0, 0.0], [4.5, 1.0, 0.0]]);
+        let r = [[0.3, 0.3, 0.3], [0.0, 0.0, 0.0]];
+        let img = [[0.33f32, 0.33, 0.33], [0.003, 0.003, 0.003]];
+        // 10 % off the first, 0.003 off a black pixel held at 0.03: 10 % too.
+        assert!((relative_rmse(&img, &r, 0.03) - 0.1).abs() < 1e-6);
     }
 }
