@@ -164,6 +164,8 @@ mod tests {
                 .collect(),
             normal: vec![[0.0, 0.6, 0.8]; n],
             events: vec![3.0; n],
+            albedo: vec![[0.0; 3]; n],
+            albedo_normal: vec![[0.0; 3]; n],
             stats: Default::default(),
         }
     }

@@ -125,6 +125,8 @@ mod tests {
             depth: vec![1.0; n],
             normal: vec![[0.0, 0.0, 1.0]; n],
             events: vec![0.0; n],
+            albedo: vec![[0.0; 3]; n],
+            albedo_normal: vec![[0.0; 3]; n],
             stats: Default::default(),
         }
     }

@@ -80,6 +80,7 @@ fn foam(n: usize) -> (BubbleFrame, Scene, View) {
         width: 800,
         height: 600,
         samples: 1,
+        denoise: None,
         lights: vec![],
         environment: [0.0; 3],
         environment_map: None,

@@ -316,6 +316,7 @@ fn a_bubble_around_the_camera_is_kept() {
         width: 100,
         height: 100,
         samples: 1,
+        denoise: None,
         lights: vec![],
         environment: [0.0; 3],
         environment_map: None,

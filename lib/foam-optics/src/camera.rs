@@ -92,6 +92,7 @@ mod tests {
             width: w,
             height: h,
             samples: 1,
+            denoise: None,
             lights: vec![],
             environment: [0.0; 3],
             environment_map: None,

@@ -42,6 +42,11 @@ pub struct RenderOutput {
     pub normal: Vec<[f32; 3]>,
     /// Mean count of shaded events per sample.
     pub events: Vec<f32>,
+    /// The mean of the samples' [`crate::scene::SampleResult::albedo`]: the denoiser's
+    /// albedo (zero but for the physical model).
+    pub albedo: Vec<[f32; 3]>,
+    /// The mean of the samples' [`crate::scene::SampleResult::albedo_normal`].
+    pub albedo_normal: Vec<[f32; 3]>,
     pub stats: RenderStats,
 }
 
@@ -54,6 +59,8 @@ struct TilePixels {
     depth: Vec<f32>,
     normal: Vec<[f32; 3]>,
     events: Vec<f32>,
+    albedo: Vec<[f32; 3]>,
+    albedo_normal: Vec<[f32; 3]>,
     stats: RenderStats,
 }
 
@@ -143,6 +150,8 @@ pub fn render_with<I: Integrator>(
         depth: vec![f32::INFINITY; n],
         normal: vec![[0.0; 3]; n],
         events: vec![0.0; n],
+        albedo: vec![[0.0; 3]; n],
+        albedo_normal: vec![[0.0; 3]; n],
         stats: RenderStats::default(),
     };
     for t in &tiles {
@@ -156,6 +165,8 @@ pub fn render_with<I: Integrator>(
             out.depth[dst..dst + len].copy_from_slice(&t.depth[src..src + len]);
             out.normal[dst..dst + len].copy_from_slice(&t.normal[src..src + len]);
             out.events[dst..dst + len].copy_from_slice(&t.events[src..src + len]);
+            out.albedo[dst..dst + len].copy_from_slice(&t.albedo[src..src + len]);
+            out.albedo_normal[dst..dst + len].copy_from_slice(&t.albedo_normal[src..src + len]);
         }
     }
     out
@@ -191,6 +202,8 @@ fn render_tile<I: Integrator>(
         depth: Vec::with_capacity(n),
         normal: Vec::with_capacity(n),
         events: Vec::with_capacity(n),
+        albedo: Vec::with_capacity(n),
+        albedo_normal: Vec::with_capacity(n),
         stats: RenderStats::default(),
     };
     let inv = 1.0 / samples as f64;
@@ -200,6 +213,7 @@ fn render_tile<I: Integrator>(
             let mut rgb = Rgb::BLACK;
             let (mut hits, mut shaded) = (0u32, 0u64);
             let (mut depth, mut normal) = (f64::INFINITY, foam_core::Vec3::zeros());
+            let (mut albedo, mut albedo_normal) = (Rgb::BLACK, foam_core::Vec3::zeros());
             for k in 0..samples {
                 let (dx, dy) = sample_offset(pixel, k, samples);
                 let ray = camera.ray(x as f64 + dx, y as f64 + dy);
@@ -208,6 +222,8 @@ fn render_tile<I: Integrator>(
                 rgb += r.rgb;
                 hits += u32::from(r.hit);
                 shaded += r.shaded as u64;
+                albedo += r.albedo;
+                albedo_normal += r.albedo_normal;
                 if r.depth < depth {
                     depth = r.depth;
                     normal = r.normal;
@@ -219,6 +235,10 @@ fn render_tile<I: Integrator>(
             t.normal
                 .push([normal.x as f32, normal.y as f32, normal.z as f32]);
             t.events.push((shaded as f64 * inv) as f32);
+            t.albedo.push(albedo.0.map(|v| (v * inv) as f32));
+            let an = albedo_normal * inv;
+            t.albedo_normal
+                .push([an.x as f32, an.y as f32, an.z as f32]);
         }
     }
     t.stats = scratch.stats;

@@ -30,6 +30,15 @@ pub struct SampleResult {
     /// Shaded events along the ray (up to where the walk stopped); for the physical model,
     /// along the whole path.
     pub shaded: u32,
+    /// The denoiser's albedo (the physical model's; zero for the others), in `[0, 1]`: that
+    /// of the path's first scattering vertex (a Plateau border, an object, the far field),
+    /// weighted by the films' reflectance or transmittance on the way there, so that the
+    /// pixel's mean is their Fresnel blend (Open Image Denoise's advice for specular
+    /// surfaces); where the path leaves through films alone, the environment's radiance.
+    pub albedo: Rgb,
+    /// The normal at that vertex, facing the ray; zero in the far field's medium and where
+    /// the path leaves.
+    pub albedo_normal: Vec3,
 }
 
 /// Per-tile scratch: buffers reused for every ray, so a ray allocates nothing.
@@ -75,6 +84,8 @@ impl Walked {
                 .or(self.obj.map(|h| h.normal))
                 .unwrap_or_else(Vec3::zeros),
             shaded: self.shaded,
+            albedo: Rgb::BLACK,
+            albedo_normal: Vec3::zeros(),
         }
     }
 }

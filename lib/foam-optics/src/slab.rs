@@ -330,6 +330,7 @@ fn beam_view(lights: Vec<Light>, height: f64) -> View {
         width: 1,
         height: 1,
         samples: 1,
+        denoise: None,
         lights,
         environment: [0.0; 3],
         environment_map: None,

@@ -42,6 +42,7 @@ fn axis_view(size: u32, samples: u32, environment: [f64; 3], lights: Vec<Light>)
         width: size,
         height: size,
         samples,
+        denoise: None,
         lights,
         environment,
         environment_map: None,
@@ -266,6 +267,7 @@ fn lambertian_floor_with_a_shadow() {
         width: 21,
         height: 21,
         samples: 1,
+        denoise: None,
         lights: vec![Light::Directional {
             direction: -Vec3::y(),
             intensity: [1.0, 0.5, 0.25],

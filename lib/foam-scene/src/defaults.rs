@@ -43,6 +43,8 @@ pub const UP: [f64; 3] = [0.0, 1.0, 0.0];
 pub const WIDTH: u32 = 800;
 pub const HEIGHT: u32 = 630;
 pub const SAMPLES: u32 = 1;
+/// The physical model's frames are denoised (the paper's model and the debug views never).
+pub const DENOISE: bool = true;
 pub const ENVIRONMENT: [f64; 3] = [0.05, 0.06, 0.08];
 pub const ENVIRONMENT_INTENSITY: f64 = 1.0;
 pub const ENVIRONMENT_ROTATION_DEG: f64 = 0.0;
@@ -102,6 +104,7 @@ mod tests {
             ("image.width", WIDTH.to_string()),
             ("image.height", HEIGHT.to_string()),
             ("image.samples", SAMPLES.to_string()),
+            ("image.denoise", DENOISE.to_string()),
             ("environment.color", fmt3(ENVIRONMENT)),
             ("environment.intensity", ENVIRONMENT_INTENSITY.to_string()),
             (

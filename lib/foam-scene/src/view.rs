@@ -15,6 +15,10 @@ pub struct View {
     pub height: u32,
     /// Samples per pixel.
     pub samples: u32,
+    /// `image.denoise`: whether the renderer denoises the physical model's frames; `None`
+    /// when the file does not say (the renderer's default, [`d::DENOISE`]). The geometry
+    /// stage ignores it.
+    pub denoise: Option<bool>,
     pub lights: Vec<Light>,
     /// Linear RGB seen where rays leave the scene (`environment.color`); the default,
     /// and unused, when `environment_map` is set.
@@ -212,6 +216,7 @@ impl View {
         let camera_keys = read_camera_keys(&cam, &camera)?;
         cam.finish()?;
         let (mut width, mut height, mut samples) = (d::WIDTH, d::HEIGHT, d::SAMPLES);
+        let mut denoise = None;
         if let Some(img) = root.table("image")? {
             let dim = |key: &str, dflt: u32| {
                 img.opt(key, |v| {
@@ -236,6 +241,7 @@ impl View {
                     }
                 })?
                 .unwrap_or(samples);
+            denoise = img.opt("denoise", |v| v.bool())?;
             img.finish()?;
         }
         let mut lights = vec![];
@@ -346,6 +352,7 @@ impl View {
             width,
             height,
             samples,
+            denoise,
             lights,
             environment,
             environment_map,

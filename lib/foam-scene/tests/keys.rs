@@ -145,6 +145,7 @@ position = [1, 1, 4]
 width = 32
 height = 24
 samples = 2
+denoise = false
 [[light]]
 kind = "point"
 position = [2, 3, 2]

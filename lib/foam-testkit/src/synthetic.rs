@@ -69,6 +69,7 @@ pub fn foam_view(width: u32, height: u32, samples: u32) -> View {
         width,
         height,
         samples,
+        denoise: None,
         lights: vec![
             Light::Point {
                 position: Vec3::new(2.0, 3.0, 2.0),

@@ -67,6 +67,8 @@ impl Integrator for Normals<'_> {
             depth: walked.depth,
             normal: normal.unwrap_or_else(Vec3::zeros),
             shaded: walked.shaded,
+            albedo: Rgb::BLACK,
+            albedo_normal: Vec3::zeros(),
         }
     }
 }

@@ -215,6 +215,7 @@ mod tests {
             width: 1,
             height: 1,
             samples: 1,
+            denoise: None,
             lights: vec![Light::Directional {
                 direction: Vec3::new(1.0, 0.0, -1.0),
                 intensity: [1.0, 1.0, 1.0],

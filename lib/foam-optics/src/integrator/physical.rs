@@ -236,6 +236,9 @@ impl Integrator for PathTracer<'_> {
         // The camera ray's own depth and normal (the AOVs).
         let mut first: Option<(f64, Option<Vec3>)> = None;
         let mut first_normal = None;
+        // The denoiser's albedo and normal: the first scattering vertex's (or the
+        // environment's), set once.
+        let mut aux: Option<(Rgb, Vec3)> = None;
         let mut shaded = 0;
         let mut scatterings = 0u32;
         let mut from_border = false;
@@ -265,7 +268,7 @@ impl Integrator for PathTracer<'_> {
                             if on_camera_ray {
                                 first_normal.get_or_insert(ev.normal);
                             }
-                            border = Some(ray.at(ev.t));
+                            border = Some((ray.at(ev.t), ev.normal));
                             return false;
                         }
                         Shade::Film => (ray.at(ev.t), ev.normal),
@@ -295,7 +298,7 @@ impl Integrator for PathTracer<'_> {
                 (point, dir)
             } else {
                 let v = match (border, seg.obj, seg.collision) {
-                    (Some(point), _, _) => Vertex {
+                    (Some((point, _)), _, _) => Vertex {
                         point,
                         from: point,
                         albedo: Rgb(m.border.albedo),
@@ -328,6 +331,7 @@ impl Integrator for PathTracer<'_> {
                         // their light when only mirrors led here, shared with next-event
                         // estimation otherwise (the environment where it is sampled).
                         let mut sky = Rgb(scene.environment.radiance(&ray.dir));
+                        aux.get_or_insert((clamp01(beta * sky), Vec3::zeros()));
                         if let (Some(p), Some(env)) = (nee_pdf, &self.environment) {
                             let chosen = self.lights.environment_chosen();
                             sky *= mis(p, chosen * env.pdf(&ray.dir));
@@ -344,6 +348,16 @@ impl Integrator for PathTracer<'_> {
                 };
                 // The scattering vertex: next-event estimation, the albedo, the next
                 // direction.
+                aux.get_or_insert_with(|| {
+                    // Facing the ray; none in the medium.
+                    let n = match (border, seg.obj) {
+                        (Some((_, n)), _) => n,
+                        (None, Some(h)) => h.normal,
+                        (None, None) => Vec3::zeros(),
+                    };
+                    let n = if n.dot(&ray.dir) > 0.0 { -n } else { n };
+                    (clamp01(beta * v.albedo), n)
+                });
                 from_border = matches!(v.lobe, Lobe::Border { .. });
                 let d = self.direct(&v, from_border, &mut rng, s);
                 radiance += beta * v.albedo * d;
@@ -373,14 +387,23 @@ impl Integrator for PathTracer<'_> {
         }
         s.stats.scatterings += scatterings as u64;
         let (depth, normal) = first.unwrap_or((f64::INFINITY, None));
+        let (albedo, albedo_normal) = aux.unwrap_or((Rgb::BLACK, Vec3::zeros()));
         SampleResult {
             rgb: radiance,
             hit: depth.is_finite(),
             depth,
             normal: normal.unwrap_or_else(Vec3::zeros),
             shaded,
+            albedo,
+            albedo_normal,
         }
     }
+}
+
+/// `c` clamped to `[0, 1]` per channel: the range a denoiser's albedo must keep (a
+/// coloured film's sampled weight may exceed 1).
+fn clamp01(c: Rgb) -> Rgb {
+    c.map(|x| x.clamp(0.0, 1.0))
 }
 
 impl PathTracer<'_> {
