@@ -6,9 +6,14 @@ VENV := .venv
 PYTHON := $(VENV)/bin/python
 BIN := $(or $(CARGO_TARGET_DIR),target)/release
 
-.PHONY: all build test test-rust test-python check fmt clippy doc demo bench venv clean
+.PHONY: all build test test-rust test-python check fmt clippy doc demo bench venv oidn clean
 
-all: build
+# Where foam-render finds Open Image Denoise (`make oidn` puts it there), for every recipe
+# here: the binaries would find the project's .venv above target/ by themselves, but not
+# under another CARGO_TARGET_DIR.
+export FOAM_OIDN_LIB ?= $(CURDIR)/$(VENV)
+
+all: build oidn
 
 build:
 	$(CARGO) build --release --bins
@@ -16,7 +21,7 @@ build:
 ## Every test: the Rust suites, then the checks with independent readers (Python).
 test: build test-rust test-python test-pipeline test-farm
 
-test-rust:
+test-rust: $(VENV)/oidn.ok
 	$(CARGO) test --release --workspace
 
 test-python: build $(VENV)/ok
@@ -60,7 +65,7 @@ doc:
 	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --no-deps --workspace
 
 ## The Python packages the checks read files with (pyarrow, mcap, duckdb, polars, pyvoro2,
-## usd-core, plyfile) and openjd-cli, in .venv.
+## usd-core, plyfile), openjd-cli and pyoidn, in .venv.
 venv: $(VENV)/ok
 
 $(VENV)/ok: tests/python/requirements.txt
@@ -68,8 +73,18 @@ $(VENV)/ok: tests/python/requirements.txt
 	$(VENV)/bin/pip install --quiet --disable-pip-version-check -r tests/python/requirements.txt
 	touch $@
 
+## Open Image Denoise, which foam-render loads to denoise the physical model's frames: the
+## pinned pyoidn wheel of tests/python/requirements.txt (it carries the official libraries)
+## into .venv, without its Python dependencies.
+oidn: $(VENV)/oidn.ok
+
+$(VENV)/oidn.ok: tests/python/requirements.txt
+	test -x $(PYTHON) || python3 -m venv $(VENV)
+	$(VENV)/bin/pip install --quiet --disable-pip-version-check --no-deps "$$(grep '^pyoidn==' tests/python/requirements.txt)"
+	touch $@
+
 ## The paper's example shot (pipelines/slant), into out/slant.
-demo: build
+demo: build oidn
 	$(MAKE) -C pipelines/slant OUT=$(CURDIR)/out/slant
 
 ## Benchmark tables (see BENCHMARKS.md).

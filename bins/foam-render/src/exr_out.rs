@@ -9,6 +9,15 @@
 //! | `N.X`, `N.Y`, `N.Z` | half | the world-space normal of the sample that gave `Z`; 0 where nothing was met |
 //! | `events` | half | mean count of shaded events (films, separating films, borders) per sample |
 //!
+//! The physical model's frames add what a denoiser reads and, when one ran, its result
+//! ([`DenoisePasses`]; `R`, `G`, `B` stay the raw mean):
+//!
+//! | channel | type | what |
+//! |---|---|---|
+//! | `albedo.R`, `albedo.G`, `albedo.B` | half | the mean albedo of the paths' first scattering vertex (Plateau border, object, far field) past the films, in [0, 1] (see `SampleResult::albedo`) |
+//! | `normal.X`, `normal.Y`, `normal.Z` | half | the mean normal at that vertex, facing the ray (unlike `N`, which is the first film's) |
+//! | `denoised.R`, `denoised.G`, `denoised.B` | half | the denoised linear RGB, what the PNG shows |
+//!
 //! `Z` is 32-bit: half floats step by about 0.002 at a depth of 2.5, the width of a
 //! Plateau border. Provenance is written as `string` header attributes (see
 //! [`insert_text_attributes`] for why they are added after encoding).
@@ -19,13 +28,31 @@ use foam_optics::RenderOutput;
 /// What a channel list of [`encode_exr`] holds, in file order.
 pub const CHANNELS: [&str; 9] = ["A", "B", "G", "N.X", "N.Y", "N.Z", "R", "Z", "events"];
 
+/// The denoiser's inputs, added with [`DenoisePasses::aux`].
+pub const AUX_CHANNELS: [&str; 6] = [
+    "albedo.B", "albedo.G", "albedo.R", "normal.X", "normal.Y", "normal.Z",
+];
+
+/// The denoised beauty, added with [`DenoisePasses::denoised`].
+pub const DENOISED_CHANNELS: [&str; 3] = ["denoised.B", "denoised.G", "denoised.R"];
+
+/// The channels a denoised (or denoisable) frame adds to [`CHANNELS`].
+#[derive(Clone, Copy, Debug, Default)]
+pub struct DenoisePasses<'a> {
+    /// The image's albedo and normal passes ([`AUX_CHANNELS`]): the physical model's.
+    pub aux: bool,
+    /// The denoised linear RGB, in the image's layout ([`DENOISED_CHANNELS`]).
+    pub denoised: Option<&'a [[f32; 3]]>,
+}
+
 /// The longest attribute name an EXR file without the long-names flag may hold.
 const MAX_NAME: usize = 31;
 
-/// The image and its AOVs as EXR bytes, with `software` as the standard `software`
-/// attribute and each `(name, value)` as a `string` attribute.
+/// The image and its AOVs (and `passes`) as EXR bytes, with `software` as the standard
+/// `software` attribute and each `(name, value)` as a `string` attribute.
 pub fn encode_exr(
     img: &RenderOutput,
+    passes: DenoisePasses,
     software: &str,
     attributes: &[(String, String)],
 ) -> std::result::Result<Vec<u8>, String> {
@@ -34,7 +61,7 @@ pub fn encode_exr(
         |it: &mut dyn Iterator<Item = f32>| FlatSamples::F16(it.map(f16::from_f32).collect());
     let rgb = |k: usize| half(&mut img.rgb.iter().map(move |p| p[k]));
     let normal = |k: usize| half(&mut img.normal.iter().map(move |n| n[k]));
-    let channels = AnyChannels::sort(SmallVec::from_vec(vec![
+    let mut list = vec![
         AnyChannel::new("R", rgb(0)),
         AnyChannel::new("G", rgb(1)),
         AnyChannel::new("B", rgb(2)),
@@ -44,7 +71,23 @@ pub fn encode_exr(
         AnyChannel::new("N.Y", normal(1)),
         AnyChannel::new("N.Z", normal(2)),
         AnyChannel::new("events", half(&mut img.events.iter().copied())),
-    ]));
+    ];
+    let xyz = ["X", "Y", "Z"];
+    if passes.aux {
+        for (k, c) in ["R", "G", "B"].into_iter().enumerate() {
+            let albedo = half(&mut img.albedo.iter().map(move |p| p[k]));
+            list.push(AnyChannel::new(format!("albedo.{c}").as_str(), albedo));
+            let n = half(&mut img.albedo_normal.iter().map(move |p| p[k]));
+            list.push(AnyChannel::new(format!("normal.{}", xyz[k]).as_str(), n));
+        }
+    }
+    if let Some(d) = passes.denoised {
+        for (k, c) in ["R", "G", "B"].into_iter().enumerate() {
+            let v = half(&mut d.iter().map(move |p| p[k]));
+            list.push(AnyChannel::new(format!("denoised.{c}").as_str(), v));
+        }
+    }
+    let channels = AnyChannels::sort(SmallVec::from_vec(list));
     let software =
         Text::new_or_none(software).ok_or_else(|| format!("not Latin-1: {software:?}"))?;
     let attrs = LayerAttributes {
@@ -179,8 +222,11 @@ mod tests {
             ("foam:view_hash".to_string(), "sha256:abc".to_string()),
             ("foam:time_s".to_string(), "0.5".to_string()),
         ];
-        let bytes = encode_exr(&img, "foam-render test", &attrs).unwrap();
-        assert_eq!(bytes, encode_exr(&img, "foam-render test", &attrs).unwrap());
+        let bytes = encode_exr(&img, DenoisePasses::default(), "foam-render test", &attrs).unwrap();
+        assert_eq!(
+            bytes,
+            encode_exr(&img, DenoisePasses::default(), "foam-render test", &attrs).unwrap()
+        );
         let read = read()
             .no_deep_data()
             .largest_resolution_level()
@@ -240,6 +286,6 @@ mod tests {
     fn names_that_do_not_fit_are_refused() {
         let img = image(2, 2);
         let long = vec![("x".repeat(32), "v".to_string())];
-        assert!(encode_exr(&img, "t", &long).is_err());
+        assert!(encode_exr(&img, DenoisePasses::default(), "t", &long).is_err());
     }
 }

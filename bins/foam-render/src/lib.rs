@@ -1,7 +1,9 @@
 //! `foam-render`: reads one `foam.geometry/1` frame, `view.toml` and `shader.toml`, renders
 //! with [`foam_optics::render`] and writes an sRGB PNG and, optionally, a linear EXR with
-//! AOVs. The encoders are [`png_out`] and [`exr_out`]; [`run`] is read → render → write.
+//! AOVs. The encoders are [`png_out`] and [`exr_out`]; [`run`] is read → render →
+//! denoise ([`denoise`], the physical model's frames) → write.
 
+pub mod denoise;
 pub mod env_map;
 pub mod exr_out;
 pub mod png_out;
@@ -34,6 +36,16 @@ const TOOL: &str = "foam-render";
 /// `interference = true` show soap-film colours; noise falls with image.samples), and
 /// the debug views "classify" and "normals".
 ///
+/// Denoising: the physical model's frames are denoised by Intel Open Image Denoise 2.x
+/// (its RT filter, HDR, fed by the paths' first-hit albedo and normal), unless view.toml
+/// says `[image] denoise = false` or --no-denoise is given. The library is loaded at run
+/// time, found through FOAM_OIDN_LIB (the library file, its folder, or a Python
+/// environment with the pyoidn package), else the nearest .venv in a folder above this
+/// executable (`make oidn` installs pyoidn there), else the system's loader. Asked for
+/// (--denoise, or denoise = true) and not found, it is an error; by default, a one-line
+/// warning and the raw frame. The paper's model and the debug views are never denoised:
+/// they ignore the view's key, and refuse --denoise.
+///
 /// Level of detail: a geometry file with a far field (foam-geom's cells of bubbles too
 /// small on screen, view.toml `[lod]`) needs the physical model, which draws the far field
 /// as a scattering medium (docs/model.md §12); the other models refuse such a file,
@@ -48,11 +60,15 @@ const TOOL: &str = "foam-render";
 ///   IMG.png  RGB, sRGB transfer function, 8 bits (or 16 with --png-depth 16); pixels
 ///            that meet nothing show the environment colour. Provenance in tEXt chunks:
 ///            foam:producer, foam:geometry_hash, foam:view_hash, foam:shader_hash,
-///            foam:sim_hash, foam:frame, foam:time_s, foam:model, foam:samples, ...
-///   IMG.exr  (--exr) linear half floats R, G, B, A (coverage), N.X, N.Y, N.Z (normal),
-///            events (shaded events per sample; for "physical", along the whole path), and Z (32-bit float distance from the
-///            camera; +inf where nothing was met); the same provenance as string
-///            attributes.
+///            foam:sim_hash, foam:frame, foam:time_s, foam:model, foam:samples, ...,
+///            and for the physical model foam:denoiser (e.g. "OIDN 2.5.1 RT hdr", or
+///            "none"). A denoised frame's PNG shows the denoised image.
+///   IMG.exr  (--exr) linear half floats R, G, B (the raw mean, never denoised), A
+///            (coverage), N.X, N.Y, N.Z (normal), events (shaded events per sample; for
+///            "physical", along the whole path), and Z (32-bit float distance from the
+///            camera; +inf where nothing was met); for "physical" also albedo.R/G/B and
+///            normal.X/Y/Z (the denoiser's inputs) and, denoised, denoised.R/G/B; the same
+///            provenance as string attributes.
 /// Files appear under their final names only when complete (temporary file, then
 /// rename). The same inputs give the same bytes for any --threads. No timestamps.
 ///
@@ -94,6 +110,14 @@ pub struct Args {
     /// Bits per channel of the PNG.
     #[arg(long, value_enum, value_name = "BITS", default_value = "8")]
     pub png_depth: PngDepth,
+    /// Denoise the physical model's frame (in place of the view's image.denoise; on by
+    /// default); an error if Open Image Denoise cannot be loaded (see Denoising above) or
+    /// the model is not "physical".
+    #[arg(long, overrides_with = "no_denoise")]
+    pub denoise: bool,
+    /// Do not denoise: the PNG shows the raw Monte Carlo frame.
+    #[arg(long, overrides_with = "denoise")]
+    pub no_denoise: bool,
 }
 
 /// Reads a TOML input once: its text (for the provenance hash) and the parsed value.
@@ -134,6 +158,9 @@ pub struct Provenance<'a> {
     pub time_s: f64,
     pub model: ShaderModel,
     pub samples: u32,
+    /// The denoiser that ran (`OIDN 2.5.1 RT hdr`) or `none`, for the physical model;
+    /// `None` for the others, which are never denoised (and whose files keep their bytes).
+    pub denoiser: Option<String>,
 }
 
 impl Provenance<'_> {
@@ -157,6 +184,7 @@ impl Provenance<'_> {
             ("foam:samples", self.samples.to_string()),
         ]
         .into_iter()
+        .chain(self.denoiser.clone().map(|d| ("foam:denoiser", d)))
         .map(|(k, v)| (k.to_string(), v))
         .collect()
     }
@@ -169,6 +197,50 @@ fn create_parent(path: &Path) -> Result<()> {
             .with_context(|| format!("cannot create the output folder {}", dir.display()))?;
     }
     Ok(())
+}
+
+/// The denoiser for this frame, or `None`. An error when denoising was asked for
+/// explicitly (`--denoise`, or `denoise = true` in the view) and the library cannot be
+/// had, or when `--denoise` is given to another model than the physical one; where only
+/// the default asked for it, a missing library is a warning (printed here) and `None`.
+fn denoiser_for(args: &Args, view: &View, shader: &Shader) -> Result<Option<denoise::Oidn>> {
+    let flag = match (args.denoise, args.no_denoise) {
+        (true, _) => Some(true),
+        (_, true) => Some(false),
+        _ => None,
+    };
+    if shader.model != ShaderModel::Physical {
+        if flag == Some(true) {
+            bail!(
+                "--denoise: {} has model = \"{}\", which is not denoised: only the physical \
+                 model's Monte Carlo frames are",
+                args.shader.display(),
+                model_name(shader.model)
+            );
+        }
+        return Ok(None);
+    }
+    let explicit = flag.or(view.denoise);
+    if !explicit.unwrap_or(foam_scene::defaults::DENOISE) {
+        return Ok(None);
+    }
+    match denoise::Oidn::find() {
+        Ok(oidn) => Ok(Some(oidn)),
+        Err(e) if explicit.is_some() => {
+            let asked = match flag {
+                Some(_) => "--denoise".to_string(),
+                None => format!("{}: `image.denoise = true`", args.view.display()),
+            };
+            Err(e.context(format!("{asked}: cannot denoise")))
+        }
+        Err(e) => {
+            eprintln!(
+                "{TOOL}: warning: the frame is not denoised: {e:#} (--no-denoise or \
+                 `[image] denoise = false` turns denoising off)"
+            );
+            Ok(None)
+        }
+    }
 }
 
 pub fn run(args: &Args) -> Result<()> {
@@ -215,6 +287,8 @@ pub fn run(args: &Args) -> Result<()> {
     );
     shader.check_materials(geom.objects.iter().map(|o| o.name.as_str()))?;
     let environment = env_map::load_environment(&view)?;
+    // Before the render too: a denoiser asked for and missing should not cost one.
+    let denoiser = denoiser_for(args, &view, &shader)?;
 
     let (w, h) = (view.width, view.height);
     let tiles = (w.div_ceil(TILE) * h.div_ceil(TILE)) as u64;
@@ -237,6 +311,12 @@ pub fn run(args: &Args) -> Result<()> {
         .into_inner()
         .map_err(|_| anyhow::anyhow!("the progress report failed"))?;
     let render_s = progress.started.elapsed().as_secs_f64();
+    let denoise_started = std::time::Instant::now();
+    let denoised = match &denoiser {
+        Some(oidn) => Some(oidn.denoise(&img, args.threads)?),
+        None => None,
+    };
+    let denoise_s = denoise_started.elapsed().as_secs_f64();
 
     let samples = if shader.model == ShaderModel::Classify {
         1
@@ -252,13 +332,22 @@ pub fn run(args: &Args) -> Result<()> {
         time_s: geom.time_s,
         model: shader.model,
         samples,
+        denoiser: (shader.model == ShaderModel::Physical).then(|| match &denoised {
+            Some((_, name)) => name.clone(),
+            None => "none".to_string(),
+        }),
     };
     let entries = prov.entries();
-    let png = png_out::encode_png(&img, args.png_depth, &entries)
+    let beauty = denoised.as_ref().map_or(&img.rgb, |(rgb, _)| rgb);
+    let png = png_out::encode_png(img.width, img.height, beauty, args.png_depth, &entries)
         .with_context(|| format!("cannot encode the PNG {}", args.out.display()))?;
+    let passes = exr_out::DenoisePasses {
+        aux: shader.model == ShaderModel::Physical,
+        denoised: denoised.as_ref().map(|(rgb, _)| rgb.as_slice()),
+    };
     let exr = match &args.exr {
         Some(path) => Some(
-            exr_out::encode_exr(&img, &producer(TOOL), &entries)
+            exr_out::encode_exr(&img, passes, &producer(TOOL), &entries)
                 .map_err(anyhow::Error::msg)
                 .with_context(|| format!("cannot encode the EXR {}", path.display()))?,
         ),
@@ -287,8 +376,12 @@ pub fn run(args: &Args) -> Result<()> {
             ),
             None => String::new(),
         };
+        let denoised = match &denoised {
+            Some((_, name)) => format!(", denoised ({name}, {denoise_s:.2} s)"),
+            None => ", not denoised".to_string(),
+        };
         format!(
-            ", {:.1} scatterings/path{medium}, {} paths cut by max_depth",
+            ", {:.1} scatterings/path{medium}, {} paths cut by max_depth{denoised}",
             st.scatterings as f64 / st.primary_rays.max(1) as f64,
             st.paths_cut
         )

@@ -1,8 +1,6 @@
 //! The display image: sRGB PNG, 8 or 16 bits per channel, RGB, with provenance as text
 //! chunks. Encoded in memory; the caller writes it atomically.
 
-use foam_optics::RenderOutput;
-
 /// Bits per channel of the PNG.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum PngDepth {
@@ -46,29 +44,31 @@ pub fn srgb16(linear: f32) -> u16 {
     (linear_to_srgb(linear) * 65535.0).round() as u16
 }
 
-/// The image as PNG bytes: RGB (opaque: pixels that met nothing show the view's
+/// `rgb` (linear, `width × height` pixels row-major: a frame's beauty, raw or denoised) as
+/// PNG bytes: RGB (opaque: pixels that met nothing show the view's
 /// environment colour; coverage is the EXR's `A`), an `sRGB` chunk (perceptual intent),
 /// and one text chunk per `(keyword, value)` (tEXt when the value is ASCII, else iTXt).
 /// No time chunk, so the same image and text give the same bytes.
 pub fn encode_png(
-    img: &RenderOutput,
+    width: u32,
+    height: u32,
+    rgb: &[[f32; 3]],
     depth: PngDepth,
     text: &[(String, String)],
 ) -> Result<Vec<u8>, png::EncodingError> {
     let mut bytes = Vec::new();
-    let mut enc = png::Encoder::new(&mut bytes, img.width, img.height);
+    let mut enc = png::Encoder::new(&mut bytes, width, height);
     enc.set_color(png::ColorType::Rgb);
     enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
     enc.set_compression(png::Compression::Balanced);
     let data: Vec<u8> = match depth {
         PngDepth::Eight => {
             enc.set_depth(png::BitDepth::Eight);
-            img.rgb.iter().flatten().map(|&v| srgb8(v)).collect()
+            rgb.iter().flatten().map(|&v| srgb8(v)).collect()
         }
         PngDepth::Sixteen => {
             enc.set_depth(png::BitDepth::Sixteen);
-            img.rgb
-                .iter()
+            rgb.iter()
                 .flatten()
                 .flat_map(|&v| srgb16(v).to_be_bytes())
                 .collect()
@@ -90,6 +90,7 @@ pub fn encode_png(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use foam_optics::RenderOutput;
 
     #[test]
     fn the_srgb_curve_has_its_known_values() {
@@ -139,8 +140,11 @@ mod tests {
             ("foam:note".to_string(), "bulles µ".to_string()),
         ];
         for depth in [PngDepth::Eight, PngDepth::Sixteen] {
-            let bytes = encode_png(&img, depth, &text).unwrap();
-            assert_eq!(bytes, encode_png(&img, depth, &text).unwrap());
+            let bytes = encode_png(img.width, img.height, &img.rgb, depth, &text).unwrap();
+            assert_eq!(
+                bytes,
+                encode_png(img.width, img.height, &img.rgb, depth, &text).unwrap()
+            );
             let mut r = png::Decoder::new(std::io::Cursor::new(&bytes))
                 .read_info()
                 .unwrap();
