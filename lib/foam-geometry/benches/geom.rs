@@ -82,6 +82,7 @@ fn foam(n: usize) -> (BubbleFrame, Scene, View) {
         height: 600,
         samples: 1,
         adaptive: foam_scene::Adaptive::default(),
+        denoise: None,
         lights: vec![],
         environment: [0.0; 3],
         environment_map: None,

@@ -318,6 +318,7 @@ fn a_bubble_around_the_camera_is_kept() {
         height: 100,
         samples: 1,
         adaptive: foam_scene::Adaptive::default(),
+        denoise: None,
         lights: vec![],
         environment: [0.0; 3],
         environment_map: None,

@@ -100,6 +100,7 @@ mod tests {
             height: h,
             samples: 1,
             adaptive: foam_scene::Adaptive::default(),
+            denoise: None,
             lights: vec![],
             environment: [0.0; 3],
             environment_map: None,

@@ -92,6 +92,11 @@ pub struct RenderOutput {
     /// The estimated variance of each channel of `rgb` (the sample variance over the
     /// sample count); 0 for a single sample.
     pub variance: Vec<[f32; 3]>,
+    /// The mean of the samples' [`crate::scene::SampleResult::albedo`]: the denoiser's
+    /// albedo (zero but for the physical model).
+    pub albedo: Vec<[f32; 3]>,
+    /// The mean of the samples' [`crate::scene::SampleResult::albedo_normal`].
+    pub albedo_normal: Vec<[f32; 3]>,
     pub stats: RenderStats,
 }
 
@@ -104,6 +109,8 @@ struct Pixel {
     events: f32,
     samples: u32,
     variance: [f32; 3],
+    albedo: [f32; 3],
+    albedo_normal: [f32; 3],
 }
 
 impl RenderOutput {
@@ -119,6 +126,8 @@ impl RenderOutput {
             events: vec![0.0; n],
             samples: vec![0; n],
             variance: vec![[0.0; 3]; n],
+            albedo: vec![[0.0; 3]; n],
+            albedo_normal: vec![[0.0; 3]; n],
             stats: RenderStats::default(),
         }
     }
@@ -131,6 +140,8 @@ impl RenderOutput {
         self.events[i] = p.events;
         self.samples[i] = p.samples;
         self.variance[i] = p.variance;
+        self.albedo[i] = p.albedo;
+        self.albedo_normal[i] = p.albedo_normal;
     }
 }
 
@@ -263,6 +274,8 @@ struct PixelSum {
     shaded: u64,
     depth: f64,
     normal: Vec3,
+    albedo: Rgb,
+    albedo_normal: Vec3,
 }
 
 impl PixelSum {
@@ -277,6 +290,8 @@ impl PixelSum {
             shaded: 0,
             depth: f64::INFINITY,
             normal: Vec3::zeros(),
+            albedo: Rgb::BLACK,
+            albedo_normal: Vec3::zeros(),
         }
     }
 
@@ -293,6 +308,8 @@ impl PixelSum {
         }
         self.hits += u32::from(r.hit);
         self.shaded += r.shaded as u64;
+        self.albedo += r.albedo;
+        self.albedo_normal += r.albedo_normal;
         if r.depth < self.depth {
             self.depth = r.depth;
             self.normal = r.normal;
@@ -325,7 +342,7 @@ impl PixelSum {
 
     fn pixel(&self) -> Pixel {
         let inv = 1.0 / self.n as f64;
-        let n = &self.normal;
+        let (n, an) = (&self.normal, self.albedo_normal * inv);
         Pixel {
             rgb: self.rgb.0.map(|v| (v * inv) as f32),
             alpha: (self.hits as f64 * inv) as f32,
@@ -334,6 +351,8 @@ impl PixelSum {
             events: (self.shaded as f64 * inv) as f32,
             samples: self.n,
             variance: self.variance().map(|v| v as f32),
+            albedo: self.albedo.0.map(|v| (v * inv) as f32),
+            albedo_normal: [an.x as f32, an.y as f32, an.z as f32],
         }
     }
 }

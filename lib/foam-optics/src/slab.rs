@@ -331,6 +331,7 @@ fn beam_view(lights: Vec<Light>, height: f64) -> View {
         height: 1,
         samples: 1,
         adaptive: foam_scene::Adaptive::default(),
+        denoise: None,
         lights,
         environment: [0.0; 3],
         environment_map: None,

@@ -43,6 +43,7 @@ fn axis_view(size: u32, samples: u32, environment: [f64; 3], lights: Vec<Light>)
         height: size,
         samples,
         adaptive: foam_scene::Adaptive::default(),
+        denoise: None,
         lights,
         environment,
         environment_map: None,
@@ -268,6 +269,7 @@ fn lambertian_floor_with_a_shadow() {
         height: 21,
         samples: 1,
         adaptive: foam_scene::Adaptive::default(),
+        denoise: None,
         lights: vec![Light::Directional {
             direction: -Vec3::y(),
             intensity: [1.0, 0.5, 0.25],

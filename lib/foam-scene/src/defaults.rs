@@ -62,6 +62,8 @@ pub const SAMPLES: u32 = 1;
 pub const NOISE_THRESHOLD: f64 = 0.0;
 /// One 4 × 4 grid of strata before a pixel's variance is first trusted.
 pub const MIN_SAMPLES: u32 = 16;
+/// The physical model's frames are denoised (the paper's model and the debug views never).
+pub const DENOISE: bool = true;
 pub const ENVIRONMENT: [f64; 3] = [0.05, 0.06, 0.08];
 pub const ENVIRONMENT_INTENSITY: f64 = 1.0;
 pub const ENVIRONMENT_ROTATION_DEG: f64 = 0.0;
@@ -144,6 +146,7 @@ mod tests {
             ("image.samples", SAMPLES.to_string()),
             ("image.noise_threshold", NOISE_THRESHOLD.to_string()),
             ("image.min_samples", MIN_SAMPLES.to_string()),
+            ("image.denoise", DENOISE.to_string()),
             ("environment.color", fmt3(ENVIRONMENT)),
             ("environment.intensity", ENVIRONMENT_INTENSITY.to_string()),
             (

@@ -17,6 +17,10 @@ pub struct View {
     pub samples: u32,
     /// `image.noise_threshold` and `image.min_samples`: adaptive sampling.
     pub adaptive: Adaptive,
+    /// `image.denoise`: whether the renderer denoises the physical model's frames; `None`
+    /// when the file does not say (the renderer's default, [`d::DENOISE`]). The geometry
+    /// stage ignores it.
+    pub denoise: Option<bool>,
     pub lights: Vec<Light>,
     /// Linear RGB seen where rays leave the scene (`environment.color`); the default,
     /// and unused, when `environment_map` is set.
@@ -244,6 +248,7 @@ impl View {
         cam.finish()?;
         let (mut width, mut height, mut samples) = (d::WIDTH, d::HEIGHT, d::SAMPLES);
         let mut adaptive = Adaptive::default();
+        let mut denoise = None;
         if let Some(img) = root.table("image")? {
             let dim = |key: &str, dflt: u32| {
                 img.opt(key, |v| {
@@ -269,6 +274,7 @@ impl View {
                 })?
                 .unwrap_or(samples);
             adaptive = read_adaptive(&img, samples)?;
+            denoise = img.opt("denoise", |v| v.bool())?;
             img.finish()?;
         }
         let mut lights = vec![];
@@ -380,6 +386,7 @@ impl View {
             height,
             samples,
             adaptive,
+            denoise,
             lights,
             environment,
             environment_map,

@@ -176,6 +176,7 @@ height = 24
 samples = 2
 noise_threshold = 0.05
 min_samples = 2
+denoise = false
 [[light]]
 kind = "point"
 position = [2, 3, 2]

@@ -70,6 +70,7 @@ pub fn foam_view(width: u32, height: u32, samples: u32) -> View {
         height,
         samples,
         adaptive: foam_scene::Adaptive::default(),
+        denoise: None,
         lights: vec![
             Light::Point {
                 position: Vec3::new(2.0, 3.0, 2.0),

@@ -216,6 +216,7 @@ mod tests {
             height: 1,
             samples: 1,
             adaptive: foam_scene::Adaptive::default(),
+            denoise: None,
             lights: vec![Light::Directional {
                 direction: Vec3::new(1.0, 0.0, -1.0),
                 intensity: [1.0, 1.0, 1.0],
