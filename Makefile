@@ -27,6 +27,7 @@ test-python: build $(VENV)/ok
 	$(PYTHON) tests/python/check_streaming.py $(BIN)/foam-sim tests/scenes/streaming.toml
 	$(PYTHON) tests/python/check_cells.py $(BIN) tests/scenes/relaxed.toml tests/scenes/relaxed-view.toml 199
 	$(PYTHON) tests/python/check_films.py $(BIN) tests/scenes/small.toml tests/scenes/small-view.toml
+	$(PYTHON) tests/python/check_view.py $(BIN) tests/scenes/small.toml tests/scenes/small-view.toml
 
 ## The Make caching promise of pipelines/common.mk, on a tiny copy of a shot.
 .PHONY: test-pipeline
@@ -60,7 +61,7 @@ doc:
 	RUSTDOCFLAGS="-D warnings" $(CARGO) doc --no-deps --workspace
 
 ## The Python packages the checks read files with (pyarrow, mcap, duckdb, polars, pyvoro2,
-## usd-core, plyfile) and openjd-cli, in .venv.
+## usd-core, plyfile), numpy, and openjd-cli, in .venv.
 venv: $(VENV)/ok
 
 $(VENV)/ok: tests/python/requirements.txt

@@ -1,17 +1,19 @@
 //! `foam-render`: reads one `foam.geometry/1` frame, `view.toml` and `shader.toml`, renders
 //! with [`foam_optics::render`] and writes an sRGB PNG and, optionally, a linear EXR with
-//! AOVs. The encoders are [`png_out`] and [`exr_out`]; [`run`] is read → render → write.
+//! AOVs. The encoders are [`png_out`] (through the view transform, [`view_transform`]) and
+//! [`exr_out`]; [`run`] is read → render → write.
 
 pub mod env_map;
 pub mod exr_out;
 pub mod png_out;
+pub mod view_transform;
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 use foam_formats::geometry::{read_geometry, GeometryMeta, SCHEMA as GEOMETRY_SCHEMA};
 use foam_formats::meta::{content_hash, producer};
 use foam_optics::{RenderOutput, TILE};
-use foam_scene::{Shader, ShaderModel, View};
+use foam_scene::{Display, Shader, ShaderModel, View, ViewTransform};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
@@ -45,14 +47,19 @@ const TOOL: &str = "foam-render";
 /// needs foam-geom again, not foam-sim.)
 ///
 /// Outputs:
-///   IMG.png  RGB, sRGB transfer function, 8 bits (or 16 with --png-depth 16); pixels
-///            that meet nothing show the environment colour. Provenance in tEXt chunks:
-///            foam:producer, foam:geometry_hash, foam:view_hash, foam:shader_hash,
-///            foam:sim_hash, foam:frame, foam:time_s, foam:model, foam:samples, ...
-///   IMG.exr  (--exr) linear half floats R, G, B, A (coverage), N.X, N.Y, N.Z (normal),
-///            events (shaded events per sample; for "physical", along the whole path), and Z (32-bit float distance from the
-///            camera; +inf where nothing was met); the same provenance as string
-///            attributes.
+///   IMG.png  RGB, 8 bits (or 16 with --png-depth 16), through the view transform
+///            (view.toml image.view: "standard", the sRGB transfer function of the
+///            clamped values, or "agx", Blender's filmic AgX base; after image.exposure);
+///            pixels that meet nothing show the environment colour. Provenance in tEXt
+///            chunks: foam:producer, foam:geometry_hash, foam:view_hash,
+///            foam:shader_hash, foam:sim_hash, foam:frame, foam:time_s, foam:model,
+///            foam:samples, ..., and foam:view and foam:exposure unless they are
+///            "standard" and 0.
+///   IMG.exr  (--exr) scene-linear half floats (no view transform, no exposure) R, G,
+///            B, A (coverage), N.X, N.Y, N.Z (normal), events (shaded events per
+///            sample; for "physical", along the whole path), and Z (32-bit float
+///            distance from the camera; +inf where nothing was met); the same
+///            provenance as string attributes.
 /// Files appear under their final names only when complete (temporary file, then
 /// rename). The same inputs give the same bytes for any --threads. No timestamps.
 ///
@@ -88,6 +95,15 @@ pub struct Args {
     /// falls as 1/sqrt(N); a view.toml edit would also redo the geometry under Make).
     #[arg(long, value_name = "N", value_parser = parse_samples)]
     pub samples: Option<u32>,
+    /// The PNG's view transform, in place of the view's image.view: "standard" or "agx"
+    /// (the EXR is scene-linear either way; a view.toml edit would also redo the geometry
+    /// under Make).
+    #[arg(long, value_name = "VIEW", value_parser = parse_view_transform)]
+    pub view_transform: Option<ViewTransform>,
+    /// The PNG's exposure in stops, in place of the view's image.exposure (-64 to 64; the
+    /// linear values are multiplied by 2^STOPS before the view transform).
+    #[arg(long, value_name = "STOPS", value_parser = parse_exposure, allow_hyphen_values = true)]
+    pub exposure: Option<f64>,
     /// No progress and no summary line (errors are still printed).
     #[arg(long)]
     pub quiet: bool,
@@ -111,6 +127,25 @@ fn parse_samples(s: &str) -> Result<u32, String> {
     match s.parse::<u32>() {
         Ok(n) if (1..=4096).contains(&n) => Ok(n),
         _ => Err(format!("expected 1 to 4096 samples per pixel, found {s:?}")),
+    }
+}
+
+/// `--view-transform`: a name of image.view.
+fn parse_view_transform(s: &str) -> Result<ViewTransform, String> {
+    [ViewTransform::Standard, ViewTransform::Agx]
+        .into_iter()
+        .find(|v| v.name() == s)
+        .ok_or_else(|| format!("expected \"standard\" or \"agx\", found {s:?}"))
+}
+
+/// `--exposure`: stops, as image.exposure.
+fn parse_exposure(s: &str) -> Result<f64, String> {
+    let max = foam_scene::defaults::MAX_EXPOSURE;
+    match s.parse::<f64>() {
+        Ok(e) if e.abs() <= max => Ok(e),
+        _ => Err(format!(
+            "expected an exposure in [-{max}, {max}] stops, found {s:?}"
+        )),
     }
 }
 
@@ -162,6 +197,21 @@ impl Provenance<'_> {
     }
 }
 
+/// The PNG's own provenance after the shared entries: its view and exposure, unless they
+/// are the defaults (so that a standard image's bytes do not change with this entry).
+fn display_entries(display: &Display) -> Vec<(String, String)> {
+    if *display == Display::default() {
+        return vec![];
+    }
+    vec![
+        ("foam:view".to_string(), display.view.name().to_string()),
+        (
+            "foam:exposure".to_string(),
+            display.exposure_stops.to_string(),
+        ),
+    ]
+}
+
 /// Creates the folder of an output file if it is missing.
 fn create_parent(path: &Path) -> Result<()> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -189,6 +239,12 @@ pub fn run(args: &Args) -> Result<()> {
     let (mut view, view_hash) = read_input(&args.view, View::parse)?;
     if let Some(n) = args.samples {
         view.samples = n;
+    }
+    if let Some(v) = args.view_transform {
+        view.display.view = v;
+    }
+    if let Some(e) = args.exposure {
+        view.display.exposure_stops = e;
     }
     let (shader, shader_hash) = read_input(&args.shader, Shader::parse)?;
     let (geom, geom_meta) = read_geometry(&args.geom)?;
@@ -254,7 +310,9 @@ pub fn run(args: &Args) -> Result<()> {
         samples,
     };
     let entries = prov.entries();
-    let png = png_out::encode_png(&img, args.png_depth, &entries)
+    let png_text = [entries.clone(), display_entries(&view.display)].concat();
+    let display = view_transform::DisplayTransform::new(&view.display);
+    let png = png_out::encode_png(&img, &display, args.png_depth, &png_text)
         .with_context(|| format!("cannot encode the PNG {}", args.out.display()))?;
     let exr = match &args.exr {
         Some(path) => Some(

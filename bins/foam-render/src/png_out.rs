@@ -1,6 +1,8 @@
 //! The display image: sRGB PNG, 8 or 16 bits per channel, RGB, with provenance as text
-//! chunks. Encoded in memory; the caller writes it atomically.
+//! chunks; its values are the view transform's ([`crate::view_transform`]). Encoded in
+//! memory; the caller writes it atomically.
 
+use crate::view_transform::{srgb_encode, DisplayTransform};
 use foam_optics::RenderOutput;
 
 /// Bits per channel of the PNG.
@@ -21,37 +23,33 @@ impl PngDepth {
     }
 }
 
-/// The sRGB transfer function (IEC 61966-2-1) of a linear value, after clamping it to
-/// `[0, 1]` (NaN counts as 0).
-pub fn linear_to_srgb(linear: f32) -> f64 {
-    let c = if linear.is_nan() {
-        0.0
-    } else {
-        f64::from(linear).clamp(0.0, 1.0)
-    };
-    if c <= 0.003_130_8 {
-        12.92 * c
-    } else {
-        1.055 * c.powf(1.0 / 2.4) - 0.055
-    }
+/// A display value in `[0, 1]` as an 8-bit code (rounded to nearest).
+pub fn code8(display: f64) -> u8 {
+    (display * 255.0).round() as u8
 }
 
-/// A linear value as an 8-bit sRGB code (clamped, rounded to nearest).
+/// A display value in `[0, 1]` as a 16-bit code (rounded to nearest).
+pub fn code16(display: f64) -> u16 {
+    (display * 65535.0).round() as u16
+}
+
+/// A linear value as an 8-bit sRGB code (clamped, rounded to nearest): the standard view.
 pub fn srgb8(linear: f32) -> u8 {
-    (linear_to_srgb(linear) * 255.0).round() as u8
+    code8(srgb_encode(f64::from(linear)))
 }
 
-/// A linear value as a 16-bit sRGB code (clamped, rounded to nearest).
+/// A linear value as a 16-bit sRGB code (clamped, rounded to nearest): the standard view.
 pub fn srgb16(linear: f32) -> u16 {
-    (linear_to_srgb(linear) * 65535.0).round() as u16
+    code16(srgb_encode(f64::from(linear)))
 }
 
-/// The image as PNG bytes: RGB (opaque: pixels that met nothing show the view's
-/// environment colour; coverage is the EXR's `A`), an `sRGB` chunk (perceptual intent),
-/// and one text chunk per `(keyword, value)` (tEXt when the value is ASCII, else iTXt).
-/// No time chunk, so the same image and text give the same bytes.
+/// The image as PNG bytes: RGB through `view` (opaque: pixels that met nothing show the
+/// view's environment colour; coverage is the EXR's `A`), an `sRGB` chunk (perceptual
+/// intent), and one text chunk per `(keyword, value)` (tEXt when the value is ASCII, else
+/// iTXt). No time chunk, so the same image and text give the same bytes.
 pub fn encode_png(
     img: &RenderOutput,
+    view: &DisplayTransform,
     depth: PngDepth,
     text: &[(String, String)],
 ) -> Result<Vec<u8>, png::EncodingError> {
@@ -60,18 +58,15 @@ pub fn encode_png(
     enc.set_color(png::ColorType::Rgb);
     enc.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
     enc.set_compression(png::Compression::Balanced);
+    let display = img.rgb.iter().flat_map(|&p| view.apply(p));
     let data: Vec<u8> = match depth {
         PngDepth::Eight => {
             enc.set_depth(png::BitDepth::Eight);
-            img.rgb.iter().flatten().map(|&v| srgb8(v)).collect()
+            display.map(code8).collect()
         }
         PngDepth::Sixteen => {
             enc.set_depth(png::BitDepth::Sixteen);
-            img.rgb
-                .iter()
-                .flatten()
-                .flat_map(|&v| srgb16(v).to_be_bytes())
-                .collect()
+            display.flat_map(|v| code16(v).to_be_bytes()).collect()
         }
     };
     for (key, value) in text {
@@ -104,7 +99,7 @@ mod tests {
         assert_eq!(srgb16(1.0), 65535);
         assert_eq!(srgb16(0.5), 48192); // 0.735357 * 65535
                                         // The two pieces meet at the break point.
-        let (a, b) = (linear_to_srgb(0.003_130_7), linear_to_srgb(0.003_130_9));
+        let (a, b) = (srgb_encode(0.003_130_7), srgb_encode(0.003_130_9));
         assert!((a - b).abs() < 1e-5, "{a} {b}");
         // Monotone over every 8-bit step.
         let mut last = 0;
@@ -137,8 +132,9 @@ mod tests {
             ("foam:note".to_string(), "bulles µ".to_string()),
         ];
         for depth in [PngDepth::Eight, PngDepth::Sixteen] {
-            let bytes = encode_png(&img, depth, &text).unwrap();
-            assert_eq!(bytes, encode_png(&img, depth, &text).unwrap());
+            let standard = DisplayTransform::new(&Default::default());
+            let bytes = encode_png(&img, &standard, depth, &text).unwrap();
+            assert_eq!(bytes, encode_png(&img, &standard, depth, &text).unwrap());
             let mut r = png::Decoder::new(std::io::Cursor::new(&bytes))
                 .read_info()
                 .unwrap();

@@ -83,6 +83,7 @@ fn foam(n: usize) -> (BubbleFrame, Scene, View) {
         lights: vec![],
         environment: [0.0; 3],
         environment_map: None,
+        display: Default::default(),
         camera_keys: vec![],
         lod: foam_scene::Lod {
             min_pixels: 0.0,

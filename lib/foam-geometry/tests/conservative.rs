@@ -319,6 +319,7 @@ fn a_bubble_around_the_camera_is_kept() {
         lights: vec![],
         environment: [0.0; 3],
         environment_map: None,
+        display: Default::default(),
         camera_keys: vec![],
         lod: foam_scene::Lod::default(),
     };

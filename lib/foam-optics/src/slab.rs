@@ -333,6 +333,7 @@ fn beam_view(lights: Vec<Light>, height: f64) -> View {
         lights,
         environment: [0.0; 3],
         environment_map: None,
+        display: Default::default(),
         camera_keys: vec![],
         lod: foam_scene::Lod::default(),
     }

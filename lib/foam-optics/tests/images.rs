@@ -45,6 +45,7 @@ fn axis_view(size: u32, samples: u32, environment: [f64; 3], lights: Vec<Light>)
         lights,
         environment,
         environment_map: None,
+        display: Default::default(),
         camera_keys: vec![],
         lod: foam_scene::Lod::default(),
     }
@@ -273,6 +274,7 @@ fn lambertian_floor_with_a_shadow() {
         }],
         environment: ENV,
         environment_map: None,
+        display: Default::default(),
         camera_keys: vec![],
         lod: foam_scene::Lod::default(),
     };

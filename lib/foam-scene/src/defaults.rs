@@ -43,6 +43,11 @@ pub const UP: [f64; 3] = [0.0, 1.0, 0.0];
 pub const WIDTH: u32 = 800;
 pub const HEIGHT: u32 = 630;
 pub const SAMPLES: u32 = 1;
+/// `image.view`'s default is `ViewTransform::Standard`.
+pub const EXPOSURE: f64 = 0.0;
+/// The largest `image.exposure` either way, stops (2^64 is about 1.8e19: far past any
+/// use, so a larger value is taken for a typo).
+pub const MAX_EXPOSURE: f64 = 64.0;
 pub const ENVIRONMENT: [f64; 3] = [0.05, 0.06, 0.08];
 pub const ENVIRONMENT_INTENSITY: f64 = 1.0;
 pub const ENVIRONMENT_ROTATION_DEG: f64 = 0.0;
@@ -102,6 +107,8 @@ mod tests {
             ("image.width", WIDTH.to_string()),
             ("image.height", HEIGHT.to_string()),
             ("image.samples", SAMPLES.to_string()),
+            ("image.view", "`\"standard\"`".to_string()),
+            ("image.exposure", EXPOSURE.to_string()),
             ("environment.color", fmt3(ENVIRONMENT)),
             ("environment.intensity", ENVIRONMENT_INTENSITY.to_string()),
             (

@@ -16,7 +16,9 @@ pub use scene::{
     Region, Scene, SceneObject, SolverSettings, Source, SourceKind, TimeParams,
 };
 pub use shader::{Material, PhysicalParams, Shader, ShaderModel, ShadingParams};
-pub use view::{Camera, CameraFrame, CameraKey, EnvironmentMap, Light, Lod, View};
+pub use view::{
+    Camera, CameraFrame, CameraKey, Display, EnvironmentMap, Light, Lod, View, ViewTransform,
+};
 
 use std::fmt;
 use std::path::Path;

@@ -23,6 +23,8 @@ pub struct View {
     /// `environment`. Only named here: this crate never opens it (foam-geom reads the same
     /// view and has no use for it); the renderer loads it.
     pub environment_map: Option<EnvironmentMap>,
+    /// `image.view` and `image.exposure`: how the PNG shows the linear image.
+    pub display: Display,
     /// `[[camera.key]]`: where the camera is at later frames (`camera` itself is frame
     /// 0's); empty for a camera that stands still. [`View::at_frame`] applies them.
     pub camera_keys: Vec<CameraKey>,
@@ -64,6 +66,45 @@ impl Lod {
     /// Level of detail is on.
     pub fn is_on(&self) -> bool {
         self.min_pixels > 0.0
+    }
+}
+
+/// How the PNG shows the scene-linear image (the EXR is never changed by it).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Display {
+    /// `image.view`.
+    pub view: ViewTransform,
+    /// `image.exposure`: the linear image is multiplied by `2^exposure_stops` before the
+    /// view transform.
+    pub exposure_stops: f64,
+}
+
+impl Default for Display {
+    fn default() -> Self {
+        Display {
+            view: ViewTransform::Standard,
+            exposure_stops: d::EXPOSURE,
+        }
+    }
+}
+
+/// `image.view`: the view transform from the scene-linear image to the PNG's display
+/// values (foam-render's `view_transform` module implements them).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ViewTransform {
+    /// The sRGB transfer function of the clamped linear values.
+    Standard,
+    /// Blender's AgX base: a filmic curve that rolls highlights off and desaturates them.
+    Agx,
+}
+
+impl ViewTransform {
+    /// The name as written in view.toml.
+    pub fn name(self) -> &'static str {
+        match self {
+            ViewTransform::Standard => "standard",
+            ViewTransform::Agx => "agx",
+        }
     }
 }
 
@@ -212,6 +253,7 @@ impl View {
         let camera_keys = read_camera_keys(&cam, &camera)?;
         cam.finish()?;
         let (mut width, mut height, mut samples) = (d::WIDTH, d::HEIGHT, d::SAMPLES);
+        let mut display = Display::default();
         if let Some(img) = root.table("image")? {
             let dim = |key: &str, dflt: u32| {
                 img.opt(key, |v| {
@@ -236,6 +278,27 @@ impl View {
                     }
                 })?
                 .unwrap_or(samples);
+            display.view = img
+                .opt("view", |v| {
+                    v.choice(&[
+                        (ViewTransform::Standard.name(), ViewTransform::Standard),
+                        (ViewTransform::Agx.name(), ViewTransform::Agx),
+                    ])
+                })?
+                .unwrap_or(display.view);
+            display.exposure_stops = img
+                .opt("exposure", |v| {
+                    let e = v.f64()?;
+                    if e.abs() <= d::MAX_EXPOSURE {
+                        Ok(e)
+                    } else {
+                        Err(v.error(format!(
+                            "expected an exposure in [-{m}, {m}] stops, found {e}",
+                            m = d::MAX_EXPOSURE
+                        )))
+                    }
+                })?
+                .unwrap_or(display.exposure_stops);
             img.finish()?;
         }
         let mut lights = vec![];
@@ -349,6 +412,7 @@ impl View {
             lights,
             environment,
             environment_map,
+            display,
             camera_keys,
             lod,
         })
@@ -673,6 +737,40 @@ mod tests {
         assert_eq!((l.min_pixels, l.band), (1.0, 1.0));
         let l = lod("[lod]\nmin_pixels = 0\nband = 4.5\n");
         assert_eq!((l.min_pixels, l.band, l.is_on()), (0.0, 4.5, false));
+    }
+
+    #[test]
+    fn the_display_takes_its_defaults_and_reads_view_and_exposure() {
+        let d = |tables: &str| with(tables).unwrap().display;
+        assert_eq!(d(""), Display::default());
+        assert_eq!(
+            (Display::default().view, Display::default().exposure_stops),
+            (ViewTransform::Standard, 0.0)
+        );
+        assert_eq!(d("[image]\nwidth = 4\n"), Display::default());
+        assert_eq!(
+            d("[image]\nview = \"agx\"\nexposure = -1.5\n"),
+            Display {
+                view: ViewTransform::Agx,
+                exposure_stops: -1.5
+            }
+        );
+        assert_eq!(
+            d("[image]\nview = \"standard\"\nexposure = 2\n").exposure_stops,
+            2.0
+        );
+        for (table, key, says) in [
+            ("view = \"filmic\"", "image.view", "\"standard\", \"agx\""),
+            ("view = 1", "image.view", "\"standard\", \"agx\""),
+            ("exposure = 65", "image.exposure", "[-64, 64] stops"),
+            ("exposure = -1e3", "image.exposure", "[-64, 64] stops"),
+            ("exposure = nan", "image.exposure", "finite"),
+            ("exposure = \"+1\"", "image.exposure", "a number"),
+        ] {
+            let e = with(&format!("[image]\n{table}\n")).unwrap_err();
+            assert_eq!((e.key.as_str(), e.line), (key, Some(6)), "{e}");
+            assert!(e.message.contains(says), "{e}");
+        }
     }
 
     #[test]

@@ -145,6 +145,8 @@ position = [1, 1, 4]
 width = 32
 height = 24
 samples = 2
+view = "agx"
+exposure = 1.5
 [[light]]
 kind = "point"
 position = [2, 3, 2]
@@ -169,6 +171,8 @@ format = "foam.view/1"
 [camera]
 position = [0, 1, 4]
 look_at = [0, 0, 0]
+[image]
+view = "standard"
 [environment]
 map = "studio.exr"
 intensity = 2

@@ -83,6 +83,7 @@ pub fn foam_view(width: u32, height: u32, samples: u32) -> View {
         ],
         environment: [0.05, 0.06, 0.08],
         environment_map: None,
+        display: Default::default(),
         camera_keys: vec![],
         lod: foam_scene::Lod::default(),
     }

@@ -222,6 +222,7 @@ mod tests {
             }],
             environment: [0.0; 3],
             environment_map: None,
+            display: Default::default(),
             camera_keys: vec![],
             lod: foam_scene::Lod::default(),
         };
