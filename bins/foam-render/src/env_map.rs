@@ -8,6 +8,7 @@
 
 use anyhow::{anyhow, bail, Context, Result};
 use exr::prelude::*;
+use foam_formats::meta::content_hash;
 use foam_optics::environment::{Environment, LatLongMap};
 use foam_scene::View;
 use std::path::Path;
@@ -20,27 +21,43 @@ pub const MAX_TEXELS: usize = 16384 * 8192;
 const EXR_MAGIC: [u8; 4] = [0x76, 0x2f, 0x31, 0x01];
 
 /// The environment `view` asks for: its constant colour, or its map read from disk with
-/// the view's intensity and rotation.
-pub fn load_environment(view: &View) -> Result<Environment> {
-    let map = match &view.environment_map {
-        None => None,
-        // The file's own errors name it; this says where it was asked for.
-        Some(m) => Some(read_lat_long_map(&m.path).context("environment.map of the view")?),
+/// the view's intensity and rotation; with the map, the content hash of its file (the
+/// provenance's `foam:environment_map_hash`), from the bytes that were read.
+pub fn load_environment(view: &View) -> Result<(Environment, Option<String>)> {
+    let (map, hash) = match &view.environment_map {
+        None => (None, None),
+        Some(m) => {
+            // The file's own errors name it; this says where it was asked for.
+            let context = "environment.map of the view";
+            let bytes = read_map_file(&m.path).context(context)?;
+            let map = decode_lat_long_map(&m.path, &bytes).context(context)?;
+            (Some(map), Some(content_hash(&bytes)))
+        }
     };
-    Ok(Environment::from_view(view, map))
+    Ok((Environment::from_view(view, map), hash))
 }
 
 /// Reads a latitude-longitude map from the EXR file at `path`; every error names the file.
 pub fn read_lat_long_map(path: &Path) -> Result<LatLongMap> {
+    decode_lat_long_map(path, &read_map_file(path)?)
+}
+
+/// The bytes of the map file at `path`.
+fn read_map_file(path: &Path) -> Result<Vec<u8>> {
     let name = path.display();
     if path.is_dir() {
         bail!("{name}: is a directory, expected an OpenEXR file");
     }
-    let bytes = std::fs::read(path).with_context(|| format!("{name}: cannot read"))?;
+    std::fs::read(path).with_context(|| format!("{name}: cannot read"))
+}
+
+/// The map in `bytes`, the contents of the EXR file at `path` (which errors name).
+fn decode_lat_long_map(path: &Path, bytes: &[u8]) -> Result<LatLongMap> {
+    let name = path.display();
     if bytes.len() < EXR_MAGIC.len() || bytes[..4] != EXR_MAGIC {
         bail!("{name}: not an OpenEXR file (it does not start with the EXR magic number)");
     }
-    let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(&bytes), false)
+    let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(bytes), false)
         .map_err(|e| anyhow!("{name}: not a readable OpenEXR file: {e}"))?;
     let has = |h: &exr::meta::header::Header, c: &str| {
         h.channels.list.iter().any(|d| d.name.to_string() == c)
@@ -85,7 +102,7 @@ pub fn read_lat_long_map(path: &Path) -> Result<LatLongMap> {
         )
         .first_valid_layer()
         .all_attributes()
-        .from_buffered(std::io::Cursor::new(&bytes))
+        .from_buffered(std::io::Cursor::new(bytes))
         .map_err(|e| anyhow!("{name}: cannot read the RGB texels: {e}"))?;
     let layer = image.layer_data;
     let size = layer.size;

@@ -52,9 +52,9 @@ const TOOL: &str = "foam-render";
 ///            clamped values, or "agx", Blender's filmic AgX base; after image.exposure);
 ///            pixels that meet nothing show the environment colour. Provenance in tEXt
 ///            chunks: foam:producer, foam:geometry_hash, foam:view_hash,
-///            foam:shader_hash, foam:sim_hash, foam:frame, foam:time_s, foam:model,
-///            foam:samples, ..., and foam:view and foam:exposure unless they are
-///            "standard" and 0.
+///            foam:shader_hash, foam:environment_map_hash (with a map), foam:sim_hash,
+///            foam:frame, foam:time_s, foam:model, foam:samples, ..., and foam:view
+///            and foam:exposure unless they are "standard" and 0.
 ///   IMG.exr  (--exr) scene-linear half floats (no view transform, no exposure) R, G,
 ///            B, A (coverage), N.X, N.Y, N.Z (normal), events (shaded events per
 ///            sample; for "physical", along the whole path), and Z (32-bit float
@@ -165,6 +165,8 @@ pub struct Provenance<'a> {
     pub geometry_meta: &'a GeometryMeta,
     pub view_hash: String,
     pub shader_hash: String,
+    /// The content hash of the view's environment map file, when it has one.
+    pub environment_map_hash: Option<String>,
     pub frame: u32,
     pub time_s: f64,
     pub model: ShaderModel,
@@ -173,8 +175,13 @@ pub struct Provenance<'a> {
 
 impl Provenance<'_> {
     /// The `(key, value)` pairs written to the PNG text chunks and the EXR attributes, in
-    /// this order. Numbers in Rust's shortest round-trip form.
+    /// this order (`foam:environment_map_hash` only with a map). Numbers in Rust's shortest
+    /// round-trip form.
     pub fn entries(&self) -> Vec<(String, String)> {
+        let map = self
+            .environment_map_hash
+            .clone()
+            .map(|h| ("foam:environment_map_hash", h));
         [
             ("foam:producer", producer(TOOL)),
             ("foam:geometry_hash", self.geometry_hash.clone()),
@@ -186,12 +193,15 @@ impl Provenance<'_> {
             ("foam:sim_hash", self.geometry_meta.input_hash.clone()),
             ("foam:view_hash", self.view_hash.clone()),
             ("foam:shader_hash", self.shader_hash.clone()),
+        ]
+        .into_iter()
+        .chain(map)
+        .chain([
             ("foam:frame", self.frame.to_string()),
             ("foam:time_s", self.time_s.to_string()),
             ("foam:model", model_name(self.model).to_string()),
             ("foam:samples", self.samples.to_string()),
-        ]
-        .into_iter()
+        ])
         .map(|(k, v)| (k.to_string(), v))
         .collect()
     }
@@ -270,7 +280,7 @@ pub fn run(args: &Args) -> Result<()> {
             .with_context(|| format!("cannot read {}", args.geom.display()))?,
     );
     shader.check_materials(geom.objects.iter().map(|o| o.name.as_str()))?;
-    let environment = env_map::load_environment(&view)?;
+    let (environment, environment_map_hash) = env_map::load_environment(&view)?;
 
     let (w, h) = (view.width, view.height);
     let tiles = (w.div_ceil(TILE) * h.div_ceil(TILE)) as u64;
@@ -304,6 +314,7 @@ pub fn run(args: &Args) -> Result<()> {
         geometry_meta: &geom_meta,
         view_hash,
         shader_hash,
+        environment_map_hash,
         frame: geom.frame,
         time_s: geom.time_s,
         model: shader.model,

@@ -83,7 +83,10 @@ fn the_view_names_the_map_from_its_own_folder_and_lights_with_it() {
          [environment]\nmap = \"hdri/sky.exr\"\nintensity = 2\n",
     );
     let view = View::from_file(&view).unwrap();
-    let env = load_environment(&view).unwrap();
+    let (env, hash) = load_environment(&view).unwrap();
+    // The provenance's hash is the file's.
+    let bytes = std::fs::read(dir.join("hdri/sky.exr")).unwrap();
+    assert_eq!(hash, Some(foam_formats::meta::content_hash(&bytes)));
     assert!(!env.is_uniform());
     let close = |a: [f64; 3], v: f64| a.iter().all(|c| (c - v).abs() < 1e-12);
     assert!(
@@ -100,7 +103,8 @@ fn the_view_names_the_map_from_its_own_folder_and_lights_with_it() {
         "view.toml",
     )
     .unwrap();
-    let env = load_environment(&plain).unwrap();
+    let (env, hash) = load_environment(&plain).unwrap();
+    assert_eq!(hash, None);
     assert!(env.is_uniform());
     assert_eq!(env.radiance(&Vec3::x()), [0.1, 0.2, 0.3]);
 }

@@ -1,8 +1,10 @@
-//! foam-render's view transform as a user meets it: the
+//! foam-render's view transform and environment-map provenance as a user meets them: the
 //! real binary on the 40-bubble heap, its PNG and EXR read back with the `png` and `exr`
 //! crates. (The transform's values are held to an independent reference by
 //! `tests/python/check_view.py`.)
 
+use exr::prelude::{ReadChannels, ReadLayers};
+use foam_formats::meta::content_hash;
 use foam_testkit::fixture::{heap, RenderInputs};
 use foam_testkit::{Bin, Run};
 
@@ -48,6 +50,27 @@ fn read_png(path: &std::path::Path) -> (Vec<u8>, Vec<(String, String)>) {
 
 fn text<'a>(t: &'a [(String, String)], key: &str) -> Option<&'a str> {
     t.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
+}
+
+/// The EXR's attributes as `(name, text)`.
+fn exr_text(path: &std::path::Path) -> Vec<(String, String)> {
+    let img = exr::prelude::read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .first_valid_layer()
+        .all_attributes()
+        .from_file(path)
+        .unwrap();
+    img.layer_data
+        .attributes
+        .other
+        .iter()
+        .filter_map(|(k, v)| match v {
+            exr::meta::attribute::AttributeValue::Text(t) => Some((k.to_string(), t.to_string())),
+            _ => None,
+        })
+        .collect()
 }
 
 #[test]
@@ -125,4 +148,50 @@ fn bad_view_flags_are_usage_errors() {
     }
     // A negative exposure is a value, not a flag.
     render(&inp, "x.png", &["--exposure", "-2"]).assert_ok();
+}
+
+/// A latitude-longitude map of `w × h` texels of one colour.
+fn write_map(path: &std::path::Path, w: usize, h: usize, rgb: (f32, f32, f32)) {
+    use exr::prelude::{Image, SpecificChannels, Vec2, WritableImage};
+    let channels = SpecificChannels::rgb(|_: Vec2<usize>| rgb);
+    Image::from_channels((w, h), channels)
+        .write()
+        .to_file(path)
+        .unwrap();
+}
+
+#[test]
+fn the_environment_maps_hash_is_in_the_png_and_exr() {
+    let plain = RenderInputs::new(&heap(4), &view("", SKY), SHADER);
+    render(&plain, "plain.png", &[]).assert_ok();
+    let (_, plain_text) = read_png(&plain.dir.join("plain.png"));
+    assert_eq!(text(&plain_text, "foam:environment_map_hash"), None);
+
+    let inp = RenderInputs::new(&heap(4), &view("", "map = \"sky.exr\""), SHADER);
+    let sky = inp.dir.join("sky.exr");
+    let mut hashes = vec![];
+    for (k, colour) in [(0.2, 0.3, 0.5), (0.2, 0.3, 0.6)].into_iter().enumerate() {
+        write_map(&sky, 8, 4, colour);
+        let want = content_hash(&std::fs::read(&sky).unwrap());
+        let (png, exr) = (format!("out{k}.png"), inp.dir.arg(&format!("out{k}.exr")));
+        render(&inp, &png, &["--exr", &exr]).assert_ok();
+        let (_, png_text) = read_png(&inp.dir.join(&png));
+        assert_eq!(
+            text(&png_text, "foam:environment_map_hash"),
+            Some(want.as_str())
+        );
+        let exr_attrs = exr_text(std::path::Path::new(&exr));
+        assert_eq!(
+            text(&exr_attrs, "foam:environment_map_hash"),
+            Some(want.as_str())
+        );
+        // After the view's and shader's hashes, before the frame.
+        let keys: Vec<&str> = png_text.iter().map(|(k, _)| k.as_str()).collect();
+        let at = |k: &str| keys.iter().position(|x| *x == k).unwrap();
+        assert!(at("foam:shader_hash") < at("foam:environment_map_hash"));
+        assert!(at("foam:environment_map_hash") < at("foam:frame"));
+        hashes.push(want);
+    }
+    // Another map, the same view.toml: another hash.
+    assert_ne!(hashes[0], hashes[1]);
 }
