@@ -8,8 +8,10 @@
 #   $(OUT)/sim/bubbles.parquet (+ .mcap)   scene.toml      one target: the sim writes every frame
 #   $(OUT)/geom/NNNN.parquet               + view.toml     per-frame pattern rule (cached: .SECONDARY)
 #   $(OUT)/frames/NNNN.png (+ .exr)        + shader.toml   per-frame pattern rule
+#                                          (+ the environment map, when view.toml names one)
 #   $(OUT)/contact-sheet.png, $(OUT)/shot.mp4 (when ffmpeg is installed)
-# So `touch shader.toml` re-renders only; editing view.toml redoes geometry and frames.
+# So `touch shader.toml` re-renders only; editing view.toml redoes geometry and frames; a
+# new environment map re-renders only.
 #
 # Render variants on the same cached geometry: `make SHADER=shader-physical.toml
 # SAMPLES=16` renders with another shader file (here the physically based model) into
@@ -40,6 +42,11 @@ FRAMES := $(or $(FRAMES),50)
 FPS := $(or $(FPS),25)
 IDS := $(shell i=0; while [ $$i -lt $(FRAMES) ]; do printf '%04d ' $$i; i=$$((i+1)); done)
 
+# The view's environment map: the path of a line `map = "FILE"` in view.toml's
+# [environment] table (relative to the shot folder, as foam-render takes it, or absolute;
+# make cannot take a path with spaces); empty when the view has none.
+ENV_MAP := $(shell sed -n '/^[[:space:]]*\[environment\]/,/^[[:space:]]*\[/s/^[[:space:]]*map[[:space:]]*=[[:space:]]*"\([^"]*\)".*/\1/p' view.toml 2>/dev/null | head -n 1)
+
 # The shader of the frames, and where they go (see above).
 SHADER ?= shader.toml
 SAMPLES ?=
@@ -67,7 +74,7 @@ $(SIM): scene.toml $(BIN)/foam-sim
 $(OUT)/geom/%.parquet: $(SIM) view.toml $(BIN)/foam-geom
 	$(LAUNCH) $(BIN)/foam-geom --sim $(SIM) --view view.toml --frame $$(expr $* + 0) --out $@ --threads $(THREADS) --quiet
 
-$(FRAMES_DIR)/%.png: $(OUT)/geom/%.parquet view.toml $(SHADER) $(BIN)/foam-render
+$(FRAMES_DIR)/%.png: $(OUT)/geom/%.parquet view.toml $(ENV_MAP) $(SHADER) $(BIN)/foam-render
 	@mkdir -p $(FRAMES_DIR)
 	$(LAUNCH) $(BIN)/foam-render --geom $< --view view.toml --shader $(SHADER) $(if $(SAMPLES),--samples $(SAMPLES)) --out $@ --exr $(FRAMES_DIR)/$*.exr --threads $(THREADS) --quiet
 

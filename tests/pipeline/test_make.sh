@@ -7,6 +7,8 @@
 #   - `touch shader.toml`: only foam-render (no foam-sim, no foam-geom);
 #   - `touch view.toml`: foam-geom and foam-render, no foam-sim;
 #   - `touch scene.toml`: foam-sim, foam-geom and foam-render;
+#   - with an environment map named in view.toml, `touch` of the map: only foam-render, and
+#     the frames' provenance names the map's hash;
 #   - `make -j2` from scratch builds every frame, byte-identical to the plain `make`;
 #   - `LAUNCH=prefix` runs every stage command through the prefix (same frames);
 #   - a failing stage (broken shader.toml, broken scene.toml) makes `make` fail and leaves
@@ -131,6 +133,23 @@ same=1
 for i in $IDS; do cmp -s "out/frames/$i.png" "$TMP/serial/$i.png" || same=0; done
 check "LAUNCH: the frames are byte-identical to the plain make's" test $same -eq 1
 expect_stages "right after the launched build" 0 0 0
+
+# 5d. An environment map (here a frame's own EXR, an RGB image like any other) named in
+# view.toml: a new map re-renders the frames, and only them.
+cp view.toml "$TMP/view.good"
+cp out/frames/0000.exr sky.exr
+sed -i '/^\[environment\]/,/^\[/s/^color = .*/map = "sky.exr"/' view.toml
+check "map: view.toml names sky.exr" grep -q '^map = "sky.exr"' view.toml
+build "with an environment map"
+expect_stages "right after the build with a map" 0 0 0
+map_hash="sha256:$(sha256sum sky.exr | cut -c1-64)"
+check "map: the frames' provenance names the map's hash" grep -q -a -- "$map_hash" out/frames/0001.png
+touch sky.exr
+expect_stages "after touch sky.exr" 0 0 $FRAMES
+build "after touch sky.exr"
+expect_stages "after re-rendering with the map" 0 0 0
+cp "$TMP/view.good" view.toml
+rm sky.exr
 
 # 6. A failing render (unknown key in shader.toml), from scratch: make fails, no frame.
 cp shader.toml "$TMP/shader.good"

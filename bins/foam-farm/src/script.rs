@@ -77,6 +77,10 @@ fn prelude(shot: &Shot, stage: &Stage, what: &str) -> String {
         Some(n) => format!("(--samples {n})"),
         None => "()".into(),
     };
+    let env_map = match &shot.env_map {
+        Some(p) => format!("({})", q(p)),
+        None => "()".into(),
+    };
     let _ = write!(
         s,
         r#"#!/bin/bash
@@ -89,6 +93,7 @@ OUT={out}
 SIM="$OUT/sim/bubbles.parquet"
 THREADS={threads}
 SAMPLES_ARGS={samples}
+ENV_MAP={env_map}
 FIRST={first}
 LAST={last}
 CHUNK={chunk}
@@ -142,6 +147,7 @@ fn bash(w: Word) -> Vec<String> {
     match w {
         Word::Lit(s) | Word::ShotFile(s) => vec![quote(s)],
         Word::Shader => v("\"$SHADER\""),
+        Word::EnvMap => v("\"${ENV_MAP[@]}\""),
         Word::Sim => v("\"$SIM\""),
         Word::SimDir => v("\"$OUT/sim\""),
         Word::Geom => v("\"$OUT/geom/$n.parquet\""),

@@ -65,6 +65,8 @@ pub struct Shot {
     pub bin: PathBuf,
     pub variants: Vec<Variant>,
     pub samples: Option<u32>,
+    /// The view's environment map (absolute), when it names one: an input of every frame.
+    pub env_map: Option<PathBuf>,
     pub sim_cpus: u32,
     pub task_cpus: u32,
 }
@@ -144,7 +146,19 @@ impl Shot {
             }
         }
         let scene = foam_scene::Scene::from_file(&dir.join("scene.toml"))?;
-        foam_scene::View::from_file(&dir.join("view.toml"))?;
+        let view = foam_scene::View::from_file(&dir.join("view.toml"))?;
+        // Taken from the view file's folder, which is absolute: so is the map's path.
+        let env_map = view.environment_map.map(|m| m.path);
+        if let Some(map) = &env_map {
+            if !map.is_file() {
+                bail!(
+                    "{}: environment.map {} does not exist",
+                    dir.join("view.toml").display(),
+                    map.display()
+                );
+            }
+            utf8(map)?;
+        }
         let total_frames = scene.time.frames;
         let (first, last) = args.frames.unwrap_or((0, total_frames.saturating_sub(1)));
         if total_frames == 0 || last >= total_frames {
@@ -242,6 +256,7 @@ impl Shot {
             bin,
             variants,
             samples: args.samples,
+            env_map,
             sim_cpus: args.sim_cpus.unwrap_or(DEFAULT_SIM_CPUS),
             task_cpus: args.task_cpus,
         })

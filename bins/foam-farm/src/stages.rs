@@ -18,6 +18,8 @@ pub enum Word {
     ShotFile(&'static str),
     /// The variant's shader file.
     Shader,
+    /// The view's environment map, when it names one (an input only, as in make).
+    EnvMap,
     /// The simulation's output `OUT/sim/bubbles.parquet`.
     Sim,
     /// Its folder, `OUT/sim`.
@@ -94,7 +96,7 @@ pub const RENDER: Rule = Rule {
     step: "render",
     bin: "foam-render",
     output: Png,
-    inputs: &[Geom, ShotFile("view.toml"), Shader],
+    inputs: &[Geom, ShotFile("view.toml"), EnvMap, Shader],
     args: &[
         Lit("--geom"),
         Geom,
@@ -157,7 +159,7 @@ impl Rule {
                 Some(n) => vec!["--samples".into(), n.to_string()],
                 None => vec![],
             },
-            Sim | Geom | Png | Exr | Pngs | Sheet => files(shot, v, frame, w)
+            Sim | EnvMap | Geom | Png | Exr | Pngs | Sheet => files(shot, v, frame, w)
                 .iter()
                 .map(|p| p.display().to_string())
                 .collect(),
@@ -195,6 +197,7 @@ fn files(shot: &Shot, v: &Variant, frame: u32, w: Word) -> Vec<PathBuf> {
     match w {
         ShotFile(name) => vec![shot.dir.join(name)],
         Shader => vec![v.shader_path.clone()],
+        EnvMap => shot.env_map.iter().cloned().collect(),
         Sim => vec![shot.sim_file()],
         Geom => vec![shot.geom_file(frame)],
         Png => vec![shot.png(v, frame)],

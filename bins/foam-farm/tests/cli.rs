@@ -482,6 +482,39 @@ fn bad_shots_are_refused_naming_the_path() {
     fx.run("submit", &["--dry-run"])
         .assert_refused(1, &["scene.toml", "frames"]);
     assert!(!fx.out().exists(), "nothing written by a refused run");
+
+    // A view whose environment map is missing: refused up front, not in each frame's task.
+    std::fs::write(
+        shot.join("scene.toml"),
+        std::fs::read(root().join("pipelines/slant/scene.toml")).unwrap(),
+    )
+    .unwrap();
+    let slant = std::fs::read_to_string(root().join("pipelines/slant/view.toml")).unwrap();
+    let with_map = slant.replace("color = [0.08, 0.09, 0.11]", "map = \"hdri/sky.exr\"");
+    assert_ne!(with_map, slant);
+    std::fs::write(shot.join("view.toml"), with_map).unwrap();
+    fx.run("submit", &["--dry-run"]).assert_refused(
+        1,
+        &[
+            "view.toml",
+            "environment.map",
+            "hdri/sky.exr",
+            "does not exist",
+        ],
+    );
+    assert!(!fx.out().exists(), "nothing written by a refused run");
+    // With the map, the render tasks check it like their other inputs.
+    std::fs::create_dir(shot.join("hdri")).unwrap();
+    std::fs::write(shot.join("hdri/sky.exr"), "").unwrap();
+    let r = fx.run("submit", &["--dry-run"]);
+    r.assert_ok();
+    let map = arg(&shot.canonicalize().unwrap().join("hdri/sky.exr")).to_string();
+    assert!(
+        r.stdout.contains(&format!("ENV_MAP=({map})"))
+            && r.stdout.contains("view.toml \"${ENV_MAP[@]}\" \"$SHADER\""),
+        "{}",
+        r.stdout
+    );
 }
 
 /// The `--cpus-per-task` of each sbatch line of a dry run.

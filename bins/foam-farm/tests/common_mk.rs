@@ -1,5 +1,6 @@
 //! The stage table (`foam_farm::stages`) against `pipelines/common.mk` itself, on a copy
-//! of a shot of 3 frames with two render variants and known BIN, OUT, THREADS and SAMPLES:
+//! of a shot of 3 frames with two render variants and known BIN, OUT, THREADS and SAMPLES,
+//! with and without an environment map named in its view.toml:
 //!   - `make -n` prints the recipes' command lines: after the shell's word splitting they
 //!     are the table's, word for word, for every stage and frame;
 //!   - with every output made, `make -n -W FILE` (as if FILE had just changed) reruns
@@ -21,12 +22,31 @@ struct Fixture {
     shot: Shot,
 }
 
+/// The environment map of [`Fixture::with_map`]'s view, in the shot folder.
+const MAP: &str = "sky.exr";
+
 impl Fixture {
     fn new() -> Fixture {
+        Fixture::make(false)
+    }
+
+    /// The shot with a view that names [`MAP`] (as common.mk reads it, among other keys).
+    fn with_map() -> Fixture {
+        Fixture::make(true)
+    }
+
+    fn make(map: bool) -> Fixture {
         let dir = Workdir::new();
         dir.write("shot/scene.toml", "[time]\nframes = 3\nfps = 25\n");
         for f in ["view.toml", "shader.toml", "shader-physical.toml"] {
             dir.write(&format!("shot/{f}"), "");
+        }
+        if map {
+            dir.write(
+                "shot/view.toml",
+                format!("[camera]\nposition = [0, 0, 1]\n\n[environment]\nmap = \"{MAP}\"  # HDR\nintensity = 2\n"),
+            );
+            dir.write(&format!("shot/{MAP}"), "");
         }
         dir.write(
             "shot/Makefile",
@@ -61,6 +81,7 @@ impl Fixture {
                 },
             ],
             samples: Some(16),
+            env_map: map.then(|| dir.join(&format!("shot/{MAP}"))),
             sim_cpus: 3,
             task_cpus: 3,
         };
@@ -157,7 +178,12 @@ impl Fixture {
 
 #[test]
 fn the_tables_command_lines_are_common_mks_recipes() {
-    let fx = Fixture::new();
+    for fx in [Fixture::new(), Fixture::with_map()] {
+        recipes_match(&fx);
+    }
+}
+
+fn recipes_match(fx: &Fixture) {
     for v in &fx.shot.variants {
         let make = fx.make_n(v, None);
         let table = fx.table(v, |_, _| true);
@@ -174,7 +200,20 @@ fn the_tables_command_lines_are_common_mks_recipes() {
 
 #[test]
 fn the_tables_inputs_are_common_mks_prerequisites() {
-    let fx = Fixture::new();
+    prerequisites_match(&Fixture::new());
+}
+
+/// With a map, it is an input of every frame and nothing else: a new map re-renders.
+#[test]
+fn the_environment_map_is_a_prerequisite_of_the_frames_in_both() {
+    let fx = Fixture::with_map();
+    prerequisites_match(&fx);
+    let physical = &fx.shot.variants[1];
+    let map = fx.table_rerun(physical, &fx.shot.dir.join(MAP));
+    assert_eq!(map, BTreeSet::from([(2, 0), (2, 1), (2, 2), (3, 0)]));
+}
+
+fn prerequisites_match(fx: &Fixture) {
     let shot = &fx.shot;
     // Every output made, later than what it is made from, the stages in order.
     let t0 = SystemTime::now() - Duration::from_secs(1000);
@@ -185,6 +224,9 @@ fn the_tables_inputs_are_common_mks_prerequisites() {
         "shader-physical.toml",
     ] {
         set_modified(&shot.dir.join(p), t0);
+    }
+    if let Some(map) = &shot.env_map {
+        set_modified(map, t0);
     }
     for b in ["foam-sim", "foam-geom", "foam-render", "foam-sheet"] {
         set_modified(&shot.bin.join(b), t0);
@@ -222,6 +264,9 @@ fn the_tables_inputs_are_common_mks_prerequisites() {
             ["foam-sim", "foam-geom", "foam-render", "foam-sheet"].map(|b| shot.bin.join(b)),
         );
         files.extend(made.into_iter().map(|p| (arg(&p).to_string(), p)));
+        if let Some(map) = &shot.env_map {
+            files.push((MAP.to_string(), map.clone()));
+        }
         for (name, path) in &files {
             let rerun = fx.table_rerun(v, path);
             assert_eq!(

@@ -63,6 +63,7 @@ impl Task {
                 shader_path: dir.join("shot/shader.toml"),
             }],
             samples: Some(4),
+            env_map: None,
             sim_cpus: 2,
             task_cpus: 3,
         };
