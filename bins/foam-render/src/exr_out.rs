@@ -89,9 +89,15 @@ pub fn encode_exr(
     ];
     let xyz = ["X", "Y", "Z"];
     if passes.aux {
-        list.push(AnyChannel::new("samples", FlatSamples::U32(img.samples.clone())));
+        list.push(AnyChannel::new(
+            "samples",
+            FlatSamples::U32(img.samples.clone()),
+        ));
         for (k, c) in ["R", "G", "B"].into_iter().enumerate() {
-            list.push(AnyChannel::new(format!("variance.{c}").as_str(), variance(k)));
+            list.push(AnyChannel::new(
+                format!("variance.{c}").as_str(),
+                variance(k),
+            ));
             let albedo = half(&mut img.albedo.iter().map(move |p| p[k]));
             list.push(AnyChannel::new(format!("albedo.{c}").as_str(), albedo));
             let n = half(&mut img.albedo_normal.iter().map(move |p| p[k]));

@@ -1,19 +1,21 @@
 //! `foam-render`: reads one `foam.geometry/1` frame, `view.toml` and `shader.toml`, renders
 //! with [`foam_optics::render`] and writes an sRGB PNG and, optionally, a linear EXR with
-//! AOVs. The encoders are [`png_out`] and [`exr_out`]; [`run`] is read → render →
-//! denoise ([`denoise`], the physical model's frames) → write.
+//! AOVs. The encoders are [`png_out`] (through the view transform, [`view_transform`]) and
+//! [`exr_out`]; [`run`] is read → render → denoise ([`denoise`], the physical model's
+//! frames) → write.
 
 pub mod denoise;
 pub mod env_map;
 pub mod exr_out;
 pub mod png_out;
+pub mod view_transform;
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 use foam_formats::geometry::{read_geometry, GeometryMeta, SCHEMA as GEOMETRY_SCHEMA};
 use foam_formats::meta::{content_hash, producer};
 use foam_optics::{RenderOutput, TILE};
-use foam_scene::{Shader, ShaderModel, View};
+use foam_scene::{Display, Shader, ShaderModel, View, ViewTransform};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
@@ -57,20 +59,25 @@ const TOOL: &str = "foam-render";
 /// needs foam-geom again, not foam-sim.)
 ///
 /// Outputs:
-///   IMG.png  RGB, sRGB transfer function, 8 bits (or 16 with --png-depth 16); pixels
-///            that meet nothing show the environment colour. Provenance in tEXt chunks:
-///            foam:producer, foam:geometry_hash, foam:view_hash, foam:shader_hash,
-///            foam:sim_hash, foam:frame, foam:time_s, foam:model, foam:samples, ...,
-///            and for the physical model foam:denoiser (e.g. "OIDN 2.5.1 RT hdr", or
-///            "none"). A denoised frame's PNG shows the denoised image.
-///   IMG.exr  (--exr) linear half floats R, G, B (the raw mean, never denoised), A
-///            (coverage), N.X, N.Y, N.Z (normal), events (shaded events per sample; for
-///            "physical", along the whole path), and Z (32-bit float distance from the
-///            camera; +inf where nothing was met); for "physical" also samples (uint:
-///            the pixel's samples), variance.R/G/B (32-bit: the estimated variance of R,
-///            G, B), albedo.R/G/B and normal.X/Y/Z (the denoiser's inputs) and,
-///            denoised, denoised.R/G/B; the same provenance as string attributes (with
-///            foam:noise_threshold and foam:min_samples when sampled adaptively).
+///   IMG.png  RGB, 8 bits (or 16 with --png-depth 16), through the view transform
+///            (view.toml image.view: "standard", the sRGB transfer function of the
+///            clamped values, or "agx", Blender's filmic AgX base; after image.exposure);
+///            pixels that meet nothing show the environment colour. Provenance in tEXt
+///            chunks: foam:producer, foam:geometry_hash, foam:view_hash,
+///            foam:shader_hash, foam:environment_map_hash (with a map), foam:sim_hash,
+///            foam:frame, foam:time_s, foam:model, foam:samples, ..., for the physical
+///            model foam:denoiser (e.g. "OIDN 2.5.1 RT hdr", or "none"), and foam:view
+///            and foam:exposure unless they are "standard" and 0. A denoised frame's PNG
+///            shows the denoised image.
+///   IMG.exr  (--exr) scene-linear half floats (no view transform, no exposure) R, G, B
+///            (the raw mean, never denoised), A (coverage), N.X, N.Y, N.Z (normal),
+///            events (shaded events per sample; for "physical", along the whole path),
+///            and Z (32-bit float distance from the camera; +inf where nothing was met);
+///            for "physical" also samples (uint: the pixel's samples), variance.R/G/B
+///            (32-bit: the estimated variance of R, G, B), albedo.R/G/B and normal.X/Y/Z
+///            (the denoiser's inputs) and, denoised, denoised.R/G/B; the same provenance
+///            as string attributes (with foam:noise_threshold and foam:min_samples when
+///            sampled adaptively).
 /// Files appear under their final names only when complete (temporary file, then
 /// rename). The same inputs give the same bytes for any --threads. No timestamps.
 ///
@@ -112,6 +119,15 @@ pub struct Args {
     /// error of its mean is below X; 0 turns it off. The physical model only.
     #[arg(long, value_name = "X", value_parser = parse_noise_threshold)]
     pub noise_threshold: Option<f64>,
+    /// The PNG's view transform, in place of the view's image.view: "standard" or "agx"
+    /// (the EXR is scene-linear either way; a view.toml edit would also redo the geometry
+    /// under Make).
+    #[arg(long, value_name = "VIEW", value_parser = parse_view_transform)]
+    pub view_transform: Option<ViewTransform>,
+    /// The PNG's exposure in stops, in place of the view's image.exposure (-64 to 64; the
+    /// linear values are multiplied by 2^STOPS before the view transform).
+    #[arg(long, value_name = "STOPS", value_parser = parse_exposure, allow_hyphen_values = true)]
+    pub exposure: Option<f64>,
     /// No progress and no summary line (errors are still printed).
     #[arg(long)]
     pub quiet: bool,
@@ -156,6 +172,25 @@ fn parse_noise_threshold(s: &str) -> Result<f64, String> {
     }
 }
 
+/// `--view-transform`: a name of image.view.
+fn parse_view_transform(s: &str) -> Result<ViewTransform, String> {
+    [ViewTransform::Standard, ViewTransform::Agx]
+        .into_iter()
+        .find(|v| v.name() == s)
+        .ok_or_else(|| format!("expected \"standard\" or \"agx\", found {s:?}"))
+}
+
+/// `--exposure`: stops, as image.exposure.
+fn parse_exposure(s: &str) -> Result<f64, String> {
+    let max = foam_scene::defaults::MAX_EXPOSURE;
+    match s.parse::<f64>() {
+        Ok(e) if e.abs() <= max => Ok(e),
+        _ => Err(format!(
+            "expected an exposure in [-{max}, {max}] stops, found {s:?}"
+        )),
+    }
+}
+
 /// The model's name as written in shader.toml.
 fn model_name(m: ShaderModel) -> &'static str {
     match m {
@@ -172,6 +207,8 @@ pub struct Provenance<'a> {
     pub geometry_meta: &'a GeometryMeta,
     pub view_hash: String,
     pub shader_hash: String,
+    /// The content hash of the view's environment map file, when it has one.
+    pub environment_map_hash: Option<String>,
     pub frame: u32,
     pub time_s: f64,
     pub model: ShaderModel,
@@ -185,8 +222,13 @@ pub struct Provenance<'a> {
 
 impl Provenance<'_> {
     /// The `(key, value)` pairs written to the PNG text chunks and the EXR attributes, in
-    /// this order. Numbers in Rust's shortest round-trip form.
+    /// this order (`foam:environment_map_hash` only with a map). Numbers in Rust's shortest
+    /// round-trip form.
     pub fn entries(&self) -> Vec<(String, String)> {
+        let map = self
+            .environment_map_hash
+            .clone()
+            .map(|h| ("foam:environment_map_hash", h));
         [
             ("foam:producer", producer(TOOL)),
             ("foam:geometry_hash", self.geometry_hash.clone()),
@@ -198,12 +240,15 @@ impl Provenance<'_> {
             ("foam:sim_hash", self.geometry_meta.input_hash.clone()),
             ("foam:view_hash", self.view_hash.clone()),
             ("foam:shader_hash", self.shader_hash.clone()),
+        ]
+        .into_iter()
+        .chain(map)
+        .chain([
             ("foam:frame", self.frame.to_string()),
             ("foam:time_s", self.time_s.to_string()),
             ("foam:model", model_name(self.model).to_string()),
             ("foam:samples", self.samples.to_string()),
-        ]
-        .into_iter()
+        ])
         .chain(self.adaptive.into_iter().flat_map(|(t, m)| {
             [
                 ("foam:noise_threshold", t.to_string()),
@@ -214,6 +259,21 @@ impl Provenance<'_> {
         .map(|(k, v)| (k.to_string(), v))
         .collect()
     }
+}
+
+/// The PNG's own provenance after the shared entries: its view and exposure, unless they
+/// are the defaults (so that a standard image's bytes do not change with this entry).
+fn display_entries(display: &Display) -> Vec<(String, String)> {
+    if *display == Display::default() {
+        return vec![];
+    }
+    vec![
+        ("foam:view".to_string(), display.view.name().to_string()),
+        (
+            "foam:exposure".to_string(),
+            display.exposure_stops.to_string(),
+        ),
+    ]
 }
 
 /// Creates the folder of an output file if it is missing.
@@ -291,6 +351,12 @@ pub fn run(args: &Args) -> Result<()> {
     if let Some(t) = args.noise_threshold {
         view.adaptive.noise_threshold = t;
     }
+    if let Some(v) = args.view_transform {
+        view.display.view = v;
+    }
+    if let Some(e) = args.exposure {
+        view.display.exposure_stops = e;
+    }
     let (shader, shader_hash) = read_input(&args.shader, Shader::parse)?;
     let (geom, geom_meta) = read_geometry(&args.geom)?;
     // A camera that travels ([[camera.key]]) is where it was when foam-geom culled the
@@ -315,7 +381,7 @@ pub fn run(args: &Args) -> Result<()> {
             .with_context(|| format!("cannot read {}", args.geom.display()))?,
     );
     shader.check_materials(geom.objects.iter().map(|o| o.name.as_str()))?;
-    let environment = env_map::load_environment(&view)?;
+    let (environment, environment_map_hash) = env_map::load_environment(&view)?;
     // Before the render too: a denoiser asked for and missing should not cost one.
     let denoiser = denoiser_for(args, &view, &shader)?;
 
@@ -366,6 +432,7 @@ pub fn run(args: &Args) -> Result<()> {
         geometry_meta: &geom_meta,
         view_hash,
         shader_hash,
+        environment_map_hash,
         frame: geom.frame,
         time_s: geom.time_s,
         model: shader.model,
@@ -378,8 +445,17 @@ pub fn run(args: &Args) -> Result<()> {
     };
     let entries = prov.entries();
     let beauty = denoised.as_ref().map_or(&img.rgb, |(rgb, _)| rgb);
-    let png = png_out::encode_png(img.width, img.height, beauty, args.png_depth, &entries)
-        .with_context(|| format!("cannot encode the PNG {}", args.out.display()))?;
+    let png_text = [entries.clone(), display_entries(&view.display)].concat();
+    let display = view_transform::DisplayTransform::new(&view.display);
+    let png = png_out::encode_png(
+        img.width,
+        img.height,
+        beauty,
+        &display,
+        args.png_depth,
+        &png_text,
+    )
+    .with_context(|| format!("cannot encode the PNG {}", args.out.display()))?;
     let passes = exr_out::DenoisePasses {
         aux: shader.model == ShaderModel::Physical,
         denoised: denoised.as_ref().map(|(rgb, _)| rgb.as_slice()),

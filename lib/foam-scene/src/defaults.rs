@@ -64,6 +64,11 @@ pub const NOISE_THRESHOLD: f64 = 0.0;
 pub const MIN_SAMPLES: u32 = 16;
 /// The physical model's frames are denoised (the paper's model and the debug views never).
 pub const DENOISE: bool = true;
+/// `image.view`'s default is `ViewTransform::Standard`.
+pub const EXPOSURE: f64 = 0.0;
+/// The largest `image.exposure` either way, stops (2^64 is about 1.8e19: far past any
+/// use, so a larger value is taken for a typo).
+pub const MAX_EXPOSURE: f64 = 64.0;
 pub const ENVIRONMENT: [f64; 3] = [0.05, 0.06, 0.08];
 pub const ENVIRONMENT_INTENSITY: f64 = 1.0;
 pub const ENVIRONMENT_ROTATION_DEG: f64 = 0.0;
@@ -147,6 +152,8 @@ mod tests {
             ("image.noise_threshold", NOISE_THRESHOLD.to_string()),
             ("image.min_samples", MIN_SAMPLES.to_string()),
             ("image.denoise", DENOISE.to_string()),
+            ("image.view", "`\"standard\"`".to_string()),
+            ("image.exposure", EXPOSURE.to_string()),
             ("environment.color", fmt3(ENVIRONMENT)),
             ("environment.intensity", ENVIRONMENT_INTENSITY.to_string()),
             (

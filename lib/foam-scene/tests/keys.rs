@@ -177,6 +177,8 @@ samples = 2
 noise_threshold = 0.05
 min_samples = 2
 denoise = false
+view = "agx"
+exposure = 1.5
 [[light]]
 kind = "point"
 position = [2, 3, 2]
@@ -201,6 +203,8 @@ format = "foam.view/1"
 [camera]
 position = [0, 1, 4]
 look_at = [0, 0, 0]
+[image]
+view = "standard"
 [environment]
 map = "studio.exr"
 intensity = 2
