@@ -46,6 +46,49 @@ fn output_bytes_do_not_depend_on_the_thread_count() {
 }
 
 #[test]
+fn a_draining_foams_bytes_do_not_depend_on_the_thread_count() {
+    let dir = Workdir::new();
+    let films = std::fs::read_to_string(fixture::scene("small-films.toml")).unwrap();
+    let text: String = films
+        .lines()
+        .filter(|l| !l.starts_with("capillary_pressure_pa"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let scene = dir.join("drainage.toml");
+    std::fs::write(
+        &scene,
+        text + "[liquid]\nlength_unit_m = 0.01\n[drainage]\nmodel = \"node\"\nbottom = \"wall\"\n",
+    )
+    .unwrap();
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    for (out, threads) in [(&a, "1"), (&b, "2")] {
+        let o = foam_sim().run([
+            "--scene",
+            arg(&scene),
+            "--out",
+            arg(out),
+            "--threads",
+            threads,
+            "--quiet",
+        ]);
+        o.assert_ok();
+    }
+    for name in ["bubbles.parquet", "bubbles.mcap"] {
+        let (x, y) = (
+            std::fs::read(a.join(name)).unwrap(),
+            std::fs::read(b.join(name)).unwrap(),
+        );
+        assert!(x == y, "{name} differs between 1 and 2 threads");
+        let r = foam_formats::bubbles::BubblesReader::open(&a.join(name)).unwrap();
+        assert_eq!(r.meta().schema, "foam.bubbles/1.2", "{name}");
+        assert!(
+            r.read_frame(11).unwrap().liquid_fraction.is_some(),
+            "{name}"
+        );
+    }
+}
+
+#[test]
 fn format_selects_the_encodings_and_a_summary_line_closes_the_run() {
     let dir = Workdir::new();
     let o = foam_sim().run([

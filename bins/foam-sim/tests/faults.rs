@@ -90,6 +90,34 @@ fn a_run_with_films_killed_and_resumed_gives_the_same_bytes_films_and_lineage_in
 }
 
 #[test]
+fn a_draining_run_killed_and_resumed_gives_the_same_bytes_liquid_included() {
+    let dir = Workdir::new();
+    let scene = long_drainage_scene(dir.path());
+    let want = reference_of(&scene, dir.path(), "reference");
+    let r = BubblesReader::open(&want.join("bubbles.parquet")).unwrap();
+    assert_eq!(r.meta().schema, "foam.bubbles/1.2");
+    let last = r.read_frame(r.meta().frames.last().unwrap().frame).unwrap();
+    let e = last
+        .liquid_fraction
+        .as_ref()
+        .expect("every frame carries the liquid");
+    assert!(
+        e.iter().any(|&x| x != e[0]),
+        "the liquid moved: {:?}",
+        &e[..5]
+    );
+    let out = dir.join("killed");
+    killed_at_scene(&scene, &out, 30);
+    Run::from(
+        start_scene(&scene, &out, &["--resume"])
+            .wait_with_output()
+            .unwrap(),
+    )
+    .assert_ok();
+    assert_same_outputs(&want, &out);
+}
+
+#[test]
 fn sigint_and_sigterm_stop_cleanly_keeping_the_frames_done() {
     let dir = Workdir::new();
     let want = reference(dir.path());

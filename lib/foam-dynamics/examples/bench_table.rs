@@ -10,7 +10,8 @@
 //!
 //! Dense foams (jittered lattices of overlapping bubbles on a floor, under gravity) of
 //! 3 000, 30 000 and 300 000 bubbles (the first two also aging: `[aging] model =
-//! "diffusion"` and `[films] model = "drainage"` at their defaults), and the paper's two scene sizes (700 and 3 000
+//! "diffusion"` and `[films] model = "drainage"` at their defaults; and both again with
+//! `[drainage] model = "channel"`, the liquid drained beside the rest), and the paper's two scene sizes (700 and 3 000
 //! bubbles at 25 fps). Reports bubble-steps per second and time per output frame, after
 //! one warm-up frame.
 
@@ -44,13 +45,17 @@ fn lattice(n: usize, r: f64, seed: u64) -> Vec<Seeded> {
 }
 
 /// The dense foam, aging (`aged`: gas diffusion through films and film drainage, at the
-/// keys' defaults) or not.
-fn dense_scene(frames: u32, aged: bool) -> Scene {
-    let aging = if aged {
-        "[aging]\nmodel = \"diffusion\"\n[films]\nmodel = \"drainage\"\n"
+/// keys' defaults) or not, with its liquid drained (`drained`: the channel model at the
+/// keys' defaults, the bubbles 3 cm across in a foam about 50 cm tall) or not.
+fn dense_scene(frames: u32, aged: bool, drained: bool) -> Scene {
+    let mut aging = if aged {
+        "[aging]\nmodel = \"diffusion\"\n[films]\nmodel = \"drainage\"\n".to_string()
     } else {
-        ""
+        String::new()
     };
+    if drained {
+        aging.push_str("[drainage]\nmodel = \"channel\"\n");
+    }
     let text = format!(
         "format = \"foam.scene/1\"\n[time]\nfps = 25\nframes = {frames}\nmax_step_s = 0.01\ncfl = 0.2\n\
          [foam]\nk_r = 1.0\nk_a = 0.3\nk_v = 0.5\nk_air = 0.5\ngravity = [0, -0.05, 0]\n\
@@ -139,19 +144,31 @@ fn main() {
     let threads = rayon::current_num_threads();
     // The scenes to run: name, scene, seeded bubbles.
     let mut cases = vec![];
-    for (n, frames, aged) in [
-        (3_000usize, 40u32, false),
-        (3_000, 40, true),
-        (30_000, 12, false),
-        (30_000, 12, true),
-        (300_000, 6, false),
+    for (n, frames, aged, drained) in [
+        (3_000usize, 40u32, false, false),
+        (3_000, 40, false, true),
+        (3_000, 40, true, false),
+        (3_000, 40, true, true),
+        (30_000, 12, false, false),
+        (30_000, 12, false, true),
+        (30_000, 12, true, false),
+        (30_000, 12, true, true),
+        (300_000, 6, false, false),
     ] {
-        let name = format!("dense {n}{}", if aged { " aging" } else { "" });
+        let name = format!(
+            "dense {n}{}{}",
+            if aged { " aging" } else { "" },
+            if drained { " drainage" } else { "" }
+        );
         if (quick && n > 30_000) || !(only.is_empty() || name == only) {
             continue;
         }
         let seeds = BTreeMap::from([(0, lattice(n, 0.03, 1))]);
-        cases.push((name, with_tolerance(dense_scene(frames, aged)), seeds));
+        cases.push((
+            name,
+            with_tolerance(dense_scene(frames, aged, drained)),
+            seeds,
+        ));
     }
     let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../pipelines");
     for (name, file) in [

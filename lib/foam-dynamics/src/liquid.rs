@@ -26,8 +26,14 @@ use std::f64::consts::SQRT_2;
 /// grows without bound as a border dries).
 const DRIEST: f64 = 1e-9;
 
-/// Backward Euler steps of the column move a change of ε by at most this many cells.
-const COURANT: f64 = 1.0;
+/// The shortest backward Euler step of the column moves a change of ε by this many cells
+/// (the step first-order accuracy asks of a moving front).
+const COURANT: f64 = 2.0;
+/// A step that changed no cell by more than this share of the wettest cell's α is
+/// doubled; one that changed some cell by more than [`BUSY`] is halved, down to the
+/// shortest. A draining foam settles, and its calm hours then cost a few steps a frame.
+const CALM: f64 = 1e-3;
+const BUSY: f64 = 1e-2;
 
 /// The liquid of a foam between frames: part of the simulation's state.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -137,7 +143,27 @@ impl FoamLiquid {
         let mut column = Column::new(model, height_m / scales.length, alpha, top, bottom)?;
         let wettest = column.alpha().iter().fold(0.0, |m: f64, &a| m.max(a));
         let fastest = model.wave_speed(wettest.max(MAX_LIQUID_FRACTION * k));
-        column.advance(dt / scales.time, COURANT * column.cell_width() / fastest)?;
+        let shortest = COURANT * column.cell_width() / fastest;
+        let (mut left, mut step) = (dt / scales.time, shortest);
+        let mut before = column.alpha().to_vec();
+        while left > 0.0 {
+            let h = step.min(left);
+            column.advance(h, h)?;
+            left -= h;
+            let now = column.alpha();
+            let scale = now.iter().fold(f64::MIN_POSITIVE, |m, &a| m.max(a));
+            let change = now
+                .iter()
+                .zip(&before)
+                .fold(0.0, |m: f64, (a, b)| m.max((a - b).abs()))
+                / scale;
+            before.copy_from_slice(now);
+            if change < CALM {
+                step *= 2.0;
+            } else if change > BUSY {
+                step = (0.5 * step).max(shortest);
+            }
+        }
         // The cells read as dry below 0 were given to the solver as 0: what they held
         // stays theirs.
         for (e, a) in self.fraction.iter_mut().zip(column.alpha()) {

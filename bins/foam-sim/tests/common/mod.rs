@@ -95,6 +95,25 @@ pub fn long_films_scene(dir: &Path) -> String {
     p.display().to_string()
 }
 
+/// The long scene with films and drainage: liquid poured on a wet foam (ε = 0.2) drains
+/// through it, the films thin under the borders' suction (10 scene units a millimetre)
+/// and burst at the top.
+pub fn long_drainage_scene(dir: &Path) -> String {
+    let text = std::fs::read_to_string(long_scene()).unwrap();
+    let p = dir.join("long-drainage.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "{text}\n[films]\nmodel = \"drainage\"\ninitial_thickness_nm = 600\n\
+             critical_thickness_nm = 450\n[liquid]\nlength_unit_m = 0.01\n\
+             [drainage]\nmodel = \"channel\"\ninitial_liquid_fraction = 0.2\n\
+             inflow_m_s = 1e-4\n"
+        ),
+    )
+    .unwrap();
+    p.display().to_string()
+}
+
 /// An uninterrupted run of `scene` into `dir/name`.
 pub fn reference_of(scene: &str, dir: &Path, name: &str) -> PathBuf {
     let out = dir.join(name);
