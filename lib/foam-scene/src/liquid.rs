@@ -224,3 +224,56 @@ pub(crate) fn read_drainage(root: &Table<'_, '_>, liquid: &Liquid) -> Result<Dra
     t.finish()?;
     Ok(dr)
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::Scene;
+
+    fn parse(body: &str) -> Result<Scene, String> {
+        Scene::parse(
+            &format!("format = \"foam.scene/1\"\n{body}"),
+            "s.toml",
+            None,
+        )
+        .map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn films_keys_say_what_liquid_says_and_two_values_are_refused() {
+        let s = parse("[films]\nmodel = \"drainage\"\nviscosity_pa_s = 0.002\nlength_unit_m = 0.1")
+            .unwrap();
+        assert_eq!(
+            (s.liquid.viscosity_pa_s, s.liquid.length_unit_m),
+            (0.002, 0.1)
+        );
+        let same = parse("[films]\nviscosity_pa_s = 0.002\n[liquid]\nviscosity_pa_s = 0.002");
+        assert_eq!(same.unwrap().liquid.viscosity_pa_s, 0.002);
+        let e = parse("[films]\nliquid_density_kg_m3 = 1000\n[liquid]\ndensity_kg_m3 = 1100")
+            .unwrap_err();
+        assert!(
+            e.contains("liquid.density_kg_m3") && e.contains("films.liquid_density_kg_m3 = 1000"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn drainage_refuses_what_it_cannot_drain() {
+        let e = parse("[films]\nmodel = \"drainage\"\ncapillary_pressure_pa = 10\n[drainage]\nmodel = \"channel\"")
+            .unwrap_err();
+        assert!(e.contains("films.capillary_pressure_pa"), "{e}");
+        let e =
+            parse("[liquid]\ngravity_m_s2 = [0, 0, 0]\n[drainage]\nmodel = \"node\"").unwrap_err();
+        assert!(e.contains("drainage.model") && e.contains("gravity"), "{e}");
+        let e =
+            parse("[drainage]\nmodel = \"channel\"\ninitial_liquid_fraction = 0.5").unwrap_err();
+        assert!(
+            e.contains("initial_liquid_fraction") && e.contains("0.36"),
+            "{e}"
+        );
+        let e = parse("[drainage]\ncells = 1").unwrap_err();
+        assert!(e.contains("drainage.cells"), "{e}");
+        // Without a model the column is off, and the defaults hold.
+        let s = parse("[drainage]\nbottom = \"wall\"").unwrap();
+        assert!(!s.drainage.is_on());
+    }
+}
