@@ -2,9 +2,10 @@
 //! `samples` and `variance` channels, the provenance, the flag's refusals, and the paper's
 //! model left as it was.
 
-use exr::prelude::{ReadChannels, ReadLayers};
+mod outputs;
 use foam_testkit::fixture::{heap, RenderInputs};
 use foam_testkit::Bin;
+use outputs::{read_exr, Exr};
 
 fn foam_render() -> Bin {
     Bin::new(env!("CARGO_BIN_EXE_foam-render"))
@@ -32,44 +33,6 @@ fn render(inp: &RenderInputs, png: &str, extra: &[&str]) -> foam_testkit::Run {
     foam_render().run(args)
 }
 
-/// An EXR's channels by name, and its string attributes.
-struct Exr {
-    channels: Vec<(String, Vec<f32>)>,
-    text: Vec<(String, String)>,
-}
-
-fn read_exr(path: &std::path::Path) -> Exr {
-    let exr = exr::prelude::read()
-        .no_deep_data()
-        .largest_resolution_level()
-        .all_channels()
-        .first_valid_layer()
-        .all_attributes()
-        .from_file(path)
-        .unwrap();
-    let layer = &exr.layer_data;
-    let channels = layer
-        .channel_data
-        .list
-        .iter()
-        .map(|c| {
-            let v = c.sample_data.values_as_f32().collect();
-            (c.name.to_string(), v)
-        })
-        .collect();
-    let text = layer
-        .attributes
-        .other
-        .iter()
-        .chain(exr.attributes.other.iter())
-        .filter_map(|(k, v)| match v {
-            exr::meta::attribute::AttributeValue::Text(t) => Some((k.to_string(), t.to_string())),
-            _ => None,
-        })
-        .collect();
-    Exr { channels, text }
-}
-
 #[test]
 fn the_exr_holds_each_pixels_samples_and_variance() {
     let inp = RenderInputs::new(
@@ -90,7 +53,7 @@ fn the_exr_holds_each_pixels_samples_and_variance() {
         "{}",
         o.stderr
     );
-    let Exr { channels, text } = read_exr(&exr);
+    let Exr { channels, text, .. } = read_exr(&exr);
     let ch = |n: &str| &channels.iter().find(|c| c.0 == n).unwrap().1;
     let (samples, variance, alpha) = (ch("samples"), ch("variance.G"), ch("A"));
     assert!(samples.iter().all(|&n| (8.0..=256.0).contains(&n)));
@@ -133,15 +96,9 @@ fn the_exr_holds_each_pixels_samples_and_variance() {
         ],
     );
     o.assert_ok();
-    let Exr { channels, text } = read_exr(&off);
-    assert!(channels
-        .iter()
-        .find(|c| c.0 == "samples")
-        .unwrap()
-        .1
-        .iter()
-        .all(|&n| n == 4.0));
-    assert!(!text.iter().any(|(k, _)| k == "foam:noise_threshold"));
+    let off = read_exr(&off);
+    assert!(off.channel("samples").iter().all(|&n| n == 4.0));
+    assert_eq!(off.get("foam:noise_threshold"), None);
 }
 
 #[test]

@@ -2,9 +2,10 @@
 //! PNG and EXR read back with independent decoders (the `png` and `exr` crates), exit codes
 //! and messages, and a golden image compared by PSNR.
 
-use exr::prelude::{ReadChannels, ReadLayers};
+mod outputs;
 use foam_testkit::fixture::{heap, RenderInputs};
 use foam_testkit::{Bin, Run};
+use outputs::{read_exr, read_png, Png};
 
 fn foam_render() -> Bin {
     Bin::new(env!("CARGO_BIN_EXE_foam-render"))
@@ -70,46 +71,8 @@ impl Inputs {
     }
 }
 
-struct Png {
-    width: u32,
-    height: u32,
-    bits: u8,
-    /// 8-bit: one byte per sample; 16-bit: big-endian pairs.
-    data: Vec<u8>,
-    text: Vec<(String, String)>,
-}
-
-fn read_png(path: &str) -> Png {
-    let bytes = std::fs::read(path).unwrap();
-    let mut r = png::Decoder::new(std::io::Cursor::new(bytes))
-        .read_info()
-        .unwrap();
-    let mut data = vec![0; r.output_buffer_size().unwrap()];
-    let frame = r.next_frame(&mut data).unwrap();
-    assert_eq!(frame.color_type, png::ColorType::Rgb);
-    let info = r.info();
-    let mut text: Vec<(String, String)> = info
-        .uncompressed_latin1_text
-        .iter()
-        .map(|t| (t.keyword.clone(), t.text.clone()))
-        .collect();
-    for t in &info.utf8_text {
-        text.push((t.keyword.clone(), t.get_text().unwrap()));
-    }
-    Png {
-        width: info.width,
-        height: info.height,
-        bits: info.bit_depth as u8,
-        data,
-        text,
-    }
-}
-
 fn text<'a>(p: &'a Png, key: &str) -> &'a str {
-    p.text
-        .iter()
-        .find(|(k, _)| k == key)
-        .map(|(_, v)| v.as_str())
+    p.get(key)
         .unwrap_or_else(|| panic!("no {key} chunk in {:?}", p.text))
 }
 
@@ -129,7 +92,7 @@ fn png_and_exr_carry_the_image_its_aovs_and_provenance() {
     );
     assert_eq!(inp.out_names(), ["0003.exr", "0003.png"], "no temp files");
 
-    let p = read_png(&inp.path("out/0003.png"));
+    let p = read_png(inp.path("out/0003.png"));
     assert_eq!((p.width, p.height, p.bits), (160, 126, 8));
     let geom_bytes = std::fs::read(inp.path("geom.parquet")).unwrap();
     let hash = |b: &[u8]| foam_formats::meta::content_hash(b);
@@ -151,33 +114,10 @@ fn png_and_exr_carry_the_image_its_aovs_and_provenance() {
     let distinct: std::collections::BTreeSet<&[u8]> = p.data.chunks(3).collect();
     assert!(distinct.len() > 200, "{} colours", distinct.len());
 
-    let exr = exr::prelude::read()
-        .no_deep_data()
-        .largest_resolution_level()
-        .all_channels()
-        .first_valid_layer()
-        .all_attributes()
-        .from_file(inp.path("out/0003.exr"))
-        .unwrap();
-    let layer = &exr.layer_data;
-    assert_eq!(layer.size, exr::prelude::Vec2(160, 126));
-    let ch = |n: &str| -> Vec<f32> {
-        layer
-            .channel_data
-            .list
-            .iter()
-            .find(|c| c.name.to_string() == n)
-            .unwrap_or_else(|| panic!("no channel {n}"))
-            .sample_data
-            .values_as_f32()
-            .collect()
-    };
-    let names: Vec<String> = layer
-        .channel_data
-        .list
-        .iter()
-        .map(|c| c.name.to_string())
-        .collect();
+    let exr = read_exr(inp.path("out/0003.exr"));
+    assert_eq!((exr.width, exr.height), (160, 126));
+    let ch = |n: &str| exr.channel(n);
+    let names: Vec<&str> = exr.channels.iter().map(|c| c.0.as_str()).collect();
     assert_eq!(names, foam_render::exr_out::CHANNELS);
     let (a, z, ev, nz) = (ch("A"), ch("Z"), ch("events"), ch("N.Y"));
     assert!(a.iter().all(|&v| (0.0..=1.0).contains(&v)));
@@ -202,22 +142,7 @@ fn png_and_exr_carry_the_image_its_aovs_and_provenance() {
         let code = foam_render::png_out::srgb8(r[i]) as i32;
         assert!((code - p.data[3 * i] as i32).abs() <= 1, "pixel {i}");
     }
-    let attr = |k: &str| -> String {
-        let v = layer
-            .attributes
-            .other
-            .get(&exr::meta::attribute::Text::from(k))
-            .or_else(|| {
-                exr.attributes
-                    .other
-                    .get(&exr::meta::attribute::Text::from(k))
-            })
-            .unwrap_or_else(|| panic!("no attribute {k}"));
-        match v {
-            exr::meta::attribute::AttributeValue::Text(t) => t.to_string(),
-            other => panic!("{k} is {other:?}"),
-        }
-    };
+    let attr = |k: &str| exr.get(k).unwrap_or_else(|| panic!("no attribute {k}"));
     assert_eq!(attr("foam:geometry_hash"), hash(&geom_bytes));
     assert_eq!(attr("foam:frame"), "3");
     assert_eq!(attr("foam:time_s"), "0.125");
@@ -259,8 +184,8 @@ fn bytes_do_not_depend_on_the_thread_count() {
     }
     // 16 bits: the same picture, finer steps.
     let (p8, p16) = (
-        read_png(&inp.path("out/t1.png")),
-        read_png(&inp.path("out/t1-16.png")),
+        read_png(inp.path("out/t1.png")),
+        read_png(inp.path("out/t1-16.png")),
     );
     assert_eq!(p16.bits, 16);
     assert_eq!(p16.data.len(), 2 * p8.data.len());
@@ -279,7 +204,7 @@ fn classify_gives_only_full_on_and_off_values() {
     let inp = Inputs::new("classify");
     let o = inp.render("c.png", &["--quiet"]);
     o.assert_ok();
-    let p = read_png(&inp.path("out/c.png"));
+    let p = read_png(inp.path("out/c.png"));
     assert!(p.data.iter().all(|&v| v == 0 || v == 255));
     assert!(p.data.contains(&255) && p.data.contains(&0));
     assert_eq!(text(&p, "foam:model"), "classify");
@@ -450,8 +375,8 @@ fn golden_image_matches_by_psnr() {
         std::fs::copy(inp.path("out/golden.png"), &golden).unwrap();
         eprintln!("regenerated {}", golden.display());
     }
-    let got = read_png(&inp.path("out/golden.png"));
-    let want = read_png(golden.to_str().unwrap());
+    let got = read_png(inp.path("out/golden.png"));
+    let want = read_png(&golden);
     assert_eq!((want.width, want.height, want.bits), (160, 126, 8));
     let db = psnr(&got.data, &want.data);
     assert!(

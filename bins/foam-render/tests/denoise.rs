@@ -7,9 +7,10 @@
 //! project's `.venv`), else the project's `.venv`: where neither has it these tests fail,
 //! saying how to get it (`make oidn`), rather than pass without having denoised anything.
 
-use exr::prelude::{ReadChannels, ReadLayers};
+mod outputs;
 use foam_testkit::fixture::{heap, RenderInputs};
 use foam_testkit::{Bin, Run};
+use outputs::{read_exr, read_png};
 use std::collections::BTreeMap;
 
 /// Large lights, so that the 256-sample reference has few of the bright single paths
@@ -110,54 +111,17 @@ impl Inputs {
 
     /// The EXR's channels by name, and its string attributes.
     fn exr(&self, name: &str) -> (BTreeMap<String, Vec<f32>>, BTreeMap<String, String>) {
-        let img = exr::prelude::read()
-            .no_deep_data()
-            .largest_resolution_level()
-            .all_channels()
-            .first_valid_layer()
-            .all_attributes()
-            .from_file(self.path(&format!("out/{name}.exr")))
-            .unwrap();
-        let layer = &img.layer_data;
-        let channels = layer
-            .channel_data
-            .list
-            .iter()
-            .map(|c| {
-                let v = c.sample_data.values_as_f32().collect();
-                (c.name.to_string(), v)
-            })
-            .collect();
-        let attrs = layer
-            .attributes
-            .other
-            .iter()
-            .chain(img.attributes.other.iter())
-            .filter_map(|(k, v)| match v {
-                exr::meta::attribute::AttributeValue::Text(t) => {
-                    Some((k.to_string(), t.to_string()))
-                }
-                _ => None,
-            })
-            .collect();
-        (channels, attrs)
+        let e = read_exr(self.path(&format!("out/{name}.exr")));
+        (
+            e.channels.into_iter().collect(),
+            e.text.into_iter().collect(),
+        )
     }
 
     /// The PNG's text chunks and 8-bit pixels.
     fn png(&self, name: &str) -> (BTreeMap<String, String>, Vec<u8>) {
-        let bytes = self.bytes(&format!("{name}.png"));
-        let mut r = png::Decoder::new(std::io::Cursor::new(bytes))
-            .read_info()
-            .unwrap();
-        let mut data = vec![0; r.output_buffer_size().unwrap()];
-        r.next_frame(&mut data).unwrap();
-        let text = r
-            .info()
-            .uncompressed_latin1_text
-            .iter()
-            .map(|t| (t.keyword.clone(), t.text.clone()))
-            .collect();
-        (text, data)
+        let p = read_png(self.path(&format!("out/{name}.png")));
+        (p.text.into_iter().collect(), p.data)
     }
 }
 

@@ -3,7 +3,7 @@
 //! crates. (The transform's values are held to an independent reference by
 //! `tests/python/check_view.py`.)
 
-use exr::prelude::{ReadChannels, ReadLayers};
+mod outputs;
 use foam_formats::meta::content_hash;
 use foam_testkit::fixture::{heap, RenderInputs};
 use foam_testkit::{Bin, Run};
@@ -33,19 +33,8 @@ fn render(inp: &RenderInputs, name: &str, extra: &[&str]) -> Run {
 
 /// A PNG's 8-bit samples and its text chunks.
 fn read_png(path: &std::path::Path) -> (Vec<u8>, Vec<(String, String)>) {
-    let bytes = std::fs::read(path).unwrap();
-    let mut r = png::Decoder::new(std::io::Cursor::new(bytes))
-        .read_info()
-        .unwrap();
-    let mut data = vec![0; r.output_buffer_size().unwrap()];
-    r.next_frame(&mut data).unwrap();
-    let text = r
-        .info()
-        .uncompressed_latin1_text
-        .iter()
-        .map(|t| (t.keyword.clone(), t.text.clone()))
-        .collect();
-    (data, text)
+    let p = outputs::read_png(path);
+    (p.data, p.text)
 }
 
 fn text<'a>(t: &'a [(String, String)], key: &str) -> Option<&'a str> {
@@ -54,23 +43,7 @@ fn text<'a>(t: &'a [(String, String)], key: &str) -> Option<&'a str> {
 
 /// The EXR's attributes as `(name, text)`.
 fn exr_text(path: &std::path::Path) -> Vec<(String, String)> {
-    let img = exr::prelude::read()
-        .no_deep_data()
-        .largest_resolution_level()
-        .all_channels()
-        .first_valid_layer()
-        .all_attributes()
-        .from_file(path)
-        .unwrap();
-    img.layer_data
-        .attributes
-        .other
-        .iter()
-        .filter_map(|(k, v)| match v {
-            exr::meta::attribute::AttributeValue::Text(t) => Some((k.to_string(), t.to_string())),
-            _ => None,
-        })
-        .collect()
+    outputs::read_exr(path).text
 }
 
 #[test]
