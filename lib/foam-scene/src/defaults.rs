@@ -93,6 +93,8 @@ pub const MAX_LIQUID_FRACTION: f64 = 0.36;
 pub const MATERIAL_COLOR: [f64; 3] = [0.7, 0.7, 0.7];
 pub const ABSORPTION: [f64; 3] = [0.0, 0.0, 0.0];
 pub const MAX_DEPTH: u32 = 1000;
+/// Physically complete by default: the furnace and the other energy laws hold.
+pub const CAUSTICS: bool = true;
 
 #[cfg(test)]
 mod tests {
@@ -175,6 +177,7 @@ mod tests {
             ("material.NAME.color", fmt3(MATERIAL_COLOR)),
             ("physical.absorption", fmt3(ABSORPTION)),
             ("physical.max_depth", MAX_DEPTH.to_string()),
+            ("physical.caustics", CAUSTICS.to_string()),
         ];
         for (key, want) in rows {
             let row = doc

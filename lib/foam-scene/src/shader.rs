@@ -30,6 +30,10 @@ pub struct PhysicalParams {
     /// Scattering events (film reflections, border scatterings, diffuse bounces) after
     /// which a path stops.
     pub max_depth: u32,
+    /// Whether a path that has bounced off an opaque object still takes the light it meets
+    /// through a film's mirror reflection (a caustic, found only by chance): `false` drops
+    /// it, a bias that removes the floor's specks (docs/model.md §10).
+    pub caustics: bool,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -151,6 +155,7 @@ impl Shader {
         let mut physical = PhysicalParams {
             absorption: d::ABSORPTION,
             max_depth: d::MAX_DEPTH,
+            caustics: d::CAUSTICS,
         };
         if let Some(t) = root.table("physical")? {
             physical.absorption = t
@@ -168,6 +173,9 @@ impl Shader {
                     }
                 })?
                 .unwrap_or(physical.max_depth);
+            physical.caustics = t
+                .opt("caustics", |v| v.bool())?
+                .unwrap_or(physical.caustics);
             t.finish()?;
         }
         let mut materials = BTreeMap::new();

@@ -16,8 +16,11 @@
 //! 1997). An HDR environment map is one more light: next-event estimation draws
 //! directions where it is bright ([`MapDistribution`]), and a path that leaves shares the
 //! map's light with it the same way (a constant environment is not sampled: a path
-//! finds it wherever it leaves). Russian roulette by the path's weight after
-//! [`ROULETTE_DEPTH`] scatterings, and a hard stop at `[physical] max_depth`.
+//! finds it wherever it leaves). With `[physical] caustics = false`, a path that has
+//! bounced off an object no longer takes a light it reaches through a film reflection: a
+//! caustic, which only such chance paths find and which speckles; dropping it is a bias.
+//! Russian roulette by the path's weight after [`ROULETTE_DEPTH`] scatterings, and a hard
+//! stop at `[physical] max_depth`.
 
 use super::Integrator;
 use crate::color::Rgb;
@@ -248,6 +251,9 @@ impl Integrator for PathTracer<'_> {
         // share it by multiple importance sampling. `None` from the camera and after a film
         // reflection (which no shadow ray follows).
         let mut nee_pdf: Option<f64> = None;
+        // The path has bounced off an opaque object: with `[physical] caustics = false` it
+        // no longer takes light it meets through a film's mirror reflection.
+        let mut diffuse = false;
         loop {
             let on_camera_ray = first.is_none();
             // A film's mirror reflection (the point and the new direction), or the point
@@ -330,13 +336,22 @@ impl Integrator for PathTracer<'_> {
                         // The environment and the lights this path looks into: all of
                         // their light when only mirrors led here, shared with next-event
                         // estimation otherwise (the environment where it is sampled).
+                        // Without caustics, a path that came by a mirror after an object
+                        // takes none of what next-event estimation treats as a light (the
+                        // lights, a sampled map); a constant environment, no light, stays.
+                        let caustic = diffuse && nee_pdf.is_none() && !self.physical.caustics;
                         let mut sky = Rgb(scene.environment.radiance(&ray.dir));
                         aux.get_or_insert((clamp01(beta * sky), Vec3::zeros()));
                         if let (Some(p), Some(env)) = (nee_pdf, &self.environment) {
                             let chosen = self.lights.environment_chosen();
                             sky *= mis(p, chosen * env.pdf(&ray.dir));
                         }
-                        radiance += beta * sky;
+                        if !(caustic && self.environment.is_some()) {
+                            radiance += beta * sky;
+                        }
+                        if caustic {
+                            break;
+                        }
                         for (cone, chosen) in self.lights.cones_at(&ray.origin) {
                             if cone.contains(&ray.dir) {
                                 let w = nee_pdf.map_or(1.0, |p| mis(p, chosen * cone.pdf()));
@@ -359,6 +374,7 @@ impl Integrator for PathTracer<'_> {
                     (clamp01(beta * v.albedo), n)
                 });
                 from_border = matches!(v.lobe, Lobe::Border { .. });
+                diffuse |= matches!(v.lobe, Lobe::Lambert { .. });
                 let d = self.direct(&v, from_border, &mut rng, s);
                 radiance += beta * v.albedo * d;
                 beta *= v.albedo;
