@@ -247,10 +247,33 @@ mod tests {
             ("foam:view_hash".to_string(), "sha256:abc".to_string()),
             ("foam:time_s".to_string(), "0.5".to_string()),
         ];
-        let bytes = encode_exr(&img, DenoisePasses::default(), "foam-render test", &attrs).unwrap();
+        // The paper model's channels alone.
+        let plain = encode_exr(&img, DenoisePasses::default(), "foam-render test", &attrs).unwrap();
+        let plain = read()
+            .no_deep_data()
+            .largest_resolution_level()
+            .all_channels()
+            .first_valid_layer()
+            .all_attributes()
+            .from_buffered(std::io::Cursor::new(&plain))
+            .unwrap();
+        let names: Vec<String> = plain
+            .layer_data
+            .channel_data
+            .list
+            .iter()
+            .map(|c| c.name.to_string())
+            .collect();
+        assert_eq!(names, CHANNELS);
+        // The physical model's, with its passes.
+        let passes = DenoisePasses {
+            aux: true,
+            denoised: None,
+        };
+        let bytes = encode_exr(&img, passes, "foam-render test", &attrs).unwrap();
         assert_eq!(
             bytes,
-            encode_exr(&img, DenoisePasses::default(), "foam-render test", &attrs).unwrap()
+            encode_exr(&img, passes, "foam-render test", &attrs).unwrap()
         );
         let read = read()
             .no_deep_data()
@@ -268,7 +291,9 @@ mod tests {
             .iter()
             .map(|c| c.name.to_string())
             .collect();
-        assert_eq!(names, CHANNELS);
+        let mut want: Vec<&str> = CHANNELS.iter().chain(&AUX_CHANNELS).copied().collect();
+        want.sort_unstable();
+        assert_eq!(names, want);
         let ch = |n: &str| {
             let c = layer
                 .channel_data
