@@ -281,6 +281,7 @@ def main():
     ap.add_argument("--glass-frame", type=int, default=100)
     ap.add_argument("--slant-frame", type=int, default=60)
     ap.add_argument("--flicker-frames", type=int, default=8)
+    ap.add_argument("--shots", default="glass,slant", help="the shots of the error part")
     ap.add_argument("--uniform", default="16,32,64,128,256")
     ap.add_argument("--thresholds", default="0.2,0.1,0.05,0.03")
     ap.add_argument("--max-spp", type=int, default=1024, help="adaptive sampling's most")
@@ -299,7 +300,9 @@ def main():
     if "error" in parts:
         print("\n| shot, frame | raw 16 spp | denoised 16 spp | ratio | RMSE/mean raw "
               "| denoised | ratio |\n|---|---:|---:|---:|---:|---:|---:|")
-        for shot, frame in [("glass", args.glass_frame), ("slant", args.slant_frame)]:
+        frames = {"glass": args.glass_frame, "slant": args.slant_frame}
+        for shot in args.shots.split(","):
+            frame = frames[shot]
             ref, _ = reference(args, shot, frame)
             view = small_view(args, shot, w, h)
             ch, _, _, _ = render(args, shot, frame, view, 16, f"{shot}-{frame:04d}-u16")
