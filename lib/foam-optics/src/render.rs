@@ -44,8 +44,8 @@ pub const DARK_FLOOR: f64 = 0.03;
 pub enum Sampling {
     /// This many (at least 1) at the stratified positions of [`sample_offset`].
     Uniform(u32),
-    /// Batches until the pixel's [relative error](PixelSum::relative_error) is below
-    /// `threshold`: first `min` samples, then [`ADAPTIVE_STEP`] at a time, at most `max`
+    /// Batches until the pixel's relative error (its channels' mean standard error over
+    /// its brightness, held at [`DARK_FLOOR`] from below) is below `threshold`: first `min` samples, then [`ADAPTIVE_STEP`] at a time, at most `max`
     /// in all. Each batch is stratified over the pixel on its own ([`batch_offset`]), so a
     /// pixel stopped after any batch is still evenly covered.
     Adaptive { threshold: f64, min: u32, max: u32 },
