@@ -31,7 +31,8 @@ const DRIEST: f64 = 1e-9;
 const COURANT: f64 = 2.0;
 /// A step that changed no cell by more than this share of the wettest cell's α is
 /// doubled; one that changed some cell by more than [`BUSY`] is halved, down to the
-/// shortest. A draining foam settles, and its calm hours then cost a few steps a frame.
+/// shortest. The next frame starts from the last step. A draining foam settles, and its
+/// calm hours then cost a step or two a frame.
 const CALM: f64 = 1e-3;
 const BUSY: f64 = 1e-2;
 
@@ -47,6 +48,10 @@ pub struct FoamLiquid {
     /// the top, since the start: metres (m³ per m² of the foam's horizontal section).
     pub drained_m: f64,
     pub entered_m: f64,
+    /// The length of the last backward Euler step, seconds, where the next frame's steps
+    /// start (0: at the shortest).
+    #[serde(default)]
+    pub step_s: f64,
 }
 
 /// The foam's lowest and highest bubble surface along `up`; `None` without bubbles.
@@ -77,6 +82,7 @@ impl FoamLiquid {
             top,
             drained_m: 0.0,
             entered_m: 0.0,
+            step_s: 0.0,
         }
     }
 
@@ -144,7 +150,7 @@ impl FoamLiquid {
         let wettest = column.alpha().iter().fold(0.0, |m: f64, &a| m.max(a));
         let fastest = model.wave_speed(wettest.max(MAX_LIQUID_FRACTION * k));
         let shortest = COURANT * column.cell_width() / fastest;
-        let (mut left, mut step) = (dt / scales.time, shortest);
+        let (mut left, mut step) = (dt / scales.time, (self.step_s / scales.time).max(shortest));
         let mut before = column.alpha().to_vec();
         while left > 0.0 {
             let h = step.min(left);
@@ -164,6 +170,7 @@ impl FoamLiquid {
                 step = (0.5 * step).max(shortest);
             }
         }
+        self.step_s = step * scales.time;
         // The cells read as dry below 0 were given to the solver as 0: what they held
         // stays theirs.
         for (e, a) in self.fraction.iter_mut().zip(column.alpha()) {
