@@ -4,7 +4,7 @@
 //! reading an old file, or reads it differently, fails here.
 
 use foam_core::{BubbleFrame, FarField, FilmColumns, GeometryFrame};
-use foam_formats::bubbles::{film_columns, BubblesReader, ParquetFrameWriter};
+use foam_formats::bubbles::{frame_columns, BubblesReader, ParquetFrameWriter};
 use foam_formats::geometry::{
     read_geometry, read_geometry_with_optional, write_geometry_with_optional, NEIGHBOURS,
 };
@@ -121,6 +121,15 @@ fn film_digest(g: &GeometryFrame) -> String {
 /// What a cells line records of the `neighbours` column: the faces (entries of all
 /// lists), the films (entries naming a bubble of a larger id), and the sha256 of the lists
 /// (per row: its length u32, then its codes i64; little-endian).
+/// sha256 of a liquid fraction column (per row f32, little-endian).
+fn liquid_digest(values: &[f32]) -> String {
+    let mut h = Sha256::new();
+    for v in values {
+        h.update(v.to_le_bytes());
+    }
+    hex(h.finalize())
+}
+
 fn cells_fields(g: &GeometryFrame, lists: &Int64Lists) -> [String; 3] {
     let mut h = Sha256::new();
     let mut films = 0;
@@ -193,7 +202,7 @@ fn every_frozen_file_reads_and_gives_its_recorded_results() {
             .map(|w| w[1])
             .collect()
     };
-    let (with_far, with_cells) = (with("far"), with("cells"));
+    let (with_far, with_cells, with_liquid) = (with("far"), with("cells"), with("liquid"));
     for w in &lines {
         let path = dir().join(w[1]);
         match w[0] {
@@ -236,6 +245,12 @@ fn every_frozen_file_reads_and_gives_its_recorded_results() {
                         ));
                     }
                 }
+                if f.liquid_fraction.is_some() != with_liquid.contains(&w[1]) {
+                    wrong.push(format!(
+                        "{} frame {frame}: liquid fraction read or absent against its liquid lines",
+                        w[1]
+                    ));
+                }
                 let (_, extra) = r.read_frame_with_optional(frame).unwrap();
                 assert!(extra.is_empty(), "{}: no optional columns but films", w[1]);
                 frames_read.push((w[1].to_string(), f));
@@ -243,6 +258,12 @@ fn every_frozen_file_reads_and_gives_its_recorded_results() {
             "geometry" => {
                 let (g, m, extra) = read_geometry_with_optional(&path)
                     .unwrap_or_else(|e| panic!("{} no longer reads: {e}", w[1]));
+                if g.liquid_fraction.is_some() != with_liquid.contains(&w[1]) {
+                    wrong.push(format!(
+                        "{}: liquid fraction read or absent against its liquid lines",
+                        w[1]
+                    ));
+                }
                 // A file with the cell network is one with a cells line.
                 match (extra.get_lists(NEIGHBOURS), with_cells.contains(&w[1])) {
                     (None, false) | (Some(_), true) => {}
@@ -272,13 +293,15 @@ fn every_frozen_file_reads_and_gives_its_recorded_results() {
                         ));
                     }
                 }
-                // Made from a frame of the 1.0 bubbles file (frame 5) or of the 1.1 file
-                // (frame 0, the 1.4 file), nothing culled: the same bubbles, or, in a file
+                // Made from a frame of the 1.0 bubbles file (frame 5), of the 1.1 file
+                // (frame 0, the 1.4 file) or of the 1.2 file (frame 0, the 1.5 file),
+                // nothing culled: the same bubbles, or, in a file
                 // with a far field, some of them as rows (in id order) and the others
                 // counted into the far field's cells.
                 let source = match m.sim_schema.as_str() {
                     "foam.bubbles/1" => "foam.bubbles-1.parquet",
                     "foam.bubbles/1.1" => "foam.bubbles-1.1.parquet",
+                    "foam.bubbles/1.2" => "foam.bubbles-1.2.parquet",
                     other => panic!("{}: made from {other}", w[1]),
                 };
                 let (_, f) = frames_read
@@ -346,18 +369,39 @@ fn every_frozen_file_reads_and_gives_its_recorded_results() {
                     }
                 }
             }
+            "liquid" => {
+                let frame: u32 = w[2].parse().unwrap();
+                let values = if w[1].starts_with("foam.bubbles") {
+                    let r = BubblesReader::open(&path).unwrap();
+                    r.read_frame(frame).unwrap().liquid_fraction
+                } else {
+                    let (g, _, _) = read_geometry_with_optional(&path).unwrap();
+                    assert_eq!(g.frame, frame, "{}", w[1]);
+                    g.liquid_fraction
+                };
+                match values {
+                    Some(v) if liquid_digest(&v) == w[3] => {}
+                    Some(v) => wrong.push(format!(
+                        "{} frame {frame}: liquid {}, expected {}",
+                        w[1],
+                        liquid_digest(&v),
+                        w[3]
+                    )),
+                    None => wrong.push(format!("{} frame {frame}: no liquid fraction read", w[1])),
+                }
+            }
             other => panic!("expected.txt: unknown kind {other}"),
         }
         checked += 1;
     }
     assert!(wrong.is_empty(), "{}", wrong.join("\n"));
     assert_eq!(
-        checked, 31,
-        "six frames in each bubbles encoding of 1.0 and 1.1, five geometry files, one far field \
-         and one cell network"
+        checked, 58,
+        "six frames in each bubbles encoding of 1.0, 1.1 and 1.2, six geometry files, one far \
+         field, two cell networks and thirteen liquid columns"
     );
     // Both encodings of a release hold the same frames.
-    for stem in ["foam.bubbles-1", "foam.bubbles-1.1"] {
+    for stem in ["foam.bubbles-1", "foam.bubbles-1.1", "foam.bubbles-1.2"] {
         let of = |ext: &str| {
             let name = format!("{stem}.{ext}");
             frames_read
@@ -380,12 +424,33 @@ fn the_frozen_files_carry_their_versions_and_a_damaged_one_is_still_refused() {
     assert!(r.meta().complete);
     let r = BubblesReader::open(&dir().join("foam.bubbles-1.mcap")).unwrap();
     assert_eq!(r.meta().schema, "foam.bubbles/1");
-    for name in ["foam.bubbles-1.1.parquet", "foam.bubbles-1.1.mcap"] {
+    for (name, schema, scene) in [
+        (
+            "foam.bubbles-1.1.parquet",
+            "foam.bubbles/1.1",
+            "scene-films.toml",
+        ),
+        (
+            "foam.bubbles-1.1.mcap",
+            "foam.bubbles/1.1",
+            "scene-films.toml",
+        ),
+        (
+            "foam.bubbles-1.2.parquet",
+            "foam.bubbles/1.2",
+            "scene-drainage.toml",
+        ),
+        (
+            "foam.bubbles-1.2.mcap",
+            "foam.bubbles/1.2",
+            "scene-drainage.toml",
+        ),
+    ] {
         let r = BubblesReader::open(&dir().join(name)).unwrap();
-        assert_eq!(r.meta().schema, "foam.bubbles/1.1", "{name}");
+        assert_eq!(r.meta().schema, schema, "{name}");
         assert_eq!(
             r.meta().scene_file,
-            "tests/compat/scene-films.toml",
+            format!("tests/compat/{scene}"),
             "{name}"
         );
         assert_eq!(r.frame_count(), 6, "{name}");
@@ -413,6 +478,7 @@ fn the_frozen_files_carry_their_versions_and_a_damaged_one_is_still_refused() {
         ("foam.geometry-1.2.parquet", "foam.geometry/1.2"),
         ("foam.geometry-1.3.parquet", "foam.geometry/1.3"),
         ("foam.geometry-1.4.parquet", "foam.geometry/1.4"),
+        ("foam.geometry-1.5.parquet", "foam.geometry/1.5"),
     ] {
         let bytes = std::fs::read(dir().join(name)).unwrap();
         let text = String::from_utf8_lossy(&bytes).into_owned();
@@ -445,19 +511,21 @@ fn the_frozen_files_carry_their_versions_and_a_damaged_one_is_still_refused() {
 }
 
 /// A frame without film thicknesses is written as 1.1 wrote it, one with them but without
-/// a far field as 1.2 wrote it, one with a far field as 1.3 wrote it, and one with the
-/// cell network as 1.4 wrote it: the frozen 1.1 to 1.4 files, read and written again, give
+/// a far field as 1.2 wrote it, one with a far field as 1.3 wrote it, one with the cell
+/// network as 1.4 wrote it, and one with the liquid fraction as 1.5 wrote it: the frozen
+/// 1.1 to 1.5 files, read and written again, give
 /// their own bytes (and so their checksums). This holds while this build's parquet-rs encodes as the one that wrote
 /// the files, and the crate's version in Parquet's `created_by` is the same; when either
 /// changes, compare the `foam` entries instead.
 #[test]
-fn the_1_1_to_1_4_files_written_again_give_their_own_bytes() {
+fn the_1_1_to_1_5_files_written_again_give_their_own_bytes() {
     let tmp = tempfile::tempdir().unwrap();
     for (name, films, far, cells) in [
         ("foam.geometry-1.1.parquet", false, false, false),
         ("foam.geometry-1.2.parquet", true, false, false),
         ("foam.geometry-1.3.parquet", false, true, false),
         ("foam.geometry-1.4.parquet", true, false, true),
+        ("foam.geometry-1.5.parquet", true, false, true),
     ] {
         let frozen = dir().join(name);
         let (g, m, extra) = read_geometry_with_optional(&frozen).unwrap();
@@ -497,23 +565,31 @@ fn the_frozen_1_0_bubbles_file_written_again_by_this_build_gives_its_own_bytes()
     assert!(std::fs::read(&p).unwrap() == std::fs::read(&src).unwrap());
 }
 
-/// The same for 1.1: the frozen file with film columns, its frames and entry written again
-/// by this build, gives its own bytes (as long as parquet-rs encodes alike; see above).
+/// The same for 1.1 and 1.2: the frozen files with film columns (and, in 1.2, the liquid
+/// fraction), their frames and entry written again by this build, give their own bytes (as
+/// long as parquet-rs encodes alike; see above).
 #[test]
-fn the_frozen_1_1_bubbles_file_written_again_by_this_build_gives_its_own_bytes() {
-    let src = dir().join("foam.bubbles-1.1.parquet");
-    let r = BubblesReader::open(&src).unwrap();
-    let tmp = tempfile::tempdir().unwrap();
-    let p = tmp.path().join("again.parquet");
-    let mut w = ParquetFrameWriter::create_with_optional(&p, film_columns(true)).unwrap();
-    for info in &r.meta().frames {
-        let f = r.read_frame(info.frame).unwrap();
-        assert!(f.films.is_some(), "a 1.1 file has films");
-        w.write_frame(&f).unwrap();
+fn the_frozen_1_1_and_1_2_bubbles_files_written_again_by_this_build_give_their_own_bytes() {
+    for (name, liquid) in [
+        ("foam.bubbles-1.1.parquet", false),
+        ("foam.bubbles-1.2.parquet", true),
+    ] {
+        let src = dir().join(name);
+        let r = BubblesReader::open(&src).unwrap();
+        let first = r.read_frame(r.meta().frames[0].frame).unwrap();
+        assert_eq!(first.liquid_fraction.is_some(), liquid, "{name}");
+        let tmp = tempfile::tempdir().unwrap();
+        let p = tmp.path().join("again.parquet");
+        let mut w = ParquetFrameWriter::create_with_optional(&p, &frame_columns(&first)).unwrap();
+        for info in &r.meta().frames {
+            let f = r.read_frame(info.frame).unwrap();
+            assert!(f.films.is_some(), "{name} has films");
+            w.write_frame(&f).unwrap();
+        }
+        w.finish(r.meta(), &p).unwrap();
+        assert!(
+            std::fs::read(&p).unwrap() == std::fs::read(&src).unwrap(),
+            "{name} written again differs"
+        );
     }
-    w.finish(r.meta(), &p).unwrap();
-    assert!(
-        std::fs::read(&p).unwrap() == std::fs::read(&src).unwrap(),
-        "the 1.1 bubbles file written again differs"
-    );
 }
