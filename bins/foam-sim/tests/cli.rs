@@ -10,14 +10,14 @@ fn small_scene() -> String {
     fixture::scene("small.toml").display().to_string()
 }
 
-#[test]
-fn output_bytes_do_not_depend_on_the_thread_count() {
-    let dir = Workdir::new();
+/// Runs `scene` into `dir/a` on 1 thread and `dir/b` on 2 (quiet, which prints nothing),
+/// checks that both outputs have the same bytes, and returns `dir/a`.
+fn same_bytes_on_1_and_2_threads(scene: &str, dir: &Workdir) -> std::path::PathBuf {
     let (a, b) = (dir.join("a"), dir.join("b"));
     for (out, threads) in [(&a, "1"), (&b, "2")] {
         let o = foam_sim().run([
             "--scene",
-            &small_scene(),
+            scene,
             "--out",
             arg(out),
             "--threads",
@@ -32,8 +32,17 @@ fn output_bytes_do_not_depend_on_the_thread_count() {
             std::fs::read(a.join(name)).unwrap(),
             std::fs::read(b.join(name)).unwrap(),
         );
-        assert!(x.len() > 10_000);
         assert!(x == y, "{name} differs between 1 and 2 threads");
+    }
+    a
+}
+
+#[test]
+fn output_bytes_do_not_depend_on_the_thread_count() {
+    let dir = Workdir::new();
+    let a = same_bytes_on_1_and_2_threads(&small_scene(), &dir);
+    for name in ["bubbles.parquet", "bubbles.mcap"] {
+        assert!(std::fs::read(a.join(name)).unwrap().len() > 10_000);
     }
     // Nothing but the two outputs (no temp files left behind).
     assert_eq!(foam_testkit::names(&a), ["bubbles.mcap", "bubbles.parquet"]);
@@ -60,25 +69,8 @@ fn a_draining_foams_bytes_do_not_depend_on_the_thread_count() {
         text + "[liquid]\nlength_unit_m = 0.01\n[drainage]\nmodel = \"node\"\nbottom = \"wall\"\n",
     )
     .unwrap();
-    let (a, b) = (dir.join("a"), dir.join("b"));
-    for (out, threads) in [(&a, "1"), (&b, "2")] {
-        let o = foam_sim().run([
-            "--scene",
-            arg(&scene),
-            "--out",
-            arg(out),
-            "--threads",
-            threads,
-            "--quiet",
-        ]);
-        o.assert_ok();
-    }
+    let a = same_bytes_on_1_and_2_threads(arg(&scene), &dir);
     for name in ["bubbles.parquet", "bubbles.mcap"] {
-        let (x, y) = (
-            std::fs::read(a.join(name)).unwrap(),
-            std::fs::read(b.join(name)).unwrap(),
-        );
-        assert!(x == y, "{name} differs between 1 and 2 threads");
         let r = foam_formats::bubbles::BubblesReader::open(&a.join(name)).unwrap();
         assert_eq!(r.meta().schema, "foam.bubbles/1.2", "{name}");
         assert!(

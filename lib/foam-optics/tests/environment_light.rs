@@ -9,8 +9,8 @@ use foam_optics::integrator::physical::PathTracer;
 use foam_optics::integrator::Integrator;
 use foam_optics::scene::Scratch;
 use foam_optics::{render_in, RenderOutput, RenderScene};
-use foam_scene::{Camera, Light, Shader, View};
-use foam_testkit::synthetic::{foam_view, jammed_foam};
+use foam_scene::{Light, Shader, View};
+use foam_testkit::synthetic::{floor_view, foam_view, jammed_foam};
 use std::f64::consts::{PI, TAU};
 
 fn shader(text: &str) -> Shader {
@@ -202,20 +202,6 @@ fn floor_only() -> GeometryFrame {
     }
 }
 
-fn floor_view(lights: Vec<Light>) -> View {
-    View {
-        lights,
-        environment: [0.0; 3],
-        camera: Camera {
-            position: Vec3::new(0.0, 2.0, 0.0),
-            look_at: Vec3::zeros(),
-            up: Vec3::z(),
-            fov_y_deg: 30.0,
-        },
-        ..foam_view(16, 16, 16)
-    }
-}
-
 /// `pixels` pixels of `samples` paths each, every path from straight above a point of the
 /// floor: each pixel's mean radiance (red, green, blue).
 fn floor_pixels(tracer: &PathTracer, pixels: u64, samples: u64) -> Vec<[f64; 3]> {
@@ -259,7 +245,7 @@ fn a_small_sun_lights_a_diffuse_floor_with_the_maps_irradiance() {
     let want = e.map(|x| x / PI);
     let g = floor_only();
     let sh = shader("[material.floor]\ncolor = [1.0, 1.0, 1.0]\n");
-    let view = floor_view(vec![]);
+    let view = floor_view(vec![], 16, 16);
     let scene = RenderScene::new(&g, &view, &sh, env.clone());
     let sampled = statistics(&floor_pixels(&PathTracer::new(&scene, &sh), 256, 64));
     let blind = PathTracer::new(&scene, &sh).without_environment_sampling();
@@ -290,7 +276,7 @@ fn a_small_sun_lights_a_diffuse_floor_with_the_maps_irradiance() {
         intensity: [20.0, 10.0, 5.0],
         angle_deg: None,
     }];
-    let view = floor_view(lamp);
+    let view = floor_view(lamp, 16, 16);
     let scene = RenderScene::new(&g, &view, &sh, env);
     let both = statistics(&floor_pixels(&PathTracer::new(&scene, &sh), 256, 64));
     for (c, i) in [20.0, 10.0, 5.0].into_iter().enumerate() {

@@ -5,7 +5,7 @@
 use foam_core::{GeomObject, GeometryFrame, Plane, Shape, Vec3};
 use foam_optics::{render, RenderOutput};
 use foam_scene::{Camera, Light, Shader, View};
-use foam_testkit::synthetic::foam_view;
+use foam_testkit::synthetic::{floor_view, foam_view};
 
 fn shader(materials: &str) -> Shader {
     Shader::parse(
@@ -56,17 +56,7 @@ fn mean_red(out: &RenderOutput) -> f64 {
 fn a_white_plane_facing_a_light_shows_its_intensity_at_every_size() {
     let g = objects(vec![floor()]);
     let sh = shader("[material.floor]\ncolor = [1.0, 1.0, 1.0]\n");
-    let view = |light: Light| View {
-        lights: vec![light],
-        environment: [0.0; 3],
-        camera: Camera {
-            position: Vec3::new(0.0, 2.0, 0.0),
-            look_at: Vec3::zeros(),
-            up: Vec3::z(),
-            fov_y_deg: 30.0,
-        },
-        ..foam_view(16, 16, 64)
-    };
+    let view = |light: Light| floor_view(vec![light], 16, 64);
     // 16 384 samples, each below about 2: a standard error well under 0.5 %.
     let tol = 0.015;
     for angle_deg in [

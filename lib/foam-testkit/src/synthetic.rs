@@ -56,6 +56,23 @@ pub fn jammed_foam(count: usize, seed: u64) -> GeometryFrame {
     g
 }
 
+/// A `size × size` view straight down at the floor `y = 0` from 2 units above it (30°
+/// field of view), lit by `lights` alone (a black environment): what a light gives a
+/// diffuse floor, read pixel by pixel.
+pub fn floor_view(lights: Vec<Light>, size: u32, samples: u32) -> View {
+    View {
+        lights,
+        environment: [0.0; 3],
+        camera: Camera {
+            position: Vec3::new(0.0, 2.0, 0.0),
+            look_at: Vec3::zeros(),
+            up: Vec3::z(),
+            fov_y_deg: 30.0,
+        },
+        ..foam_view(size, size, samples)
+    }
+}
+
 /// A view of [`jammed_foam`]: the camera in front and above, a point light and a
 /// directional light as in the example `view.toml`.
 pub fn foam_view(width: u32, height: u32, samples: u32) -> View {
